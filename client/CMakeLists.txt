@@ -1,0 +1,2 @@
+# client/: the thin CLI `mcstat` and the render worker.
+add_subdirectory(cli)

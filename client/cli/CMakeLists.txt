@@ -1,0 +1,5 @@
+# mcstat: the thin CLI (links libmcstat only; runs heavy subcommands git-style).
+file(GLOB MCSTAT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
+add_executable(mcstat_cli ${MCSTAT_CLI_SOURCES})
+set_target_properties(mcstat_cli PROPERTIES OUTPUT_NAME mcstat)
+target_link_libraries(mcstat_cli PRIVATE mcstat)

@@ -1,0 +1,8 @@
+# libmcstat: statistics, layouts, EXR I/O, reference denoiser, metrics, quantiles.
+# No Embree, no OpenCL, no sockets here (DESIGN.md). One .c per concept; every lib/*.c is part
+# of the library.
+file(GLOB MCSTAT_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
+add_library(mcstat STATIC ${MCSTAT_LIB_SOURCES})
+target_include_directories(mcstat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/proto)
+target_link_libraries(mcstat PUBLIC m PRIVATE OpenEXR::OpenEXRCore OpenMP::OpenMP_C)
+target_compile_definitions(mcstat PUBLIC MCSTAT_VERSION="${PROJECT_VERSION}")

@@ -1,0 +1,139 @@
+/*
+ * mcs_stats: per-pixel online statistics of Monte Carlo samples (ALGORITHM.md §2, §12.1).
+ *
+ * A struct mcs_stats holds the accumulators of a width × height rectangle of pixels for one
+ * layout: a uint64 count per pixel and, per pixel, one record of layout.nplanes doubles in the
+ * plane order of mcs_layout.h (array of structures: one sample touches one record).
+ *
+ * Three operations, each exact in double up to rounding:
+ *   add       one sample (Meng's sequential update for μ, M2, M3, M4; exact co-moments Cx, Cy
+ *             against the known position mean ½ via S_u, S_v; online M1; G-buffer means);
+ *   merge     two partial accumulators of disjoint sample sets (Chan/Pébay pairwise formulas;
+ *             co-moments exactly; M1 by the approximation documented in mcs_stats.c), so tiles
+ *             from different workers combine into the numbers of one stream;
+ *   finalize  s², central moments, covariances, MAD, skewness, kurtosis, Jarque-Bera, Bonett
+ *             lnS2 and se², LEV-corrected s², variance of the mean (§2.5, §4) — the one finalize
+ *             of the project; the denoiser only scales and packs its results.
+ *
+ * Sample sanitisation (§12.1): a sample with any non-finite radiance component counts as a
+ * sample of value 0 (all three channels); otherwise negative components are clamped to 0. Each
+ * case is counted per sample in `rejected`. Positions outside [0,1) and non-finite features
+ * are the caller's bug; they are clamped (positions) or zeroed (features), never propagated.
+ *
+ * Box-Cox is the unshifted x^λ/λ (λ = 1: identity; λ = 0.5 via sqrt; λ = 0.25 via
+ * sqrt(sqrt)), so zero samples map to 0 and a radiance scale s scales transform λ by s^λ.
+ *
+ * Thread-safety: functions on distinct structs may run concurrently; one struct is never shared
+ * between threads without external synchronisation (workers accumulate private tiles).
+ */
+#ifndef MCS_STATS_H
+#define MCS_STATS_H
+
+#include <stdint.h>
+
+#include "mcs_layout.h"
+#include "mcs_result.h"
+
+/** Why a sample was altered before entering the statistics. */
+enum mcs_reject {
+    MCS_REJECT_NONFINITE = 0, /* a NaN or Inf component: the whole sample entered as 0 */
+    MCS_REJECT_NEGATIVE,      /* a negative component (finite): clamped to 0 */
+    MCS_REJECT_COUNT
+};
+
+/** The variance-test critical value z of ALGORITHM.md §4.3 (the authors' literal, §12.1). */
+#define MCS_BONETT_Z 2.80703
+
+/** One camera sample as the integrator hands it over. */
+struct mcs_sample {
+    double rgb[MCS_CHANNELS]; /* radiance, Film scale already applied */
+    double u, v;              /* position inside the pixel, [0, 1) */
+    float albedo[3];          /* first-hit albedo (0 on a miss); read if the layout has it */
+    float normal[3];          /* first-hit shading normal (0 on a miss) */
+    float depth;              /* first-hit distance (0 on a miss) */
+};
+
+struct mcs_stats {
+    struct mcs_layout layout;             /* a copy, finished */
+    uint32_t width, height;               /* pixels */
+    uint64_t *count;                      /* [width·height] samples per pixel (owned) */
+    double *acc;                          /* [width·height·layout.nplanes] records (owned) */
+    uint64_t rejected[MCS_REJECT_COUNT];  /* samples altered, per reason */
+};
+
+/**
+ * Allocate zeroed accumulators for width × height pixels (each ≥ 1) with a finished layout.
+ * On failure nothing is allocated and *st is zeroed; on success mcs_stats_fini is mandatory.
+ * MCS_ERR_TOO_BIG when the size would overflow size_t; MCS_ERR_OUT_OF_MEMORY.
+ */
+mcs_result mcs_stats_init(struct mcs_stats *st, const struct mcs_layout *layout, uint32_t width,
+                          uint32_t height);
+
+/** Free the accumulators and zero *st. Safe on a zeroed struct and twice. */
+void mcs_stats_fini(struct mcs_stats *st);
+
+/** Reset every accumulator and counter to the empty state (no allocation). */
+void mcs_stats_clear(struct mcs_stats *st);
+
+/** Record of pixel (x, y): layout.nplanes doubles. Precondition: x < width, y < height. */
+static inline double *mcs_stats_record(const struct mcs_stats *st, uint32_t x, uint32_t y)
+{
+    return st->acc + ((size_t)y * st->width + x) * st->layout.nplanes;
+}
+
+/**
+ * Add one sample to pixel (x, y), sanitised as described above. Hot path: no allocation, no
+ * locking; only the planes of the layout are computed. Precondition: x < width, y < height.
+ */
+void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mcs_sample *s);
+
+/**
+ * Merge src (the later samples) into the rectangle of dst whose top-left pixel is (x0, y0):
+ * dst ← dst ⊕ src, pixel by pixel, rejected counters added. Layouts must be equal (same λ,
+ * stats and features) and src must fit inside dst; otherwise MCS_ERR_MISMATCH and dst is
+ * unchanged. Merging is deterministic: the same operands in the same order give the same bits.
+ */
+mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                           const struct mcs_stats *src);
+
+/** Finalized statistics of one transform and one channel of one pixel (§2.5), in double. */
+struct mcs_moments {
+    double mean;  /* μ (transformed units) */
+    double var;   /* s² = M2/(n−1); 0 when n < 2 */
+    double skew;  /* g1 = m3/m2^{3/2}; 0 when M2 = 0 or not carried */
+    double kurt;  /* K = m4/m2² (not excess); 3 when M2 = 0 or not carried, so JB = 0 */
+    double cx;    /* Cx/(n−1); 0 when n < 2 or not carried */
+    double cy;    /* Cy/(n−1) */
+    double mad;   /* M1/n; 0 when n = 0 or not carried */
+};
+
+/** Quantities derived from n and mcs_moments (§2.5, §4.1, §4.3); the denoiser's inputs. */
+struct mcs_derived {
+    double m2, m3, m4; /* central moments M_r/n */
+    double jb;         /* Jarque-Bera (n/6)(g1² + (K−3)²/4) of this channel */
+    double ln_s2;      /* Bonett ln(c·s²), c = n/(n−z); -HUGE_VAL when s² = 0 or n ≤ z */
+    double se2;        /* (K − (n−3)/n)/(n−1), ratio form (no c²); 0 when s² = 0 or n ≤ z */
+    double var_lev;    /* max(s² − 4·MAD·(|σx| + |σy|), 0); s² when covariances not carried */
+    double ln_s2_lev;  /* ln(c·s²_LEV), as ln_s2 */
+    double var_mean;   /* s²/n, the variance of the pixel mean; 0 when n < 2 */
+};
+
+/**
+ * Finalize transform k, channel c of pixel (x, y). Statistics the layout does not carry are
+ * reported with the neutral values documented in struct mcs_moments.
+ */
+void mcs_stats_moments(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t k, uint32_t c,
+                       struct mcs_moments *out);
+
+/**
+ * Derived quantities from a count and finalized moments. This is the half of finalize that also
+ * serves moments read back from a statistics EXR; `has_cov` says whether cx, cy, mad are real.
+ */
+void mcs_moments_derive(uint64_t n, const struct mcs_moments *m, int has_cov,
+                        struct mcs_derived *out);
+
+/** Mean G-buffer features of pixel (x, y): albedo[3], normal[3], depth (0 if not carried). */
+void mcs_stats_features(const struct mcs_stats *st, uint32_t x, uint32_t y, float albedo[3],
+                        float normal[3], float *depth);
+
+#endif
