@@ -1,4 +1,6 @@
-# Tests: every tests/unit/test_<module>.c is one cmocka executable and one ctest test.
+# Tests: every tests/<group>/test_<name>.c is one cmocka executable and one ctest test, labelled
+# with its group: unit/ links libmcstat, worker/ also the render worker library (mcsworker),
+# kernels/ also the OpenCL denoise engine (mcsdenoise).
 # A test that needs something absent exits 77 before cmocka starts (SKIP_RETURN_CODE).
 find_package(cmocka REQUIRED)
 
@@ -25,11 +27,22 @@ function(mcs_add_test name)
                        ENVIRONMENT "${MCSTAT_TEST_ENV}" LABELS "${T_LABELS}")
 endfunction()
 
-file(GLOB MCSTAT_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_*.c)
-foreach(src ${MCSTAT_UNIT_TESTS})
-  get_filename_component(name ${src} NAME_WE)
-  mcs_add_test(${name} SOURCES ${src} LABELS unit)
-endforeach()
+# mcs_add_test_group(<dir> <label> [extra link targets...])
+function(mcs_add_test_group dir label)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/test_*.c)
+  foreach(src ${srcs})
+    get_filename_component(name ${src} NAME_WE)
+    mcs_add_test(${name} SOURCES ${src} LIBS ${ARGN} LABELS ${label})
+  endforeach()
+endfunction()
+
+mcs_add_test_group(unit unit)
+if(TARGET mcsworker)
+  mcs_add_test_group(worker worker mcsworker)
+endif()
+if(TARGET mcsdenoise)
+  mcs_add_test_group(kernels kernels mcsdenoise)
+endif()
 
 if(MCSTAT_BENCH)
   add_subdirectory(bench)

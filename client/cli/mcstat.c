@@ -25,6 +25,7 @@ struct external_cmd {
 
 static const struct external_cmd external_cmds[] = {
     {"render", "mcstat-render", "render a pbrt-v3 scene into a statistics EXR"},
+    {"denoise", "mcstat-denoise", "denoise a statistics EXR into a result EXR"},
 };
 
 static void usage(FILE *out)
