@@ -32,6 +32,7 @@
 #define MCS_EXR_NAME_MAX             256  /* bytes of a channel or attribute name, NUL included */
 #define MCS_EXR_MAX_ATTRS            128  /* attributes kept per image; later ones are ignored */
 #define MCS_EXR_ATTR_STRING_MAX      4096 /* bytes of a kept string attribute; longer are ignored */
+#define MCS_EXR_RGB_CHANNELS         3    /* R, G, B */
 #define MCS_EXR_DEFAULT_ZIP_LEVEL    4 /* zlib level: ECOSYSTEM.md §3, the measured sweet spot */
 
 /** Pixel type of a channel in the file. In memory FLOAT and HALF are float, UINT is uint32_t. */
@@ -174,6 +175,9 @@ mcs_result mcs_exr_open_memory(struct mcs_exr_reader **out, const void *buf, siz
  * mcs_exr_close. Do not modify.
  */
 const struct mcs_exr_image *mcs_exr_reader_header(const struct mcs_exr_reader *r);
+
+/** The effective limits of a reader (defaults filled in). Borrowed; valid until close. */
+const struct mcs_exr_limits *mcs_exr_reader_limits(const struct mcs_exr_reader *r);
 
 /**
  * Decode channel `name` into dst when mcs_exr_reader_decode runs: pixel (x, y) of the data
