@@ -268,7 +268,8 @@ struct scene {
 /**
  * Load the scene at `path` (a .pbrt file). Includes, PLY files and images are resolved relative
  * to the directory of the file that names them. Warnings (unsupported directives, parameters,
- * shapes, materials) go to mcs_log_warn, one per occurrence, as "file:line: warning: ...".
+ * shapes, materials) go to mcs_log_warn, one per occurrence, as "file:line: ..." (after mcs_log's
+ * "warning:" prefix).
  *
  * On success *out is the caller's (scene_destroy) and MCS_OK is returned. On failure *out is
  * NULL, nothing needs freeing, and err (SCENE_ERR_LEN bytes, may be NULL) holds one line
