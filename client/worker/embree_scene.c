@@ -1,0 +1,437 @@
+/*
+ * embree_scene: Embree 3 device, scene build and hit reconstruction (see embree_scene.h).
+ *
+ * Divisions: device and error callback; geometry (meshes sharing the scene's buffers, similarity
+ * spheres as SPHERE_POINT, other spheres as user geometry intersected in object space in
+ * double); tracing; surface reconstruction from a hit (pbrt-v3's normal and uv conventions).
+ * Nothing is built that the scene does not use: no user geometry callbacks without
+ * non-similarity spheres, no sphere geometry without spheres.
+ */
+#include "embree_scene.h"
+
+#include <math.h>
+#include <pmmintrin.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <xmmintrin.h>
+
+#include <embree3/rtcore.h>
+
+#include "mcs_log.h"
+
+#define EMBREE_CONFIG_MAX    64          /* bytes of the rtcNewDevice configuration string */
+#define EMBREE_MASK_ALL      0xFFFFFFFFu /* ray mask that sees every geometry */
+#define EMBREE_SPHERE_FLOATS 4           /* x, y, z, radius of one SPHERE_POINT vertex */
+#define EMBREE_UV_DET_MIN    1e-12f      /* |uv Jacobian| below which dpdu is left undefined */
+
+struct embree_scene {
+    RTCDevice device;
+    RTCScene scene;
+    const struct scene *sc; /* borrowed */
+    struct vec3 center;     /* bounding sphere of the geometry */
+    float radius;
+    float offset_floor;        /* EMBREE_RAY_OFFSET_SCENE_FRAC·radius */
+    atomic_int error;          /* first enum RTCError reported by the callback */
+    char message[MCS_ERR_LEN]; /* its text (written once, before `error` is set) */
+};
+
+/* ---- device and error callback ------------------------------------------------------------ */
+
+static void embree_error_callback(void *user, enum RTCError code, const char *str)
+{
+    struct embree_scene *es = user;
+    int expected = RTC_ERROR_NONE;
+    if (atomic_load(&es->error) == RTC_ERROR_NONE)
+        snprintf(es->message, sizeof es->message, "Embree error %d: %s", (int)code,
+                 str ? str : "(no message)");
+    atomic_compare_exchange_strong(&es->error, &expected, (int)code);
+    mcs_log_error("Embree error %d: %s", (int)code, str ? str : "(no message)");
+}
+
+void embree_thread_init(void)
+{
+    _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+    _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+}
+
+/* ---- user geometry: spheres whose transform is not a similarity -------------------------- */
+
+static void embree_sphere_bounds(const struct RTCBoundsFunctionArguments *args)
+{
+    const struct scene_sphere *sp = args->geometryUserPtr;
+    /* Bound the transformed unit cube corners: a box that contains the ellipsoid. */
+    float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (int c = 0; c < 8; c++) {
+        struct vec3 q = v3(c & 1 ? sp->radius : -sp->radius, c & 2 ? sp->radius : -sp->radius,
+                           c & 4 ? sp->radius : -sp->radius);
+        struct vec3 w = m4_point(&sp->object_to_world, q);
+        float a[3] = {w.x, w.y, w.z};
+        for (int k = 0; k < 3; k++) {
+            lo[k] = fminf(lo[k], a[k]);
+            hi[k] = fmaxf(hi[k], a[k]);
+        }
+    }
+    struct RTCBounds *b = args->bounds_o;
+    b->lower_x = lo[0];
+    b->lower_y = lo[1];
+    b->lower_z = lo[2];
+    b->upper_x = hi[0];
+    b->upper_y = hi[1];
+    b->upper_z = hi[2];
+}
+
+/* Nearest root of |o + t·d|² = r² in (tnear, tfar), in object space and double; false if none. */
+static bool embree_sphere_root(const struct scene_sphere *sp, const float org[3],
+                               const float dir[3], float tnear, float tfar, double *t_out)
+{
+    const struct mat4 *m = &sp->world_to_object;
+    double o[3], d[3];
+    for (int i = 0; i < 3; i++) {
+        o[i] = m->m[i][0] * org[0] + m->m[i][1] * org[1] + m->m[i][2] * org[2] + m->m[i][3];
+        d[i] = m->m[i][0] * dir[0] + m->m[i][1] * dir[1] + m->m[i][2] * dir[2];
+    }
+    double a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    double b = 2.0 * (o[0] * d[0] + o[1] * d[1] + o[2] * d[2]);
+    double c = o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - (double)sp->radius * sp->radius;
+    double disc = b * b - 4.0 * a * c;
+    if (!(a > 0.0) || disc < 0.0)
+        return false;
+    /* Numerically stable pair of roots (no cancellation in either) */
+    double q = b < 0.0 ? -0.5 * (b - sqrt(disc)) : -0.5 * (b + sqrt(disc));
+    double t0 = q / a, t1 = q != 0.0 ? c / q : t0;
+    if (t0 > t1) {
+        double tmp = t0;
+        t0 = t1;
+        t1 = tmp;
+    }
+    if (t0 > tnear && t0 < tfar)
+        *t_out = t0;
+    else if (t1 > tnear && t1 < tfar)
+        *t_out = t1;
+    else
+        return false;
+    return true;
+}
+
+/*
+ * RTCRayHitN / RTCRayN are structure-of-arrays blocks of N lanes; the C API has no accessors
+ * (they are C++ only), so index them by the documented field order (rtcore_ray.h).
+ */
+enum embree_ray_field {
+    EMBREE_RAY_ORG = 0, /* org_x, org_y, org_z */
+    EMBREE_RAY_TNEAR = 3,
+    EMBREE_RAY_DIR = 4, /* dir_x, dir_y, dir_z */
+    EMBREE_RAY_TFAR = 8,
+    EMBREE_RAY_FIELDS = 12, /* the hit block starts here */
+    EMBREE_HIT_NG = 0,      /* Ng_x, Ng_y, Ng_z */
+    EMBREE_HIT_U = 3,
+    EMBREE_HIT_V = 4,
+    EMBREE_HIT_PRIM = 5,
+    EMBREE_HIT_GEOM = 6,
+    EMBREE_HIT_INST = 7,
+};
+
+/* Root of lane i of an N-wide ray block (valid lanes only); false when it misses. */
+static bool embree_lane_root(const struct scene_sphere *sp, const int *valid, float *ray,
+                             unsigned n, unsigned i, double *t)
+{
+    if (valid[i] != -1)
+        return false;
+    float org[3], dir[3];
+    for (int k = 0; k < 3; k++) {
+        org[k] = ray[(EMBREE_RAY_ORG + k) * n + i];
+        dir[k] = ray[(EMBREE_RAY_DIR + k) * n + i];
+    }
+    return embree_sphere_root(sp, org, dir, ray[EMBREE_RAY_TNEAR * n + i],
+                              ray[EMBREE_RAY_TFAR * n + i], t);
+}
+
+static void embree_sphere_intersect(const struct RTCIntersectFunctionNArguments *args)
+{
+    float *ray = (float *)args->rayhit;
+    unsigned n = args->N;
+    float *hit = ray + EMBREE_RAY_FIELDS * n;
+    unsigned *uh = (unsigned *)hit;
+    for (unsigned i = 0; i < n; i++) {
+        double t;
+        if (!embree_lane_root(args->geometryUserPtr, args->valid, ray, n, i, &t))
+            continue;
+        ray[EMBREE_RAY_TFAR * n + i] = (float)t;
+        /* Ng is recomputed in embree_surface_sphere; any non-zero value will do here. */
+        hit[EMBREE_HIT_NG * n + i] = 0.0f;
+        hit[(EMBREE_HIT_NG + 1) * n + i] = 0.0f;
+        hit[(EMBREE_HIT_NG + 2) * n + i] = 1.0f;
+        hit[EMBREE_HIT_U * n + i] = 0.0f;
+        hit[EMBREE_HIT_V * n + i] = 0.0f;
+        uh[EMBREE_HIT_PRIM * n + i] = args->primID;
+        uh[EMBREE_HIT_GEOM * n + i] = args->geomID;
+        uh[EMBREE_HIT_INST * n + i] = args->context->instID[0];
+    }
+}
+
+static void embree_sphere_occluded(const struct RTCOccludedFunctionNArguments *args)
+{
+    float *ray = (float *)args->ray;
+    unsigned n = args->N;
+    for (unsigned i = 0; i < n; i++) {
+        double t;
+        if (embree_lane_root(args->geometryUserPtr, args->valid, ray, n, i, &t))
+            ray[EMBREE_RAY_TFAR * n + i] = -INFINITY; /* Embree's "occluded" marker */
+    }
+}
+
+/* ---- geometry ---------------------------------------------------------------------------- */
+
+static void embree_add_mesh(struct embree_scene *es, const struct scene_mesh *m, unsigned id)
+{
+    RTCGeometry g = rtcNewGeometry(es->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    /* The loader pads positions by one element, so Embree's 16-byte vertex reads stay inside. */
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, m->positions, 0,
+                               sizeof(struct vec3), m->num_vertices);
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m->indices, 0,
+                               3 * sizeof(uint32_t), m->num_triangles);
+    rtcCommitGeometry(g);
+    rtcAttachGeometryByID(es->scene, g, id);
+    rtcReleaseGeometry(g);
+}
+
+static void embree_add_sphere(struct embree_scene *es, const struct scene_sphere *sp, unsigned id)
+{
+    RTCGeometry g;
+    if (sp->uniform) {
+        g = rtcNewGeometry(es->device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+        float *v = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4,
+                                           EMBREE_SPHERE_FLOATS * sizeof(float), 1);
+        if (v) {
+            v[0] = sp->center.x;
+            v[1] = sp->center.y;
+            v[2] = sp->center.z;
+            v[3] = sp->world_radius;
+        }
+    } else {
+        g = rtcNewGeometry(es->device, RTC_GEOMETRY_TYPE_USER);
+        rtcSetGeometryUserPrimitiveCount(g, 1);
+        rtcSetGeometryUserData(g, (void *)sp);
+        rtcSetGeometryBoundsFunction(g, embree_sphere_bounds, NULL);
+        rtcSetGeometryIntersectFunction(g, embree_sphere_intersect);
+        rtcSetGeometryOccludedFunction(g, embree_sphere_occluded);
+    }
+    rtcCommitGeometry(g);
+    rtcAttachGeometryByID(es->scene, g, id);
+    rtcReleaseGeometry(g);
+}
+
+static bool embree_failed(struct embree_scene *es, char err[MCS_ERR_LEN])
+{
+    if (atomic_load(&es->error) == RTC_ERROR_NONE)
+        return false;
+    if (err)
+        snprintf(err, MCS_ERR_LEN, "%s", es->message);
+    return true;
+}
+
+mcs_result embree_scene_create(const struct scene *sc, uint32_t threads, struct embree_scene **out,
+                               char err[MCS_ERR_LEN])
+{
+    if (!out)
+        return MCS_ERR_INVALID_ARGUMENT;
+    *out = NULL;
+    if (!sc)
+        return MCS_ERR_INVALID_ARGUMENT;
+    struct embree_scene *es = calloc(1, sizeof *es);
+    if (!es)
+        return MCS_ERR_OUT_OF_MEMORY;
+    atomic_init(&es->error, RTC_ERROR_NONE);
+    es->sc = sc;
+
+    char config[EMBREE_CONFIG_MAX] = "";
+    if (threads > 0)
+        snprintf(config, sizeof config, "threads=%u", (unsigned)threads);
+    es->device = rtcNewDevice(config);
+    if (!es->device) {
+        if (err)
+            snprintf(err, MCS_ERR_LEN, "rtcNewDevice failed (Embree error %d)",
+                     (int)rtcGetDeviceError(NULL));
+        free(es);
+        return MCS_ERR_EMBREE;
+    }
+    rtcSetDeviceErrorFunction(es->device, embree_error_callback, es);
+
+    es->scene = rtcNewScene(es->device);
+    if (es->scene) {
+        /* A static scene traced millions of times: spend build time on a better BVH. */
+        rtcSetSceneBuildQuality(es->scene, RTC_BUILD_QUALITY_HIGH);
+        for (uint32_t i = 0; i < sc->num_meshes; i++)
+            if (sc->meshes[i].num_triangles > 0)
+                embree_add_mesh(es, &sc->meshes[i], i);
+        for (uint32_t j = 0; j < sc->num_spheres; j++)
+            embree_add_sphere(es, &sc->spheres[j], sc->num_meshes + j);
+        rtcCommitScene(es->scene);
+    }
+    if (!es->scene || embree_failed(es, err)) {
+        embree_scene_destroy(&es);
+        return MCS_ERR_EMBREE;
+    }
+
+    struct RTCBounds b;
+    rtcGetSceneBounds(es->scene, &b);
+    if (b.lower_x <= b.upper_x) {
+        es->center = v3(0.5f * (b.lower_x + b.upper_x), 0.5f * (b.lower_y + b.upper_y),
+                        0.5f * (b.lower_z + b.upper_z));
+        es->radius = 0.5f * v3_length(v3(b.upper_x - b.lower_x, b.upper_y - b.lower_y,
+                                         b.upper_z - b.lower_z));
+    }
+    es->offset_floor = EMBREE_RAY_OFFSET_SCENE_FRAC * es->radius;
+    *out = es;
+    return MCS_OK;
+}
+
+void embree_scene_destroy(struct embree_scene **es)
+{
+    if (!es || !*es)
+        return;
+    if ((*es)->scene)
+        rtcReleaseScene((*es)->scene);
+    if ((*es)->device)
+        rtcReleaseDevice((*es)->device);
+    free(*es);
+    *es = NULL;
+}
+
+void embree_scene_bounds(const struct embree_scene *es, struct vec3 *center, float *radius)
+{
+    *center = es->center;
+    *radius = es->radius;
+}
+
+/* ---- surfaces ------------------------------------------------------------------------------ */
+
+static float embree_offset(const struct embree_scene *es, struct vec3 p)
+{
+    float m = fmaxf(fabsf(p.x), fmaxf(fabsf(p.y), fabsf(p.z)));
+    return EMBREE_RAY_OFFSET_REL * fmaxf(m, es->offset_floor);
+}
+
+void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1, float b2,
+                             struct embree_surface *s)
+{
+    const uint32_t *idx = m->indices + 3 * (size_t)prim;
+    struct vec3 p0 = m->positions[idx[0]], p1 = m->positions[idx[1]], p2 = m->positions[idx[2]];
+    float b0 = 1.0f - b1 - b2;
+    s->p = v3_add(v3_add(v3_scale(p0, b0), v3_scale(p1, b1)), v3_scale(p2, b2));
+    struct vec3 dp02 = v3_sub(p0, p2), dp12 = v3_sub(p1, p2);
+    s->ng = v3_normalize(v3_cross(dp02, dp12));
+
+    struct vec2 t0 = {0, 0}, t1 = {1, 0}, t2 = {1, 1}; /* pbrt-v3's default triangle uvs */
+    if (m->uvs) {
+        t0 = m->uvs[idx[0]];
+        t1 = m->uvs[idx[1]];
+        t2 = m->uvs[idx[2]];
+    }
+    s->uv.x = b0 * t0.x + b1 * t1.x + b2 * t2.x;
+    s->uv.y = b0 * t0.y + b1 * t1.y + b2 * t2.y;
+    float du02 = t0.x - t2.x, dv02 = t0.y - t2.y, du12 = t1.x - t2.x, dv12 = t1.y - t2.y;
+    float det = du02 * dv12 - dv02 * du12;
+    s->dpdu = fabsf(det) < EMBREE_UV_DET_MIN
+                  ? v3(0, 0, 0)
+                  : v3_scale(v3_sub(v3_scale(dp02, dv12), v3_scale(dp12, dv02)), 1.0f / det);
+
+    if (m->normals) {
+        struct vec3 n0 = m->normals[idx[0]], n1 = m->normals[idx[1]], n2 = m->normals[idx[2]];
+        struct vec3 ns = v3_add(v3_add(v3_scale(n0, b0), v3_scale(n1, b1)), v3_scale(n2, b2));
+        ns = v3_normalize(ns);
+        if (v3_is_black(ns))
+            ns = s->ng;
+        s->ng = v3_face_forward(s->ng, ns);
+        s->ns = ns;
+    } else {
+        if (m->flip_normal)
+            s->ng = v3_neg(s->ng);
+        s->ns = s->ng;
+    }
+    s->material = m->material;
+    s->emission = &m->emission;
+}
+
+static void embree_surface_sphere(const struct scene_sphere *sp, struct vec3 org, struct vec3 dir,
+                                  float t, struct embree_surface *s)
+{
+    struct vec3 pw = v3_add(org, v3_scale(dir, t));
+    struct vec3 po = m4_point(&sp->world_to_object, pw);
+    float len = v3_length(po);
+    /* Reproject onto the surface: the hit distance carries the intersection's rounding. */
+    po = len > 0.0f ? v3_scale(po, sp->radius / len) : v3(0, 0, sp->radius);
+    s->p = m4_point(&sp->object_to_world, po);
+    struct vec3 n = v3_normalize(m4_normal(&sp->world_to_object, po));
+    s->ng = sp->reverse_orientation ? v3_neg(n) : n;
+    s->ns = s->ng;
+    float phi = atan2f(po.y, po.x);
+    if (phi < 0.0f)
+        phi += (float)(2.0 * VM_PI);
+    float cos_theta = fminf(1.0f, fmaxf(-1.0f, po.z / sp->radius));
+    s->uv.x = phi * (float)VM_INV_2PI;
+    s->uv.y = 1.0f - acosf(cos_theta) * (float)VM_INV_PI;
+    s->dpdu = m4_vector(&sp->object_to_world,
+                        v3((float)(-2.0 * VM_PI) * po.y, (float)(2.0 * VM_PI) * po.x, 0.0f));
+    s->material = sp->material;
+    s->emission = &sp->emission;
+}
+
+/* ---- tracing ------------------------------------------------------------------------------- */
+
+static void embree_ray_init(struct RTCRay *r, struct vec3 org, struct vec3 dir, float tmax)
+{
+    r->org_x = org.x;
+    r->org_y = org.y;
+    r->org_z = org.z;
+    r->tnear = 0.0f;
+    r->dir_x = dir.x;
+    r->dir_y = dir.y;
+    r->dir_z = dir.z;
+    r->time = 0.0f;
+    r->tfar = tmax;
+    r->mask = EMBREE_MASK_ALL;
+    r->id = 0;
+    r->flags = 0;
+}
+
+bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                            float tmax, bool coherent, struct embree_surface *s)
+{
+    struct RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags =
+        coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    struct RTCRayHit rh;
+    embree_ray_init(&rh.ray, org, dir, tmax);
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(es->scene, &ctx, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
+        return false;
+
+    const struct scene *sc = es->sc;
+    uint32_t geom = rh.hit.geomID;
+    if (geom < sc->num_meshes)
+        embree_surface_triangle(&sc->meshes[geom], rh.hit.primID, rh.hit.u, rh.hit.v, s);
+    else
+        embree_surface_sphere(&sc->spheres[geom - sc->num_meshes], org, dir, rh.ray.tfar, s);
+    s->t = rh.ray.tfar;
+    s->geom = geom;
+    s->prim = rh.hit.primID;
+    s->offset = embree_offset(es, s->p);
+    return true;
+}
+
+bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                           float tmax)
+{
+    struct RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    struct RTCRay r;
+    embree_ray_init(&r, org, dir, tmax);
+    rtcOccluded1(es->scene, &ctx, &r);
+    return r.tfar < 0.0f;
+}

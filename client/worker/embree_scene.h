@@ -1,0 +1,101 @@
+/*
+ * embree_scene: the Embree 3 acceleration structure of a loaded scene, and what a hit means.
+ *
+ * One RTCDevice and one RTCScene per job. Geometry IDs are fixed so a hit maps back to the
+ * scene without a lookup table: mesh i is geometry i (RTC_GEOMETRY_TYPE_TRIANGLE sharing the
+ * scene's vertex and index arrays), sphere j is geometry num_meshes + j (an Embree
+ * RTC_GEOMETRY_TYPE_SPHERE_POINT when its transform is a similarity, else a user geometry that
+ * intersects in object space). Embree's error callback is installed right after rtcNewDevice;
+ * any error it reports fails the build with MCS_ERR_EMBREE.
+ *
+ * After embree_scene_create the structure is read-only: rays may be traced from any number of
+ * threads. The scene passed in is borrowed and must outlive the embree_scene. Render threads
+ * must enable FTZ/DAZ themselves (embree_thread_init) — Embree warns of a severe slowdown
+ * otherwise.
+ */
+#ifndef MCS_WORKER_EMBREE_SCENE_H
+#define MCS_WORKER_EMBREE_SCENE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "mcs_result.h"
+#include "scene.h"
+#include "vecmath.h"
+
+/*
+ * Ray origins are pushed off the surface along the geometric normal by this fraction of the
+ * hit point's largest absolute coordinate, or of EMBREE_RAY_OFFSET_SCENE_FRAC times the scene's
+ * bounding radius when that is larger (points near the origin still carry the rounding of
+ * vertices far from it). It covers the float rounding of the barycentric interpolation
+ * (≈ 7 ulp = 4e-7 relative) with a wide margin and stays far below the feature sizes of the
+ * scenes (a 1 km scene gets ~1 cm).
+ */
+#define EMBREE_RAY_OFFSET_REL        1e-5f
+#define EMBREE_RAY_OFFSET_SCENE_FRAC 0.1f
+/* Shadow rays stop this fraction short of the light sample so they do not hit the emitter. */
+#define EMBREE_SHADOW_SHORTEN 1e-4f
+
+/** A surface point hit by a ray, in world space. */
+struct embree_surface {
+    struct vec3 p;     /* hit point */
+    struct vec3 ng;    /* unit geometric normal, pbrt-v3 orientation (scene.h header) */
+    struct vec3 ns;    /* unit shading normal (interpolated N, else ng) */
+    struct vec3 dpdu;  /* tangent along u (not unit; may be zero: then any tangent will do) */
+    struct vec2 uv;    /* surface parameterisation (scene.h header) */
+    float t;           /* ray distance to the hit */
+    float offset;      /* distance to push spawned rays off the surface */
+    uint32_t geom;     /* geometry ID: mesh index, or num_meshes + sphere index */
+    uint32_t prim;     /* triangle index within the mesh (0 for spheres) */
+    uint32_t material; /* index into scene->materials */
+    const struct scene_emission *emission; /* the shape's emission (emission->present may be
+                                              false), borrowed from the scene */
+};
+
+struct embree_scene; /* opaque */
+
+/**
+ * Build the Embree scene for `sc` (borrowed; must outlive the result). `threads` caps Embree's
+ * own build threads (0 = Embree's default). On success *out is the caller's
+ * (embree_scene_destroy). Errors: MCS_ERR_EMBREE (device or build failure, message in err),
+ * MCS_ERR_OUT_OF_MEMORY, MCS_ERR_INVALID_ARGUMENT.
+ */
+mcs_result embree_scene_create(const struct scene *sc, uint32_t threads, struct embree_scene **out,
+                               char err[MCS_ERR_LEN]);
+
+/** Release everything and set *es to NULL; NULL and *es == NULL are no-ops. */
+void embree_scene_destroy(struct embree_scene **es);
+
+/** Enable flush-to-zero and denormals-are-zero on the calling thread (each render thread). */
+void embree_thread_init(void);
+
+/**
+ * Closest hit of the ray org + t·dir, t in (0, tmax] (dir need not be unit; t is in its units).
+ * On a hit fills *s and returns true. `coherent` hints a camera ray. Thread-safe.
+ */
+bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                            float tmax, bool coherent, struct embree_surface *s);
+
+/** True when anything blocks org + t·dir for t in (0, tmax). Thread-safe. */
+bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                           float tmax);
+
+/** Origin for a ray leaving surface s towards w: p pushed by s->offset to w's side of ng. */
+static inline struct vec3 embree_spawn_origin(const struct embree_surface *s, struct vec3 w)
+{
+    float side = v3_dot(w, s->ng) >= 0.0f ? s->offset : -s->offset;
+    return v3_add(s->p, v3_scale(s->ng, side));
+}
+
+/**
+ * Surface of triangle `prim` of mesh m at barycentrics (b1, b2) (point = b0·p0 + b1·p1 + b2·p2):
+ * p, ng, ns, uv, dpdu, material and emission (t, offset, geom, prim are left to the caller).
+ * Shared with light sampling so emitters and hits agree on the normal's orientation.
+ */
+void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1, float b2,
+                             struct embree_surface *s);
+
+/** World-space bounding sphere of all geometry (centre, radius ≥ 0; radius 0 when empty). */
+void embree_scene_bounds(const struct embree_scene *es, struct vec3 *center, float *radius);
+
+#endif

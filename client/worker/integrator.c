@@ -1,0 +1,246 @@
+/*
+ * integrator: path tracing with next-event estimation and MIS (see integrator.h).
+ *
+ * Divisions: the shading frame; next-event estimation; emission found by BSDF-sampled rays
+ * (area emitters and the environment), MIS-weighted; the path loop.
+ */
+#include "integrator.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "material_eval.h"
+
+/* A tangent shorter than this fraction of dpdu after projection is mostly rounding. */
+#define INTEGRATOR_TANGENT_MIN_FRAC 1e-3f
+
+/** Orthonormal shading frame: z = shading normal, x along dpdu where it is defined. */
+struct integrator_frame {
+    struct vec3 s, t, n;
+};
+
+static void integrator_frame_init(struct integrator_frame *f, const struct embree_surface *surf)
+{
+    f->n = surf->ns;
+    struct vec3 s = v3_sub(surf->dpdu, v3_scale(f->n, v3_dot(f->n, surf->dpdu)));
+    float len = v3_length(s);
+    if (len > 0.0f && len > INTEGRATOR_TANGENT_MIN_FRAC * v3_length(surf->dpdu)) {
+        f->s = v3_scale(s, 1.0f / len);
+        f->t = v3_cross(f->n, f->s);
+    } else {
+        v3_basis(f->n, &f->s, &f->t);
+    }
+}
+
+static struct vec3 integrator_to_local(const struct integrator_frame *f, struct vec3 v)
+{
+    return v3(v3_dot(v, f->s), v3_dot(v, f->t), v3_dot(v, f->n));
+}
+
+static struct vec3 integrator_to_world(const struct integrator_frame *f, struct vec3 v)
+{
+    return v3_add(v3_add(v3_scale(f->s, v.x), v3_scale(f->t, v.y)), v3_scale(f->n, v.z));
+}
+
+/*
+ * The shading frame must not let light through the geometry: a pair (wo, wi) is used only when
+ * the shading normal and the geometric normal agree on whether it reflects or transmits
+ * (pbrt-v3 decides by the geometric normal; this rejects the rare disagreeing pairs).
+ */
+static bool integrator_sides_agree(struct vec3 ng, struct vec3 wo, struct vec3 wi, struct vec3 wo_l,
+                                   struct vec3 wi_l)
+{
+    bool geo_reflect = v3_dot(wo, ng) * v3_dot(wi, ng) > 0.0f;
+    bool shade_reflect = wo_l.z * wi_l.z > 0.0f;
+    return geo_reflect == shade_reflect;
+}
+
+/** Per-path state carried from one vertex to the next. */
+struct integrator_path {
+    struct vec3 L;      /* radiance gathered so far */
+    struct vec3 beta;   /* throughput */
+    float eta_scale;    /* product of eta² over transmissions (Russian roulette) */
+    bool specular;      /* the last bounce was a delta lobe (or the camera) */
+    float bsdf_pdf;     /* solid-angle pdf of the last BSDF sample */
+    struct vec3 prev_p; /* the last shading point */
+};
+
+static uint32_t integrator_dim(uint32_t bounce, uint32_t offset)
+{
+    return INTEGRATOR_DIM_BOUNCE0 + bounce * INTEGRATOR_DIMS_PER_BOUNCE + offset;
+}
+
+/* ---- next-event estimation ------------------------------------------------------------------ */
+
+static void integrator_nee(const struct integrator *it, const struct embree_surface *s,
+                           const struct integrator_frame *fr, const struct bsdf *b, struct vec3 wo,
+                           struct vec3 wo_l, uint32_t bounce, struct rng_stream *rng,
+                           struct integrator_path *path, struct integrator_counters *cnt)
+{
+    float pmf;
+    uint32_t li = lights_pick(
+        it->lights, rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_PICK)), &pmf);
+    if (li == LIGHTS_NONE || !(pmf > 0.0f))
+        return;
+    float u[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U)),
+                  rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U + 1))};
+    struct lights_sample ls;
+    if (!lights_sample(it->lights, li, s->p, u, &ls))
+        return;
+    struct vec3 wi_l = integrator_to_local(fr, ls.wi);
+    if (!integrator_sides_agree(s->ng, wo, ls.wi, wo_l, wi_l))
+        return;
+    struct vec3 f = v3_scale(bsdf_eval(b, wo_l, wi_l), fabsf(wi_l.z));
+    if (v3_is_black(f))
+        return;
+    float weight = 1.0f;
+    if (!ls.delta)
+        weight = sample_power_heuristic(1.0f, pmf * ls.pdf, 1.0f, bsdf_pdf(b, wo_l, wi_l));
+    struct vec3 org = embree_spawn_origin(s, ls.wi);
+    float tmax = isinf(ls.dist) ? INFINITY : ls.dist * (1.0f - EMBREE_SHADOW_SHORTEN);
+    cnt->shadow_rays++;
+    if (embree_scene_occluded(it->es, org, ls.wi, tmax))
+        return;
+    struct vec3 c = v3_scale(v3_mul(f, ls.Li), weight / (pmf * ls.pdf));
+    path->L = v3_add(path->L, v3_mul(path->beta, c));
+}
+
+/* ---- emission found along the path ---------------------------------------------------------- */
+
+static void integrator_add_emitted(const struct integrator *it, const struct embree_surface *s,
+                                   struct vec3 dir, struct integrator_path *path)
+{
+    struct vec3 Le = lights_area_radiance(s, v3_neg(dir));
+    if (v3_is_black(Le))
+        return;
+    float weight = 1.0f;
+    if (!path->specular) {
+        uint32_t li = lights_of_surface(it->lights, s);
+        float light_pdf = li == LIGHTS_NONE
+                              ? 0.0f
+                              : lights_pmf(it->lights, li) *
+                                    lights_area_pdf(it->lights, li, path->prev_p, s, dir);
+        weight = sample_power_heuristic(1.0f, path->bsdf_pdf, 1.0f, light_pdf);
+    }
+    path->L = v3_add(path->L, v3_scale(v3_mul(path->beta, Le), weight));
+}
+
+static void integrator_add_env(const struct integrator *it, struct vec3 dir,
+                               struct integrator_path *path)
+{
+    const struct lights *L = it->lights;
+    for (uint32_t k = 0; k < L->num_env; k++) {
+        struct vec3 Le = lights_env_radiance(L, k, dir);
+        if (v3_is_black(Le))
+            continue;
+        float weight = 1.0f;
+        if (!path->specular) {
+            float light_pdf = lights_pmf(L, L->env_light[k]) * lights_env_pdf(L, k, dir);
+            weight = sample_power_heuristic(1.0f, path->bsdf_pdf, 1.0f, light_pdf);
+        }
+        path->L = v3_add(path->L, v3_scale(v3_mul(path->beta, Le), weight));
+    }
+}
+
+/* ---- the path loop -------------------------------------------------------------------------- */
+
+static void integrator_features(const struct bsdf *b, const struct embree_surface *s,
+                                struct vec3 wo_l, uint32_t features, struct mcs_sample *out)
+{
+    if (features & MCS_FEATURE_ALBEDO) {
+        struct vec3 a = bsdf_albedo(b, wo_l);
+        out->albedo[0] = a.x;
+        out->albedo[1] = a.y;
+        out->albedo[2] = a.z;
+    }
+    out->normal[0] = s->ns.x;
+    out->normal[1] = s->ns.y;
+    out->normal[2] = s->ns.z;
+    out->depth = s->t;
+}
+
+/* Sample the BSDF and update the path; false when the path ends. */
+static bool integrator_scatter(const struct integrator_frame *fr, const struct embree_surface *s,
+                               const struct bsdf *b, struct vec3 wo, struct vec3 wo_l,
+                               uint32_t bounce, struct rng_stream *rng,
+                               struct integrator_path *path, struct vec3 *dir)
+{
+    float u1 = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_LOBE));
+    float u2[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U)),
+                   rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U + 1))};
+    struct bsdf_sample bs;
+    if (!bsdf_sample(b, wo_l, u1, u2, &bs) || !(bs.pdf > 0.0f))
+        return false;
+    struct vec3 wi = integrator_to_world(fr, bs.wi);
+    bool specular = (bs.flags & BSDF_SPECULAR) != 0;
+    if (!specular && !integrator_sides_agree(s->ng, wo, wi, wo_l, bs.wi))
+        return false;
+    path->beta = v3_mul(path->beta, v3_scale(bs.f, fabsf(bs.wi.z) / bs.pdf));
+    if (bs.flags & BSDF_TRANSMISSION)
+        path->eta_scale *= bs.eta * bs.eta;
+    path->specular = specular;
+    path->bsdf_pdf = bs.pdf;
+    path->prev_p = s->p;
+    *dir = wi;
+    return !v3_is_black(path->beta);
+}
+
+/* Russian roulette at vertex `bounce`; false when the path is terminated. */
+static bool integrator_roulette(uint32_t bounce, struct rng_stream *rng,
+                                struct integrator_path *path)
+{
+    if (bounce <= INTEGRATOR_RR_MIN_BOUNCE)
+        return true;
+    float m = v3_max_component(v3_scale(path->beta, path->eta_scale));
+    if (!(m < INTEGRATOR_RR_THRESHOLD))
+        return true;
+    float q = fmaxf(INTEGRATOR_RR_Q_MIN, 1.0f - m);
+    if (rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_RR)) < q)
+        return false;
+    path->beta = v3_scale(path->beta, 1.0f / (1.0f - q));
+    return true;
+}
+
+void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3 dir,
+                       struct rng_stream *rng, struct mcs_sample *out,
+                       struct integrator_counters *cnt)
+{
+    struct integrator_path path = {
+        .L = v3(0, 0, 0), .beta = v3(1, 1, 1), .eta_scale = 1.0f, .specular = true};
+    memset(out->albedo, 0, sizeof out->albedo);
+    memset(out->normal, 0, sizeof out->normal);
+    out->depth = 0.0f;
+
+    for (uint32_t bounce = 0;; bounce++) {
+        struct embree_surface s;
+        cnt->rays++;
+        if (!embree_scene_intersect(it->es, org, dir, INFINITY, bounce == 0, &s)) {
+            integrator_add_env(it, dir, &path);
+            break;
+        }
+        integrator_add_emitted(it, &s, dir, &path);
+        if (bounce >= it->maxdepth && bounce > 0)
+            break;
+
+        struct bsdf b;
+        material_eval(it->sc, s.material, s.uv, &b);
+        struct integrator_frame fr;
+        integrator_frame_init(&fr, &s);
+        struct vec3 wo = v3_neg(dir), wo_l = integrator_to_local(&fr, wo);
+        if (bounce == 0)
+            integrator_features(&b, &s, wo_l, it->features, out);
+        if (bounce >= it->maxdepth || b.nlobes == 0)
+            break;
+
+        if (!bsdf_is_delta(&b))
+            integrator_nee(it, &s, &fr, &b, wo, wo_l, bounce, rng, &path, cnt);
+        if (!integrator_scatter(&fr, &s, &b, wo, wo_l, bounce, rng, &path, &dir))
+            break;
+        if (!integrator_roulette(bounce, rng, &path))
+            break;
+        org = embree_spawn_origin(&s, dir);
+    }
+    out->rgb[0] = path.L.x;
+    out->rgb[1] = path.L.y;
+    out->rgb[2] = path.L.z;
+}

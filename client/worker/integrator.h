@@ -1,0 +1,76 @@
+/*
+ * integrator: the unidirectional path tracer (pbrt-v3 PathIntegrator's estimator).
+ *
+ * At every vertex: emission seen along the path (full weight after a camera or specular
+ * bounce, else MIS-weighted against light sampling with the power heuristic), next-event
+ * estimation of one light chosen by lights_pick (MIS-weighted against BSDF sampling; delta
+ * lights by NEE alone), then a BSDF sample continues the path. pbrt-v3 traces a separate ray
+ * for the BSDF half of its direct-lighting MIS; here the continuation ray serves as that ray,
+ * which gives the same estimator with one ray fewer per vertex.
+ *
+ * Depth: vertex b (b = 0 is the camera ray's hit) adds emission, and stops when b ≥ maxdepth,
+ * so maxdepth counts bounces as pbrt-v3 does (maxdepth 1 = direct lighting).
+ * Russian roulette (ALGORITHM.md §10.1, pbrt-v3): at vertices b > INTEGRATOR_RR_MIN_BOUNCE,
+ * when m = maxcomp(β·etaScale) < INTEGRATOR_RR_THRESHOLD, continue with probability
+ * 1 − q, q = max(INTEGRATOR_RR_Q_MIN, 1 − m), and divide β by 1 − q.
+ *
+ * G-buffers (ALGORITHM.md §3.1): at the first hit (every material of the subset has a BSDF):
+ * albedo = bsdf_albedo(wo), the raw shading normal, the hit distance; 0 on a miss.
+ *
+ * Random numbers: dimension INTEGRATOR_DIM_BOUNCE0 + b·INTEGRATOR_DIMS_PER_BOUNCE + offset of
+ * the sample's stream (rng.h), so every decision of vertex b has a fixed dimension whatever
+ * happened before (two Philox blocks per vertex).
+ */
+#ifndef MCS_WORKER_INTEGRATOR_H
+#define MCS_WORKER_INTEGRATOR_H
+
+#include <stdint.h>
+
+#include "embree_scene.h"
+#include "lights.h"
+#include "mcs_stats.h"
+#include "rng.h"
+#include "scene.h"
+
+#define INTEGRATOR_RR_MIN_BOUNCE 3     /* roulette only at vertices after this one */
+#define INTEGRATOR_RR_THRESHOLD  1.0f  /* pbrt-v3 rrThreshold */
+#define INTEGRATOR_RR_Q_MIN      0.05f /* smallest termination probability */
+
+/* Random dimensions: the camera's in block 0, then two blocks per vertex. */
+enum integrator_dim {
+    INTEGRATOR_DIM_PIXEL_X = 0, /* jitter inside the pixel */
+    INTEGRATOR_DIM_PIXEL_Y = 1,
+    INTEGRATOR_DIM_BOUNCE0 = 4,    /* first dimension of vertex 0 */
+    INTEGRATOR_DIM_LIGHT_PICK = 0, /* offsets within a vertex: */
+    INTEGRATOR_DIM_LIGHT_U = 1,    /* 1, 2 */
+    INTEGRATOR_DIM_BSDF_LOBE = 3,
+    INTEGRATOR_DIM_BSDF_U = 4, /* 4, 5 */
+    INTEGRATOR_DIM_RR = 6,
+    INTEGRATOR_DIMS_PER_BOUNCE = 8,
+};
+
+/** What a path tracer needs; all borrowed, read-only, shared by the render threads. */
+struct integrator {
+    const struct scene *sc;
+    const struct embree_scene *es;
+    const struct lights *lights;
+    uint32_t maxdepth; /* bounces (scene Integrator "maxdepth" or --maxdepth) */
+    uint32_t features; /* enum mcs_feature mask: which G-buffers to fill */
+};
+
+/** Rays traced, per kind (summed per thread, never shared). */
+struct integrator_counters {
+    uint64_t rays;        /* rtcIntersect1: camera and continuation rays */
+    uint64_t shadow_rays; /* rtcOccluded1: next-event visibility */
+};
+
+/**
+ * Radiance along the camera ray (org, unit dir) into out->rgb and the G-buffer features into
+ * out->albedo/normal/depth (u, v are the caller's). Random numbers from *rng. Thread-safe for
+ * distinct rng and counters.
+ */
+void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3 dir,
+                       struct rng_stream *rng, struct mcs_sample *out,
+                       struct integrator_counters *cnt);
+
+#endif

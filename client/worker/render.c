@@ -1,0 +1,294 @@
+/*
+ * render: the tile renderer and the frame's thread pool (see render.h for the guarantees).
+ *
+ * Divisions: one pixel's samples (camera ray, integrator, film scale, batched statistics
+ * updates so their cost can be measured); a tile; the pool (atomic tile counter, one mutex
+ * held only for a tile's merge and the progress callback).
+ */
+#include "render.h"
+
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+#include <xmmintrin.h>
+
+#define RENDER_NS_PER_S 1000000000ull
+
+static uint64_t render_now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * RENDER_NS_PER_S + (uint64_t)ts.tv_nsec;
+}
+
+uint32_t render_online_cores(void)
+{
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n >= 1 ? (uint32_t)n : 1u;
+}
+
+/* ---- tiles ------------------------------------------------------------------------------- */
+
+/* Render samples [first, first + count) of frame pixel (x, y) into tile pixel (tx, ty). */
+static void render_pixel(const struct render_job *job, uint32_t x, uint32_t y, uint32_t first,
+                         uint32_t count, struct mcs_stats *tile, uint32_t tx, uint32_t ty,
+                         struct render_counters *cnt, struct integrator_counters *ic)
+{
+    struct mcs_sample batch[RENDER_BATCH];
+    uint32_t pixel = y * job->camera.width + x;
+    double scale = job->film_scale;
+    for (uint32_t k0 = 0; k0 < count; k0 += RENDER_BATCH) {
+        uint32_t n = count - k0 < RENDER_BATCH ? count - k0 : RENDER_BATCH;
+        for (uint32_t i = 0; i < n; i++) {
+            struct rng_stream rng;
+            rng_stream_init(&rng, job->seed, pixel, first + k0 + i);
+            float u = rng_float(&rng, INTEGRATOR_DIM_PIXEL_X);
+            float v = rng_float(&rng, INTEGRATOR_DIM_PIXEL_Y);
+            struct vec3 org, dir;
+            camera_ray(&job->camera, (float)x + u, (float)y + v, &org, &dir);
+            struct mcs_sample *s = &batch[i];
+            integrator_sample(&job->integ, org, dir, &rng, s, ic);
+            for (int c = 0; c < MCS_CHANNELS; c++)
+                s->rgb[c] *= scale;
+            s->u = u;
+            s->v = v;
+        }
+        /* The statistics update is timed per batch: two clock reads per RENDER_BATCH samples. */
+        uint64_t t0 = render_now_ns();
+        for (uint32_t i = 0; i < n; i++)
+            mcs_stats_add(tile, tx, ty, &batch[i]);
+        cnt->stats_ns += render_now_ns() - t0;
+    }
+    cnt->samples += count;
+}
+
+mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
+                       const struct render_range *range, struct mcs_stats *tile,
+                       struct render_counters *cnt)
+{
+    if (!job || !range || !tile)
+        return MCS_ERR_INVALID_ARGUMENT;
+    uint32_t w = tile->width, h = tile->height;
+    if (x0 >= job->camera.width || y0 >= job->camera.height || w > job->camera.width - x0 ||
+        h > job->camera.height - y0 || !mcs_layout_contains(&tile->layout, &job->layout) ||
+        !mcs_layout_contains(&job->layout, &tile->layout))
+        return MCS_ERR_INVALID_ARGUMENT;
+    struct render_counters local = {0};
+    struct integrator_counters ic = {0};
+    for (uint32_t ty = 0; ty < h; ty++) {
+        for (uint32_t tx = 0; tx < w; tx++) {
+            size_t i = (size_t)ty * w + tx;
+            uint32_t first = range->first_px ? range->first_px[i] : range->first;
+            uint32_t count = range->count_px ? range->count_px[i] : range->count;
+            if (count > UINT32_MAX - first)
+                return MCS_ERR_INVALID_ARGUMENT;
+            render_pixel(job, x0 + tx, y0 + ty, first, count, tile, tx, ty, &local, &ic);
+        }
+    }
+    if (cnt) {
+        cnt->samples += local.samples;
+        cnt->rays += ic.rays;
+        cnt->shadow_rays += ic.shadow_rays;
+        cnt->stats_ns += local.stats_ns;
+        cnt->tiles++;
+    }
+    return MCS_OK;
+}
+
+/* ---- the pool ------------------------------------------------------------------------------ */
+
+struct render_pool {
+    const struct render_job *job;
+    const struct render_options *opt;
+    struct mcs_stats *frame;
+    uint32_t first, count; /* sample range of every pixel */
+    uint32_t tile;         /* tile side */
+    uint32_t tiles_x, tiles_total;
+    atomic_uint next;     /* next tile to hand out */
+    atomic_int error;     /* first error (MCS_OK while none) */
+    pthread_mutex_t lock; /* guards frame merges, `done` and the progress callback */
+    uint64_t done;        /* tiles merged */
+};
+
+struct render_thread {
+    struct render_pool *pool;
+    struct render_counters cnt; /* this thread's counters */
+    pthread_t id;
+};
+
+static mcs_result render_one_tile(struct render_pool *p, uint32_t t, struct render_counters *cnt)
+{
+    const struct render_job *job = p->job;
+    uint32_t x0 = (t % p->tiles_x) * p->tile, y0 = (t / p->tiles_x) * p->tile;
+    uint32_t w = job->camera.width - x0 < p->tile ? job->camera.width - x0 : p->tile;
+    uint32_t h = job->camera.height - y0 < p->tile ? job->camera.height - y0 : p->tile;
+    struct mcs_stats st;
+    mcs_result r = mcs_stats_init(&st, &job->layout, w, h);
+    if (r != MCS_OK)
+        return r;
+    struct render_range range = {.first = p->first, .count = p->count};
+    r = render_tile(job, x0, y0, &range, &st, cnt);
+    if (r == MCS_OK) {
+        pthread_mutex_lock(&p->lock);
+        r = mcs_stats_merge(p->frame, x0, y0, &st);
+        p->done++;
+        if (p->opt && p->opt->progress)
+            p->opt->progress(p->opt->progress_user, p->done, p->tiles_total);
+        pthread_mutex_unlock(&p->lock);
+    }
+    mcs_stats_fini(&st);
+    return r;
+}
+
+static void *render_worker(void *arg)
+{
+    struct render_thread *th = arg;
+    struct render_pool *p = th->pool;
+    unsigned int csr = _mm_getcsr();
+    embree_thread_init();
+    for (;;) {
+        if (atomic_load(&p->error) != MCS_OK)
+            break;
+        uint32_t t = atomic_fetch_add(&p->next, 1u);
+        if (t >= p->tiles_total)
+            break;
+        mcs_result r = render_one_tile(p, t, &th->cnt);
+        if (r != MCS_OK) {
+            int expected = MCS_OK;
+            atomic_compare_exchange_strong(&p->error, &expected, r);
+        }
+    }
+    _mm_setcsr(csr); /* the calling thread also runs this: give it back its FP mode */
+    return NULL;
+}
+
+static mcs_result render_check(const struct render_job *job, uint32_t first, uint32_t count,
+                               const struct render_options *opt, const struct mcs_stats *frame)
+{
+    if (!job || !frame)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (frame->width != job->camera.width || frame->height != job->camera.height)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (count > UINT32_MAX - first)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (opt && (opt->threads > RENDER_THREADS_MAX || opt->tile_size > RENDER_TILE_MAX))
+        return MCS_ERR_INVALID_ARGUMENT;
+    return MCS_OK;
+}
+
+mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t count,
+                        const struct render_options *opt, struct mcs_stats *frame,
+                        struct render_counters *cnt)
+{
+    mcs_result r = render_check(job, first, count, opt, frame);
+    if (r != MCS_OK)
+        return r;
+    struct render_pool p = {.job = job, .opt = opt, .frame = frame, .first = first, .count = count};
+    p.tile = opt && opt->tile_size ? opt->tile_size : RENDER_TILE_DEFAULT;
+    p.tiles_x = (job->camera.width + p.tile - 1) / p.tile;
+    uint32_t tiles_y = (job->camera.height + p.tile - 1) / p.tile;
+    p.tiles_total = p.tiles_x * tiles_y;
+    atomic_init(&p.next, 0u);
+    atomic_init(&p.error, MCS_OK);
+    if (pthread_mutex_init(&p.lock, NULL) != 0)
+        return MCS_ERR_INTERNAL;
+
+    uint32_t nthreads = opt && opt->threads ? opt->threads : render_online_cores();
+    if (nthreads > p.tiles_total)
+        nthreads = p.tiles_total ? p.tiles_total : 1;
+    struct render_thread *th = calloc(nthreads, sizeof *th);
+    if (!th) {
+        pthread_mutex_destroy(&p.lock);
+        return MCS_ERR_OUT_OF_MEMORY;
+    }
+    /* Thread 0 is the caller; the others are started here and joined below. */
+    uint32_t started = 1;
+    for (uint32_t i = 0; i < nthreads; i++)
+        th[i].pool = &p;
+    for (; started < nthreads; started++)
+        if (pthread_create(&th[started].id, NULL, render_worker, &th[started]) != 0)
+            break;
+    render_worker(&th[0]);
+    for (uint32_t i = 1; i < started; i++)
+        pthread_join(th[i].id, NULL);
+    if (started < nthreads && atomic_load(&p.error) == MCS_OK && p.done < p.tiles_total) {
+        int expected = MCS_OK;
+        atomic_compare_exchange_strong(&p.error, &expected, MCS_ERR_INTERNAL);
+    }
+    for (uint32_t i = 0; cnt && i < nthreads; i++) {
+        cnt->samples += th[i].cnt.samples;
+        cnt->rays += th[i].cnt.rays;
+        cnt->shadow_rays += th[i].cnt.shadow_rays;
+        cnt->stats_ns += th[i].cnt.stats_ns;
+        cnt->tiles += th[i].cnt.tiles;
+    }
+    free(th);
+    pthread_mutex_destroy(&p.lock);
+    return atomic_load(&p.error);
+}
+
+/* ---- job set-up ------------------------------------------------------------------------------ */
+
+mcs_result render_setup_init(struct render_setup *rs, const struct scene *sc,
+                             const struct render_params *p, char err[MCS_ERR_LEN])
+{
+    if (!rs)
+        return MCS_ERR_INVALID_ARGUMENT;
+    memset(rs, 0, sizeof *rs);
+    if (!sc || !p || !p->layout || sc->film.xres < 1 || sc->film.yres < 1) {
+        if (err)
+            snprintf(err, MCS_ERR_LEN, "render set-up: missing scene, parameters or layout");
+        return MCS_ERR_INVALID_ARGUMENT;
+    }
+    bool own_size = (p->width == 0 && p->height == 0) ||
+                    (p->width == (uint32_t)sc->film.xres && p->height == (uint32_t)sc->film.yres);
+    uint32_t w = own_size ? (uint32_t)sc->film.xres : p->width;
+    uint32_t h = own_size ? (uint32_t)sc->film.yres : p->height;
+    struct render_job *job = &rs->job;
+    mcs_result r = camera_init(&job->camera, &sc->camera.world_to_camera, sc->camera.fov_deg, w, h,
+                               own_size ? sc->camera.screen_window : NULL);
+    if (r != MCS_OK) {
+        if (err)
+            snprintf(err, MCS_ERR_LEN, "%s: invalid camera (fov %g degrees, film %ux%u)",
+                     sc->path ? sc->path : "scene", (double)sc->camera.fov_deg, (unsigned)w,
+                     (unsigned)h);
+        return r;
+    }
+    r = embree_scene_create(sc, p->build_threads, &rs->es, err);
+    if (r != MCS_OK)
+        return r;
+    struct vec3 center;
+    float radius;
+    embree_scene_bounds(rs->es, &center, &radius);
+    r = lights_init(&rs->lights, sc, center, radius, p->select);
+    if (r != MCS_OK) {
+        if (err)
+            snprintf(err, MCS_ERR_LEN, "building the lights: %s", mcs_strerror(r));
+        embree_scene_destroy(&rs->es);
+        return r;
+    }
+    job->integ.sc = sc;
+    job->integ.es = rs->es;
+    job->integ.lights = &rs->lights;
+    job->integ.maxdepth =
+        p->maxdepth >= 0 ? (uint32_t)p->maxdepth
+                         : (uint32_t)(sc->integrator.maxdepth > 0 ? sc->integrator.maxdepth : 0);
+    job->integ.features = p->layout->features;
+    job->layout = *p->layout;
+    job->seed = p->seed;
+    job->film_scale = sc->film.scale;
+    return MCS_OK;
+}
+
+void render_setup_fini(struct render_setup *rs)
+{
+    if (!rs)
+        return;
+    lights_fini(&rs->lights);
+    embree_scene_destroy(&rs->es);
+    memset(rs, 0, sizeof *rs);
+}

@@ -1,0 +1,385 @@
+/*
+ * mcstat-render: render a pbrt-v3 scene into a statistics EXR (DESIGN.md "Statistics EXR").
+ *
+ * `mcstat render ...` runs this executable git-style. Flow: parse options, load the scene,
+ * build the job (Embree scene, lights, camera), render every pixel's samples [first,
+ * first + spp) on a thread pool, finalize (mcs_frame_from_stats with the frame's mean-luminance
+ * scale) and write the EXR atomically: into a temporary file beside the output, renamed over it
+ * only when complete, so a crash never leaves a half-written file under the output name.
+ *
+ * Exit status: 0 success, 1 failure (scene, render, write), 2 bad usage.
+ */
+#include <errno.h>
+#include <inttypes.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "mcs_exr_schema.h"
+#include "mcs_frame.h"
+#include "mcs_layout.h"
+#include "mcs_log.h"
+#include "mcs_stats.h"
+#include "render.h"
+#include "scene.h"
+
+#define RENDER_MAIN_DEFAULT_SPP    16     /* samples per pixel */
+#define RENDER_MAIN_DEFAULT_SEED   1      /* job seed */
+#define RENDER_MAIN_DEFAULT_LAYOUT "mcl"  /* variant whose layout is rendered */
+#define RENDER_MAIN_MAX_RES        65536  /* pixels per side accepted by --res */
+#define RENDER_MAIN_MAX_DEPTH      100000 /* bounces accepted by --maxdepth */
+#define RENDER_MAIN_EXIT_FAIL      1
+#define RENDER_MAIN_EXIT_USAGE     2
+#define RENDER_MAIN_PATH_MAX       4096 /* bytes of the temporary output path */
+#define RENDER_MAIN_BAR_WIDTH      40   /* characters of the terminal progress bar */
+#define RENDER_MAIN_TTY_PERIOD_S   0.1  /* seconds between terminal bar updates */
+#define RENDER_MAIN_LINE_STEP      10   /* percent between plain progress lines */
+#define RENDER_MAIN_PERCENT        100
+#define RENDER_MAIN_MEGA           1e6
+#define RENDER_MAIN_NS             1e-9 /* seconds per nanosecond */
+
+struct render_main_opts {
+    const char *scene_path;
+    const char *out_path;
+    uint32_t spp, first;
+    uint32_t width, height; /* 0: the scene's */
+    const char *layout;
+    uint32_t threads; /* 0: online cores */
+    uint64_t seed;
+    int32_t maxdepth; /* < 0: the scene's */
+    uint32_t tile;
+    enum lights_select select;
+    bool quiet;
+};
+
+static void render_main_usage(FILE *f)
+{
+    fprintf(f,
+            "usage: mcstat render SCENE.pbrt -o OUT.exr [options]\n"
+            "\n"
+            "Render a pbrt-v3 scene into a statistics EXR (the input of `mcstat denoise`).\n"
+            "\n"
+            "options:\n"
+            "  -o, --output PATH   statistics EXR to write (required; written atomically)\n"
+            "  --spp N             samples per pixel (default %d)\n"
+            "  --first K           first sample index of every pixel (default 0): renders\n"
+            "                      samples [K, K + N), e.g. to continue an earlier render\n"
+            "  --res WxH           film size in pixels (default: the scene's Film); the fov\n"
+            "                      stays on the shorter image axis\n"
+            "  --layout NAME       statistics layout of a variant (default %s): noisy, moon,\n"
+            "                      statmc, m, mc, mcl, asm+m, asm+mc, asm+mcl, asn+mcl, mt1..mt5\n"
+            "  --threads T         render threads (default: the online cores, here %u)\n"
+            "  --seed S            job seed of the random streams (default %d)\n"
+            "  --maxdepth D        path bounces (default: the scene's Integrator maxdepth,\n"
+            "                      else %d)\n"
+            "  --tile N            tile side in pixels (default %d)\n"
+            "  --light-select S    light selection: power (default) or uniform\n"
+            "  -q, --quiet         no progress output\n"
+            "  -h, --help          this text\n",
+            RENDER_MAIN_DEFAULT_SPP, RENDER_MAIN_DEFAULT_LAYOUT, (unsigned)render_online_cores(),
+            RENDER_MAIN_DEFAULT_SEED, SCENE_DEFAULT_MAXDEPTH, RENDER_TILE_DEFAULT);
+}
+
+/* Parse a decimal unsigned integer in [lo, hi]; false (with a message) otherwise. */
+static bool render_main_uint(const char *opt, const char *s, uint64_t lo, uint64_t hi,
+                             uint64_t *out)
+{
+    char *end = NULL;
+    errno = 0;
+    if (!s || !*s || *s == '-' || *s == '+') {
+        mcs_log_error("%s: expected a number, got '%s'", opt, s ? s : "");
+        return false;
+    }
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno != 0 || *end != '\0' || v < lo || v > hi) {
+        mcs_log_error("%s: '%s' is not an integer in [%" PRIu64 ", %" PRIu64 "]", opt, s, lo, hi);
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+static bool render_main_res(const char *s, uint32_t *w, uint32_t *h)
+{
+    const char *x = s ? strchr(s, 'x') : NULL;
+    if (!x || x == s) {
+        mcs_log_error("--res: expected WxH (e.g. 512x512), got '%s'", s ? s : "");
+        return false;
+    }
+    char wbuf[32];
+    size_t n = (size_t)(x - s);
+    if (n >= sizeof wbuf) {
+        mcs_log_error("--res: '%s' is too long", s);
+        return false;
+    }
+    memcpy(wbuf, s, n);
+    wbuf[n] = '\0';
+    uint64_t a, b;
+    if (!render_main_uint("--res", wbuf, 1, RENDER_MAIN_MAX_RES, &a) ||
+        !render_main_uint("--res", x + 1, 1, RENDER_MAIN_MAX_RES, &b))
+        return false;
+    *w = (uint32_t)a;
+    *h = (uint32_t)b;
+    return true;
+}
+
+/* Returns -1 to go on, else the exit status. */
+static int render_main_parse_one(struct render_main_opts *o, int argc, char **argv, int *i)
+{
+    const char *a = argv[*i];
+    const char *v = *i + 1 < argc ? argv[*i + 1] : NULL;
+    uint64_t n;
+    bool ok = true, takes_value = true;
+    if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+        render_main_usage(stdout);
+        return 0;
+    } else if (!strcmp(a, "-q") || !strcmp(a, "--quiet")) {
+        o->quiet = true;
+        takes_value = false;
+    } else if (a[0] == '-' && !v) {
+        mcs_log_error("%s: missing value (see --help)", a);
+        return RENDER_MAIN_EXIT_USAGE;
+    } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+        o->out_path = v;
+    } else if (!strcmp(a, "--spp")) {
+        ok = render_main_uint(a, v, 1, UINT32_MAX, &n);
+        o->spp = (uint32_t)n;
+    } else if (!strcmp(a, "--first")) {
+        ok = render_main_uint(a, v, 0, UINT32_MAX - 1, &n);
+        o->first = (uint32_t)n;
+    } else if (!strcmp(a, "--res")) {
+        ok = render_main_res(v, &o->width, &o->height);
+    } else if (!strcmp(a, "--layout")) {
+        o->layout = v;
+    } else if (!strcmp(a, "--threads")) {
+        ok = render_main_uint(a, v, 1, RENDER_THREADS_MAX, &n);
+        o->threads = (uint32_t)n;
+    } else if (!strcmp(a, "--seed")) {
+        ok = render_main_uint(a, v, 0, UINT64_MAX, &n);
+        o->seed = n;
+    } else if (!strcmp(a, "--maxdepth")) {
+        ok = render_main_uint(a, v, 0, RENDER_MAIN_MAX_DEPTH, &n);
+        o->maxdepth = (int32_t)n;
+    } else if (!strcmp(a, "--tile")) {
+        ok = render_main_uint(a, v, 1, RENDER_TILE_MAX, &n);
+        o->tile = (uint32_t)n;
+    } else if (!strcmp(a, "--light-select")) {
+        if (!strcmp(v, "power"))
+            o->select = LIGHTS_SELECT_POWER;
+        else if (!strcmp(v, "uniform"))
+            o->select = LIGHTS_SELECT_UNIFORM;
+        else {
+            mcs_log_error("--light-select: expected power or uniform, got '%s'", v);
+            ok = false;
+        }
+    } else if (a[0] == '-' && a[1] != '\0') {
+        mcs_log_error("unknown option '%s' (see --help)", a);
+        return RENDER_MAIN_EXIT_USAGE;
+    } else if (!o->scene_path) {
+        o->scene_path = a;
+        takes_value = false;
+    } else {
+        mcs_log_error("unexpected argument '%s' (one scene per run)", a);
+        return RENDER_MAIN_EXIT_USAGE;
+    }
+    if (!ok)
+        return RENDER_MAIN_EXIT_USAGE;
+    if (takes_value)
+        (*i)++;
+    return -1;
+}
+
+static int render_main_parse(struct render_main_opts *o, int argc, char **argv)
+{
+    *o = (struct render_main_opts){.spp = RENDER_MAIN_DEFAULT_SPP,
+                                   .layout = RENDER_MAIN_DEFAULT_LAYOUT,
+                                   .seed = RENDER_MAIN_DEFAULT_SEED,
+                                   .maxdepth = -1};
+    for (int i = 1; i < argc; i++) {
+        int rc = render_main_parse_one(o, argc, argv, &i);
+        if (rc >= 0)
+            return rc;
+    }
+    if (!o->scene_path || !o->out_path) {
+        mcs_log_error("%s (see --help)",
+                      !o->scene_path ? "no scene given" : "no output given (-o)");
+        return RENDER_MAIN_EXIT_USAGE;
+    }
+    if ((uint64_t)o->first + o->spp > UINT32_MAX) {
+        mcs_log_error("--first + --spp exceeds the 32-bit sample index");
+        return RENDER_MAIN_EXIT_USAGE;
+    }
+    return -1;
+}
+
+/* ---- progress ------------------------------------------------------------------------------ */
+
+struct render_main_progress {
+    bool tty, quiet;
+    double start, last; /* seconds */
+    int last_step;      /* last plain-line percentage printed */
+};
+
+static double render_main_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * RENDER_MAIN_NS;
+}
+
+static void render_main_progress_cb(void *user, uint64_t done, uint64_t total)
+{
+    struct render_main_progress *pr = user;
+    if (pr->quiet || total == 0)
+        return;
+    double now = render_main_seconds();
+    int pct = (int)(RENDER_MAIN_PERCENT * done / total);
+    if (pr->tty) {
+        if (done != total && now - pr->last < RENDER_MAIN_TTY_PERIOD_S)
+            return;
+        pr->last = now;
+        char bar[RENDER_MAIN_BAR_WIDTH + 1];
+        int fill = (int)(RENDER_MAIN_BAR_WIDTH * done / total);
+        for (int i = 0; i < RENDER_MAIN_BAR_WIDTH; i++)
+            bar[i] = i < fill ? '#' : '.';
+        bar[RENDER_MAIN_BAR_WIDTH] = '\0';
+        fprintf(stderr, "\r[%s] %3d%%  %" PRIu64 "/%" PRIu64 " tiles  %.1f s", bar, pct, done,
+                total, now - pr->start);
+        if (done == total)
+            fputc('\n', stderr);
+    } else if (pct >= pr->last_step + RENDER_MAIN_LINE_STEP || done == total) {
+        pr->last_step = pct - pct % RENDER_MAIN_LINE_STEP;
+        fprintf(stderr, "mcstat-render: %d%% (%" PRIu64 "/%" PRIu64 " tiles, %.1f s)\n", pct, done,
+                total, now - pr->start);
+    }
+    fflush(stderr);
+}
+
+/* ---- output -------------------------------------------------------------------------------- */
+
+static int render_main_write(const struct render_main_opts *o, const struct mcs_stats *st)
+{
+    struct mcs_frame f;
+    mcs_result r = mcs_frame_init(&f, &st->layout, st->width, st->height);
+    if (r != MCS_OK) {
+        mcs_log_error("allocating the frame: %s", mcs_strerror(r));
+        return RENDER_MAIN_EXIT_FAIL;
+    }
+    r = mcs_frame_from_stats(st, mcs_frame_choose_scale(st), &f);
+    f.seed = o->seed;
+    f.spp = o->spp;
+    char tmp[RENDER_MAIN_PATH_MAX], err[MCS_ERR_LEN] = "";
+    int n = snprintf(tmp, sizeof tmp, "%s.tmp.%ld", o->out_path, (long)getpid());
+    if (r == MCS_OK && (n < 0 || (size_t)n >= sizeof tmp))
+        r = MCS_ERR_TOO_BIG;
+    if (r == MCS_OK)
+        r = mcs_exr_schema_write_frame(tmp, &f, NULL, err);
+    mcs_frame_fini(&f);
+    if (r == MCS_OK && rename(tmp, o->out_path) != 0) {
+        snprintf(err, sizeof err, "rename to %s: %s", o->out_path, strerror(errno));
+        r = MCS_ERR_IO;
+    }
+    if (r != MCS_OK) {
+        if (n > 0 && (size_t)n < sizeof tmp)
+            unlink(tmp);
+        mcs_log_error("writing %s: %s%s%s", o->out_path, mcs_strerror(r), *err ? ": " : "", err);
+        return RENDER_MAIN_EXIT_FAIL;
+    }
+    return 0;
+}
+
+static void render_main_report(const struct render_counters *c, double seconds, uint32_t threads)
+{
+    double s = seconds > 0.0 ? seconds : 1.0;
+    double thread_s = s * threads;
+    fprintf(stderr,
+            "mcstat-render: %" PRIu64 " samples in %.2f s: %.0f samples/s, %.2f Mrays/s "
+            "(rtcIntersect1), %.2f M shadow rays/s (rtcOccluded1), statistics update %.1f %% "
+            "of thread time\n",
+            c->samples, seconds, (double)c->samples / s, (double)c->rays / s / RENDER_MAIN_MEGA,
+            (double)c->shadow_rays / s / RENDER_MAIN_MEGA,
+            RENDER_MAIN_PERCENT * (double)c->stats_ns * RENDER_MAIN_NS / thread_s);
+}
+
+/* ---- main ------------------------------------------------------------------------------------ */
+
+static int render_main_run(const struct render_main_opts *o, const struct scene *sc)
+{
+    struct mcs_layout layout;
+    if (mcs_layout_from_name(o->layout, &layout) != MCS_OK) {
+        mcs_log_error("--layout: unknown variant '%s' (see --help)", o->layout);
+        return RENDER_MAIN_EXIT_USAGE;
+    }
+    uint32_t threads = o->threads ? o->threads : render_online_cores();
+    struct render_params p = {.width = o->width,
+                              .height = o->height,
+                              .maxdepth = o->maxdepth,
+                              .seed = o->seed,
+                              .layout = &layout,
+                              .build_threads = threads,
+                              .select = o->select};
+    struct render_setup rs;
+    char err[MCS_ERR_LEN] = "";
+    mcs_result r = render_setup_init(&rs, sc, &p, err);
+    if (r != MCS_OK) {
+        mcs_log_error("%s: %s", o->scene_path, *err ? err : mcs_strerror(r));
+        return RENDER_MAIN_EXIT_FAIL;
+    }
+    struct mcs_stats st;
+    r = mcs_stats_init(&st, &layout, rs.job.camera.width, rs.job.camera.height);
+    if (r != MCS_OK) {
+        mcs_log_error("allocating statistics for %ux%u pixels: %s", (unsigned)rs.job.camera.width,
+                      (unsigned)rs.job.camera.height, mcs_strerror(r));
+        render_setup_fini(&rs);
+        return RENDER_MAIN_EXIT_FAIL;
+    }
+    struct render_main_progress pr = {.tty = isatty(STDERR_FILENO) == 1,
+                                      .quiet = o->quiet,
+                                      .start = render_main_seconds(),
+                                      .last_step = 0};
+    if (!o->quiet)
+        fprintf(stderr, "mcstat-render: %s: %ux%u, %u spp, layout %s, maxdepth %u, %u threads\n",
+                o->scene_path, (unsigned)rs.job.camera.width, (unsigned)rs.job.camera.height,
+                (unsigned)o->spp, layout.name, (unsigned)rs.job.integ.maxdepth, (unsigned)threads);
+    struct render_options ro = {.threads = threads,
+                                .tile_size = o->tile,
+                                .progress = render_main_progress_cb,
+                                .progress_user = &pr};
+    struct render_counters cnt = {0};
+    r = render_frame(&rs.job, o->first, o->spp, &ro, &st, &cnt);
+    double seconds = render_main_seconds() - pr.start;
+    int rc = 0;
+    if (r != MCS_OK) {
+        mcs_log_error("rendering failed: %s", mcs_strerror(r));
+        rc = RENDER_MAIN_EXIT_FAIL;
+    } else {
+        if (!o->quiet)
+            render_main_report(&cnt, seconds, threads);
+        rc = render_main_write(o, &st);
+    }
+    mcs_stats_fini(&st);
+    render_setup_fini(&rs);
+    return rc;
+}
+
+int main(int argc, char **argv)
+{
+    mcs_log_set_prefix("mcstat-render");
+    struct render_main_opts o;
+    int rc = render_main_parse(&o, argc, argv);
+    if (rc >= 0)
+        return rc;
+    struct scene *sc = NULL;
+    char err[SCENE_ERR_LEN] = "";
+    mcs_result r = scene_load(o.scene_path, &sc, err);
+    if (r != MCS_OK) {
+        mcs_log_error("%s", *err ? err : mcs_strerror(r));
+        return RENDER_MAIN_EXIT_FAIL;
+    }
+    rc = render_main_run(&o, sc);
+    scene_destroy(&sc);
+    return rc;
+}

@@ -1,0 +1,69 @@
+/*
+ * make_sky: writes sky.exr, the 128 × 64 lat-long environment map of the envsphere scene.
+ *
+ * Not part of the build (the map is committed); rebuild it by hand with, from the repository
+ * root and a configured build directory BUILD:
+ *   cc -std=c11 -D_GNU_SOURCE -Ilib tests/scenes/envsphere/make_sky.c BUILD/lib/libmcstat.a \
+ *      -lOpenEXRCore -lm -fopenmp -o make_sky && ./make_sky tests/scenes/envsphere/sky.exr
+ *
+ * Light space as pbrt-v3's infinite light reads it: column s = φ/2π, row t = θ/π, row 0 is +z
+ * (the zenith once the scene rotates +z to world +y). Content, in linear RGB: a sky that darkens
+ * from the horizon (0.6, 0.75, 1.0) to the zenith (0.15, 0.3, 0.8), a brown ground below the
+ * horizon (0.15, 0.12, 0.09), and a sun of angular radius SKY_SUN_RADIUS_DEG at elevation
+ * SKY_SUN_ELEVATION_DEG with radiance SKY_SUN_RADIANCE, so small and bright that only
+ * importance sampling the map renders it with low noise.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "mcs_exr.h"
+
+#define SKY_W                 128
+#define SKY_H                 64
+#define SKY_SUN_RADIUS_DEG    4.0
+#define SKY_SUN_ELEVATION_DEG 40.0
+#define SKY_SUN_AZIMUTH_DEG   60.0
+#define SKY_SUN_RADIANCE      400.0f
+#define SKY_PI                3.14159265358979323846
+
+int main(int argc, char **argv)
+{
+    const char *path = argc > 1 ? argv[1] : "sky.exr";
+    size_t np = (size_t)SKY_W * SKY_H;
+    float *rgb = malloc(3 * np * sizeof *rgb);
+    if (!rgb)
+        return 1;
+    double sun_t = (90.0 - SKY_SUN_ELEVATION_DEG) * SKY_PI / 180.0;
+    double sun_p = SKY_SUN_AZIMUTH_DEG * SKY_PI / 180.0;
+    double sun_dir[3] = {sin(sun_t) * cos(sun_p), sin(sun_t) * sin(sun_p), cos(sun_t)};
+    double cos_sun = cos(SKY_SUN_RADIUS_DEG * SKY_PI / 180.0);
+    for (int y = 0; y < SKY_H; y++) {
+        double theta = SKY_PI * (y + 0.5) / SKY_H;
+        for (int x = 0; x < SKY_W; x++) {
+            double phi = 2.0 * SKY_PI * (x + 0.5) / SKY_W;
+            double d[3] = {sin(theta) * cos(phi), sin(theta) * sin(phi), cos(theta)};
+            float c[3];
+            if (d[2] < 0.0) {
+                c[0] = 0.15f, c[1] = 0.12f, c[2] = 0.09f;
+            } else {
+                float h = (float)d[2]; /* 0 at the horizon, 1 at the zenith */
+                c[0] = 0.6f + (0.15f - 0.6f) * h;
+                c[1] = 0.75f + (0.3f - 0.75f) * h;
+                c[2] = 1.0f + (0.8f - 1.0f) * h;
+            }
+            if (d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2] >= cos_sun)
+                c[0] = c[1] = c[2] = SKY_SUN_RADIANCE;
+            for (int k = 0; k < 3; k++)
+                rgb[k * np + (size_t)y * SKY_W + x] = c[k];
+        }
+    }
+    char err[MCS_ERR_LEN] = "";
+    mcs_result r = mcs_exr_write_rgb(path, rgb, SKY_W, SKY_H, MCS_EXR_FLOAT, err);
+    free(rgb);
+    if (r != MCS_OK) {
+        fprintf(stderr, "make_sky: %s: %s\n", path, err);
+        return 1;
+    }
+    return 0;
+}
