@@ -25,6 +25,7 @@
  * draws the same line.
  */
 #define MICROFACET_ALPHA_MIN 1e-3f
+#define MICROFACET_ALPHA_MAX 1e2f  /* beyond this the lobe is flat anyway; keeps sampling finite */
 #define MICROFACET_REMAP_MIN 1e-3f /* smallest roughness fed to the pbrt-v3 remap polynomial */
 
 /** A GGX distribution; both alphas >= MICROFACET_ALPHA_MIN (see microfacet_init). */
@@ -32,7 +33,7 @@ struct microfacet {
     float alpha_x, alpha_y;
 };
 
-/** Distribution with the given alphas, each clamped to >= MICROFACET_ALPHA_MIN. */
+/** Distribution with the given alphas, each clamped to [MICROFACET_ALPHA_MIN, _MAX] (NaN: MIN). */
 struct microfacet microfacet_init(float alpha_x, float alpha_y);
 
 /** True when both alphas are below MICROFACET_ALPHA_MIN: the lobe should be a delta. */
