@@ -5,7 +5,9 @@
  * caller) and holds at most BSDF_MAX_LOBES lobes. It never allocates and does not know the scene
  * description. Every direction is in the local shading frame: z is the shading normal, x/y the
  * tangents (anisotropic roughness alpha_u runs along x). The caller maps world <-> local with
- * v3_basis(n) and rejects light leaks through the geometric normal as it sees fit.
+ * v3_basis(n) and rejects light leaks through the geometric normal as it sees fit. v3_basis's
+ * tangent is arbitrary, which is right for every isotropic lobe (all the shared scenes have
+ * uroughness = vroughness); an anisotropic one needs x along the surface's dp/du, as in pbrt-v3.
  *
  * Conventions (pbrt-v3 / pbrt-v4, TransportMode::Radiance):
  *  - wo points towards the viewer, wi towards the light; both unit, both leaving the surface.
