@@ -320,6 +320,13 @@ static void test_bsdf_albedo_conductor(void **state)
     assert_true(bsdf_directional_albedo(&b, dir_deg(45.0f, 0.0f), ALBEDO_SAMPLES).x > 0.98f);
     bsdf_init_conductor(&b, grey(1.0f), grey(1e4f), 1.0f, 1.0f);
     assert_true(bsdf_directional_albedo(&b, dir_deg(80.0f, 0.0f), ALBEDO_SAMPLES).x > 0.5f);
+    /*
+     * Closed form at alpha = 1, normal incidence: D = 1/pi, half vectors beyond 45° reflect
+     * below the horizon, G2 = 1 / (1 + Lambda(wi)) with Lambda = (1/cos(2 theta_h) - 1) / 2, so
+     * E = 2 ∫_0^{pi/4} tan(t) cos(2t) dt = 1 - ln 2 = 0.30685.
+     */
+    mcs_assert_close(bsdf_directional_albedo(&b, v3(0.0f, 0.0f, 1.0f), ALBEDO_SAMPLES).x,
+                     1.0 - log(2.0), 1e-3, 1.0, "GGX alpha=1 normal-incidence energy");
     /* Smooth perfect conductor: a delta of weight F = 1. */
     bsdf_init_conductor(&b, grey(1.0f), grey(1e4f), 0.0f, 0.0f);
     assert_true(bsdf_is_delta(&b));
