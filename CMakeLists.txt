@@ -36,6 +36,7 @@ find_package(OpenCL REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 
 add_subdirectory(lib)
+add_subdirectory(daemon/denoise)
 add_subdirectory(client)
 if(MCSTAT_TESTS)
   enable_testing()

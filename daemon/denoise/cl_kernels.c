@@ -1,0 +1,406 @@
+/*
+ * cl_kernels: the kernel table, the program composed from kernels/ (*.cl), and the typed host
+ * wrappers (see cl_kernels.h).
+ *
+ * Divisions: the table; matching a pass to its configuration; composing and building the
+ * program; pass tables; the wrappers (filter, disc, pad).
+ */
+#include "cl_kernels.h"
+
+#include <stdio.h>
+#include <string.h>
+
+#include "cl_runtime.h"
+#include "mcs_log.h"
+
+#define RGB                 3
+#define DEFINE_BYTES        512 /* one configuration's #define block */
+#define PRELUDE_BYTES       512 /* the build-time constants */
+#define PIXEL_LOCAL         64  /* work-group size of the per-pixel kernels (one JIT variant) */
+#define PROGRAM_STRINGS     (4 + 3 * CL_KERNELS_FILTERS)
+#define BUILD_OPTIONS_BYTES 512
+
+/*
+ * The table: every filter configuration the variants' plans use (tests K, accumulated planes,
+ * JB choice, min factor, Welch/Bonett limit). Variance passes accumulate each test's three
+ * planes (L, MC's U) or only λ = 1's (U for adaptive sampling and the result EXR); mean passes
+ * accumulate the image. A K = 1 pass never chooses by JB.
+ */
+struct filter_config {
+    const char *name;
+    uint8_t nt, nacc, sel_jb, fac_min, nb;
+};
+
+static const struct filter_config filter_table[CL_KERNELS_FILTERS] = {
+    {"mcs_filter_var_k1_a3", 1, 3, 0, 0, 1},   {"mcs_filter_var_k2_a3", 2, 3, 1, 0, 1},
+    {"mcs_filter_var_k2_a6", 2, 6, 1, 0, 1},   {"mcs_filter_var_k4_a3", 4, 3, 1, 0, 1},
+    {"mcs_filter_var_k4_a12", 4, 12, 1, 0, 1}, {"mcs_filter_var_k6_a3", 6, 3, 1, 0, 1},
+    {"mcs_filter_var_k6_a18", 6, 18, 1, 0, 1}, {"mcs_filter_mean_moon", 1, 3, 0, 1, 0},
+    {"mcs_filter_mean_k1", 1, 3, 0, 1, 1},     {"mcs_filter_mean_k2", 2, 3, 0, 1, 1},
+    {"mcs_filter_mean_k2_jb", 2, 3, 1, 1, 1},  {"mcs_filter_mean_k4", 4, 3, 0, 1, 1},
+    {"mcs_filter_mean_k4_jb", 4, 3, 1, 1, 1},  {"mcs_filter_mean_k6", 6, 3, 0, 1, 1},
+    {"mcs_filter_mean_k6_jb", 6, 3, 1, 1, 1},
+};
+
+/* Matching a pass to its configuration */
+
+int cl_kernels_filter_index(const struct mcs_denoise_pass *ps)
+{
+    if (ps->kind == MCS_DENOISE_PASS_DISC)
+        return -1;
+    const int sel_jb = ps->select == MCS_DENOISE_SELECT_JB;
+    const int fac_min = ps->factor_mode == MCS_DENOISE_FACTOR_MIN;
+    const int nb = ps->nb != 0.0f;
+    if (nb && ps->nb != 1.0f)
+        return -1;
+    for (int i = 0; i < CL_KERNELS_FILTERS; i++) {
+        const struct filter_config *c = &filter_table[i];
+        if (c->nt == ps->ntests && c->nacc == ps->naccum && c->sel_jb == sel_jb &&
+            c->fac_min == fac_min && c->nb == nb)
+            return i;
+    }
+    return -1;
+}
+
+const char *cl_kernels_filter_name(int i)
+{
+    return i >= 0 && i < CL_KERNELS_FILTERS ? filter_table[i].name : "?";
+}
+
+/* Mark the configurations of variant v's plan on its own layout; -1 on an unknown one. */
+static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts *opts,
+                               uint8_t used[CL_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+{
+    struct mcs_layout layout;
+    struct mcs_denoise_plan plan;
+    mcs_result rc = mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &layout);
+    if (rc == MCS_OK)
+        rc = mcs_denoise_plan_init(v, &layout, opts, &plan);
+    if (rc != MCS_OK) {
+        cl_runtime_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
+        return rc;
+    }
+    for (uint32_t p = 0; p < plan.npasses; p++) {
+        const struct mcs_denoise_pass *ps = &plan.pass[p];
+        if (ps->kind == MCS_DENOISE_PASS_DISC)
+            continue;
+        const int i = cl_kernels_filter_index(ps);
+        if (i < 0) {
+            snprintf(err, MCS_ERR_LEN,
+                     "variant %s: no kernel for a pass with K=%u, %u sums (cl_kernels.c table)",
+                     mcs_variant_name(v), ps->ntests, ps->naccum);
+            return MCS_ERR_UNSUPPORTED;
+        }
+        used[i] = 1;
+    }
+    return MCS_OK;
+}
+
+/* Composing and building the program */
+
+/* The build-time constants, from lib/mcs_denoise.h: one source of truth for both sides. */
+static int prelude(char *buf, size_t size)
+{
+    return snprintf(buf, size,
+                    "#define MCS_R %d\n#define MCS_VEC %d\n#define MCS_NFEAT %d\n"
+                    "#define MCS_EXP_FLOOR (%.9g)\n",
+                    MCS_DENOISE_RADIUS, MCS_DENOISE_VEC, MCS_DENOISE_MAX_FEATURES,
+                    (double)MCS_DENOISE_EXP_FLOOR);
+}
+
+static const char undef_block[] = "#undef MCS_FNAME\n#undef MCS_NT\n#undef MCS_NACC\n"
+                                  "#undef MCS_SEL_JB\n#undef MCS_FAC_MIN\n#undef MCS_NB\n";
+
+static int define_block(const struct filter_config *c, char *buf, size_t size)
+{
+    return snprintf(buf, size,
+                    "#define MCS_FNAME %s\n#define MCS_NT %u\n#define MCS_NACC %u\n"
+                    "#define MCS_SEL_JB %u\n#define MCS_FAC_MIN %u\n#define MCS_NB %u\n",
+                    c->name, c->nt, c->nacc, c->sel_jb, c->fac_min, c->nb);
+}
+
+static int source_index(const struct cl_runtime_sources *s, const char *name)
+{
+    for (unsigned i = 0; i < s->count; i++)
+        if (strcmp(s->name[i], name) == 0)
+            return (int)i;
+    return -1;
+}
+
+/* The program: prelude, common.cl, pixel.cl, then filter.cl once per used configuration. */
+struct program_text {
+    const char *text[PROGRAM_STRINGS];
+    size_t length[PROGRAM_STRINGS];
+    unsigned count;
+    char prelude[PRELUDE_BYTES];
+    char defines[CL_KERNELS_FILTERS][DEFINE_BYTES];
+};
+
+static void program_add(struct program_text *pt, const char *text, size_t length)
+{
+    pt->text[pt->count] = text;
+    pt->length[pt->count] = length;
+    pt->count++;
+}
+
+static mcs_result compose(struct program_text *pt, const struct cl_runtime_sources *s,
+                          const uint8_t used[CL_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+{
+    const int common = source_index(s, "common.cl");
+    const int pixel = source_index(s, "pixel.cl");
+    const int filter = source_index(s, "filter.cl");
+    if (common < 0 || pixel < 0 || filter < 0) {
+        cl_runtime_errf(err, "kernel sources lack common.cl, pixel.cl or filter.cl");
+        return MCS_ERR_NOT_FOUND;
+    }
+    pt->count = 0;
+    const int n = prelude(pt->prelude, sizeof pt->prelude);
+    program_add(pt, pt->prelude, (size_t)n);
+    program_add(pt, s->text[common], s->length[common]);
+    program_add(pt, s->text[pixel], s->length[pixel]);
+    for (int i = 0; i < CL_KERNELS_FILTERS; i++) {
+        if (!used[i])
+            continue;
+        const int d = define_block(&filter_table[i], pt->defines[i], DEFINE_BYTES);
+        program_add(pt, pt->defines[i], (size_t)d);
+        program_add(pt, s->text[filter], s->length[filter]);
+        program_add(pt, undef_block, sizeof undef_block - 1);
+    }
+    return MCS_OK;
+}
+
+static mcs_result create_kernel(struct mcs_cl *cl, const char *name, cl_kernel *out)
+{
+    mcs_result rc = MCS_OK;
+    cl_int st = CL_SUCCESS;
+    *out = clCreateKernel(cl->program, name, &st);
+    CL_CHECK_ERR(st, name);
+    return MCS_OK;
+fail:
+    *out = NULL;
+    return rc;
+}
+
+static mcs_result create_kernels(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTERS])
+{
+    mcs_result rc = create_kernel(cl, "mcs_disc", &cl->k.disc);
+    if (rc == MCS_OK)
+        rc = create_kernel(cl, "mcs_pad", &cl->k.pad);
+    for (int i = 0; i < CL_KERNELS_FILTERS && rc == MCS_OK; i++)
+        if (used[i])
+            rc = create_kernel(cl, filter_table[i].name, &cl->k.filter[i]);
+    return rc;
+}
+
+mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
+                            const struct mcs_denoise_opts *opts, const char *kernel_dir,
+                            const char *extra_options, char err[MCS_ERR_LEN])
+{
+    uint8_t used[CL_KERNELS_FILTERS] = {0};
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+        if (v == MCS_VARIANT_NOISY || !(variant_mask & (1u << v)))
+            continue;
+        mcs_result rc = mark_variant((enum mcs_variant)v, opts, used, err);
+        if (rc != MCS_OK)
+            return rc;
+    }
+    struct cl_runtime_sources src;
+    mcs_result rc = cl_runtime_sources_load(&src, kernel_dir, err);
+    if (rc != MCS_OK)
+        return rc;
+    snprintf(cl->source_hash, sizeof cl->source_hash, "%s", src.hash);
+    static struct program_text pt; /* start-up only, single-threaded: keeps 8 KB off stacks */
+    rc = compose(&pt, &src, used, err);
+    char options[BUILD_OPTIONS_BYTES];
+    snprintf(options, sizeof options, "-cl-std=CL1.2%s%s", extra_options ? " " : "",
+             extra_options ? extra_options : "");
+    const double t0 = cl_runtime_now_ms();
+    if (rc == MCS_OK)
+        rc = cl_runtime_build(cl, pt.count, pt.text, pt.length, options, err);
+    if (rc == MCS_OK)
+        rc = create_kernels(cl, used);
+    cl->build_ms = cl_runtime_now_ms() - t0;
+    cl_runtime_sources_fini(&src);
+    if (rc != MCS_OK)
+        return rc;
+    unsigned nbuilt = 0;
+    for (int i = 0; i < CL_KERNELS_FILTERS; i++)
+        nbuilt += used[i];
+    mcs_log_debug("OpenCL program %s: %u filter configurations + 2 pixel kernels in %.0f ms",
+                  cl->source_hash, nbuilt, cl->build_ms);
+    return MCS_OK;
+}
+
+void cl_kernels_release(struct cl_kernels *k)
+{
+    if (!k)
+        return;
+    for (int i = 0; i < CL_KERNELS_FILTERS; i++)
+        if (k->filter[i])
+            clReleaseKernel(k->filter[i]);
+    if (k->disc)
+        clReleaseKernel(k->disc);
+    if (k->pad)
+        clReleaseKernel(k->pad);
+    memset(k, 0, sizeof *k);
+}
+
+/* Pass tables */
+
+static uint32_t filter_table_of(const struct mcs_denoise_plan *plan,
+                                const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
+{
+    const uint32_t n = 2 + 3 * ps->ntests + 2 * ps->naccum;
+    if (n > cap)
+        return 0;
+    uint32_t at = 0;
+    out[at++] = plan->plane[MCS_DENOISE_P_FEAT][0];
+    out[at++] = ps->factor;
+    for (uint32_t k = 0; k < ps->ntests; k++)
+        out[at++] = ps->value[k];
+    for (uint32_t k = 0; k < ps->ntests; k++)
+        out[at++] = ps->thresh[k];
+    for (uint32_t k = 0; k < ps->ntests; k++)
+        out[at++] = ps->jb[k] >= 0 ? ps->jb[k] : ps->value[k]; /* unread without JB choice */
+    for (uint32_t q = 0; q < ps->naccum; q++)
+        out[at++] = ps->accum_src[q];
+    for (uint32_t q = 0; q < ps->naccum; q++)
+        out[at++] = ps->accum_dst[q];
+    return at;
+}
+
+uint32_t cl_kernels_pass_table(const struct mcs_denoise_plan *plan,
+                               const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
+{
+    if (ps->kind != MCS_DENOISE_PASS_DISC)
+        return filter_table_of(plan, ps, out, cap);
+    const uint32_t n = 1 + 3 * ps->ntests;
+    if (n > cap)
+        return 0;
+    uint32_t at = 0;
+    out[at++] = ps->tn;
+    for (uint32_t k = 0; k < ps->ntests; k++) {
+        out[at++] = ps->s2t[k];
+        out[at++] = ps->vden[k];
+        out[at++] = ps->disc[k];
+    }
+    return at;
+}
+
+uint32_t cl_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
+{
+    uint32_t at = 0;
+    if (ps->kind == MCS_DENOISE_PASS_DISC) {
+        for (uint32_t k = 0; k < ps->ntests; k++)
+            for (int32_t c = 0; c < RGB && at < cap; c++)
+                out[at++] = ps->disc[k] + c;
+        return at;
+    }
+    for (uint32_t q = 0; q < ps->naccum && at < cap; q++)
+        out[at++] = ps->accum_dst[q];
+    return at;
+}
+
+/* The wrappers */
+
+/* Kernel arguments in order: each wrapper lists its kernel's signature once. */
+struct kernel_arg {
+    size_t size;
+    const void *value;
+};
+#define ARG(v)                                                                                     \
+    {                                                                                              \
+        sizeof(v), &(v)                                                                            \
+    }
+#define NARGS(a) ((cl_uint)(sizeof(a) / sizeof((a)[0])))
+
+static mcs_result launch(struct mcs_cl *cl, cl_kernel k, const struct kernel_arg *args,
+                         cl_uint nargs, const size_t global[2], const size_t local[2])
+{
+    mcs_result rc = MCS_OK;
+    for (cl_uint i = 0; i < nargs; i++)
+        CL_CHECK(clSetKernelArg(k, i, args[i].size, args[i].value));
+    CL_CHECK(clEnqueueNDRangeKernel(cl->queue, k, 2, NULL, global, local, 0, NULL, NULL));
+    return MCS_OK;
+fail:
+    return rc;
+}
+
+static size_t round_up(size_t v, size_t m)
+{
+    return (v + m - 1) / m * m;
+}
+
+mcs_result cl_kernels_filter(struct mcs_cl *cl, const struct cl_frame *f,
+                             const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r)
+{
+    const int i = cl_kernels_filter_index(ps);
+    if (i < 0 || !cl->k.filter[i])
+        return MCS_ERR_UNSUPPORTED;
+    if (r.x1 <= r.x0 || r.y1 <= r.y0)
+        return MCS_OK;
+    const cl_int rx0 = (cl_int)r.x0, ry0 = (cl_int)r.y0, rx1 = (cl_int)r.x1;
+    const cl_int centre_flags = ps->centre_flags;
+    const struct kernel_arg args[] = {ARG(f->data),  ARG(table),     ARG(f->pstride),
+                                      ARG(f->pitch), ARG(f->origin), ARG(rx0),
+                                      ARG(ry0),      ARG(rx1),       ARG(f->es),
+                                      ARG(f->flags), ARG(f->width),  ARG(centre_flags)};
+    /* One work-item per MCS_DENOISE_VEC centres; work-groups of one item: each item is
+     * ~20 µs of work, and a fixed local size keeps PoCL at one compiled variant. */
+    const size_t global[2] = {(r.x1 - r.x0 + MCS_DENOISE_VEC - 1) / MCS_DENOISE_VEC, r.y1 - r.y0};
+    const size_t local[2] = {1, 1};
+    return launch(cl, cl->k.filter[i], args, NARGS(args), global, local);
+}
+
+mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
+                           const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r)
+{
+    if (r.x1 <= r.x0 || r.y1 <= r.y0 || ps->ntests == 0)
+        return MCS_OK;
+    const cl_int rx0 = (cl_int)r.x0, ry0 = (cl_int)r.y0, nx = (cl_int)(r.x1 - r.x0);
+    const cl_int count = nx * (cl_int)(r.y1 - r.y0);
+    const struct kernel_arg args[] = {ARG(f->data),  ARG(table),     ARG(f->pstride),
+                                      ARG(f->pitch), ARG(f->origin), ARG(rx0),
+                                      ARG(ry0),      ARG(nx),        ARG(count)};
+    const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), ps->ntests};
+    const size_t local[2] = {PIXEL_LOCAL, 1};
+    return launch(cl, cl->k.disc, args, NARGS(args), global, local);
+}
+
+/* One padding band: cells [bx0, bx0 + bw) × [by0, by0 + bh), image coordinates. */
+static mcs_result pad_band(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
+                           uint32_t nplanes, cl_int bx0, cl_int by0, cl_int bw, cl_int bh)
+{
+    if (bw <= 0 || bh <= 0)
+        return MCS_OK;
+    const cl_int count = bw * bh;
+    const struct kernel_arg args[] = {ARG(f->data),   ARG(planes),   ARG(f->pstride), ARG(f->pitch),
+                                      ARG(f->origin), ARG(f->width), ARG(f->height),  ARG(bx0),
+                                      ARG(by0),       ARG(bw),       ARG(count)};
+    const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), nplanes};
+    const size_t local[2] = {PIXEL_LOCAL, 1};
+    return launch(cl, cl->k.pad, args, NARGS(args), global, local);
+}
+mcs_result cl_kernels_pad(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
+                          uint32_t nplanes, struct cl_rect r)
+{
+    if (nplanes == 0 || r.x1 <= r.x0 || r.y1 <= r.y0)
+        return MCS_OK;
+    const cl_int w = f->width, h = f->height;
+    const cl_int right = f->pitch - f->xoff - w; /* padding columns right of the image */
+    /* Cells of the rows above/below span the rectangle's columns and, at a border, the
+     * padding columns beyond it; the side bands span the rectangle's rows. */
+    const cl_int cx0 = r.x0 == 0 ? -f->xoff : (cl_int)r.x0;
+    const cl_int cx1 = r.x1 == (uint32_t)w ? w + right : (cl_int)r.x1;
+    const cl_int ry0 = (cl_int)r.y0, rh = (cl_int)(r.y1 - r.y0);
+    mcs_result rc = MCS_OK;
+    if (r.y0 == 0)
+        rc = pad_band(cl, f, planes, nplanes, cx0, -f->pad, cx1 - cx0, f->pad);
+    if (rc == MCS_OK && r.y1 == (uint32_t)h)
+        rc = pad_band(cl, f, planes, nplanes, cx0, h, cx1 - cx0, f->pad);
+    if (rc == MCS_OK && r.x0 == 0)
+        rc = pad_band(cl, f, planes, nplanes, -f->xoff, ry0, f->xoff, rh);
+    if (rc == MCS_OK && r.x1 == (uint32_t)w)
+        rc = pad_band(cl, f, planes, nplanes, w, ry0, right, rh);
+    return rc;
+}

@@ -1,0 +1,100 @@
+/*
+ * cl_kernels: the one table of the engine's OpenCL kernels, the program built from it, and one
+ * typed host wrapper per kernel (the only code that knows argument indices and work sizes).
+ *
+ * Kernels: the filter pass of lib/mcs_denoise.h (kernels/filter.cl, instantiated once per
+ * configuration of the table: tests K, accumulated planes, JB choice, factor mode, Moon's
+ * centre-only limit), the discriminator pass and the padding fill (kernels/pixel.cl). The
+ * program holds the configurations the engine's variants need, built once at start-up.
+ */
+#ifndef CL_KERNELS_H
+#define CL_KERNELS_H
+
+#ifndef CL_TARGET_OPENCL_VERSION
+#define CL_TARGET_OPENCL_VERSION 120
+#endif
+#include <CL/cl.h>
+
+#include <stdint.h>
+
+#include "mcs_denoise.h"
+#include "mcs_result.h"
+
+#define CL_KERNELS_FILTERS 15 /* filter configurations in the table (cl_kernels.c) */
+
+struct mcs_cl;
+
+/** The kernels of the engine's program; NULL where a configuration was not built. */
+struct cl_kernels {
+    cl_kernel filter[CL_KERNELS_FILTERS]; /* indexed like cl_kernels.c's filter table */
+    cl_kernel disc;                       /* mcs_disc */
+    cl_kernel pad;                        /* mcs_pad */
+};
+
+/** A packed frame as the device sees it (lib/mcs_denoise.h geometry). */
+struct cl_frame {
+    cl_mem data;     /* every plane: nplanes · plane_stride floats */
+    cl_mem flags;    /* [width·height] uint8 enum mcs_denoise_flag */
+    cl_mem es;       /* [noffsets] spatial exponents, the window's loop order */
+    cl_long pstride; /* floats per plane */
+    cl_int pitch;    /* floats per padded row */
+    cl_int origin;   /* index of image pixel (0, 0) inside a plane */
+    cl_int width, height;
+    cl_int xoff, pad; /* padding columns left of / rows above the image */
+};
+
+/** An image rectangle [x0, x1) × [y0, y1). */
+struct cl_rect {
+    uint32_t x0, y0, x1, y1;
+};
+
+/**
+ * Build the program for the variants in variant_mask (bit 1u << enum mcs_variant) with the
+ * given pass options: the configurations their plans use (on each variant's own layout),
+ * plus the per-pixel kernels; create the kernels. Sources from kernel_dir when not NULL/"".
+ * extra_options are appended to the build options (NULL: none). On failure the build log
+ * has been printed; MCS_ERR_UNSUPPORTED when a plan needs a configuration the table lacks.
+ */
+mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
+                            const struct mcs_denoise_opts *opts, const char *kernel_dir,
+                            const char *extra_options, char err[MCS_ERR_LEN]);
+
+/** Release every kernel (safe on a zeroed struct and twice). */
+void cl_kernels_release(struct cl_kernels *k);
+
+/** Table index of the configuration that runs filter pass ps, or -1 when none does. */
+int cl_kernels_filter_index(const struct mcs_denoise_pass *ps);
+
+/** Name of filter configuration i ("?" when out of range). */
+const char *cl_kernels_filter_name(int i);
+
+/**
+ * Plane table of a pass, as its kernel reads it: filter passes
+ * [feat, factor, V_k…, T_k…, JB_k…, X_q…, Y_q…]; the discriminator [tn, (s2t, vden, disc)_k…].
+ * Writes at most `cap` ints into out and returns the count (0 when cap is too small).
+ */
+uint32_t cl_kernels_pass_table(const struct mcs_denoise_plan *plan,
+                               const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
+
+/** Planes a pass writes (filter: Y_q; discriminator: each disc triple), for the padding. */
+uint32_t cl_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
+
+/**
+ * Enqueue filter pass ps over the centres of r (inside the image). `table` holds
+ * cl_kernels_pass_table's ints. MCS_ERR_UNSUPPORTED when its configuration was not built.
+ */
+mcs_result cl_kernels_filter(struct mcs_cl *cl, const struct cl_frame *f,
+                             const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r);
+
+/** Enqueue the discriminator pass (all ps->ntests tests) over r. */
+mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
+                           const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r);
+
+/**
+ * Enqueue the padding fill of `nplanes` planes (indices in `planes`) for the padding cells
+ * whose clamp-to-edge source lies in r: mcs_denoise_pad_fill's semantics, on the device.
+ */
+mcs_result cl_kernels_pad(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
+                          uint32_t nplanes, struct cl_rect r);
+
+#endif

@@ -1,0 +1,547 @@
+/*
+ * engine: device selection, and the per-variant pipeline driven tile by tile on either
+ * backend (see engine.h).
+ *
+ * The driver is shared: for each tile, each pass of the plan runs on the tile widened by the
+ * pass's margin (clipped to the image), then the padding it wrote is refilled; the outputs are
+ * read at the end. The reference backend runs mcs_denoise_ref_pass; the OpenCL backend
+ * enqueues the matching kernels on the packed planes in place (CL_MEM_USE_HOST_PTR: PoCL's
+ * CPU device reads them without a copy) and maps them back once.
+ *
+ * Divisions: device strings; create/destroy; the OpenCL frame; the tile driver; outputs; run.
+ */
+#include "engine.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cl_kernels.h"
+#include "cl_runtime.h"
+#include "mcs_log.h"
+
+#define TABLE_INTS     96 /* ≥ 2 + 3·MAX_TESTS + 2·MAX_ACCUM, the longest pass table */
+#define SECONDS_PER_MS 1e-3
+
+enum engine_kind {
+    ENGINE_AUTO = 0,
+    ENGINE_OPENCL,
+    ENGINE_CPU,
+};
+
+struct mcs_denoise_engine {
+    struct mcs_denoise_engine_info info;
+    struct mcs_denoise_opts dopts; /* options of every plan this engine runs */
+    uint32_t variants;             /* what the program was built for */
+    uint32_t tile;                 /* px; 0 = whole frame */
+    struct mcs_cl *cl;             /* NULL: the C reference (heap: the notify callback
+                                      holds its address) */
+};
+
+/* Copy src into dst[size], cut short when longer. */
+static void str_copy(char *dst, size_t size, const char *src)
+{
+    const size_t n = strnlen(src, size - 1);
+    memcpy(dst, src, n);
+    dst[n] = '\0';
+}
+
+/* Device strings */
+
+struct device_spec {
+    enum engine_kind kind;
+    int platform, device; /* CL_RUNTIME_ANY or an index */
+};
+
+/* A non-negative decimal index ending at `end` (':' or NUL); -1 when malformed. */
+static int parse_index(const char *s, char stop, const char **next)
+{
+    char *end = NULL;
+    errno = 0;
+    const long v = strtol(s, &end, 10);
+    if (end == s || errno != 0 || v < 0 || v > INT32_MAX || *end != stop)
+        return -1;
+    *next = end;
+    return (int)v;
+}
+
+static mcs_result parse_device(const char *s, struct device_spec *d, char err[MCS_ERR_LEN])
+{
+    d->platform = d->device = CL_RUNTIME_ANY;
+    if (!s || !*s || strcmp(s, "auto") == 0) {
+        d->kind = ENGINE_AUTO;
+        return MCS_OK;
+    }
+    if (strcmp(s, "cpu") == 0) {
+        d->kind = ENGINE_CPU;
+        return MCS_OK;
+    }
+    static const char prefix[] = "opencl";
+    d->kind = ENGINE_OPENCL;
+    if (strncmp(s, prefix, sizeof prefix - 1) != 0)
+        goto bad;
+    const char *p = s + sizeof prefix - 1;
+    if (*p == '\0')
+        return MCS_OK;
+    if (*p != ':')
+        goto bad;
+    d->platform = parse_index(p + 1, ':', &p);
+    if (d->platform < 0)
+        goto bad;
+    d->device = parse_index(p + 1, '\0', &p);
+    if (d->device < 0)
+        goto bad;
+    return MCS_OK;
+bad:
+    cl_runtime_errf(err, "bad device \"%s\": expected auto, cpu, opencl or opencl:PLATFORM:DEVICE",
+                    s);
+    return MCS_ERR_INVALID_ARGUMENT;
+}
+
+static bool opencl_required(void)
+{
+    const char *v = getenv(MCS_DENOISE_REQUIRE_ENV);
+    return v && *v && strcmp(v, "0") != 0;
+}
+
+/* Create and destroy */
+
+static void describe_reference(struct mcs_denoise_engine *e)
+{
+    e->info.opencl = false;
+    snprintf(e->info.device, sizeof e->info.device, "cpu (C reference)");
+    e->info.source_hash[0] = '\0';
+}
+
+static void describe_opencl(struct mcs_denoise_engine *e)
+{
+    const struct mcs_cl *cl = e->cl;
+    e->info.opencl = true;
+    /* A long driver string is cut short: the description is for people. */
+    const int w = snprintf(e->info.device, sizeof e->info.device, "opencl:%d:%d %s (%s, %s)",
+                           cl->platform_index, cl->device_index, cl->device_name, cl->platform_name,
+                           cl->driver_version);
+    if (w < 0)
+        e->info.device[0] = '\0';
+    snprintf(e->info.source_hash, sizeof e->info.source_hash, "%s", cl->source_hash);
+    e->info.open_ms = cl->open_ms;
+    e->info.build_ms = cl->build_ms;
+}
+
+/* Open and build the OpenCL device; *fallback when auto may use the reference instead. */
+static mcs_result open_opencl(struct mcs_denoise_engine *e, const struct device_spec *d,
+                              const struct mcs_denoise_engine_options *o, bool *fallback,
+                              char err[MCS_ERR_LEN])
+{
+    char why[MCS_ERR_LEN] = "";
+    *fallback = false;
+    cl_runtime_prepare_cache();
+    e->cl = calloc(1, sizeof *e->cl);
+    if (!e->cl)
+        return MCS_ERR_OUT_OF_MEMORY;
+    mcs_result rc = cl_runtime_open(e->cl, d->platform, d->device, why);
+    if (rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO && !opencl_required()) {
+        mcs_log_warn("no OpenCL device (%s): denoising with the C reference", why);
+        free(e->cl);
+        e->cl = NULL;
+        *fallback = true;
+        return MCS_OK;
+    }
+    if (rc == MCS_OK)
+        rc = cl_kernels_build(e->cl, e->variants, &e->dopts, o->kernel_dir, o->build_options, why);
+    if (rc != MCS_OK) {
+        cl_runtime_errf(err, "%s%s", why,
+                        rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO
+                            ? " (" MCS_DENOISE_REQUIRE_ENV " is set)"
+                            : "");
+        cl_runtime_close(e->cl);
+        free(e->cl);
+        e->cl = NULL;
+    }
+    return rc;
+}
+
+mcs_result mcs_denoise_engine_create(const struct mcs_denoise_engine_options *opts,
+                                     struct mcs_denoise_engine **out, char err[MCS_ERR_LEN])
+{
+    if (!out)
+        return MCS_ERR_MISSING_CONTEXT;
+    *out = NULL;
+    const struct mcs_denoise_engine_options none = {0};
+    const struct mcs_denoise_engine_options *o = opts ? opts : &none;
+    struct device_spec d;
+    mcs_result rc = parse_device(o->device, &d, err);
+    if (rc != MCS_OK)
+        return rc;
+    struct mcs_denoise_engine *e = calloc(1, sizeof *e);
+    if (!e)
+        return MCS_ERR_OUT_OF_MEMORY;
+    e->variants = o->variants ? o->variants : MCS_DENOISE_ENGINE_ALL_VARIANTS;
+    e->tile = o->tile;
+    e->dopts.variance_out = o->variance_out;
+    bool fallback = d.kind == ENGINE_CPU;
+    if (!fallback) {
+        rc = open_opencl(e, &d, o, &fallback, err);
+        if (rc != MCS_OK) {
+            free(e);
+            return rc;
+        }
+    }
+    if (fallback)
+        describe_reference(e);
+    else
+        describe_opencl(e);
+    *out = e;
+    return MCS_OK;
+}
+
+void mcs_denoise_engine_destroy(struct mcs_denoise_engine **e)
+{
+    if (!e || !*e)
+        return;
+    if ((*e)->cl) {
+        cl_runtime_close((*e)->cl);
+        free((*e)->cl);
+    }
+    free(*e);
+    *e = NULL;
+}
+
+const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_denoise_engine *e)
+{
+    return e ? &e->info : NULL;
+}
+
+/* The OpenCL frame */
+
+/* The device-side objects of one run on one packed frame. */
+struct cl_run {
+    struct cl_frame f;
+    cl_mem table[MCS_DENOISE_MAX_PASSES];   /* each pass's plane table */
+    cl_mem outputs[MCS_DENOISE_MAX_PASSES]; /* planes each pass writes (padding refill) */
+    uint32_t noutputs[MCS_DENOISE_MAX_PASSES];
+};
+
+static void cl_run_release(struct cl_run *r)
+{
+    for (uint32_t p = 0; p < MCS_DENOISE_MAX_PASSES; p++) {
+        if (r->table[p])
+            clReleaseMemObject(r->table[p]);
+        if (r->outputs[p])
+            clReleaseMemObject(r->outputs[p]);
+    }
+    if (r->f.data)
+        clReleaseMemObject(r->f.data);
+    if (r->f.flags)
+        clReleaseMemObject(r->f.flags);
+    if (r->f.es)
+        clReleaseMemObject(r->f.es);
+    memset(r, 0, sizeof *r);
+}
+
+static size_t packed_bytes(const struct mcs_denoise_packed *pk)
+{
+    return (size_t)pk->plan.nplanes * pk->geom.plane_stride * sizeof(float);
+}
+
+static mcs_result buffer_copy(cl_context ctx, const void *src, size_t bytes, cl_mem *out)
+{
+    mcs_result rc = MCS_OK;
+    cl_int st = CL_SUCCESS;
+    *out = clCreateBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)src, &st);
+    CL_CHECK_ERR(st, "clCreateBuffer");
+    return MCS_OK;
+fail:
+    *out = NULL;
+    return rc;
+}
+
+static mcs_result cl_run_tables(struct mcs_cl *cl, const struct mcs_denoise_packed *pk,
+                                struct cl_run *r)
+{
+    const struct mcs_denoise_plan *plan = &pk->plan;
+    for (uint32_t p = 0; p < plan->npasses; p++) {
+        cl_int t[TABLE_INTS];
+        const uint32_t n = cl_kernels_pass_table(plan, &plan->pass[p], t, TABLE_INTS);
+        const uint32_t m = cl_kernels_pass_outputs(&plan->pass[p], t + n, TABLE_INTS - n);
+        if (n == 0 || m == 0)
+            return MCS_ERR_INTERNAL;
+        mcs_result rc = buffer_copy(cl->context, t, n * sizeof *t, &r->table[p]);
+        if (rc == MCS_OK)
+            rc = buffer_copy(cl->context, t + n, m * sizeof *t, &r->outputs[p]);
+        if (rc != MCS_OK)
+            return rc;
+        r->noutputs[p] = m;
+    }
+    return MCS_OK;
+}
+
+static mcs_result cl_run_open(struct mcs_cl *cl, struct mcs_denoise_packed *pk, struct cl_run *r)
+{
+    mcs_result rc = MCS_OK;
+    cl_int st = CL_SUCCESS;
+    const struct mcs_denoise_geom *g = &pk->geom;
+    memset(r, 0, sizeof *r);
+    r->f.pstride = (cl_long)g->plane_stride;
+    r->f.pitch = (cl_int)g->pitch;
+    r->f.origin = (cl_int)mcs_denoise_index(g, 0, 0);
+    r->f.width = (cl_int)g->width;
+    r->f.height = (cl_int)g->height;
+    r->f.xoff = (cl_int)g->xoff;
+    r->f.pad = (cl_int)g->pad;
+    r->f.data = clCreateBuffer(cl->context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR,
+                               packed_bytes(pk), pk->data, &st);
+    CL_CHECK_ERR(st, "clCreateBuffer(packed planes)");
+    rc = buffer_copy(cl->context, pk->flags, (size_t)g->width * g->height, &r->f.flags);
+    if (rc == MCS_OK)
+        rc = buffer_copy(cl->context, pk->es, pk->noffsets * sizeof *pk->es, &r->f.es);
+    if (rc == MCS_OK)
+        rc = cl_run_tables(cl, pk, r);
+    if (rc != MCS_OK)
+        goto fail;
+    return MCS_OK;
+fail:
+    cl_run_release(r);
+    return rc;
+}
+
+/* Map the planes back so the host sees what the passes wrote (a no-op copy on PoCL). */
+static mcs_result cl_run_sync(struct mcs_cl *cl, struct mcs_denoise_packed *pk, struct cl_run *r)
+{
+    mcs_result rc = MCS_OK;
+    cl_int st = CL_SUCCESS;
+    const size_t bytes = packed_bytes(pk);
+    void *p = clEnqueueMapBuffer(cl->queue, r->f.data, CL_TRUE, CL_MAP_READ, 0, bytes, 0, NULL,
+                                 NULL, &st);
+    CL_CHECK_ERR(st, "clEnqueueMapBuffer");
+    if (p != pk->data)
+        memcpy(pk->data, p, bytes);
+    CL_CHECK(clEnqueueUnmapMemObject(cl->queue, r->f.data, p, 0, NULL, NULL));
+    CL_CHECK(clFinish(cl->queue));
+    return MCS_OK;
+fail:
+    return rc;
+}
+
+/* The tile driver */
+
+/* The rectangle a pass computes for a tile: the tile widened by the pass's margin, clipped
+ * to the image (mcs_denoise_ref_tile's rule). */
+static uint32_t widen(uint32_t v, int64_t by, uint32_t limit)
+{
+    const int64_t w = (int64_t)v + by;
+    return w < 0 ? 0 : w > (int64_t)limit ? limit : (uint32_t)w;
+}
+
+static struct cl_rect pass_rect(struct cl_rect t, uint32_t margin, const struct mcs_denoise_geom *g)
+{
+    const int64_t m = margin;
+    return (struct cl_rect){widen(t.x0, -m, g->width), widen(t.y0, -m, g->height),
+                            widen(t.x1, m, g->width), widen(t.y1, m, g->height)};
+}
+
+/* One pass over r on the engine's backend, its padding refilled. */
+static mcs_result pass_run(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
+                           struct cl_run *run, uint32_t p, struct cl_rect r)
+{
+    const struct mcs_denoise_pass *ps = &pk->plan.pass[p];
+    if (!e->cl)
+        return mcs_denoise_ref_pass(pk, ps, r.x0, r.y0, r.x1, r.y1);
+    mcs_result rc = ps->kind == MCS_DENOISE_PASS_DISC
+                        ? cl_kernels_disc(e->cl, &run->f, ps, run->table[p], r)
+                        : cl_kernels_filter(e->cl, &run->f, ps, run->table[p], r);
+    if (rc == MCS_OK)
+        rc = cl_kernels_pad(e->cl, &run->f, run->outputs[p], run->noutputs[p], r);
+    if (rc == MCS_OK && atomic_load(&e->cl->dead))
+        rc = MCS_ERR_CL_RUNTIME;
+    return rc;
+}
+
+/* Wait for the device so a pass's time is its own (a few µs per pass on PoCL). */
+static mcs_result pass_wait(struct mcs_denoise_engine *e)
+{
+    mcs_result rc = MCS_OK;
+    if (e->cl)
+        CL_CHECK(clFinish(e->cl->queue));
+    return MCS_OK;
+fail:
+    return rc;
+}
+
+static mcs_result run_tile(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
+                           struct cl_run *run, struct cl_rect tile, struct mcs_denoise_timings *t)
+{
+    const struct mcs_denoise_plan *plan = &pk->plan;
+    for (uint32_t p = 0; p < plan->npasses; p++) {
+        const double t0 = cl_runtime_now_ms();
+        mcs_result rc = pass_run(e, pk, run, p, pass_rect(tile, plan->margin[p], &pk->geom));
+        if (rc == MCS_OK)
+            rc = pass_wait(e);
+        if (rc != MCS_OK)
+            return rc;
+        t->pass_ms[p] += cl_runtime_now_ms() - t0;
+    }
+    return MCS_OK;
+}
+
+static mcs_result run_tiles(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
+                            struct cl_run *run, struct cl_rect area, struct mcs_denoise_timings *t)
+{
+    const uint32_t step_x = e->tile ? e->tile : area.x1 - area.x0;
+    const uint32_t step_y = e->tile ? e->tile : area.y1 - area.y0;
+    for (uint32_t y = area.y0; y < area.y1; y += step_y) {
+        for (uint32_t x = area.x0; x < area.x1; x += step_x) {
+            const struct cl_rect tile = {x, y, area.x1 - x > step_x ? x + step_x : area.x1,
+                                         area.y1 - y > step_y ? y + step_y : area.y1};
+            mcs_result rc = run_tile(e, pk, run, tile, t);
+            if (rc != MCS_OK)
+                return rc;
+        }
+    }
+    return MCS_OK;
+}
+
+/* Outputs */
+
+/*
+ * The area's results, unscaled (image × s, variance × s²), flagged pixels as 0: the
+ * reference's tile store, reached through mcs_denoise_ref_tile on a view of the packed frame
+ * whose plan has no passes left (they ran on the device), so both backends write the same
+ * bits by the same code.
+ */
+static mcs_result store_outputs(const struct mcs_denoise_packed *pk, struct cl_rect r, float *rgb,
+                                float *var, struct mcs_denoise_counts *cn)
+{
+    struct mcs_denoise_packed done = *pk; /* shallow: same planes, nothing freed */
+    done.plan.npasses = 0;
+    return mcs_denoise_ref_tile(&done, r.x0, r.y0, r.x1, r.y1, rgb, var, cn);
+}
+
+/* The kernels loop over the window in the reference's order: check pack's tables agree. */
+static mcs_result check_window(const struct mcs_denoise_packed *pk)
+{
+    const int r = MCS_DENOISE_RADIUS;
+    uint32_t o = 0;
+    for (int dy = -r; dy <= r; dy++) {
+        for (int dx = -r; dx <= r; dx++) {
+            if (dx * dx + dy * dy > r * r)
+                continue;
+            if (o >= pk->noffsets || pk->off_dx[o] != dx || pk->off_dy[o] != dy)
+                return MCS_ERR_INTERNAL;
+            o++;
+        }
+    }
+    return o == pk->noffsets ? MCS_OK : MCS_ERR_INTERNAL;
+}
+
+/* Run */
+
+static mcs_result run_packed_on(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
+                                struct cl_rect area, float *rgb, float *var,
+                                struct mcs_denoise_counts *cn, struct mcs_denoise_timings *t)
+{
+    struct cl_run run;
+    memset(&run, 0, sizeof run);
+    mcs_result rc = MCS_OK;
+    if (e->cl && pk->plan.npasses > 0) {
+        rc = check_window(pk);
+        if (rc == MCS_OK && pk->plan.nfeat != MCS_DENOISE_MAX_FEATURES)
+            rc = MCS_ERR_UNSUPPORTED;
+        if (rc == MCS_OK)
+            rc = cl_run_open(e->cl, pk, &run);
+        if (rc != MCS_OK)
+            return rc;
+    }
+    rc = run_tiles(e, pk, &run, area, t);
+    const double t0 = cl_runtime_now_ms();
+    if (rc == MCS_OK && run.f.data)
+        rc = cl_run_sync(e->cl, pk, &run);
+    cl_run_release(&run);
+    if (rc == MCS_OK)
+        rc = store_outputs(pk, area, rgb, var, cn);
+    t->store_ms += cl_runtime_now_ms() - t0;
+    return rc;
+}
+
+mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
+                                         struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0,
+                                         uint32_t x1, uint32_t y1, float *rgb, float *var,
+                                         struct mcs_denoise_counts *counts,
+                                         struct mcs_denoise_timings *t, char err[MCS_ERR_LEN])
+{
+    if (!e)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!pk || !pk->data || !rgb || x0 >= x1 || y0 >= y1 || x1 > pk->geom.width ||
+        y1 > pk->geom.height)
+        return MCS_ERR_INVALID_ARGUMENT;
+    struct mcs_denoise_timings tt;
+    memset(&tt, 0, sizeof tt);
+    tt.npasses = pk->plan.npasses;
+    for (uint32_t p = 0; p < pk->plan.npasses; p++)
+        tt.pass_kind[p] = pk->plan.pass[p].kind;
+    struct mcs_denoise_counts cn = {0, 0};
+    const double t0 = cl_runtime_now_ms();
+    const struct cl_rect area = {x0, y0, x1, y1};
+    mcs_result rc = run_packed_on(e, pk, area, rgb, var, &cn, &tt);
+    if (rc == MCS_ERR_UNSUPPORTED)
+        cl_runtime_errf(err,
+                        "variant %s was not among the engine's variants (or needs a kernel"
+                        " the table lacks)",
+                        mcs_variant_name(pk->plan.variant));
+    else if (rc != MCS_OK)
+        cl_runtime_errf(err, "denoising failed: %s", mcs_strerror(rc));
+    tt.total_ms = cl_runtime_now_ms() - t0;
+    if (counts)
+        *counts = cn;
+    if (t)
+        *t = tt;
+    return rc;
+}
+
+mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs_frame *f,
+                                  enum mcs_variant v, struct mcs_result_image *out,
+                                  struct mcs_denoise_timings *t, char err[MCS_ERR_LEN])
+{
+    if (!e)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!f || !out || !out->rgb)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (out->width != f->width || out->height != f->height) {
+        cl_runtime_errf(err, "result image size differs from the frame's");
+        return MCS_ERR_MISMATCH;
+    }
+    if (!mcs_layout_serves(&f->layout, v)) {
+        cl_runtime_errf(err, "statistics layout \"%s\" cannot serve variant %s", f->layout.name,
+                        mcs_variant_name(v));
+        return MCS_ERR_LAYOUT;
+    }
+    if (v != MCS_VARIANT_NOISY && !(e->variants & (1u << v))) {
+        cl_runtime_errf(err, "variant %s was not among the engine's variants", mcs_variant_name(v));
+        return MCS_ERR_UNSUPPORTED;
+    }
+    const double t0 = cl_runtime_now_ms();
+    struct mcs_denoise_packed pk;
+    mcs_result rc = mcs_denoise_pack(f, v, &e->dopts, &pk);
+    if (rc != MCS_OK) {
+        cl_runtime_errf(err, "packing the frame failed: %s", mcs_strerror(rc));
+        return rc;
+    }
+    const double pack_ms = cl_runtime_now_ms() - t0;
+    struct mcs_denoise_counts cn;
+    rc = mcs_denoise_engine_run_packed(e, &pk, 0, 0, f->width, f->height, out->rgb,
+                                       out->denoised_variance, &cn, t, err);
+    mcs_denoise_packed_fini(&pk);
+    if (rc != MCS_OK)
+        return rc;
+    const double total_ms = cl_runtime_now_ms() - t0;
+    if (t) {
+        t->pack_ms = pack_ms;
+        t->total_ms = total_ms;
+    }
+    out->nonfinite = cn.nonfinite;
+    out->denoise_seconds = total_ms * SECONDS_PER_MS;
+    snprintf(out->variant, sizeof out->variant, "%s", mcs_variant_name(v));
+    str_copy(out->device, sizeof out->device, e->info.device);
+    return MCS_OK;
+}

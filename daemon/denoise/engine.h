@@ -1,0 +1,106 @@
+/*
+ * engine: the denoise engine of mcstat, linked by the daemon and by `mcstat denoise`.
+ *
+ * One engine owns one device: an OpenCL device (PoCL's CPU device by default) whose programs
+ * are built once, at creation, or the plain-C reference of lib/mcs_denoise_ref (the CPU
+ * fallback). Both run the same per-variant pipeline (lib/mcs_denoise.h: pack on the host,
+ * then the plan's passes, then the unscaled outputs), whole-frame or tile by tile; on one
+ * device the tiled image equals the whole-frame image bit for bit, and the OpenCL kernels
+ * compute the reference's floats (daemon/denoise/kernels/README.md).
+ *
+ * Devices (DESIGN.md "Devices"): "auto" = OpenCL when a platform has a usable device, else
+ * the reference with a warning (an error when MCSTAT_REQUIRE_OPENCL=1); "opencl" or
+ * "opencl:PLATFORM:DEVICE" (indices as clinfo lists them; an error when unavailable); "cpu".
+ *
+ * Thread-safety: one engine is used by one thread at a time (the daemon's denoise worker);
+ * distinct engines are independent.
+ */
+#ifndef ENGINE_H
+#define ENGINE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "mcs_denoise.h"
+#include "mcs_denoise_ref.h"
+#include "mcs_exr_schema.h"
+#include "mcs_frame.h"
+#include "mcs_result.h"
+#include "mcs_variant.h"
+
+#define MCS_DENOISE_ENGINE_ALL_VARIANTS ((1u << MCS_VARIANT_COUNT) - 1u)
+#define MCS_DENOISE_ENGINE_DESC_MAX     256 /* bytes of a device description, NUL included */
+#define MCS_DENOISE_REQUIRE_ENV         "MCSTAT_REQUIRE_OPENCL" /* "1": no OpenCL device is an error */
+
+struct mcs_denoise_engine; /* opaque */
+
+struct mcs_denoise_engine_options {
+    const char *device;        /* "auto" (also NULL or ""), "cpu", "opencl", "opencl:P:D" */
+    const char *kernel_dir;    /* development: read kernels/ (*.cl) from here; NULL: embedded */
+    uint32_t variants;         /* 1u << enum mcs_variant mask to build kernels for; 0 = all */
+    uint32_t tile;             /* tile edge in px (tile + halo per pass); 0 = whole frame */
+    bool variance_out;         /* denoise the λ = 1 variance for the result EXR (pass U) */
+    const char *build_options; /* extra OpenCL build options (benchmarks); NULL: none */
+};
+
+/** Where the time of one run went, in milliseconds. */
+struct mcs_denoise_timings {
+    double pack_ms;                         /* mcs_denoise_pack on the host */
+    double pass_ms[MCS_DENOISE_MAX_PASSES]; /* by plan pass index, all tiles summed */
+    enum mcs_denoise_pass_kind pass_kind[MCS_DENOISE_MAX_PASSES];
+    uint32_t npasses;
+    double store_ms; /* read-back and unscaling */
+    double total_ms; /* the whole run */
+};
+
+/** What the engine runs on, for logs and the result EXR's mcstat.device. */
+struct mcs_denoise_engine_info {
+    bool opencl;                              /* false: the C reference */
+    char device[MCS_DENOISE_ENGINE_DESC_MAX]; /* e.g. "opencl:0:0 pthread-… (PoCL 3.1…)" */
+    char source_hash[96];                     /* kernels, "sha256:…"; "" for the reference */
+    double open_ms;                           /* platform, context and queue */
+    double build_ms;                          /* program build and kernel creation */
+};
+
+/**
+ * Create an engine. err (may be NULL) receives the reason of a failure. Errors:
+ * MCS_ERR_INVALID_ARGUMENT (bad device string), MCS_ERR_CL_PLATFORM (no device where one is
+ * required), MCS_ERR_CL_BUILD (build log printed), other MCS_ERR_CL_*, MCS_ERR_OUT_OF_MEMORY.
+ * On success mcs_denoise_engine_destroy is mandatory; on failure *out is NULL.
+ */
+mcs_result mcs_denoise_engine_create(const struct mcs_denoise_engine_options *opts,
+                                     struct mcs_denoise_engine **out, char err[MCS_ERR_LEN]);
+
+/** Destroy *e and set it to NULL. NULL and *e == NULL are no-ops. */
+void mcs_denoise_engine_destroy(struct mcs_denoise_engine **e);
+
+/** The engine's device and start-up figures (borrowed; valid until destroy). */
+const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_denoise_engine *e);
+
+/**
+ * Denoise frame f (borrowed) with variant v into out, which the caller initialised with
+ * mcs_result_image_init for f's size: writes out->rgb (required), out->denoised_variance when
+ * non-NULL (the λ = 1 variance, denoised by pass U when the plan runs it, else the noisy s²),
+ * out->nonfinite, out->variant, out->device and out->denoise_seconds; other layers untouched.
+ * t (may be NULL) receives the timings. Errors: MCS_ERR_LAYOUT (f's layout cannot serve v),
+ * MCS_ERR_MISMATCH (out's size), MCS_ERR_UNSUPPORTED (v was not in the engine's variants),
+ * MCS_ERR_CL_* (device), MCS_ERR_OUT_OF_MEMORY, errors of mcs_denoise_pack.
+ */
+mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs_frame *f,
+                                  enum mcs_variant v, struct mcs_result_image *out,
+                                  struct mcs_denoise_timings *t, char err[MCS_ERR_LEN]);
+
+/**
+ * Run pk's plan over the rectangle [x0, x1) × [y0, y1), tile by tile with the engine's tile
+ * size, in place: pk's work planes hold the passes' results afterwards (tests compare them
+ * with the reference's), and the rectangle's pixels of rgb and var (frame-sized, planar;
+ * var may be NULL) get the unscaled outputs as mcs_denoise_ref_tile writes them. counts (may
+ * be NULL) receives the rectangle's figures. Errors as mcs_denoise_engine_run.
+ */
+mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
+                                         struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0,
+                                         uint32_t x1, uint32_t y1, float *rgb, float *var,
+                                         struct mcs_denoise_counts *counts,
+                                         struct mcs_denoise_timings *t, char err[MCS_ERR_LEN]);
+
+#endif
