@@ -157,6 +157,16 @@ int mcs_layout_find_lambda(const struct mcs_layout *l, double lambda)
     return -1;
 }
 
+bool mcs_layout_equal(const struct mcs_layout *a, const struct mcs_layout *b)
+{
+    if (a->ntransforms != b->ntransforms || a->features != b->features)
+        return false;
+    for (uint32_t k = 0; k < a->ntransforms; k++)
+        if (a->lambda[k] != b->lambda[k] || a->stats[k] != b->stats[k])
+            return false;
+    return true;
+}
+
 bool mcs_layout_contains(const struct mcs_layout *outer, const struct mcs_layout *inner)
 {
     if ((inner->features & outer->features) != inner->features)

@@ -96,6 +96,12 @@ mcs_result mcs_layout_from_name(const char *name, struct mcs_layout *out);
 /** Index of the transform with this λ, or -1 when the layout has none. */
 int mcs_layout_find_lambda(const struct mcs_layout *l, double lambda);
 
+/**
+ * True when a and b carry exactly the same planes in the same order (same transforms, λ, stats
+ * and features; names may differ): accumulators and frames of the two can be combined.
+ */
+bool mcs_layout_equal(const struct mcs_layout *a, const struct mcs_layout *b);
+
 /** True when every plane of `inner` exists in `outer` (same λ, superset of stats and features). */
 bool mcs_layout_contains(const struct mcs_layout *outer, const struct mcs_layout *inner);
 

@@ -41,6 +41,13 @@ enum mcs_reject {
     MCS_REJECT_COUNT
 };
 
+/**
+ * Largest transformed value x^λ/λ that enters the statistics; larger (finite) ones are clamped
+ * to it, so d⁴·n stays inside double's range and no Inf − Inf can make a NaN. Real radiance
+ * (fireflies ≈ 1e12, λ ≤ 3) is far below it.
+ */
+#define MCS_STATS_VALUE_MAX 1e60
+
 /** The variance-test critical value z of ALGORITHM.md §4.3 (the authors' literal, §12.1). */
 #define MCS_BONETT_Z 2.80703
 

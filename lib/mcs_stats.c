@@ -1,0 +1,641 @@
+/*
+ * mcs_stats: per-pixel online statistics (ALGORITHM.md §2.3, §2.5, §4, §12.1).
+ *
+ * Workload: add runs once per camera sample (billions per frame), merge once per pixel and
+ * tile result, finalize once per pixel and iteration. A pixel's record is layout.nplanes
+ * doubles (AoS), so one sample touches one contiguous ~400-byte record.
+ *
+ * Both hot paths are written once, as inline helpers over one transform block: the full
+ * 7-statistic block (the MCL family) calls them with a constant mask and constant plane offsets,
+ * so the compiler removes every per-statistic branch; other masks call the same helpers with the
+ * layout's mask and plane table.
+ *
+ * Numerical contract: μ, M2, M3, M4, Cx, Cy and the G-buffer means are exact in double up to
+ * rounding, in add (Meng's sequential order) and merge (Pébay's pairwise formulas, written with
+ * the weight fractions n_A/n, n_B/n so no product of counts is formed). M1 is the online
+ * approximation of §2.3; its merge is an approximation documented at block_merge().
+ */
+#include "mcs_stats.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define POS_CENTRE       0.5                  /* known mean of a uniform in-pixel position */
+#define POS_MAX          0x1.fffffffffffffp-1 /* largest double below 1: positions live in [0, 1) */
+#define LAMBDA_IDENTITY  1.0
+#define LAMBDA_SQRT      0.5  /* x^0.5 via sqrt: exact rounding, 10× faster than pow */
+#define LAMBDA_SQRT_SQRT 0.25 /* x^0.25 via sqrt(sqrt(x)) */
+#define KURTOSIS_NORMAL  3.0  /* neutral K: a normal distribution, so JB = 0 */
+#define JB_DIVISOR       6.0  /* JB = (n/6)(g1² + (K − 3)²/4), Eq. 10 */
+#define JB_KURT_DIVISOR  4.0
+#define LEV_FACTOR       4.0 /* s²_LEV = s² − 4·MAD·(|σx| + |σy|), Eq. 17 */
+#define M3_COEF          3.0 /* Meng / Pébay polynomial coefficients */
+#define M4_COEF_M3       4.0
+#define M4_COEF_M2       6.0
+#define BONETT_SE_SHIFT  3.0 /* se² = (K − (n − 3)/n)/(n − 1) */
+
+#define ALBEDO_N  3
+#define NORMAL_N  3
+#define FULL_MASK MCS_STATS_FULL
+
+/* Plane offsets of the full 7-set relative to its mean plane (planes follow in enum order). */
+static const uint32_t full_offsets[MCS_STAT_COUNT] = {
+    MCS_STAT_MEAN * MCS_CHANNELS, MCS_STAT_M2 *MCS_CHANNELS, MCS_STAT_M3 *MCS_CHANNELS,
+    MCS_STAT_M4 *MCS_CHANNELS,    MCS_STAT_CX *MCS_CHANNELS, MCS_STAT_CY *MCS_CHANNELS,
+    MCS_STAT_M1 *MCS_CHANNELS};
+
+static inline int has(uint32_t mask, enum mcs_stat s)
+{
+    return (mask & MCS_STAT_BIT(s)) != 0;
+}
+
+/* ---------------------------------------------------------------- lifecycle */
+
+mcs_result mcs_stats_init(struct mcs_stats *st, const struct mcs_layout *layout, uint32_t width,
+                          uint32_t height)
+{
+    if (!st)
+        return MCS_ERR_MISSING_CONTEXT;
+    memset(st, 0, sizeof *st);
+    if (!layout || width == 0 || height == 0)
+        return MCS_ERR_INVALID_ARGUMENT;
+    struct mcs_layout l = *layout;
+    mcs_result r = mcs_layout_finish(&l, NULL); /* validate; recomputes the same offsets */
+    if (r != MCS_OK)
+        return r;
+    const size_t pixels = (size_t)width * height;
+    if (pixels / width != height || pixels > SIZE_MAX / sizeof(double) / l.nplanes)
+        return MCS_ERR_TOO_BIG;
+    st->count = calloc(pixels, sizeof *st->count);
+    st->acc = calloc(pixels * l.nplanes, sizeof *st->acc);
+    if (!st->count || !st->acc) {
+        free(st->count);
+        free(st->acc);
+        memset(st, 0, sizeof *st);
+        return MCS_ERR_OUT_OF_MEMORY;
+    }
+    st->layout = l;
+    st->width = width;
+    st->height = height;
+    return MCS_OK;
+}
+
+void mcs_stats_fini(struct mcs_stats *st)
+{
+    if (!st)
+        return;
+    free(st->count);
+    free(st->acc);
+    memset(st, 0, sizeof *st);
+}
+
+void mcs_stats_clear(struct mcs_stats *st)
+{
+    const size_t pixels = (size_t)st->width * st->height;
+    if (st->count)
+        memset(st->count, 0, pixels * sizeof *st->count);
+    if (st->acc)
+        memset(st->acc, 0, pixels * st->layout.nplanes * sizeof *st->acc);
+    memset(st->rejected, 0, sizeof st->rejected);
+}
+
+/* ---------------------------------------------------------------- add */
+
+/*
+ * Two-lane SIMD through the GCC/Clang vector extension: SSE2 on x86-64 (NEON on arm64) at every
+ * optimisation level, where auto-vectorising three-channel code is unreliable (measured: -O2
+ * keeps it scalar). The three channels travel as lanes (R, G) and (B, 0) from the sample to
+ * the accumulators, never through a small array (a 16-byte load of two 8-byte stores stalls
+ * store forwarding). Lane arithmetic is the scalar arithmetic element by element, so results do
+ * not depend on this choice; the padding lane is 0 and computes zeros.
+ */
+#if !defined(__GNUC__)
+#error "mcs_stats.c needs the GCC/Clang vector extension (vector_size)"
+#endif
+typedef double lane2 __attribute__((vector_size(2 * sizeof(double))));
+typedef int64_t lane2i __attribute__((vector_size(2 * sizeof(int64_t))));
+#define LANE_PAIR   2 /* both lanes of a lane2 are data */
+#define LANE_SINGLE 1 /* the second lane is padding */
+
+/* The hot helpers must inline wherever they are called with constant masks and lane counts:
+ * that is what removes their branches (-O2's inliner declines some of them otherwise). */
+#define HOT static inline __attribute__((always_inline))
+
+/* One sample's three channels as lanes. */
+struct rgb_lanes {
+    lane2 rg; /* R, G */
+    lane2 b;  /* B, 0 */
+};
+
+HOT lane2 splat(double x)
+{
+    return (lane2){x, x};
+}
+
+HOT lane2 lane_select(lane2i mask, lane2 yes, lane2 no)
+{
+    return (lane2)(((lane2i)yes & mask) | ((lane2i)no & ~mask));
+}
+
+HOT lane2 lane_abs(lane2 v)
+{
+    const lane2i magnitude = {INT64_MAX, INT64_MAX}; /* every bit but the sign */
+    return (lane2)((lane2i)v & magnitude);
+}
+
+/* max(v, 0) with −0 mapped to +0 (the lanes of a sanitised sample). */
+HOT lane2 lane_positive(lane2 v)
+{
+    const lane2 zero = {0.0, 0.0};
+    return (lane2)((lane2i)v & (v > zero));
+}
+
+/* Load nl (1 or 2) doubles; the padding lane is 0. */
+HOT lane2 lane_load(const double *p, int nl)
+{
+    if (nl == LANE_PAIR) {
+        lane2 v;
+        memcpy(&v, p, sizeof v);
+        return v;
+    }
+    return (lane2){p[0], 0.0};
+}
+
+/* Store nl doubles with the width lane_load reads them, so that the next sample's loads of the
+ * same pixel are forwarded from these stores. */
+HOT void lane_store(double *p, lane2 v, int nl)
+{
+    if (nl == LANE_PAIR)
+        memcpy(p, &v, sizeof v);
+    else
+        p[0] = v[0];
+}
+
+/* acc[p .. p+nl) += inc */
+HOT void lane_accumulate(double *p, lane2 inc, int nl)
+{
+    lane_store(p, lane_load(p, nl) + inc, nl);
+}
+
+/* x^λ for x ≥ 0, with the exact fast forms of the common λ (§12.1). */
+static inline double pow_lambda(double x, double lambda)
+{
+    if (lambda == LAMBDA_IDENTITY)
+        return x;
+    if (lambda == LAMBDA_SQRT)
+        return sqrt(x);
+    if (lambda == LAMBDA_SQRT_SQRT)
+        return sqrt(sqrt(x));
+    return pow(x, lambda);
+}
+
+/* Unshifted Box-Cox x^λ/λ of one value, x ≥ 0 (dividing by 0.5 or 0.25 is exact). */
+HOT double box_cox(double x, double lambda)
+{
+    return lambda == LAMBDA_IDENTITY ? x : pow_lambda(x, lambda) / lambda;
+}
+
+/* Box-Cox of the three channels, clamped to MCS_STATS_VALUE_MAX (mcs_stats.h). */
+HOT struct rgb_lanes box_cox_lanes(const struct rgb_lanes *x, double lambda)
+{
+    const lane2 vmax = splat(MCS_STATS_VALUE_MAX);
+    struct rgb_lanes t = *x;
+    if (lambda != LAMBDA_IDENTITY) {
+        t.rg = (lane2){box_cox(x->rg[0], lambda), box_cox(x->rg[1], lambda)};
+        t.b = (lane2){box_cox(x->b[0], lambda), 0.0};
+    }
+    t.rg = lane_select(t.rg < vmax, t.rg, vmax);
+    t.b = lane_select(t.b < vmax, t.b, vmax);
+    return t;
+}
+
+/* §12.1: any non-finite component → the whole sample is 0; else negatives clamp to 0. */
+HOT struct rgb_lanes sanitise(struct mcs_stats *st, const double in[MCS_CHANNELS])
+{
+    const struct rgb_lanes zero = {{0.0, 0.0}, {0.0, 0.0}};
+    if (!(isfinite(in[0]) && isfinite(in[1]) && isfinite(in[2]))) {
+        st->rejected[MCS_REJECT_NONFINITE]++;
+        return zero;
+    }
+    if (in[0] < 0.0 || in[1] < 0.0 || in[2] < 0.0)
+        st->rejected[MCS_REJECT_NEGATIVE]++;
+    const struct rgb_lanes v = {lane_positive(lane_load(in, LANE_PAIR)),
+                                lane_positive(lane_load(in + 2, LANE_SINGLE))};
+    return v;
+}
+
+/* Position relative to the pixel centre, clamped into [0, 1) first (NaN → 0). */
+static inline double centred_position(double u)
+{
+    if (!(u >= 0.0))
+        u = 0.0;
+    if (u > POS_MAX)
+        u = POS_MAX;
+    return u - POS_CENTRE;
+}
+
+/*
+ * What one sample contributes, shared by every channel and transform block: the per-sample
+ * factors of Meng's update (below), computed once instead of once per channel.
+ */
+struct sample_ctx {
+    lane2 inv_n;  /* 1/n, n already incremented */
+    lane2 k2;     /* 1 − 1/n:   d·(d − dn) = d²·k2 */
+    lane2 k3;     /* 1 − 1/n²:  d·(d² − dn²) = d³·k3 */
+    lane2 k4;     /* 1 − 1/n³:  d·(d³ − dn³) = d⁴·k4 */
+    lane2 c3;     /* −3/n:      −3·dn = d·c3 */
+    lane2 c4;     /* −4/n */
+    lane2 c6;     /* −6/n²:     −6·dn² = d²·c6 */
+    lane2 m1_w;   /* sqrt(1 − 1/n): sqrt(d·(d − dn)) = |d|·m1_w */
+    lane2 wu, wv; /* co-moment weights, see lanes_add */
+};
+
+HOT void sample_ctx_init(struct sample_ctx *sc, double inv, double pu, double pv, double su,
+                         double sv)
+{
+    const double inv2 = inv * inv, k2 = 1.0 - inv;
+    sc->inv_n = splat(inv);
+    sc->k2 = splat(k2);
+    sc->k3 = splat(1.0 - inv2);
+    sc->k4 = splat(1.0 - inv2 * inv);
+    sc->c3 = splat(-M3_COEF * inv);
+    sc->c4 = splat(-M4_COEF_M3 * inv);
+    sc->c6 = splat(-M4_COEF_M2 * inv2);
+    sc->m1_w = splat(sqrt(k2));
+    sc->wu = splat(k2 * pu - inv * su);
+    sc->wv = splat(k2 * pv - inv * sv);
+}
+
+/*
+ * Meng's sequential update (§2.3) of lanes c0 .. c0+nl of one transform block; `off` gives
+ * each statistic's plane relative to r. With d = x − μ_old and dn = d/n:
+ *   μ  += dn
+ *   M2 += d·(d − dn)                         = d²·k2
+ *   M3 += d·(d² − dn²) − 3·dn·M2  (M2 new)   = d³·k3 + d·c3·M2
+ *   M4 += d·(d³ − dn³) − 4·dn·M3 − 6·dn²·M2  (M3, M2 new) = d⁴·k4 + d·c4·M3 + d²·c6·M2
+ * Each line uses the moments the line before has just updated: this order is exact, the
+ * Pébay order with these coefficients is not. The per-sample factors k, c are hoisted out of
+ * the channel loop (sample_ctx), and each increment is added to its accumulator once.
+ * The co-moments are exact (§12.1): C += (x − x̄_new)(u − ½) + (x̄_old − x̄_new)·S_u,old with
+ * x − x̄_new = d·(1 − 1/n) and x̄_old − x̄_new = −d/n, i.e. C += d·w_u with
+ * w_u = (1 − 1/n)(u − ½) − S_u,old/n, one weight per sample for every channel and transform.
+ * n = 1 gives k = 0 and w = 0, so M2, M3, M4, C are exactly 0; a constant pixel has d = 0.
+ */
+HOT void lanes_add(double *restrict r, const uint32_t *off, uint32_t mask, lane2 x,
+                   const struct sample_ctx *sc, int c0, int nl)
+{
+    double *const p_mu = r + off[MCS_STAT_MEAN] + c0;
+    const lane2 mu = lane_load(p_mu, nl);
+    const lane2 d = x - mu, d2 = d * d;
+    lane_store(p_mu, mu + d * sc->inv_n, nl);
+    if (has(mask, MCS_STAT_M2)) {
+        double *const p2 = r + off[MCS_STAT_M2] + c0;
+        const lane2 m2 = lane_load(p2, nl) + d2 * sc->k2;
+        lane_store(p2, m2, nl);
+        if (has(mask, MCS_STAT_M3)) {
+            double *const p3 = r + off[MCS_STAT_M3] + c0;
+            const lane2 m3 = lane_load(p3, nl) + (d2 * d * sc->k3 + d * sc->c3 * m2);
+            lane_store(p3, m3, nl);
+            if (has(mask, MCS_STAT_M4))
+                lane_accumulate(r + off[MCS_STAT_M4] + c0,
+                                d2 * d2 * sc->k4 + d * sc->c4 * m3 + d2 * sc->c6 * m2, nl);
+        }
+    }
+    if (has(mask, MCS_STAT_CX))
+        lane_accumulate(r + off[MCS_STAT_CX] + c0, d * sc->wu, nl);
+    if (has(mask, MCS_STAT_CY))
+        lane_accumulate(r + off[MCS_STAT_CY] + c0, d * sc->wv, nl);
+    if (has(mask, MCS_STAT_M1))
+        lane_accumulate(r + off[MCS_STAT_M1] + c0, lane_abs(d) * sc->m1_w, nl);
+}
+
+/* One transform block: channels (R, G) as a pair, B as a single lane. */
+HOT void block_add(double *restrict r, const uint32_t *off, uint32_t mask,
+                   const struct rgb_lanes *x, const struct sample_ctx *sc)
+{
+    lanes_add(r, off, mask, x->rg, sc, 0, LANE_PAIR);
+    lanes_add(r, off, mask, x->b, sc, 2, LANE_SINGLE);
+}
+
+HOT double feature_value(float f)
+{
+    return isfinite(f) ? (double)f : 0.0; /* non-finite features enter as 0 */
+}
+
+/* Running means g ← g + (f − g)/n of three features. */
+HOT void features3_add(double *g, const float f[3], lane2 inv_n)
+{
+    const lane2 a = {feature_value(f[0]), feature_value(f[1])};
+    const lane2 b = {feature_value(f[2]), 0.0};
+    lane_accumulate(g, (a - lane_load(g, LANE_PAIR)) * inv_n, LANE_PAIR);
+    lane_accumulate(g + 2, (b - lane_load(g + 2, LANE_SINGLE)) * inv_n, LANE_SINGLE);
+}
+
+HOT void sample_features_add(const struct mcs_layout *l, double *rec, const struct mcs_sample *s,
+                             const struct sample_ctx *sc)
+{
+    if (l->plane_albedo != MCS_LAYOUT_NO_PLANE)
+        features3_add(rec + l->plane_albedo, s->albedo, sc->inv_n);
+    if (l->plane_normal != MCS_LAYOUT_NO_PLANE)
+        features3_add(rec + l->plane_normal, s->normal, sc->inv_n);
+    if (l->plane_depth != MCS_LAYOUT_NO_PLANE) {
+        const lane2 v = {feature_value(s->depth), 0.0};
+        double *g = rec + l->plane_depth;
+        lane_accumulate(g, (v - lane_load(g, LANE_SINGLE)) * sc->inv_n, LANE_SINGLE);
+    }
+}
+
+void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mcs_sample *s)
+{
+    const struct mcs_layout *l = &st->layout;
+    const size_t px = (size_t)y * st->width + x;
+    double *rec = st->acc + px * l->nplanes;
+    const uint64_t n = ++st->count[px];
+    const struct rgb_lanes v = sanitise(st, s->rgb);
+
+    const int cov = l->plane_su != MCS_LAYOUT_NO_PLANE;
+    double pu = 0.0, pv = 0.0, su = 0.0, sv = 0.0;
+    if (cov) {
+        pu = centred_position(s->u);
+        pv = centred_position(s->v);
+        su = rec[l->plane_su];
+        sv = rec[l->plane_sv];
+    }
+    /* counts stay below 2^63: the signed conversion is one instruction, the unsigned is not */
+    struct sample_ctx sc;
+    sample_ctx_init(&sc, 1.0 / (double)(int64_t)n, pu, pv, su, sv);
+    for (uint32_t k = 0; k < l->ntransforms; k++) {
+        const uint32_t mask = l->stats[k];
+        if (!mask)
+            continue;
+        const struct rgb_lanes t = box_cox_lanes(&v, l->lambda[k]);
+        if (mask == FULL_MASK)
+            block_add(rec + l->plane[k][MCS_STAT_MEAN], full_offsets, FULL_MASK, &t, &sc);
+        else
+            block_add(rec, l->plane[k], mask, &t, &sc);
+    }
+    if (cov) {
+        rec[l->plane_su] = su + pu;
+        rec[l->plane_sv] = sv + pv;
+    }
+    sample_features_add(l, rec, s, &sc);
+}
+
+/* ---------------------------------------------------------------- merge */
+
+/* Weights of one pixel merge A ⊕ B, n = n_A + n_B, both > 0. */
+struct merge_ctx {
+    double fa, fb;   /* n_A/n, n_B/n */
+    double nab;      /* n_A·n_B/n (≤ min(n_A, n_B): no product of counts is formed) */
+    double sqrt_nab; /* for the M1 cross term */
+    double su_a, sv_a, su_b, sv_b; /* position sums of the operands */
+    int b_heavier;                 /* n_B > n_A: the mean is corrected from B's side */
+};
+
+/* Mean of A ⊕ B from the side with more weight, so the correction term is the smaller one. */
+static inline double merged_mean(double mu_a, double mu_b, double delta, const struct merge_ctx *m)
+{
+    return m->b_heavier ? mu_b - delta * m->fa : mu_a + delta * m->fb;
+}
+
+/*
+ * Pairwise merge of one transform block, a ← a ⊕ b (Chan et al. 1979; Pébay 2008), with
+ * δ = μ_B − μ_A and f_A = n_A/n, f_B = n_B/n:
+ *   M2 = M2a + M2b + δ²·nab
+ *   M3 = M3a + M3b + δ³·nab·(f_A − f_B) + 3δ(f_A·M2b − f_B·M2a)
+ *   M4 = M4a + M4b + δ⁴·nab·(f_A² − f_A·f_B + f_B²) + 6δ²(f_A²·M2b + f_B²·M2a)
+ *        + 4δ(f_A·M3b − f_B·M3a)
+ *   C  = Ca + Cb + (x̄_A − x̄_AB)·S_u,A + (x̄_B − x̄_AB)·S_u,B = Ca + Cb + δ(f_A·S_u,B − f_B·S_u,A)
+ * (§12.1; the mean differences are −δ·f_B and δ·f_A, formed without cancellation). A constant
+ * pixel has δ = 0 and M2 = M3 = M4 = 0 on both sides, so it merges to exactly 0.
+ *
+ * M1 (design; the online M1 of §2.3 is not an exact statistic, so no exact merge exists):
+ *   M1 = M1a + M1b + |δ|·sqrt(nab).
+ * Why: the online M1 adds sqrt of each M2 increment; the cross term of the M2 merge is δ²·nab,
+ * so the M1 cross term is its square root. With n_B = 1 this is exactly the online update
+ * (|d|·sqrt((n−1)/n)), so folding single samples in by merge reproduces the stream; and for
+ * i.i.d. normal data E|δ|·sqrt(nab) = σ·sqrt(2/π), which is the expected value of one online
+ * term: the part B's first sample lost by starting a stream of its own. The merge is therefore
+ * unbiased against the sequential stream for normal data, whatever the partition.
+ * Bound: each term of Σ|x − c| is 1-Lipschitz in c and the combined mean moves each side's
+ * centre by n_B|δ|/n (A) and n_A|δ|/n (B), so against the exact SAD_AB = Σ|x − x̄_AB|
+ *   |M1_AB − SAD_AB| ≤ |M1a − SAD_A| + |M1b − SAD_B| + (2·nab + sqrt(nab))·|δ|
+ * (this is what test_stats.c checks, recursively over a merge sequence).
+ */
+static inline void block_merge(double *restrict a, const double *restrict b, const uint32_t *off,
+                               uint32_t mask, const struct merge_ctx *m)
+{
+    for (int c = 0; c < MCS_CHANNELS; c++) {
+        const double mu_a = a[off[MCS_STAT_MEAN] + c], mu_b = b[off[MCS_STAT_MEAN] + c];
+        const double delta = mu_b - mu_a;
+        const double d2 = delta * delta;
+        a[off[MCS_STAT_MEAN] + c] = merged_mean(mu_a, mu_b, delta, m);
+        if (has(mask, MCS_STAT_M2)) {
+            const double m2a = a[off[MCS_STAT_M2] + c], m2b = b[off[MCS_STAT_M2] + c];
+            a[off[MCS_STAT_M2] + c] = m2a + m2b + d2 * m->nab;
+            if (has(mask, MCS_STAT_M3)) {
+                const double m3a = a[off[MCS_STAT_M3] + c], m3b = b[off[MCS_STAT_M3] + c];
+                a[off[MCS_STAT_M3] + c] = m3a + m3b + d2 * delta * m->nab * (m->fa - m->fb) +
+                                          M3_COEF * delta * (m->fa * m2b - m->fb * m2a);
+                if (has(mask, MCS_STAT_M4)) {
+                    const double fa2 = m->fa * m->fa, fb2 = m->fb * m->fb;
+                    double *m4 = &a[off[MCS_STAT_M4] + c];
+                    *m4 = *m4 + b[off[MCS_STAT_M4] + c] +
+                          d2 * d2 * m->nab * (fa2 - m->fa * m->fb + fb2) +
+                          M4_COEF_M2 * d2 * (fa2 * m2b + fb2 * m2a) +
+                          M4_COEF_M3 * delta * (m->fa * m3b - m->fb * m3a);
+                }
+            }
+        }
+        if (has(mask, MCS_STAT_CX))
+            a[off[MCS_STAT_CX] + c] +=
+                b[off[MCS_STAT_CX] + c] + delta * (m->fa * m->su_b - m->fb * m->su_a);
+        if (has(mask, MCS_STAT_CY))
+            a[off[MCS_STAT_CY] + c] +=
+                b[off[MCS_STAT_CY] + c] + delta * (m->fa * m->sv_b - m->fb * m->sv_a);
+        if (has(mask, MCS_STAT_M1))
+            a[off[MCS_STAT_M1] + c] += b[off[MCS_STAT_M1] + c] + fabs(delta) * m->sqrt_nab;
+    }
+}
+
+/* Features are running means with the pixel's count: g = g_A + (g_B − g_A)·f_B. */
+static inline void features_merge(double *a, const double *b, uint32_t count,
+                                  const struct merge_ctx *m)
+{
+    for (uint32_t i = 0; i < count; i++)
+        a[i] = merged_mean(a[i], b[i], b[i] - a[i], m);
+}
+
+static void record_merge(const struct mcs_layout *l, double *a, uint64_t na, const double *b,
+                         uint64_t nb)
+{
+    const double n = (double)(na + nb);
+    struct merge_ctx m = {.fa = (double)na / n, .fb = (double)nb / n, .b_heavier = nb > na};
+    m.nab = (double)na * m.fb;
+    m.sqrt_nab = sqrt(m.nab);
+    const int cov = l->plane_su != MCS_LAYOUT_NO_PLANE;
+    if (cov) {
+        m.su_a = a[l->plane_su];
+        m.sv_a = a[l->plane_sv];
+        m.su_b = b[l->plane_su];
+        m.sv_b = b[l->plane_sv];
+    }
+    for (uint32_t k = 0; k < l->ntransforms; k++) {
+        const uint32_t mask = l->stats[k];
+        const uint32_t base = l->plane[k][MCS_STAT_MEAN];
+        if (!mask)
+            continue;
+        if (mask == FULL_MASK)
+            block_merge(a + base, b + base, full_offsets, FULL_MASK, &m);
+        else
+            block_merge(a, b, l->plane[k], mask, &m);
+    }
+    if (cov) {
+        a[l->plane_su] = m.su_a + m.su_b;
+        a[l->plane_sv] = m.sv_a + m.sv_b;
+    }
+    if (l->plane_albedo != MCS_LAYOUT_NO_PLANE)
+        features_merge(a + l->plane_albedo, b + l->plane_albedo, ALBEDO_N, &m);
+    if (l->plane_normal != MCS_LAYOUT_NO_PLANE)
+        features_merge(a + l->plane_normal, b + l->plane_normal, NORMAL_N, &m);
+    if (l->plane_depth != MCS_LAYOUT_NO_PLANE)
+        features_merge(a + l->plane_depth, b + l->plane_depth, 1, &m);
+}
+
+mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                           const struct mcs_stats *src)
+{
+    if (!dst || !src)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!mcs_layout_equal(&dst->layout, &src->layout) || x0 > dst->width || y0 > dst->height ||
+        src->width > dst->width - x0 || src->height > dst->height - y0)
+        return MCS_ERR_MISMATCH;
+    const struct mcs_layout *l = &dst->layout;
+    const size_t np = l->nplanes;
+    for (uint32_t y = 0; y < src->height; y++) {
+        const size_t drow = (size_t)(y0 + y) * dst->width + x0;
+        const size_t srow = (size_t)y * src->width;
+        for (uint32_t x = 0; x < src->width; x++) {
+            uint64_t *na = &dst->count[drow + x];
+            const uint64_t nb = src->count[srow + x];
+            double *a = dst->acc + (drow + x) * np;
+            const double *b = src->acc + (srow + x) * np;
+            if (nb == 0)
+                continue;
+            if (*na == 0)
+                memcpy(a, b, np * sizeof *a);
+            else
+                record_merge(l, a, *na, b, nb);
+            *na += nb;
+        }
+    }
+    for (int r = 0; r < MCS_REJECT_COUNT; r++)
+        dst->rejected[r] += src->rejected[r];
+    return MCS_OK;
+}
+
+/* ---------------------------------------------------------------- finalize */
+
+static void moments_neutral(struct mcs_moments *out)
+{
+    *out = (struct mcs_moments){.kurt = KURTOSIS_NORMAL};
+}
+
+/* The value if finite, else the neutral one: finalize never hands on a NaN or an Inf. */
+static inline double finite_or(double v, double neutral)
+{
+    return isfinite(v) ? v : neutral;
+}
+
+static double plane_value(const double *rec, const struct mcs_layout *l, uint32_t k,
+                          enum mcs_stat s, uint32_t c)
+{
+    const uint32_t p = l->plane[k][s];
+    return p == MCS_LAYOUT_NO_PLANE ? 0.0 : rec[p + c];
+}
+
+void mcs_stats_moments(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t k, uint32_t c,
+                       struct mcs_moments *out)
+{
+    const struct mcs_layout *l = &st->layout;
+    moments_neutral(out);
+    if (k >= l->ntransforms || c >= MCS_CHANNELS || !l->stats[k])
+        return;
+    const double *rec = mcs_stats_record(st, x, y);
+    const uint64_t n = st->count[(size_t)y * st->width + x];
+    const double dn = (double)n;
+    out->mean = plane_value(rec, l, k, MCS_STAT_MEAN, c);
+    if (n >= 1)
+        out->mad = plane_value(rec, l, k, MCS_STAT_M1, c) / dn;
+    if (n < 2)
+        return;
+    const double m2 = plane_value(rec, l, k, MCS_STAT_M2, c);
+    out->var = m2 / (dn - 1.0);
+    out->cx = plane_value(rec, l, k, MCS_STAT_CX, c) / (dn - 1.0);
+    out->cy = plane_value(rec, l, k, MCS_STAT_CY, c) / (dn - 1.0);
+    if (m2 > 0.0 && l->plane[k][MCS_STAT_M3] != MCS_LAYOUT_NO_PLANE) {
+        /* g1 = (M3/n)/(M2/n)^{3/2} = sqrt(n)·M3/(M2·sqrt(M2)): no power of M2 beyond the first */
+        const double m3 = plane_value(rec, l, k, MCS_STAT_M3, c);
+        out->skew = finite_or(sqrt(dn) * (m3 / m2) / sqrt(m2), 0.0);
+    }
+    if (m2 > 0.0 && l->plane[k][MCS_STAT_M4] != MCS_LAYOUT_NO_PLANE) {
+        const double m4 = plane_value(rec, l, k, MCS_STAT_M4, c);
+        out->kurt = finite_or(dn * (m4 / m2) / m2, KURTOSIS_NORMAL);
+    }
+}
+
+/* ln(c·s²) with c = n/(n − z); −HUGE_VAL for s² = 0 (the zero-variance branch of §4.3). */
+static double bonett_ln(double dn, double s2)
+{
+    if (!(s2 > 0.0))
+        return -HUGE_VAL;
+    return log(dn / (dn - MCS_BONETT_Z)) + log(s2);
+}
+
+void mcs_moments_derive(uint64_t n, const struct mcs_moments *m, int has_cov,
+                        struct mcs_derived *out)
+{
+    *out = (struct mcs_derived){.ln_s2 = -HUGE_VAL, .ln_s2_lev = -HUGE_VAL};
+    const double s2 = finite_or(m->var, 0.0);
+    if (n < 2 || !(s2 > 0.0))
+        return;
+    const double dn = (double)n;
+    const double g1 = finite_or(m->skew, 0.0);
+    const double kurt = finite_or(m->kurt, KURTOSIS_NORMAL);
+    const double m2 = s2 * (dn - 1.0) / dn;
+    out->m2 = m2;
+    out->m3 = g1 * m2 * sqrt(m2);
+    out->m4 = kurt * m2 * m2;
+    const double ek = kurt - KURTOSIS_NORMAL;
+    out->jb = dn / JB_DIVISOR * (g1 * g1 + ek * ek / JB_KURT_DIVISOR);
+    out->var_mean = s2 / dn;
+    out->var_lev = s2;
+    if (has_cov) {
+        const double mad = finite_or(m->mad, 0.0);
+        const double cov = fabs(finite_or(m->cx, 0.0)) + fabs(finite_or(m->cy, 0.0));
+        const double lev = s2 - LEV_FACTOR * mad * cov;
+        out->var_lev = lev > 0.0 ? lev : 0.0;
+    }
+    if (dn <= MCS_BONETT_Z)
+        return;
+    out->ln_s2 = bonett_ln(dn, s2);
+    out->ln_s2_lev = bonett_ln(dn, out->var_lev);
+    out->se2 = finite_or((kurt - (dn - BONETT_SE_SHIFT) / dn) / (dn - 1.0), 0.0);
+}
+
+static void features_get(const double *rec, uint32_t plane, uint32_t count, float *out)
+{
+    for (uint32_t i = 0; i < count; i++)
+        out[i] = plane == MCS_LAYOUT_NO_PLANE ? 0.0f : (float)rec[plane + i];
+}
+
+void mcs_stats_features(const struct mcs_stats *st, uint32_t x, uint32_t y, float albedo[3],
+                        float normal[3], float *depth)
+{
+    const struct mcs_layout *l = &st->layout;
+    const double *rec = mcs_stats_record(st, x, y);
+    features_get(rec, l->plane_albedo, ALBEDO_N, albedo);
+    features_get(rec, l->plane_normal, NORMAL_N, normal);
+    features_get(rec, l->plane_depth, 1, depth);
+}

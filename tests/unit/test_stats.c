@@ -1,0 +1,971 @@
+/*
+ * test_stats: the per-pixel accumulators of lib/mcs_stats against closed forms and long-double
+ * references: the unit-test vector of ALGORITHM.md §2.6, add-sample against two-pass sums,
+ * merges of random partitions against the sequential stream (M1 against its documented bound),
+ * extremes (magnitudes 1e-30..1e30, a firefly, constant pixels, n = 1, 2, 3, 10^7), sample
+ * sanitisation, finalize guards and merge errors.
+ *
+ * Random data come from erand48 with fixed seeds, so every run checks the same numbers.
+ */
+#include "mcs_test.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mcs_stats.h"
+
+#define TOL_VECTOR         1e-7     /* §2.6 values are printed to 8 significant digits */
+#define TOL_EXACT          1e-12    /* relative to a statistic's natural magnitude (n·s^k) */
+#define TOL_BOUND_SLACK    1e-9     /* rounding slack on the M1 merge bound (relative) */
+#define TOL_M1_STREAM      0.03     /* merged vs stream M1, light-tailed data (observed ≤ 0.9%) */
+#define NSAMPLES_RANDOM    3000     /* samples per random pixel */
+#define NSAMPLES_LARGE     10000000 /* the 10^7-sample stream */
+#define FIREFLY_BACKGROUND 1000000
+#define FIREFLY_VALUE      1e12
+#define ZERO_FRACTION      0.15   /* share of exactly-0 samples (missed lights) in random data */
+#define HEAVY_FRACTION     0.02   /* share of heavy-tailed samples */
+#define HEAVY_POWER        (-1.5) /* U^-1.5: infinite-variance tail, truncated by the sample size */
+#define MAX_PARTS          64
+#define VECTOR_N           5
+#define POS_SIGMA          0.28867513459481287 /* sqrt(1/12), the s.d. of a uniform position */
+
+/* ------------------------------------------------------------------ helpers */
+
+static struct mcs_layout layout_named(const char *name)
+{
+    struct mcs_layout l;
+    assert_int_equal(mcs_layout_from_name(name, &l), MCS_OK);
+    return l;
+}
+
+/* A custom layout: the λ of `lambdas` (the first must be 1), each with stats mask `masks`. */
+static struct mcs_layout layout_custom(uint32_t nt, const double *lambdas, const uint32_t *masks,
+                                       uint32_t features)
+{
+    struct mcs_layout l;
+    memset(&l, 0, sizeof l);
+    l.ntransforms = nt;
+    for (uint32_t k = 0; k < nt; k++) {
+        l.lambda[k] = lambdas[k];
+        l.stats[k] = masks[k];
+    }
+    l.features = features;
+    snprintf(l.name, sizeof l.name, "custom");
+    assert_int_equal(mcs_layout_finish(&l, NULL), MCS_OK);
+    return l;
+}
+
+/* The generic-path layout: masks that are not the full 7-set, pow() transforms, depth only. */
+static struct mcs_layout layout_generic(void)
+{
+    const double lambdas[] = {1.0, 3.0, 0.75};
+    const uint32_t masks[] = {MCS_STATS_MOMENTS | MCS_STAT_BIT(MCS_STAT_CX) |
+                                  MCS_STAT_BIT(MCS_STAT_M1),
+                              MCS_STATS_MEAN_M2 | MCS_STAT_BIT(MCS_STAT_CY), MCS_STATS_FULL};
+    return layout_custom(3, lambdas, masks, MCS_FEATURE_DEPTH);
+}
+
+static void stats_init(struct mcs_stats *st, const struct mcs_layout *l, uint32_t w, uint32_t h)
+{
+    assert_int_equal(mcs_stats_init(st, l, w, h), MCS_OK);
+}
+
+static double uniform(unsigned short seed[3])
+{
+    return erand48(seed);
+}
+
+/* A radiance-like value: zeros, exponential body, rare heavy tail. */
+static double radiance(unsigned short seed[3], double scale)
+{
+    const double p = uniform(seed);
+    if (p < ZERO_FRACTION)
+        return 0.0;
+    if (p < ZERO_FRACTION + HEAVY_FRACTION)
+        return scale * pow(1.0 - uniform(seed), HEAVY_POWER);
+    return -scale * log(1.0 - uniform(seed));
+}
+
+/* A light-tailed value: |normal| around a mean of 5·scale (Box-Muller). */
+static double light(unsigned short seed[3], double scale)
+{
+    const double two_pi = 6.283185307179586;
+    const double r = sqrt(-2.0 * log(1.0 - uniform(seed))), phi = two_pi * uniform(seed);
+    return scale * fabs(5.0 + r * cos(phi));
+}
+
+enum tail { TAIL_HEAVY, TAIL_LIGHT };
+
+static void fill_samples_tail(struct mcs_sample *s, size_t n, double scale, enum tail tail,
+                              unsigned short seed[3])
+{
+    for (size_t i = 0; i < n; i++) {
+        memset(&s[i], 0, sizeof s[i]);
+        for (int c = 0; c < MCS_CHANNELS; c++)
+            s[i].rgb[c] = tail == TAIL_HEAVY ? radiance(seed, scale * (1.0 + c))
+                                             : light(seed, scale * (1.0 + c));
+        s[i].u = uniform(seed);
+        s[i].v = uniform(seed);
+        for (int c = 0; c < 3; c++) {
+            s[i].albedo[c] = (float)uniform(seed);
+            s[i].normal[c] = (float)(2.0 * uniform(seed) - 1.0);
+        }
+        s[i].depth = (float)(10.0 * uniform(seed));
+    }
+}
+
+static void fill_samples(struct mcs_sample *s, size_t n, double scale, unsigned short seed[3])
+{
+    fill_samples_tail(s, n, scale, TAIL_HEAVY, seed);
+}
+
+static void add_all(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mcs_sample *s,
+                    size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        mcs_stats_add(st, x, y, &s[i]);
+}
+
+/* The transformed value mcstat must see: sanitised (§12.1), then x^λ/λ in long double. */
+static long double ref_value(const struct mcs_sample *s, int c, double lambda)
+{
+    for (int j = 0; j < MCS_CHANNELS; j++)
+        if (!isfinite(s->rgb[j]))
+            return 0.0L;
+    const long double x = s->rgb[c] > 0.0 ? s->rgb[c] : 0.0;
+    const long double t = lambda == 1.0 ? x : powl(x, (long double)lambda) / (long double)lambda;
+    return t < MCS_STATS_VALUE_MAX ? t : MCS_STATS_VALUE_MAX;
+}
+
+static long double ref_pos(double u)
+{
+    if (!(u >= 0.0))
+        u = 0.0;
+    if (u >= 1.0)
+        u = nextafter(1.0, 0.0);
+    return (long double)u - 0.5L;
+}
+
+/* Two-pass long-double reference of one transform and channel. */
+struct ref {
+    long double n, mean, m[5]; /* m[2..4] = Σ(x − x̄)^r */
+    long double a[5]; /* a[2..4] = Σ|x − x̄|^r, the magnitude rounding errors scale with */
+    long double cx, cy, sad; /* exact co-moments; Σ|x − x̄| */
+    long double m1;          /* the online M1 recurrence of §2.3, in long double */
+};
+
+static void ref_compute(const struct mcs_sample *s, size_t n, double lambda, int c, struct ref *r)
+{
+    memset(r, 0, sizeof *r);
+    r->n = (long double)n;
+    long double *x = malloc((n ? n : 1) * sizeof *x); /* powl is slow: transform once */
+    assert_non_null(x);
+    long double run = 0.0L;
+    for (size_t i = 0; i < n; i++) {
+        x[i] = ref_value(&s[i], c, lambda);
+        const long double d = x[i] - run, dn = d / (long double)(i + 1);
+        run += dn;
+        r->m1 += sqrtl(d * (d - dn));
+        r->mean += x[i];
+    }
+    r->mean /= r->n;
+    for (size_t i = 0; i < n; i++) {
+        const long double d = x[i] - r->mean;
+        r->m[2] += d * d;
+        r->m[3] += d * d * d;
+        r->m[4] += d * d * d * d;
+        r->a[2] += d * d;
+        r->a[3] += fabsl(d * d * d);
+        r->a[4] += d * d * d * d;
+        r->cx += d * ref_pos(s[i].u);
+        r->cy += d * ref_pos(s[i].v);
+        r->sad += fabsl(d);
+    }
+    free(x);
+}
+
+/* Natural magnitudes: s = population s.d.; a constant pixel falls back to |μ| (then 0 = 0). */
+static double ref_sd(const struct ref *r)
+{
+    const double sd = (double)sqrtl(r->m[2] / r->n);
+    return sd > 0.0 ? sd : fabs((double)r->mean) + DBL_MIN;
+}
+
+/*
+ * Natural magnitude of M_k: n·s^k, or Σ|x − x̄|^k where a heavy tail makes that larger (radiance
+ * with fireflies has kurtosis in the thousands; rounding errors scale with the absolute sum).
+ */
+static double moment_scale(const struct ref *r, int k)
+{
+    return fmax((double)r->n * pow(ref_sd(r), k), (double)r->a[k]);
+}
+
+static double plane(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t k, enum mcs_stat s,
+                    int c)
+{
+    return mcs_stats_record(st, x, y)[st->layout.plane[k][s] + c];
+}
+
+static int carries(const struct mcs_layout *l, uint32_t k, enum mcs_stat s)
+{
+    return l->plane[k][s] != MCS_LAYOUT_NO_PLANE;
+}
+
+/* Every exact statistic of pixel (x, y) against the reference of samples s[0..n). */
+static void check_exact(const struct mcs_stats *st, uint32_t x, uint32_t y,
+                        const struct mcs_sample *s, size_t n, double tol, int check_m1)
+{
+    const struct mcs_layout *l = &st->layout;
+    char what[96];
+    for (uint32_t k = 0; k < l->ntransforms; k++) {
+        for (int c = 0; c < MCS_CHANNELS; c++) {
+            struct ref r;
+            ref_compute(s, n, l->lambda[k], c, &r);
+            const double sd = ref_sd(&r), dn = (double)n;
+            snprintf(what, sizeof what, "k%u c%d mean", k, c);
+            mcs_assert_close(plane(st, x, y, k, MCS_STAT_MEAN, c), r.mean, tol,
+                             fmax(fabs((double)r.mean), sd), what);
+            for (int m = 2; m <= 4; m++) {
+                const enum mcs_stat stat = (enum mcs_stat)(MCS_STAT_M2 + m - 2);
+                if (!carries(l, k, stat))
+                    continue;
+                snprintf(what, sizeof what, "k%u c%d M%d", k, c, m);
+                mcs_assert_close(plane(st, x, y, k, stat, c), r.m[m], tol, moment_scale(&r, m),
+                                 what);
+            }
+            const double cov_scale = dn * sd * POS_SIGMA;
+            if (carries(l, k, MCS_STAT_CX)) {
+                snprintf(what, sizeof what, "k%u c%d Cx", k, c);
+                mcs_assert_close(plane(st, x, y, k, MCS_STAT_CX, c), r.cx, tol, cov_scale, what);
+            }
+            if (carries(l, k, MCS_STAT_CY)) {
+                snprintf(what, sizeof what, "k%u c%d Cy", k, c);
+                mcs_assert_close(plane(st, x, y, k, MCS_STAT_CY, c), r.cy, tol, cov_scale, what);
+            }
+            if (check_m1 && carries(l, k, MCS_STAT_M1)) {
+                snprintf(what, sizeof what, "k%u c%d M1", k, c);
+                mcs_assert_close(plane(st, x, y, k, MCS_STAT_M1, c), r.m1, tol, dn * sd, what);
+            }
+        }
+    }
+}
+
+static void check_features(const struct mcs_stats *st, uint32_t x, uint32_t y,
+                           const struct mcs_sample *s, size_t n)
+{
+    long double a[3] = {0}, nn[3] = {0}, dep = 0.0L;
+    for (size_t i = 0; i < n; i++) {
+        for (int c = 0; c < 3; c++) {
+            a[c] += isfinite(s[i].albedo[c]) ? s[i].albedo[c] : 0.0f;
+            nn[c] += isfinite(s[i].normal[c]) ? s[i].normal[c] : 0.0f;
+        }
+        dep += isfinite(s[i].depth) ? s[i].depth : 0.0f;
+    }
+    float fa[3], fn[3], fd;
+    mcs_stats_features(st, x, y, fa, fn, &fd);
+    const struct mcs_layout *l = &st->layout;
+    for (int c = 0; c < 3; c++) {
+        const double ea = l->plane_albedo == MCS_LAYOUT_NO_PLANE ? 0.0 : (double)(a[c] / n);
+        const double en = l->plane_normal == MCS_LAYOUT_NO_PLANE ? 0.0 : (double)(nn[c] / n);
+        mcs_assert_close(fa[c], ea, FLT_EPSILON, 1.0, "albedo mean");
+        mcs_assert_close(fn[c], en, FLT_EPSILON, 1.0, "normal mean");
+    }
+    const double ed = l->plane_depth == MCS_LAYOUT_NO_PLANE ? 0.0 : (double)(dep / n);
+    mcs_assert_close(fd, ed, FLT_EPSILON, 10.0, "depth mean");
+}
+
+static int all_finite(const struct mcs_stats *st)
+{
+    const size_t count = (size_t)st->width * st->height * st->layout.nplanes;
+    for (size_t i = 0; i < count; i++)
+        if (!isfinite(st->acc[i]))
+            return 0;
+    return 1;
+}
+
+/* Finalize every transform and channel of a pixel; no value may be NaN. */
+static void check_finalize_no_nan(const struct mcs_stats *st, uint32_t x, uint32_t y)
+{
+    const uint64_t n = st->count[(size_t)y * st->width + x];
+    for (uint32_t k = 0; k < st->layout.ntransforms; k++) {
+        for (uint32_t c = 0; c < MCS_CHANNELS; c++) {
+            struct mcs_moments m;
+            struct mcs_derived d;
+            mcs_stats_moments(st, x, y, k, c, &m);
+            mcs_moments_derive(n, &m, 1, &d);
+            const double v[] = {m.mean, m.var, m.skew, m.kurt, m.cx,  m.cy,      m.mad,
+                                d.m2,   d.m3,  d.m4,   d.jb,   d.se2, d.var_lev, d.var_mean};
+            for (size_t i = 0; i < sizeof v / sizeof v[0]; i++)
+                assert_true(isfinite(v[i]));
+            assert_false(isnan(d.ln_s2));
+            assert_false(isnan(d.ln_s2_lev));
+        }
+    }
+}
+
+/* ------------------------------------------------------------------ §2.6 unit-test vector */
+
+struct vector_row {
+    double lambda;
+    double mean, m2, m3, m4, m1, cx, cy; /* raw accumulators (mean unshifted) */
+    double cx_online, cy_online;         /* the authors' online approximation */
+    double s2, jb, lev_exact, lev_online, ln_s2, se2;
+};
+
+/* §2.6 tables; μ of λ ≠ 1 gets +1/λ (mcstat's Box-Cox is unshifted). */
+static const struct vector_row vector_rows[] = {
+    {1.0, 2.3, 42.8, 164.97, 1096.946, 9.4423820, 3.195, 0.68, 2.4083333, 0.7225, 10.7, 1.4463373,
+     3.382154, 4.7874952, 3.1944249, 0.64852744},
+    {0.25, -0.23048291 + 4.0, 24.149664, -26.781549, 279.40580, 8.6285977, 2.4533304, -0.75940686,
+     1.2798455, -0.24910694, 6.0374160, 0.28833814, 0.49313262, 3.3988730, 2.6221572, 0.49885716},
+    {0.5, 0.37989899 + 2.0, 17.680404, 20.844675, 148.32493, 6.8310254, 2.1197265, -0.020588745,
+     1.3677670, 0.18204582, 4.4201010, 0.40961049, 1.4959914, 2.3027389, 2.3103437, 0.49311622},
+};
+
+static void close_rel(double got, double want, const char *what)
+{
+    mcs_assert_close(got, want, TOL_VECTOR, fabs(want), what);
+}
+
+static void test_unit_vector(void **state)
+{
+    (void)state;
+    static const double xs[VECTOR_N] = {0.0, 0.5, 2.0, 8.0, 1.0};
+    static const double us[VECTOR_N] = {0.1, 0.7, 0.4, 0.9, 0.25};
+    static const double vs[VECTOR_N] = {0.8, 0.2, 0.5, 0.6, 0.3};
+    const double lambdas[] = {1.0, 0.25, 0.5};
+    const uint32_t masks[] = {MCS_STATS_FULL, MCS_STATS_FULL, MCS_STATS_FULL};
+    struct mcs_layout l = layout_custom(3, lambdas, masks, 0);
+    struct mcs_stats st;
+    stats_init(&st, &l, 1, 1);
+    for (int i = 0; i < VECTOR_N; i++) {
+        struct mcs_sample s = {.rgb = {xs[i], xs[i], xs[i]}, .u = us[i], .v = vs[i]};
+        mcs_stats_add(&st, 0, 0, &s);
+    }
+    assert_int_equal(st.count[0], VECTOR_N);
+    for (uint32_t k = 0; k < 3; k++) {
+        const struct vector_row *w = &vector_rows[k];
+        assert_true(st.layout.lambda[k] == w->lambda);
+        for (int c = 0; c < MCS_CHANNELS; c++) {
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_MEAN, c), w->mean, "mean");
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_M2, c), w->m2, "M2");
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_M3, c), w->m3, "M3");
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_M4, c), w->m4, "M4");
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_M1, c), w->m1, "M1");
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_CX, c), w->cx, "Cx exact");
+            close_rel(plane(&st, 0, 0, k, MCS_STAT_CY, c), w->cy, "Cy exact");
+
+            struct mcs_moments m;
+            struct mcs_derived d;
+            mcs_stats_moments(&st, 0, 0, k, (uint32_t)c, &m);
+            mcs_moments_derive(VECTOR_N, &m, 1, &d);
+            close_rel(m.var, w->s2, "s2");
+            close_rel(d.jb, w->jb, "JB");
+            close_rel(d.var_lev, w->lev_exact, "s2_LEV (exact Cx, Cy)");
+            close_rel(d.ln_s2, w->ln_s2, "lnS2");
+            close_rel(d.se2, w->se2, "se2");
+            close_rel(d.var_mean, w->s2 / VECTOR_N, "var_mean");
+
+            /* The derived formulas with the authors' online co-moments (§2.6 third table). */
+            m.cx = w->cx_online / (VECTOR_N - 1);
+            m.cy = w->cy_online / (VECTOR_N - 1);
+            mcs_moments_derive(VECTOR_N, &m, 1, &d);
+            close_rel(d.var_lev, w->lev_online, "s2_LEV (online Cx, Cy)");
+        }
+    }
+    mcs_stats_fini(&st);
+}
+
+/* ------------------------------------------------------------------ add vs two-pass */
+
+static void add_vs_reference(const struct mcs_layout *l, double scale, uint16_t seed_lo)
+{
+    unsigned short seed[3] = {0x1234, 0x5678, seed_lo};
+    struct mcs_sample *s = calloc(NSAMPLES_RANDOM, sizeof *s);
+    assert_non_null(s);
+    fill_samples(s, NSAMPLES_RANDOM, scale, seed);
+    struct mcs_stats st;
+    stats_init(&st, l, 3, 2);
+    add_all(&st, 2, 1, s, NSAMPLES_RANDOM);
+    assert_int_equal(st.count[1 * 3 + 2], NSAMPLES_RANDOM);
+    assert_int_equal(st.count[0], 0);
+    check_exact(&st, 2, 1, s, NSAMPLES_RANDOM, TOL_EXACT, 1);
+    check_features(&st, 2, 1, s, NSAMPLES_RANDOM);
+    /* S_u, S_v are plain sums of u − ½ */
+    if (st.layout.plane_su != MCS_LAYOUT_NO_PLANE) {
+        long double su = 0.0L;
+        for (size_t i = 0; i < NSAMPLES_RANDOM; i++)
+            su += ref_pos(s[i].u);
+        mcs_assert_close(mcs_stats_record(&st, 2, 1)[st.layout.plane_su], su, TOL_EXACT,
+                         NSAMPLES_RANDOM * POS_SIGMA, "S_u");
+    }
+    check_finalize_no_nan(&st, 2, 1);
+    mcs_stats_fini(&st);
+    free(s);
+}
+
+static void test_add_vs_two_pass(void **state)
+{
+    (void)state;
+    struct mcs_layout mcl = layout_named("mcl"), gen = layout_generic();
+    struct mcs_layout mt5 = layout_named("mt5"), m = layout_named("m");
+    add_vs_reference(&mcl, 1.0, 1);
+    add_vs_reference(&gen, 1.0, 2);
+    add_vs_reference(&mt5, 1.0, 3);
+    add_vs_reference(&m, 1.0, 4);
+}
+
+/* Magnitudes 1e-30..1e30: exact everywhere, and skewness/kurtosis do not move with scale. */
+static void test_extreme_magnitudes(void **state)
+{
+    (void)state;
+    static const double scales[] = {1e-30, 1e-10, 1.0, 1e10, 1e30};
+    struct mcs_layout l = layout_named("mt4");
+    double skew0[MCS_LAYOUT_MAX_TRANSFORMS] = {0}, kurt0[MCS_LAYOUT_MAX_TRANSFORMS] = {0};
+    for (size_t i = 0; i < sizeof scales / sizeof scales[0]; i++) {
+        add_vs_reference(&l, scales[i], 7); /* same seed: the same data, scaled */
+        unsigned short seed[3] = {0x1234, 0x5678, 7};
+        struct mcs_sample *s = calloc(NSAMPLES_RANDOM, sizeof *s);
+        assert_non_null(s);
+        fill_samples(s, NSAMPLES_RANDOM, scales[i], seed);
+        struct mcs_stats st;
+        stats_init(&st, &l, 1, 1);
+        add_all(&st, 0, 0, s, NSAMPLES_RANDOM);
+        for (uint32_t k = 0; k < l.ntransforms; k++) {
+            struct mcs_moments m;
+            mcs_stats_moments(&st, 0, 0, k, 0, &m);
+            if (i == 0) {
+                skew0[k] = m.skew;
+                kurt0[k] = m.kurt;
+            }
+            mcs_assert_close(m.skew, skew0[k], TOL_EXACT * 1e2, 1.0 + fabs(skew0[k]), "skew");
+            mcs_assert_close(m.kurt, kurt0[k], TOL_EXACT * 1e2, kurt0[k], "kurt");
+        }
+        mcs_stats_fini(&st);
+        free(s);
+    }
+}
+
+/* ------------------------------------------------------------------ merge */
+
+/* Random cut points: `parts` non-empty contiguous ranges of [0, n). */
+static void random_cuts(size_t n, int parts, size_t *cut, unsigned short seed[3])
+{
+    cut[0] = 0;
+    cut[parts] = n;
+    for (int p = 1; p < parts; p++)
+        cut[p] = 1 + (size_t)(uniform(seed) * (double)(n - 1));
+    for (int i = 1; i < parts; i++) /* insertion sort of cut[1..parts-1] */
+        for (int j = i; j > 1 && cut[j] < cut[j - 1]; j--) {
+            const size_t t = cut[j];
+            cut[j] = cut[j - 1];
+            cut[j - 1] = t;
+        }
+    for (int p = 1; p <= parts; p++) /* make every part non-empty */
+        if (cut[p] <= cut[p - 1])
+            cut[p] = cut[p - 1] + 1;
+    assert_true(cut[parts] == n);
+}
+
+/*
+ * The documented M1 bound over a left fold of parts: E = Σ_p |M1_p − SAD_p| plus
+ * (2·nab + sqrt(nab))·|δ| per merge; the merged M1 must be within E of the exact SAD. With
+ * light tails it must also stay close to the stream's M1 (with heavy tails both are unstable
+ * estimates of SAD: a firefly's weight depends on where it falls in its stream).
+ */
+static void check_m1_bound(struct mcs_stats *parts, int np, const size_t *cut,
+                           const struct mcs_sample *s, const struct mcs_stats *merged,
+                           const struct mcs_stats *seq, enum tail tail)
+{
+    const struct mcs_layout *l = &merged->layout;
+    for (uint32_t k = 0; k < l->ntransforms; k++) {
+        if (!carries(l, k, MCS_STAT_M1))
+            continue;
+        for (int c = 0; c < MCS_CHANNELS; c++) {
+            long double bound = 0.0L, n_acc = 0.0L, mu_acc = 0.0L;
+            for (int p = 0; p < np; p++) {
+                struct ref r;
+                const size_t cnt = cut[p + 1] - cut[p];
+                ref_compute(s + cut[p], cnt, l->lambda[k], c, &r);
+                bound += fabsl(plane(&parts[p], 0, 0, k, MCS_STAT_M1, c) - r.sad);
+                if (p > 0) {
+                    const long double nab = n_acc * cnt / (n_acc + cnt);
+                    const long double delta = fabsl(r.mean - mu_acc);
+                    bound += (2.0L * nab + sqrtl(nab)) * delta;
+                }
+                mu_acc = (mu_acc * n_acc + r.mean * cnt) / (n_acc + cnt);
+                n_acc += cnt;
+            }
+            struct ref all;
+            ref_compute(s, cut[np], l->lambda[k], c, &all);
+            const double got = plane(merged, 0, 0, k, MCS_STAT_M1, c);
+            mcs_assert_close(got, all.sad, 1.0,
+                             (double)bound * (1.0 + TOL_BOUND_SLACK) + TOL_EXACT * (double)all.sad,
+                             "M1 merge bound");
+            const double stream = plane(seq, 0, 0, k, MCS_STAT_M1, c);
+            if (tail == TAIL_LIGHT)
+                mcs_assert_close(got, stream, TOL_M1_STREAM, stream, "M1 merged vs stream");
+        }
+    }
+}
+
+static void merge_partitions(const struct mcs_layout *l, int np, enum tail tail, uint16_t seed_lo)
+{
+    unsigned short seed[3] = {0x4321, 0x8765, seed_lo};
+    struct mcs_sample *s = calloc(NSAMPLES_RANDOM, sizeof *s);
+    struct mcs_stats parts[MAX_PARTS], seq, fold, tree[MAX_PARTS];
+    size_t cut[MAX_PARTS + 1];
+    assert_non_null(s);
+    fill_samples_tail(s, NSAMPLES_RANDOM, 1.0, tail, seed);
+    random_cuts(NSAMPLES_RANDOM, np, cut, seed);
+
+    stats_init(&seq, l, 1, 1);
+    add_all(&seq, 0, 0, s, NSAMPLES_RANDOM);
+    stats_init(&fold, l, 1, 1);
+    for (int p = 0; p < np; p++) {
+        stats_init(&parts[p], l, 1, 1);
+        stats_init(&tree[p], l, 1, 1);
+        add_all(&parts[p], 0, 0, s + cut[p], cut[p + 1] - cut[p]);
+        add_all(&tree[p], 0, 0, s + cut[p], cut[p + 1] - cut[p]);
+        assert_int_equal(mcs_stats_merge(&fold, 0, 0, &parts[p]), MCS_OK);
+    }
+    /* Pairwise tree: merged partials merged again, in stream order */
+    for (int width = 1; width < np; width *= 2)
+        for (int p = 0; p + width < np; p += 2 * width)
+            assert_int_equal(mcs_stats_merge(&tree[p], 0, 0, &tree[p + width]), MCS_OK);
+
+    assert_int_equal(fold.count[0], NSAMPLES_RANDOM);
+    assert_int_equal(tree[0].count[0], NSAMPLES_RANDOM);
+    check_exact(&fold, 0, 0, s, NSAMPLES_RANDOM, TOL_EXACT, 0);
+    check_exact(&tree[0], 0, 0, s, NSAMPLES_RANDOM, TOL_EXACT, 0);
+    check_features(&fold, 0, 0, s, NSAMPLES_RANDOM);
+    check_m1_bound(parts, np, cut, s, &fold, &seq, tail);
+    for (int p = 0; p < np; p++) {
+        mcs_stats_fini(&parts[p]);
+        mcs_stats_fini(&tree[p]);
+    }
+    mcs_stats_fini(&seq);
+    mcs_stats_fini(&fold);
+    free(s);
+}
+
+static void test_merge_partitions(void **state)
+{
+    (void)state;
+    static const int counts[] = {2, 3, 5, 8, 13, 32, 64};
+    struct mcs_layout mcl = layout_named("mcl"), gen = layout_generic();
+    for (size_t i = 0; i < sizeof counts / sizeof counts[0]; i++) {
+        merge_partitions(&mcl, counts[i], TAIL_HEAVY, (uint16_t)i);
+        merge_partitions(&mcl, counts[i], TAIL_LIGHT, (uint16_t)(i + 50));
+        merge_partitions(&gen, counts[i], TAIL_HEAVY, (uint16_t)(i + 100));
+    }
+}
+
+/* Folding single-sample accumulators in by merge reproduces the stream, M1 included. */
+static void test_merge_single_samples_is_stream(void **state)
+{
+    (void)state;
+    enum { N = 500 };
+    unsigned short seed[3] = {1, 2, 3};
+    struct mcs_sample s[N];
+    fill_samples(s, N, 1.0, seed);
+    struct mcs_layout l = layout_named("mcl");
+    struct mcs_stats acc, one;
+    stats_init(&acc, &l, 1, 1);
+    stats_init(&one, &l, 1, 1);
+    for (int i = 0; i < N; i++) {
+        mcs_stats_clear(&one);
+        mcs_stats_add(&one, 0, 0, &s[i]);
+        assert_int_equal(mcs_stats_merge(&acc, 0, 0, &one), MCS_OK);
+    }
+    check_exact(&acc, 0, 0, s, N, TOL_EXACT, 1);
+    mcs_stats_fini(&acc);
+    mcs_stats_fini(&one);
+}
+
+/* A tile merged at an offset lands on its pixels only; merging is bit-deterministic. */
+static void test_merge_offset_and_determinism(void **state)
+{
+    (void)state;
+    enum { W = 5, H = 4, TW = 2, TH = 3, X0 = 3, Y0 = 1, SPP = 40 };
+    unsigned short seed[3] = {9, 9, 9};
+    struct mcs_layout l = layout_named("mcl");
+    struct mcs_stats a, b, t;
+    stats_init(&a, &l, W, H);
+    stats_init(&b, &l, W, H);
+    stats_init(&t, &l, TW, TH);
+    struct mcs_sample s[2 * SPP];
+    for (uint32_t y = 0; y < TH; y++) {
+        for (uint32_t x = 0; x < TW; x++) {
+            fill_samples(s, 2 * SPP, 1.0, seed);
+            add_all(&a, X0 + x, Y0 + y, s, SPP); /* first half in the frame ... */
+            add_all(&b, X0 + x, Y0 + y, s, SPP);
+            add_all(&t, x, y, s + SPP, SPP); /* ... second half in the tile */
+        }
+    }
+    assert_int_equal(mcs_stats_merge(&a, X0, Y0, &t), MCS_OK);
+    assert_int_equal(mcs_stats_merge(&b, X0, Y0, &t), MCS_OK);
+    check_exact(&a, X0 + TW - 1, Y0 + TH - 1, s, 2 * SPP, TOL_EXACT, 0); /* the last pixel's */
+    assert_memory_equal(a.acc, b.acc, (size_t)W * H * l.nplanes * sizeof(double));
+    for (uint32_t y = 0; y < H; y++)
+        for (uint32_t x = 0; x < W; x++) {
+            const int inside = x >= X0 && y >= Y0;
+            assert_int_equal(a.count[y * W + x], inside ? 2 * SPP : 0);
+        }
+    mcs_stats_fini(&a);
+    mcs_stats_fini(&b);
+    mcs_stats_fini(&t);
+}
+
+static void test_merge_mismatch(void **state)
+{
+    (void)state;
+    struct mcs_layout mcl = layout_named("mcl"), mc = layout_named("mc");
+    struct mcs_layout mcl_depth = mcl;
+    mcl_depth.features |= MCS_FEATURE_DEPTH;
+    assert_int_equal(mcs_layout_finish(&mcl_depth, NULL), MCS_OK);
+    struct mcs_stats dst, other, depth, big, tile;
+    stats_init(&dst, &mcl, 4, 4);
+    stats_init(&other, &mc, 2, 2);
+    stats_init(&depth, &mcl_depth, 2, 2);
+    stats_init(&big, &mcl, 5, 1);
+    stats_init(&tile, &mcl, 2, 2);
+    struct mcs_sample s = {.rgb = {1, 2, 3}, .u = 0.3, .v = 0.6};
+    mcs_stats_add(&dst, 1, 1, &s);
+    mcs_stats_add(&other, 0, 0, &s);
+    mcs_stats_add(&tile, 0, 0, &s);
+    const size_t bytes = 16 * mcl.nplanes * sizeof(double);
+    double *before = malloc(bytes);
+    assert_non_null(before);
+    memcpy(before, dst.acc, bytes);
+
+    assert_int_equal(mcs_stats_merge(&dst, 0, 0, &other), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge(&dst, 0, 0, &depth), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge(&dst, 0, 0, &big), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge(&dst, 3, 0, &tile), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge(&dst, 0, 3, &tile), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge(&dst, UINT32_MAX, 0, &tile), MCS_ERR_MISMATCH);
+    assert_memory_equal(before, dst.acc, bytes);
+    assert_int_equal(dst.count[5], 1);
+    assert_int_equal(mcs_stats_merge(&dst, 2, 2, &tile), MCS_OK);
+    assert_int_equal(dst.count[2 * 4 + 2], 1);
+    assert_int_equal(mcs_stats_merge(NULL, 0, 0, &tile), MCS_ERR_MISSING_CONTEXT);
+    free(before);
+    mcs_stats_fini(&dst);
+    mcs_stats_fini(&other);
+    mcs_stats_fini(&depth);
+    mcs_stats_fini(&big);
+    mcs_stats_fini(&tile);
+}
+
+/* ------------------------------------------------------------------ extremes */
+
+static void test_firefly(void **state)
+{
+    (void)state;
+    const double lambdas[] = {1.0, 0.25};
+    const uint32_t masks[] = {MCS_STATS_FULL, MCS_STATS_FULL};
+    struct mcs_layout l = layout_custom(2, lambdas, masks, 0);
+    struct mcs_stats st;
+    stats_init(&st, &l, 1, 1);
+    struct mcs_sample one = {.rgb = {1, 1, 1}, .u = 0.5, .v = 0.5};
+    struct mcs_sample fly = {
+        .rgb = {FIREFLY_VALUE, FIREFLY_VALUE, FIREFLY_VALUE}, .u = 0.5, .v = 0.5};
+    for (int i = 0; i < FIREFLY_BACKGROUND; i++) {
+        if (i == FIREFLY_BACKGROUND / 2)
+            mcs_stats_add(&st, 0, 0, &fly);
+        mcs_stats_add(&st, 0, 0, &one);
+    }
+    /* N values b and one value F: closed forms with δ = F − b, n = N + 1 */
+    for (uint32_t k = 0; k < 2; k++) {
+        const long double lam = (long double)l.lambda[k];
+        const long double b = 1.0L / lam, f = powl(FIREFLY_VALUE, lam) / lam;
+        const long double bn = FIREFLY_BACKGROUND, n = bn + 1.0L, d = f - b;
+        const long double mean = (bn * b + f) / n;
+        const long double m2 = bn * d * d / n;
+        const long double m3 = d * d * d * bn * (bn - 1.0L) / (n * n);
+        const long double m4 = d * d * d * d * bn * (1.0L + bn * bn * bn) / (n * n * n * n);
+        const double sd = (double)sqrtl(m2 / n);
+        mcs_assert_close(plane(&st, 0, 0, k, MCS_STAT_MEAN, 1), mean, TOL_EXACT, fabs((double)mean),
+                         "firefly mean");
+        mcs_assert_close(plane(&st, 0, 0, k, MCS_STAT_M2, 1), m2, TOL_EXACT, (double)m2,
+                         "firefly M2");
+        /* |M3| ≫ n·s³ here (g1 ≈ 1e3): its own magnitude is the natural one */
+        mcs_assert_close(plane(&st, 0, 0, k, MCS_STAT_M3, 1), m3, TOL_EXACT,
+                         fmax(fabs((double)m3), (double)n * pow(sd, 3)), "firefly M3");
+        mcs_assert_close(plane(&st, 0, 0, k, MCS_STAT_M4, 1), m4, TOL_EXACT, (double)m4,
+                         "firefly M4");
+        /* all positions are the centre: the co-moments are exactly 0 */
+        assert_true(plane(&st, 0, 0, k, MCS_STAT_CX, 1) == 0.0);
+    }
+    check_finalize_no_nan(&st, 0, 0);
+    mcs_stats_fini(&st);
+}
+
+static void check_constant(const struct mcs_stats *st, uint32_t x, uint32_t y, double value)
+{
+    for (uint32_t k = 0; k < st->layout.ntransforms; k++) {
+        const double lam = st->layout.lambda[k];
+        const double t = lam == 1.0 ? value : pow(value, lam) / lam;
+        for (int c = 0; c < MCS_CHANNELS; c++) {
+            mcs_assert_close(plane(st, x, y, k, MCS_STAT_MEAN, c), t, 4 * DBL_EPSILON, t, "mean");
+            assert_true(plane(st, x, y, k, MCS_STAT_M2, c) == 0.0);
+            assert_true(plane(st, x, y, k, MCS_STAT_M3, c) == 0.0);
+            assert_true(plane(st, x, y, k, MCS_STAT_M4, c) == 0.0);
+            assert_true(plane(st, x, y, k, MCS_STAT_CX, c) == 0.0);
+            assert_true(plane(st, x, y, k, MCS_STAT_CY, c) == 0.0);
+            assert_true(plane(st, x, y, k, MCS_STAT_M1, c) == 0.0);
+            struct mcs_moments m;
+            struct mcs_derived d;
+            mcs_stats_moments(st, x, y, k, (uint32_t)c, &m);
+            mcs_moments_derive(st->count[y * st->width + x], &m, 1, &d);
+            assert_true(m.var == 0.0 && m.skew == 0.0 && m.kurt == 3.0);
+            assert_true(d.jb == 0.0 && d.se2 == 0.0 && d.var_lev == 0.0 && d.var_mean == 0.0);
+            assert_true(d.ln_s2 == -HUGE_VAL && d.ln_s2_lev == -HUGE_VAL);
+        }
+    }
+}
+
+static void test_constant_pixels(void **state)
+{
+    (void)state;
+    enum { N = 1000, PARTS = 7 };
+    static const double values[] = {0.7, 1e-30, 3.3e25, 0.0};
+    unsigned short seed[3] = {5, 6, 7};
+    struct mcs_layout l = layout_named("mt4");
+    for (size_t i = 0; i < sizeof values / sizeof values[0]; i++) {
+        struct mcs_stats seq, acc, part;
+        stats_init(&seq, &l, 1, 1);
+        stats_init(&acc, &l, 1, 1);
+        stats_init(&part, &l, 1, 1);
+        for (int j = 0; j < N; j++) {
+            struct mcs_sample s = {.rgb = {values[i], values[i], values[i]}};
+            s.u = uniform(seed);
+            s.v = uniform(seed);
+            mcs_stats_add(&seq, 0, 0, &s);
+            mcs_stats_add(&part, 0, 0, &s);
+            if (j % (N / PARTS) == 0) {
+                assert_int_equal(mcs_stats_merge(&acc, 0, 0, &part), MCS_OK);
+                mcs_stats_clear(&part);
+            }
+        }
+        assert_int_equal(mcs_stats_merge(&acc, 0, 0, &part), MCS_OK);
+        assert_int_equal(acc.count[0], N);
+        check_constant(&seq, 0, 0, values[i]);
+        check_constant(&acc, 0, 0, values[i]);
+        mcs_stats_fini(&seq);
+        mcs_stats_fini(&acc);
+        mcs_stats_fini(&part);
+    }
+}
+
+static void test_small_n(void **state)
+{
+    (void)state;
+    struct mcs_layout l = layout_named("mcl");
+    struct mcs_stats st;
+    stats_init(&st, &l, 1, 1);
+    struct mcs_moments m;
+    struct mcs_derived d;
+
+    /* n = 0: neutral everywhere */
+    mcs_stats_moments(&st, 0, 0, 0, 0, &m);
+    assert_true(m.mean == 0.0 && m.var == 0.0 && m.kurt == 3.0 && m.mad == 0.0);
+
+    /* n = 1: the mean is the sample, M2..M4 exactly 0, finalize neutral */
+    struct mcs_sample s1 = {.rgb = {2.0, 4.0, 0.5}, .u = 0.9, .v = 0.1};
+    mcs_stats_add(&st, 0, 0, &s1);
+    mcs_stats_moments(&st, 0, 0, 0, 1, &m);
+    mcs_moments_derive(1, &m, 1, &d);
+    assert_true(m.mean == 4.0 && m.var == 0.0 && m.cx == 0.0 && m.mad == 0.0);
+    assert_true(plane(&st, 0, 0, 0, MCS_STAT_M2, 1) == 0.0);
+    assert_true(plane(&st, 0, 0, 0, MCS_STAT_M4, 1) == 0.0);
+    assert_true(d.ln_s2 == -HUGE_VAL && d.se2 == 0.0 && d.jb == 0.0 && d.var_mean == 0.0);
+
+    /* n = 2: s² = (a − b)²/2, g1 = 0, K = 1, JB = (2/6)(0 + 4/4); n ≤ z: no Bonett terms */
+    struct mcs_sample s2 = {.rgb = {2.0, 1.0, 0.5}, .u = 0.1, .v = 0.1};
+    mcs_stats_add(&st, 0, 0, &s2);
+    mcs_stats_moments(&st, 0, 0, 0, 1, &m);
+    mcs_moments_derive(2, &m, 1, &d);
+    mcs_assert_close(m.var, 4.5, DBL_EPSILON, 4.5, "n=2 s2");
+    mcs_assert_close(m.skew, 0.0, DBL_EPSILON, 1.0, "n=2 skew");
+    mcs_assert_close(m.kurt, 1.0, DBL_EPSILON, 1.0, "n=2 kurt");
+    mcs_assert_close(d.jb, 1.0 / 3.0, DBL_EPSILON, 1.0, "n=2 JB");
+    /* exact Cx: x̄ = 2.5, Σ(x − x̄)(u − ½) = 1.5·0.4 + (−1.5)(−0.4) = 1.2, over n − 1 */
+    mcs_assert_close(m.cx, 1.2, DBL_EPSILON * 4, 1.2, "n=2 cx");
+    assert_true(d.ln_s2 == -HUGE_VAL && d.se2 == 0.0);
+    mcs_assert_close(d.var_mean, 2.25, DBL_EPSILON, 2.25, "n=2 var_mean");
+
+    /* n = 3: the first n > z; c = 3/(3 − z), se2 = K/2 */
+    struct mcs_sample s3 = {.rgb = {2.0, 7.0, 0.5}, .u = 0.5, .v = 0.5};
+    mcs_stats_add(&st, 0, 0, &s3);
+    mcs_stats_moments(&st, 0, 0, 0, 1, &m);
+    mcs_moments_derive(3, &m, 1, &d);
+    const double xs[3] = {4.0, 1.0, 7.0}, mean = 4.0;
+    double m2 = 0, m4 = 0;
+    for (int i = 0; i < 3; i++) {
+        m2 += (xs[i] - mean) * (xs[i] - mean);
+        m4 += pow(xs[i] - mean, 4);
+    }
+    const double kurt = 3.0 * m4 / (m2 * m2);
+    mcs_assert_close(m.var, m2 / 2.0, DBL_EPSILON * 4, m2, "n=3 s2");
+    mcs_assert_close(m.kurt, kurt, DBL_EPSILON * 8, kurt, "n=3 kurt");
+    mcs_assert_close(d.ln_s2, log(3.0 / (3.0 - MCS_BONETT_Z) * m2 / 2.0), 1e-14, 1.0, "lnS2");
+    mcs_assert_close(d.se2, kurt / 2.0, DBL_EPSILON * 8, 1.0, "n=3 se2");
+    mcs_stats_fini(&st);
+}
+
+/* 10^7 samples of one pixel, offset mean (cancellation-prone), against long-double two-pass. */
+static void test_ten_million(void **state)
+{
+    (void)state;
+    const double offset = 1000.0, spread = 10.0;
+    const double lambdas[] = {1.0};
+    const uint32_t masks[] = {MCS_STATS_FULL};
+    struct mcs_layout l = layout_custom(1, lambdas, masks, 0);
+    struct mcs_stats st, half;
+    stats_init(&st, &l, 1, 1);
+    stats_init(&half, &l, 1, 1);
+    unsigned short seed[3] = {11, 12, 13};
+    long double sum = 0.0L;
+    for (int i = 0; i < NSAMPLES_LARGE; i++) {
+        struct mcs_sample s = {.u = 0.5, .v = 0.5};
+        s.rgb[0] = s.rgb[1] = s.rgb[2] = offset + spread * uniform(seed);
+        mcs_stats_add(i < NSAMPLES_LARGE / 2 ? &st : &half, 0, 0, &s);
+        sum += s.rgb[0];
+    }
+    assert_int_equal(mcs_stats_merge(&st, 0, 0, &half), MCS_OK);
+    assert_int_equal(st.count[0], NSAMPLES_LARGE);
+    const long double n = NSAMPLES_LARGE, mean = sum / n;
+    long double c[5] = {0};
+    seed[0] = 11;
+    seed[1] = 12;
+    seed[2] = 13;
+    for (int i = 0; i < NSAMPLES_LARGE; i++) {
+        const long double d = offset + spread * uniform(seed) - mean;
+        c[2] += d * d;
+        c[3] += d * d * d;
+        c[4] += d * d * d * d;
+    }
+    const double sd = (double)sqrtl(c[2] / n);
+    mcs_assert_close(plane(&st, 0, 0, 0, MCS_STAT_MEAN, 0), mean, TOL_EXACT, (double)mean, "mean");
+    for (int m = 2; m <= 4; m++)
+        mcs_assert_close(plane(&st, 0, 0, 0, (enum mcs_stat)(MCS_STAT_M2 + m - 2), 0), c[m],
+                         TOL_EXACT, (double)n * pow(sd, m), "M_k at n = 1e7");
+    mcs_stats_fini(&st);
+    mcs_stats_fini(&half);
+}
+
+/* NaN/Inf/negative samples: counted per reason, entered as 0; positions and features guarded. */
+static void test_sanitisation(void **state)
+{
+    (void)state;
+    const double inf = HUGE_VAL, nan = NAN;
+    struct mcs_sample s[] = {
+        {.rgb = {nan, 1.0, 1.0}, .u = 0.2, .v = 0.2},
+        {.rgb = {1.0, inf, 1.0}, .u = nan, .v = -3.0},
+        {.rgb = {-inf, -1.0, 2.0}, .u = 7.0, .v = 1.0},
+        {.rgb = {-1.0, 2.0, 3.0}, .u = 0.4, .v = 0.9},
+        {.rgb = {-0.0, 5.0, -1e-300}, .u = 0.6, .v = 0.1},
+        {.rgb = {4.0, 1.0, 0.0}, .u = 0.99, .v = 0.5},
+        {.rgb = {1e200, 1e300, DBL_MAX}, .u = 0.5, .v = 0.5},
+    };
+    const size_t n = sizeof s / sizeof s[0];
+    s[0].albedo[0] = nan;
+    s[1].normal[2] = (float)inf;
+    s[2].depth = -(float)inf;
+    s[3].albedo[1] = 0.5f;
+    struct mcs_layout l = layout_named("mt5");
+    l.features |= MCS_FEATURE_DEPTH;
+    assert_int_equal(mcs_layout_finish(&l, NULL), MCS_OK);
+    struct mcs_stats st;
+    stats_init(&st, &l, 1, 1);
+    add_all(&st, 0, 0, s, n);
+    assert_int_equal(st.count[0], n);
+    assert_int_equal(st.rejected[MCS_REJECT_NONFINITE], 3);
+    assert_int_equal(st.rejected[MCS_REJECT_NEGATIVE], 2); /* −0.0 is not negative */
+    assert_true(all_finite(&st));
+    check_finalize_no_nan(&st, 0, 0);
+    /* λ = 1: exact against the sanitised values, the 1e200+ sample included */
+    check_exact(&st, 0, 0, s, n, TOL_EXACT, 1);
+    check_features(&st, 0, 0, s, n);
+    mcs_stats_fini(&st);
+}
+
+/* Derived values never become NaN, whatever (even corrupt) moments they are given. */
+static void test_derive_guards(void **state)
+{
+    (void)state;
+    const struct mcs_moments bad[] = {
+        {.var = NAN, .kurt = 3.0},
+        {.var = 1.0, .skew = NAN, .kurt = HUGE_VAL, .mad = NAN, .cx = HUGE_VAL},
+        {.var = -1.0, .kurt = 3.0},
+        {.var = HUGE_VAL, .kurt = 3.0},
+        {.var = 1.0, .kurt = 3.0, .mad = 10.0, .cx = 10.0, .cy = -10.0}, /* LEV clamps */
+    };
+    static const uint64_t ns[] = {0, 1, 2, 3, 4, 1000};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        for (size_t j = 0; j < sizeof ns / sizeof ns[0]; j++) {
+            struct mcs_derived d;
+            mcs_moments_derive(ns[j], &bad[i], 1, &d);
+            const double v[] = {d.m2, d.m3, d.m4, d.jb, d.se2, d.var_lev, d.var_mean};
+            for (size_t q = 0; q < sizeof v / sizeof v[0]; q++)
+                assert_false(isnan(v[q]));
+            assert_false(isnan(d.ln_s2) || isnan(d.ln_s2_lev));
+            assert_true(d.var_lev >= 0.0);
+        }
+    }
+    struct mcs_derived d;
+    mcs_moments_derive(1000, &bad[4], 1, &d);
+    assert_true(d.var_lev == 0.0 && d.ln_s2_lev == -HUGE_VAL && isfinite(d.ln_s2));
+    mcs_moments_derive(1000, &bad[4], 0, &d); /* no covariances: LEV is s² */
+    assert_true(d.var_lev == 1.0);
+}
+
+static void test_init_errors(void **state)
+{
+    (void)state;
+    struct mcs_layout l = layout_named("mcl");
+    struct mcs_stats st;
+    assert_int_equal(mcs_stats_init(&st, &l, 0, 4), MCS_ERR_INVALID_ARGUMENT);
+    assert_null(st.acc);
+    assert_int_equal(mcs_stats_init(&st, NULL, 4, 4), MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(mcs_stats_init(NULL, &l, 4, 4), MCS_ERR_MISSING_CONTEXT);
+    assert_int_equal(mcs_stats_init(&st, &l, UINT32_MAX, UINT32_MAX), MCS_ERR_TOO_BIG);
+    struct mcs_layout bad = l;
+    bad.lambda[0] = 0.5;
+    assert_int_equal(mcs_stats_init(&st, &bad, 4, 4), MCS_ERR_LAYOUT);
+    stats_init(&st, &l, 4, 4);
+    struct mcs_sample s = {.rgb = {-1, 2, 3}};
+    mcs_stats_add(&st, 3, 3, &s);
+    mcs_stats_clear(&st);
+    assert_int_equal(st.count[15], 0);
+    assert_int_equal(st.rejected[MCS_REJECT_NEGATIVE], 0);
+    assert_true(mcs_stats_record(&st, 3, 3)[l.plane[0][MCS_STAT_MEAN] + 1] == 0.0);
+    mcs_stats_fini(&st);
+    mcs_stats_fini(&st); /* twice is safe */
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_unit_vector),
+        cmocka_unit_test(test_add_vs_two_pass),
+        cmocka_unit_test(test_extreme_magnitudes),
+        cmocka_unit_test(test_merge_partitions),
+        cmocka_unit_test(test_merge_single_samples_is_stream),
+        cmocka_unit_test(test_merge_offset_and_determinism),
+        cmocka_unit_test(test_merge_mismatch),
+        cmocka_unit_test(test_firefly),
+        cmocka_unit_test(test_constant_pixels),
+        cmocka_unit_test(test_small_n),
+        cmocka_unit_test(test_ten_million),
+        cmocka_unit_test(test_sanitisation),
+        cmocka_unit_test(test_derive_guards),
+        cmocka_unit_test(test_init_errors),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
