@@ -16,6 +16,8 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <sched.h>
+#include <stdatomic.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -496,14 +498,31 @@ static uint16_t memory_pixel(uint16_t file_type)
 
 /* ---- writing ----------------------------------------------------------------------------- */
 
+/*
+ * Writing is split in two: every thread packs and compresses its own chunks (round-robin,
+ * each thread in increasing order) with its own encode pipeline, and the pipeline's write_fn
+ * hands the compressed chunk to the core strictly in chunk order, because an INCREASING_Y
+ * file must store chunks in that order and the core's writer is not reentrant. The thread
+ * owning the lowest unwritten chunk is never waiting, so the hand-over cannot deadlock; a
+ * failure anywhere raises `failed` and releases every waiter.
+ */
 struct exr_writer {
     exr_context_t ctx;
     struct exr_stream st;
     const struct mcs_exr_image *img;
+    uint32_t tile;              /* tile size, 0 for scanlines */
+    int32_t lines;              /* scanlines per chunk */
+    int32_t nchunks_x, nchunks; /* chunk grid */
+    _Atomic int32_t next;       /* the next chunk to hand to the core */
+    _Atomic bool failed;
+};
+
+struct writer_job {
+    struct exr_writer *w;
     exr_encode_pipeline_t enc;
     bool enc_live; /* enc initialised: destroy it */
-    uint32_t *map; /* [nchannels] image channel of encoder channel k */
-    uint32_t tile; /* tile size, 0 for scanlines */
+    uint32_t *map; /* [enc.channel_count] image channel of encoder channel k */
+    int32_t index; /* chunk being encoded */
 };
 
 static exr_perceptual_treatment_t channel_percept(const char *name)
@@ -558,12 +577,13 @@ static exr_result_t writer_define(struct exr_writer *w, const struct mcs_exr_wri
 }
 
 /* Point encoder channel k at pixel (x0, y0) of its image plane. */
-static void writer_bind(struct exr_writer *w, int32_t x0, int32_t y0)
+static void writer_bind(struct writer_job *j, int32_t x0, int32_t y0)
 {
-    const size_t line = (size_t)w->img->width * EXR_ELEM_BYTES;
-    for (int16_t k = 0; k < w->enc.channel_count; k++) {
-        exr_coding_channel_info_t *c = &w->enc.channels[k];
-        const struct mcs_exr_channel *ch = &w->img->channels[w->map[k]];
+    const struct mcs_exr_image *img = j->w->img;
+    const size_t line = (size_t)img->width * EXR_ELEM_BYTES;
+    for (int16_t k = 0; k < j->enc.channel_count; k++) {
+        exr_coding_channel_info_t *c = &j->enc.channels[k];
+        const struct mcs_exr_channel *ch = &img->channels[j->map[k]];
         c->user_bytes_per_element = EXR_ELEM_BYTES;
         c->user_data_type = memory_pixel(c->data_type);
         c->user_pixel_stride = EXR_ELEM_BYTES;
@@ -573,61 +593,133 @@ static void writer_bind(struct exr_writer *w, int32_t x0, int32_t y0)
     }
 }
 
-static exr_result_t writer_map(struct exr_writer *w)
+static exr_result_t writer_map(struct writer_job *j)
 {
-    w->map = calloc((size_t)w->enc.channel_count + 1, sizeof *w->map);
-    if (!w->map)
+    j->map = calloc((size_t)j->enc.channel_count + 1, sizeof *j->map);
+    if (!j->map)
         return EXR_ERR_OUT_OF_MEMORY;
-    for (int16_t k = 0; k < w->enc.channel_count; k++) {
+    for (int16_t k = 0; k < j->enc.channel_count; k++) {
         const struct mcs_exr_channel *ch =
-            mcs_exr_image_find(w->img, w->enc.channels[k].channel_name);
+            mcs_exr_image_find(j->w->img, j->enc.channels[k].channel_name);
         if (!ch)
             return EXR_ERR_INVALID_ARGUMENT;
-        w->map[k] = (uint32_t)(ch - w->img->channels);
+        j->map[k] = (uint32_t)(ch - j->w->img->channels);
     }
     return EXR_ERR_SUCCESS;
 }
 
-static exr_result_t writer_chunk(struct exr_writer *w, int32_t cx, int32_t cy)
+/* yield_until_ready_fn of our pipelines: wait until every earlier chunk is in the file. */
+static exr_result_t writer_wait_turn(exr_encode_pipeline_t *enc)
 {
+    const struct writer_job *j = enc->encoding_user_data;
+    struct exr_writer *w = j->w;
+    while (atomic_load_explicit(&w->next, memory_order_acquire) != j->index) {
+        if (atomic_load_explicit(&w->failed, memory_order_relaxed))
+            return EXR_ERR_WRITE_IO; /* another thread failed: its chunk never comes */
+        sched_yield();
+    }
+    return EXR_ERR_SUCCESS;
+}
+
+/* write_fn of our pipelines: hand the chunk to the core, then pass the turn. */
+static exr_result_t writer_write(exr_encode_pipeline_t *enc)
+{
+    const struct writer_job *j = enc->encoding_user_data;
+    struct exr_writer *w = j->w;
+    const exr_chunk_info_t *ci = &enc->chunk;
+    exr_result_t rv = w->tile
+                          ? exr_write_tile_chunk(w->ctx, EXR_PART, ci->start_x, ci->start_y, 0, 0,
+                                                 enc->compressed_buffer, enc->compressed_bytes)
+                          : exr_write_scanline_chunk(w->ctx, EXR_PART, ci->start_y,
+                                                     enc->compressed_buffer, enc->compressed_bytes);
+    if (rv == EXR_ERR_SUCCESS)
+        atomic_store_explicit(&w->next, j->index + 1, memory_order_release);
+    return rv;
+}
+
+static exr_result_t writer_chunk(struct writer_job *j)
+{
+    struct exr_writer *w = j->w;
+    const int32_t cx = j->index % w->nchunks_x, cy = j->index / w->nchunks_x;
     exr_chunk_info_t ci;
     exr_result_t rv = w->tile ? exr_write_tile_chunk_info(w->ctx, EXR_PART, cx, cy, 0, 0, &ci)
-                              : exr_write_scanline_chunk_info(w->ctx, EXR_PART, cy, &ci);
+                              : exr_write_scanline_chunk_info(w->ctx, EXR_PART, cy * w->lines, &ci);
     if (rv != EXR_ERR_SUCCESS)
         return rv;
-    const bool first = !w->enc_live;
-    rv = first ? exr_encoding_initialize(w->ctx, EXR_PART, &ci, &w->enc)
-               : exr_encoding_update(w->ctx, EXR_PART, &ci, &w->enc);
-    w->enc_live = true;
+    const bool first = !j->enc_live;
+    rv = first ? exr_encoding_initialize(w->ctx, EXR_PART, &ci, &j->enc)
+               : exr_encoding_update(w->ctx, EXR_PART, &ci, &j->enc);
+    j->enc_live = true;
     if (rv == EXR_ERR_SUCCESS && first)
-        rv = writer_map(w);
+        rv = writer_map(j);
     if (rv != EXR_ERR_SUCCESS)
         return rv;
     /* Tiled chunk coordinates are tile indices (ECOSYSTEM.md §7.2). */
-    writer_bind(w, w->tile ? cx * (int32_t)w->tile : 0, w->tile ? cy * (int32_t)w->tile : cy);
-    if (first)
-        rv = exr_encoding_choose_default_routines(w->ctx, EXR_PART, &w->enc);
-    return rv == EXR_ERR_SUCCESS ? exr_encoding_run(w->ctx, EXR_PART, &w->enc) : rv;
+    const int32_t t = (int32_t)w->tile;
+    writer_bind(j, t ? cx * t : 0, t ? cy * t : cy * w->lines);
+    if (first) {
+        rv = exr_encoding_choose_default_routines(w->ctx, EXR_PART, &j->enc);
+        j->enc.yield_until_ready_fn = writer_wait_turn;
+        j->enc.write_fn = writer_write;
+        j->enc.encoding_user_data = j;
+    }
+    return rv == EXR_ERR_SUCCESS ? exr_encoding_run(w->ctx, EXR_PART, &j->enc) : rv;
+}
+
+/* Chunks t, t + nt, t + 2 nt, ... of one thread, with one pipeline. */
+static exr_result_t writer_thread(void *arg, int32_t t, int32_t nt)
+{
+    struct exr_writer *w = arg;
+    struct writer_job j = {.w = w, .enc = EXR_ENCODE_PIPELINE_INITIALIZER};
+    exr_result_t rv = EXR_ERR_SUCCESS;
+    for (j.index = t; j.index < w->nchunks && rv == EXR_ERR_SUCCESS; j.index += nt)
+        rv = writer_chunk(&j);
+    if (rv != EXR_ERR_SUCCESS)
+        atomic_store(&w->failed, true);
+    if (j.enc_live) {
+        const exr_result_t drv = exr_encoding_destroy(w->ctx, &j.enc);
+        rv = rv == EXR_ERR_SUCCESS ? drv : rv;
+    }
+    free(j.map);
+    return rv;
+}
+
+typedef exr_result_t (*thread_fn)(void *arg, int32_t t, int32_t nt);
+
+/* Run fn(arg, t, nt) on every OpenMP thread t of nt (one thread for few chunks); any failure
+ * is returned (exr_result_t errors are positive, so the reduction keeps one). */
+static exr_result_t run_threads(int32_t nchunks, thread_fn fn, void *arg)
+{
+    exr_result_t rv = EXR_ERR_SUCCESS;
+#pragma omp parallel if (nchunks >= EXR_PARALLEL_MIN_CHUNKS) reduction(max : rv)
+    {
+        int32_t nt = 1, t = 0;
+#ifdef _OPENMP
+        nt = omp_get_num_threads();
+        t = omp_get_thread_num();
+#endif
+        const exr_result_t trv = fn(arg, t, nt);
+        rv = trv > rv ? trv : rv;
+    }
+    return rv;
 }
 
 static exr_result_t writer_pixels(struct exr_writer *w)
 {
-    const int32_t width = (int32_t)w->img->width, height = (int32_t)w->img->height;
-    exr_result_t rv = EXR_ERR_SUCCESS;
+    const uint32_t width = w->img->width, height = w->img->height;
     if (w->tile) {
-        const int32_t t = (int32_t)w->tile;
-        for (int32_t ty = 0; ty * t < height && rv == EXR_ERR_SUCCESS; ty++)
-            for (int32_t tx = 0; tx * t < width && rv == EXR_ERR_SUCCESS; tx++)
-                rv = writer_chunk(w, tx, ty);
-        return rv;
+        w->lines = (int32_t)w->tile;
+        w->nchunks_x = (int32_t)((width + w->tile - 1) / w->tile);
+    } else {
+        exr_result_t rv = exr_get_scanlines_per_chunk(w->ctx, EXR_PART, &w->lines);
+        if (rv != EXR_ERR_SUCCESS)
+            return rv;
+        if (w->lines < 1)
+            return EXR_ERR_INVALID_ARGUMENT;
+        w->nchunks_x = 1;
     }
-    int32_t lines = 0;
-    rv = exr_get_scanlines_per_chunk(w->ctx, EXR_PART, &lines);
-    if (rv == EXR_ERR_SUCCESS && lines < 1)
-        rv = EXR_ERR_INVALID_ARGUMENT;
-    for (int32_t y = 0; y < height && rv == EXR_ERR_SUCCESS; y += lines)
-        rv = writer_chunk(w, 0, y);
-    return rv;
+    w->nchunks = w->nchunks_x * (int32_t)((height + (uint32_t)w->lines - 1) / (uint32_t)w->lines);
+    return run_threads(w->nchunks, writer_thread, w);
 }
 
 static mcs_result check_write_args(const char *path, const struct mcs_exr_image *img,
@@ -665,6 +757,8 @@ mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
     if (snprintf(tmp, sizeof tmp, "%s%s", path, EXR_TMP_SUFFIX) >= (int)sizeof tmp)
         return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: path too long", path);
     struct exr_writer w = {.img = img, .tile = o->tile_size};
+    atomic_init(&w.next, 0);
+    atomic_init(&w.failed, false);
     stream_init(&w.st);
     w.st.fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, EXR_FILE_MODE);
     if (w.st.fd < 0)
@@ -676,11 +770,6 @@ mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
         rv = writer_define(&w, o, comp);
     if (rv == EXR_ERR_SUCCESS)
         rv = writer_pixels(&w);
-    if (w.enc_live) {
-        exr_result_t drv = exr_encoding_destroy(w.ctx, &w.enc);
-        rv = rv == EXR_ERR_SUCCESS ? drv : rv;
-    }
-    free(w.map);
     /* exr_finish writes the chunk offset table: its result matters. */
     exr_result_t frv = exr_finish(&w.ctx);
     rv = rv == EXR_ERR_SUCCESS ? frv : rv;
@@ -1102,6 +1191,14 @@ static exr_result_t decode_range(struct mcs_exr_reader *r, int32_t first, int32_
     return rv;
 }
 
+/* Thread t of nt decodes a contiguous share of the chunks. */
+static exr_result_t decode_thread(void *arg, int32_t t, int32_t nt)
+{
+    struct mcs_exr_reader *r = arg;
+    const int64_t n = r->nchunks;
+    return decode_range(r, (int32_t)(n * t / nt), (int32_t)(n * (t + 1) / nt));
+}
+
 static uint64_t target_bytes(const struct mcs_exr_reader *r)
 {
     uint64_t n = 0;
@@ -1118,20 +1215,7 @@ mcs_result mcs_exr_reader_decode(struct mcs_exr_reader *r, char err[MCS_ERR_LEN]
     if (bytes > r->lim.max_bytes)
         return fail(err, MCS_ERR_TOO_BIG, "%s: %llu decoded bytes exceed the limit %llu", r->path,
                     (unsigned long long)bytes, (unsigned long long)r->lim.max_bytes);
-    exr_result_t rv = EXR_ERR_SUCCESS;
-    const int32_t n = r->nchunks;
-#pragma omp parallel if (n >= EXR_PARALLEL_MIN_CHUNKS) reduction(max : rv)
-    {
-        int32_t nt = 1, t = 0;
-#ifdef _OPENMP
-        nt = omp_get_num_threads();
-        t = omp_get_thread_num();
-#endif
-        const int32_t first = (int32_t)((int64_t)n * t / nt);
-        const int32_t last = (int32_t)((int64_t)n * (t + 1) / nt);
-        exr_result_t trv = decode_range(r, first, last);
-        rv = trv > rv ? trv : rv;
-    }
+    const exr_result_t rv = run_threads(r->nchunks, decode_thread, r);
     if (rv != EXR_ERR_SUCCESS)
         return core_fail(err, &r->st, rv, true, r->path);
     return MCS_OK;

@@ -58,6 +58,23 @@ static mcs_result fail(char *err, mcs_result code, const char *fmt, ...)
 
 /* ---- shared helpers ---------------------------------------------------------------------- */
 
+/* "<prefix>.<suffix>", or the bare suffix for prefix NULL; false (never for the schema's
+ * own names) when it does not fit. */
+static bool join_name(char name[CHANNEL_NAME_MAX], const char *prefix, const char *suffix)
+{
+    const int n =
+        snprintf(name, CHANNEL_NAME_MAX, "%s%s%s", prefix ? prefix : "", prefix ? "." : "", suffix);
+    return n >= 0 && n < CHANNEL_NAME_MAX;
+}
+
+/* The layer name "t<k>.<stat>" of a statistic. */
+static bool stat_layer(char name[CHANNEL_NAME_MAX], uint32_t k, int s)
+{
+    const int n =
+        snprintf(name, CHANNEL_NAME_MAX, "t%u.%s", k, mcs_stat_exr_name((enum mcs_stat)s));
+    return n >= 0 && n < CHANNEL_NAME_MAX;
+}
+
 /* Add the three channels "<prefix>.<suffix[c]>" (or bare suffixes for prefix NULL). */
 static mcs_result add_triple(struct mcs_exr_image *img, const char *prefix,
                              const char *const *suffix, enum mcs_exr_pixel type, float *planes,
@@ -66,7 +83,8 @@ static mcs_result add_triple(struct mcs_exr_image *img, const char *prefix,
     const size_t plane = (size_t)img->width * img->height;
     for (int c = 0; c < MCS_CHANNELS; c++) {
         char name[CHANNEL_NAME_MAX];
-        snprintf(name, sizeof name, "%s%s%s", prefix ? prefix : "", prefix ? "." : "", suffix[c]);
+        if (!join_name(name, prefix, suffix[c]))
+            return fail(err, MCS_ERR_INTERNAL, "channel name %s too long", prefix ? prefix : "?");
         mcs_result r =
             mcs_exr_image_add_channel(img, name, type, planes + (size_t)c * plane, NULL, err);
         if (r != MCS_OK)
@@ -130,7 +148,8 @@ static mcs_result target_triple(struct mcs_exr_reader *rd, const char *prefix,
     const size_t plane = (size_t)h->width * h->height;
     for (int c = 0; c < MCS_CHANNELS; c++) {
         char name[CHANNEL_NAME_MAX];
-        snprintf(name, sizeof name, "%s%s%s", prefix ? prefix : "", prefix ? "." : "", suffix[c]);
+        if (!join_name(name, prefix, suffix[c]))
+            return fail(err, MCS_ERR_INTERNAL, "channel name %s too long", prefix ? prefix : "?");
         const struct mcs_exr_channel *ch = mcs_exr_image_find(h, name);
         if (!ch || ch->type == MCS_EXR_UINT)
             return fail(err, MCS_ERR_FILE_FORMAT, "%s channel %s", ch ? "integer" : "missing",
@@ -175,8 +194,9 @@ static mcs_result frame_channels(struct mcs_exr_image *img, const struct mcs_fra
             if (!(l->stats[k] & MCS_STAT_BIT(s)))
                 continue;
             char prefix[CHANNEL_NAME_MAX];
-            snprintf(prefix, sizeof prefix, "t%u.%s", k, mcs_stat_exr_name((enum mcs_stat)s));
-            r = add_triple(img, prefix, rgb_suffix, MCS_EXR_FLOAT, f->plane[k][s], err);
+            r = stat_layer(prefix, k, s) ? MCS_OK : MCS_ERR_INTERNAL;
+            if (r == MCS_OK)
+                r = add_triple(img, prefix, rgb_suffix, MCS_EXR_FLOAT, f->plane[k][s], err);
         }
     if (r == MCS_OK && (l->features & MCS_FEATURE_ALBEDO))
         r = add_triple(img, "Albedo", rgb_suffix, MCS_EXR_FLOAT, f->albedo, err);
@@ -357,9 +377,10 @@ static mcs_result layout_from_census(const struct census *cs, struct mcs_layout 
     for (uint32_t k = 0; k < l->ntransforms; k++)
         for (int s = 0; s < MCS_STAT_COUNT; s++) {
             char prefix[CHANNEL_NAME_MAX];
-            bool present;
-            snprintf(prefix, sizeof prefix, "t%u.%s", k, mcs_stat_exr_name((enum mcs_stat)s));
-            mcs_result r = triple_bits(cs->seen[k][s], prefix, rgb_suffix, &present, err);
+            bool present = false;
+            mcs_result r = stat_layer(prefix, k, s) ? MCS_OK : MCS_ERR_INTERNAL;
+            if (r == MCS_OK)
+                r = triple_bits(cs->seen[k][s], prefix, rgb_suffix, &present, err);
             if (r != MCS_OK)
                 return r;
             l->stats[k] |= present ? MCS_STAT_BIT(s) : 0;
@@ -420,8 +441,9 @@ static mcs_result frame_targets(struct mcs_exr_reader *rd, struct mcs_frame *f, 
             if (!(l->stats[k] & MCS_STAT_BIT(s)))
                 continue;
             char prefix[CHANNEL_NAME_MAX];
-            snprintf(prefix, sizeof prefix, "t%u.%s", k, mcs_stat_exr_name((enum mcs_stat)s));
-            r = target_triple(rd, prefix, rgb_suffix, f->plane[k][s], err);
+            r = stat_layer(prefix, k, s) ? MCS_OK : MCS_ERR_INTERNAL;
+            if (r == MCS_OK)
+                r = target_triple(rd, prefix, rgb_suffix, f->plane[k][s], err);
         }
     if (r == MCS_OK && f->albedo)
         r = target_triple(rd, "Albedo", rgb_suffix, f->albedo, err);
@@ -690,9 +712,8 @@ static mcs_result result_census(const struct mcs_exr_image *h, uint32_t *layers,
         uint32_t bits = 0;
         for (int c = 0; c < MCS_CHANNELS; c++) {
             char name[CHANNEL_NAME_MAX];
-            snprintf(name, sizeof name, "%s%s%s", d->prefix ? d->prefix : "", d->prefix ? "." : "",
-                     d->suffix[c]);
-            bits |= mcs_exr_image_find(h, name) ? 1u << c : 0;
+            const bool fits = join_name(name, d->prefix, d->suffix[c]);
+            bits |= fits && mcs_exr_image_find(h, name) ? 1u << c : 0;
         }
         bool present;
         mcs_result r = triple_bits(bits, d->prefix ? d->prefix : "", d->suffix, &present, err);

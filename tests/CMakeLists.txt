@@ -47,3 +47,7 @@ endif()
 if(MCSTAT_BENCH)
   add_subdirectory(bench)
 endif()
+
+if(MCSTAT_FUZZ)
+  add_subdirectory(fuzz)
+endif()
