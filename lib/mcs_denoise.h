@@ -77,11 +77,11 @@
 /*
  * Largest packed magnitudes (in frame-scale units) the float32 passes handle without overflow:
  * a window sums ≤ (2r+1)² ≈ 1.7e3 weighted variances and squares differences of means. A pixel
- * beyond them (a statistic ~1e17 times the frame's mean luminance) is flagged like a
+ * beyond them (a statistic ~1e16 times the frame's mean luminance) is flagged like a
  * non-finite one. Relative to the frame scale, so the rule is scale-invariant.
  */
-#define MCS_DENOISE_MAX_MEAN 1.0e17 /* |mean|, |mad|, |cx|, |cy| */
-#define MCS_DENOISE_MAX_VAR  1.0e34 /* variances, t²·σ²/n terms */
+#define MCS_DENOISE_MAX_MEAN 1.0e16 /* |mean|, |mad|, |cx|, |cy|, |features| */
+#define MCS_DENOISE_MAX_VAR  1.0e32 /* variances (T = t²/n·σ² ≤ 5e4·σ² for Moon at n = 2) */
 
 /*
  * Johnson's skewness correction (StatMC 2024, §6) applies when s² > ε·μ² (transformed units),
@@ -90,8 +90,10 @@
  */
 #define MCS_DENOISE_JOHNSON_REL_EPS 1.1920928955078125e-07 /* FLT_EPSILON */
 
-/* Weight exponents below this give weight 0 (e^-87 ≈ 1.6e-38: below float32's normal range). */
-#define MCS_DENOISE_EXP_FLOOR (-87.0f)
+/* Weight exponents below this give weight 0: e^-80 ≈ 1.8e-35 is negligible beside the centre's
+ * weight (≥ 1/n_max ≫ 1e-30), and the floor keeps every weight a normal float (no denormal
+ * arithmetic in the inner loop). */
+#define MCS_DENOISE_EXP_FLOOR (-80.0f)
 
 #define MCS_DENOISE_MAX_TESTS    MCS_VARIANT_MAX_LAMBDAS           /* transforms a pass tests */
 #define MCS_DENOISE_MAX_FEATURES 6                                 /* albedo RGB + normal XYZ */
@@ -109,7 +111,7 @@ enum mcs_denoise_flag {
 /**
  * Plane roles. A role is one scalar plane (1) or an RGB triple of consecutive planes (3), once
  * per frame or once per test k (k indexes the variant's Λ in its order, struct
- * mcs_denoise_plan.lambda). struct mcs_denoise_packed.plane[role][k] is the first plane index,
+ * mcs_denoise_plan.lambda). struct mcs_denoise_plan.plane[role][k] is the first plane index,
  * or -1 when the variant does not need it. Input roles are written by pack:
  */
 enum mcs_denoise_role {
@@ -260,17 +262,19 @@ struct mcs_denoise_plan {
                                                   r, or 2r when a variance pass feeds the mean */
     uint32_t npasses;
     struct mcs_denoise_pass pass[MCS_DENOISE_MAX_PASSES];
+    uint32_t margin[MCS_DENOISE_MAX_PASSES]; /* px beyond a tile that pass[p] must compute */
+    uint32_t nfeat;   /* feature planes: 3 albedo + 3 normal, those the layout carries */
+    uint32_t ninput;  /* input planes [0, ninput), written by pack */
+    uint32_t nplanes; /* all planes; work planes are [ninput, nplanes) */
+    int32_t plane[MCS_DENOISE_ROLE_COUNT][MCS_DENOISE_MAX_TESTS]; /* first plane, or -1;
+                                                  per-frame roles use k = 0; aliases share */
 };
 
 /** A frame packed for one plan. */
 struct mcs_denoise_packed {
     struct mcs_denoise_plan plan;
     struct mcs_denoise_geom geom;
-    double scale;     /* frame scale s: outputs are multiplied back by s (s²) */
-    uint32_t nfeat;   /* feature planes */
-    uint32_t ninput;  /* input planes [0, ninput) */
-    uint32_t nplanes; /* all planes, work planes included */
-    int32_t plane[MCS_DENOISE_ROLE_COUNT][MCS_DENOISE_MAX_TESTS]; /* first plane, or -1 */
+    double scale;             /* frame scale s: outputs are multiplied back by s (s²) */
     float *data;              /* nplanes·plane_stride floats, 64-byte aligned (owned) */
     uint8_t *flags;           /* [width·height] enum mcs_denoise_flag (owned) */
     float *es;                /* [noffsets] spatial exponents es_o (owned) */

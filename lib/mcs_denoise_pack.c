@@ -1,0 +1,435 @@
+/*
+ * mcs_denoise_pack: struct mcs_frame → the packed float32 planes of lib/mcs_denoise.h.
+ *
+ * Per pixel, in double: the frame's moments of every tested transform and channel go through
+ * mcs_moments_derive (the project's one finalize), and the terms the passes need are formed
+ * (JB summed over RGB, Bonett lnS2 and z²·se², s²_LEV, Johnson's mean, t²/n with the exact
+ * quantile for the pixel's ν), checked, and rounded to float32 once. A pixel with any
+ * non-finite or out-of-range value is flagged and every one of its planes written as 0, so no
+ * NaN reaches a pass (kernels may run with fast-math). Then the sample-count factors, which
+ * need the frame-global maximum of n, and the clamp-to-edge borders.
+ *
+ * Workload: one pass over the frame, ~K·3 derives per pixel; OpenMP over rows. The result does
+ * not depend on the thread count (every pixel is computed independently).
+ */
+#include "mcs_denoise.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mcs_tdist.h"
+
+#define RGB             3
+#define ALIGN_BYTES     64         /* plane allocation alignment (one AVX-512 / float16 vector) */
+#define MAX_SIDE        (1u << 16) /* px: larger images are refused (index arithmetic stays 32-bit) */
+#define JOHNSON_DIVISOR 6.0        /* μ_J = μ + m3/(6·s²·n), Johnson 1978 (§6) */
+#define SQRT2           1.41421356237309504880 /* √2: the range exponent is d²/(2σ²) = (d/(√2σ))² */
+#define TN_CACHE        4096 /* direct-mapped cache of t²/n by n (few distinct n per frame) */
+
+/** Round v up to a multiple of m. */
+static uint32_t round_up(uint32_t v, uint32_t m)
+{
+    return (v + m - 1) / m * m;
+}
+
+/* t_{1−α/2, ν}: the two-sided critical value (§5.2, §12.1: exact, no cap). NaN if the
+ * quantile fails (it does not for ν ≥ 1), which flags the pixel like any non-finite term. */
+static double t_critical(double alpha, double nu)
+{
+    double t = NAN;
+    if (mcs_tdist_quantile(nu, alpha, &t) != MCS_OK)
+        return NAN;
+    return t;
+}
+
+/* The t²/n term of the mean test's threshold (§5.2, §5.3; Moon §6). */
+static double tn_term(enum mcs_mean_test test, uint32_t n)
+{
+    if (n < MCS_DENOISE_MIN_N_MEAN)
+        return 0.0;
+    const double dn = (double)n;
+    const bool moon = test == MCS_MEAN_TEST_MOON;
+    const double t = moon ? t_critical(MCS_DENOISE_ALPHA_MOON, dn - 1.0)
+                          : t_critical(MCS_DENOISE_ALPHA_MEAN, 2.0 * dn - 2.0);
+    return t * t / dn;
+}
+
+struct tn_cache {
+    uint32_t key[TN_CACHE]; /* n whose term val holds (zeroed: n = 0, term 0) */
+    double val[TN_CACHE];
+};
+
+static double tn_cached(struct tn_cache *c, enum mcs_mean_test test, uint32_t n)
+{
+    const uint32_t slot = n % TN_CACHE;
+    if (c->key[slot] != n) {
+        c->key[slot] = n;
+        c->val[slot] = tn_term(test, n);
+    }
+    return c->val[slot];
+}
+
+/** What pack needs while filling pixels: the frame, the plan, the destination. */
+struct pack_ctx {
+    const struct mcs_frame *f;
+    struct mcs_denoise_packed *pk;
+    size_t npix;
+};
+
+/* One pixel's packed values, indexed by plane (aliased planes share a slot). */
+struct pixel_vals {
+    bool bad; /* non-finite or out of range somewhere */
+    float *v; /* [ninput] */
+};
+
+static void put(struct pixel_vals *pv, int32_t plane, double x, double bound)
+{
+    if (plane < 0)
+        return;
+    if (!isfinite(x) || fabs(x) > bound)
+        pv->bad = true;
+    pv->v[plane] = (float)x;
+}
+
+static bool moments_finite(const struct mcs_moments *m)
+{
+    return isfinite(m->mean) && isfinite(m->var) && isfinite(m->skew) && isfinite(m->kurt) &&
+           isfinite(m->cx) && isfinite(m->cy) && isfinite(m->mad);
+}
+
+static bool layout_has_cov(const struct mcs_layout *l, uint32_t t)
+{
+    const uint32_t cov = MCS_STAT_BIT(MCS_STAT_CX) | MCS_STAT_BIT(MCS_STAT_CY);
+    return (l->stats[t] & cov) != 0;
+}
+
+/* Johnson's skewness-corrected transformed mean (StatMC 2024, §6), with the relative guard. */
+static double johnson_mean(const struct mcs_moments *m, const struct mcs_derived *d, uint32_t n)
+{
+    if (!(m->var > MCS_DENOISE_JOHNSON_REL_EPS * m->mean * m->mean))
+        return m->mean;
+    return m->mean + d->m3 / (JOHNSON_DIVISOR * m->var * (double)n);
+}
+
+/* lnS2 of the Bonett test, with the exact-zero sentinel (§4.3, §12.1). */
+static double lns2_or_zero(double ln_s2)
+{
+    return isfinite(ln_s2) ? ln_s2 : (double)MCS_DENOISE_LNS2_ZERO;
+}
+
+/** Plane of channel ch of role (role, k), or -1 when the plan has no such role. */
+static int32_t plane_of(const struct mcs_denoise_plan *p, enum mcs_denoise_role role, uint32_t k,
+                        uint32_t ch)
+{
+    const int32_t first = p->plane[role][k];
+    return first < 0 ? -1 : first + (int32_t)ch;
+}
+
+/* The per-test planes of pixel i for test k (§4.1-§4.3, §5.1, §6). */
+static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, struct pixel_vals *pv)
+{
+    const struct mcs_denoise_plan *p = &c->pk->plan;
+    const uint32_t t = p->transform[k];
+    const uint32_t n = c->f->n[i];
+    const int has_cov = layout_has_cov(&c->f->layout, t);
+    const double z2 = MCS_DENOISE_Z * MCS_DENOISE_Z;
+    double jb = 0.0;
+    for (uint32_t ch = 0; ch < RGB; ch++) {
+        struct mcs_moments m;
+        struct mcs_derived d;
+        mcs_frame_moments(c->f, i, t, ch, &m);
+        if (!moments_finite(&m))
+            pv->bad = true;
+        mcs_moments_derive(n, &m, has_cov, &d);
+        jb += d.jb;
+        if (fabs(m.mad) > MCS_DENOISE_MAX_MEAN || fabs(m.cx) > MCS_DENOISE_MAX_MEAN ||
+            fabs(m.cy) > MCS_DENOISE_MAX_MEAN)
+            pv->bad = true;
+        put(pv, plane_of(p, MCS_DENOISE_P_LNS2, k, ch), lns2_or_zero(d.ln_s2), HUGE_VAL);
+        put(pv, plane_of(p, MCS_DENOISE_P_LNS2L, k, ch), lns2_or_zero(d.ln_s2_lev), HUGE_VAL);
+        put(pv, plane_of(p, MCS_DENOISE_P_Q, k, ch), z2 * d.se2, MCS_DENOISE_MAX_VAR);
+        put(pv, plane_of(p, MCS_DENOISE_P_VAR, k, ch), m.var, MCS_DENOISE_MAX_VAR);
+        put(pv, plane_of(p, MCS_DENOISE_P_VARL, k, ch), d.var_lev, MCS_DENOISE_MAX_VAR);
+        const bool johnson = p->info->mean_test == MCS_MEAN_TEST_STATMC;
+        put(pv, plane_of(p, MCS_DENOISE_P_MVAL, k, ch), johnson ? johnson_mean(&m, &d, n) : m.mean,
+            MCS_DENOISE_MAX_MEAN);
+    }
+    put(pv, plane_of(p, MCS_DENOISE_P_JB, k, 0), jb, MCS_DENOISE_MAX_VAR);
+}
+
+/* The per-frame planes of pixel i: untransformed mean and s², features, t²/n. */
+static void pack_common(const struct pack_ctx *c, uint32_t i, struct tn_cache *tc,
+                        struct pixel_vals *pv)
+{
+    const struct mcs_denoise_plan *p = &c->pk->plan;
+    const struct mcs_frame *f = c->f;
+    for (uint32_t ch = 0; ch < RGB; ch++) {
+        struct mcs_moments m;
+        mcs_frame_moments(f, i, 0, ch, &m);
+        if (!isfinite(m.mean) || !isfinite(m.var) || !isfinite(f->rgb[ch * c->npix + i]))
+            pv->bad = true;
+        put(pv, p->plane[MCS_DENOISE_P_MU][0] + (int32_t)ch, m.mean, MCS_DENOISE_MAX_MEAN);
+        put(pv, p->plane[MCS_DENOISE_P_VAR1][0] + (int32_t)ch, m.var, MCS_DENOISE_MAX_VAR);
+    }
+    const int32_t feat = p->plane[MCS_DENOISE_P_FEAT][0];
+    uint32_t fi = 0;
+    const float *src[] = {f->albedo, f->normal};
+    const double sigma[] = {MCS_DENOISE_SIGMA_ALBEDO, MCS_DENOISE_SIGMA_NORMAL};
+    for (uint32_t b = 0; b < sizeof src / sizeof src[0] && feat >= 0; b++) {
+        if (!src[b])
+            continue;
+        /* Pre-divided by √2·σ: the range exponent becomes −Σ (F_i − F_j)² (§3.2). */
+        const double inv = 1.0 / (SQRT2 * sigma[b]);
+        for (uint32_t ch = 0; ch < RGB && fi < p->nfeat; ch++, fi++)
+            put(pv, feat + (int32_t)fi, src[b][ch * c->npix + i] * inv, MCS_DENOISE_MAX_MEAN);
+    }
+    if (p->plane[MCS_DENOISE_P_TN][0] >= 0)
+        put(pv, p->plane[MCS_DENOISE_P_TN][0], tn_cached(tc, p->info->mean_test, f->n[i]),
+            MCS_DENOISE_MAX_VAR);
+}
+
+static uint8_t count_flags(uint32_t n)
+{
+    uint8_t fl = 0;
+    if (n < MCS_DENOISE_MIN_N_MEAN)
+        fl |= MCS_DENOISE_FLAG_NO_MEAN;
+    if (n < MCS_DENOISE_MIN_N_VAR)
+        fl |= MCS_DENOISE_FLAG_NO_VAR;
+    return fl;
+}
+
+/* Fill every input plane except the factors for pixel i. */
+static void pack_pixel(const struct pack_ctx *c, uint32_t x, uint32_t y, struct tn_cache *tc,
+                       float *scratch)
+{
+    struct mcs_denoise_packed *pk = c->pk;
+    const struct mcs_denoise_plan *p = &pk->plan;
+    const uint32_t i = y * pk->geom.width + x;
+    struct pixel_vals pv = {.bad = false, .v = scratch};
+    memset(scratch, 0, p->ninput * sizeof *scratch);
+    pack_common(c, i, tc, &pv);
+    for (uint32_t k = 0; k < p->ntests; k++)
+        pack_test(c, i, k, &pv);
+    /* Factor planes are filled later; 0 here keeps them finite. */
+    uint8_t fl = count_flags(c->f->n[i]);
+    if (pv.bad) {
+        fl |= MCS_DENOISE_FLAG_NONFINITE;
+        memset(scratch, 0, p->ninput * sizeof *scratch);
+    }
+    pk->flags[i] = fl;
+    const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
+    for (uint32_t q = 0; q < p->ninput; q++)
+        mcs_denoise_plane(pk, (int32_t)q)[at] = scratch[q];
+}
+
+static mcs_result pack_pixels(const struct pack_ctx *c)
+{
+    const struct mcs_denoise_packed *pk = c->pk;
+    mcs_result rc = MCS_OK;
+#pragma omp parallel
+    {
+        struct tn_cache *tc = calloc(1, sizeof *tc);
+        float *scratch = malloc(pk->plan.ninput * sizeof *scratch + 1);
+        if (!tc || !scratch) {
+#pragma omp atomic write
+            rc = MCS_ERR_OUT_OF_MEMORY;
+        }
+#pragma omp for schedule(static)
+        for (uint32_t y = 0; y < pk->geom.height; y++)
+            for (uint32_t x = 0; x < pk->geom.width && tc && scratch; x++)
+                pack_pixel(c, x, y, tc, scratch);
+        free(tc);
+        free(scratch);
+    }
+    return rc;
+}
+
+/*
+ * Sample-count factors (§4.4, §5.4). Adaptive: a = n/n_max, b = (n−1)/(n_max−1) over usable
+ * pixels, so with uniform n they are exactly 1 and the adaptive variants compute their twins'
+ * arithmetic; normalising by a frame-global constant leaves every ratio S/W unchanged.
+ */
+static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
+{
+    const struct mcs_denoise_plan *p = &pk->plan;
+    const size_t npix = (size_t)pk->geom.width * pk->geom.height;
+    uint32_t nmax_mean = MCS_DENOISE_MIN_N_MEAN, nmax_var = MCS_DENOISE_MIN_N_VAR;
+    for (size_t i = 0; i < npix; i++) {
+        if (pk->flags[i] & MCS_DENOISE_FLAG_NONFINITE)
+            continue;
+        nmax_mean = n[i] > nmax_mean ? n[i] : nmax_mean;
+        nmax_var = n[i] > nmax_var ? n[i] : nmax_var;
+    }
+    const int32_t am = p->plane[MCS_DENOISE_P_FACTOR_MEAN][0];
+    const int32_t av = p->plane[MCS_DENOISE_P_FACTOR_VAR][0];
+    const uint8_t no_mean = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_MEAN;
+    const uint8_t no_var = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_VAR;
+#pragma omp parallel for schedule(static)
+    for (uint32_t y = 0; y < pk->geom.height; y++) {
+        for (uint32_t x = 0; x < pk->geom.width; x++) {
+            const size_t i = (size_t)y * pk->geom.width + x;
+            const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
+            const double dn = (double)n[i];
+            if (am >= 0)
+                mcs_denoise_plane(pk, am)[at] = (pk->flags[i] & no_mean) ? 0.0f
+                                                : p->adaptive            ? (float)(dn / nmax_mean)
+                                                                         : 1.0f;
+            if (av >= 0)
+                mcs_denoise_plane(pk, av)[at] = (pk->flags[i] & no_var) ? 0.0f
+                                                : p->adaptive
+                                                    ? (float)((dn - 1.0) / (nmax_var - 1.0))
+                                                    : 1.0f;
+        }
+    }
+}
+
+static void pack_counts(struct mcs_denoise_packed *pk)
+{
+    const size_t npix = (size_t)pk->geom.width * pk->geom.height;
+    pk->nonfinite = pk->unfiltered = 0;
+    for (size_t i = 0; i < npix; i++) {
+        if (pk->flags[i] & MCS_DENOISE_FLAG_NONFINITE)
+            pk->nonfinite++;
+        else if (pk->flags[i] & MCS_DENOISE_FLAG_NO_MEAN)
+            pk->unfiltered++;
+    }
+}
+
+/* Window offsets in loop order and their spatial exponents (§3.2, §12.1 inclusive window). */
+static mcs_result pack_window(struct mcs_denoise_packed *pk)
+{
+    const int32_t r = MCS_DENOISE_RADIUS;
+    const size_t side = 2 * (size_t)r + 1;
+    pk->es = malloc(side * side * sizeof *pk->es);
+    pk->off_dx = malloc(side * side * sizeof *pk->off_dx);
+    pk->off_dy = malloc(side * side * sizeof *pk->off_dy);
+    if (!pk->es || !pk->off_dx || !pk->off_dy)
+        return MCS_ERR_OUT_OF_MEMORY;
+    const double k = -1.0 / (2.0 * MCS_DENOISE_SIGMA_SPATIAL * MCS_DENOISE_SIGMA_SPATIAL);
+    pk->noffsets = 0;
+    for (int32_t dy = -r; dy <= r; dy++) {
+        for (int32_t dx = -r; dx <= r; dx++) {
+            const int32_t d2 = dx * dx + dy * dy;
+            if (d2 > r * r)
+                continue;
+            pk->off_dx[pk->noffsets] = dx;
+            pk->off_dy[pk->noffsets] = dy;
+            pk->es[pk->noffsets] = (float)(k * d2);
+            pk->noffsets++;
+        }
+    }
+    return MCS_OK;
+}
+
+static mcs_result geom_init(struct mcs_denoise_geom *g, uint32_t w, uint32_t h)
+{
+    if (w == 0 || h == 0)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (w > MAX_SIDE || h > MAX_SIDE)
+        return MCS_ERR_TOO_BIG;
+    g->width = w;
+    g->height = h;
+    g->pad = MCS_DENOISE_PAD;
+    g->xoff = round_up(MCS_DENOISE_PAD, MCS_DENOISE_VEC);
+    g->pitch = round_up(g->xoff + round_up(w, MCS_DENOISE_VEC) + g->pad, MCS_DENOISE_VEC);
+    g->rows = h + 2 * g->pad;
+    g->plane_stride = (size_t)g->pitch * g->rows;
+    return MCS_OK;
+}
+
+static mcs_result frame_check(const struct mcs_frame *f)
+{
+    if (!f || !f->n || !f->rgb)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (!isfinite(f->scale) || !(f->scale > 0.0))
+        return MCS_ERR_INVALID_ARGUMENT;
+    return MCS_OK;
+}
+
+static mcs_result pack_alloc(struct mcs_denoise_packed *pk)
+{
+    const size_t stride = pk->geom.plane_stride;
+    const size_t nplanes = pk->plan.nplanes ? pk->plan.nplanes : 1;
+    if (stride > SIZE_MAX / sizeof(float) / nplanes)
+        return MCS_ERR_TOO_BIG;
+    const size_t bytes = stride * nplanes * sizeof(float);
+    pk->data = aligned_alloc(ALIGN_BYTES, bytes);
+    pk->flags = calloc((size_t)pk->geom.width * pk->geom.height, 1);
+    if (!pk->data || !pk->flags)
+        return MCS_ERR_OUT_OF_MEMORY;
+    return pack_window(pk);
+}
+
+mcs_result mcs_denoise_pack(const struct mcs_frame *f, enum mcs_variant v,
+                            const struct mcs_denoise_opts *opts, struct mcs_denoise_packed *out)
+{
+    if (!out)
+        return MCS_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof *out);
+    mcs_result rc = frame_check(f);
+    if (rc == MCS_OK)
+        rc = mcs_denoise_plan_init(v, &f->layout, opts, &out->plan);
+    if (rc == MCS_OK)
+        rc = geom_init(&out->geom, f->width, f->height);
+    if (rc == MCS_OK)
+        rc = pack_alloc(out);
+    struct pack_ctx c = {.f = f, .pk = out, .npix = (size_t)f->width * f->height};
+    if (rc == MCS_OK)
+        rc = pack_pixels(&c);
+    if (rc != MCS_OK) {
+        mcs_denoise_packed_fini(out);
+        return rc;
+    }
+    out->scale = f->scale;
+    pack_factors(out, f->n);
+    pack_counts(out);
+    for (uint32_t q = 0; q < out->plan.ninput; q++)
+        mcs_denoise_pad_fill(out, (int32_t)q, 0, 0, f->width, f->height);
+    return MCS_OK;
+}
+
+void mcs_denoise_packed_fini(struct mcs_denoise_packed *pk)
+{
+    if (!pk)
+        return;
+    free(pk->data);
+    free(pk->flags);
+    free(pk->es);
+    free(pk->off_dx);
+    free(pk->off_dy);
+    memset(pk, 0, sizeof *pk);
+}
+
+/* Copy the row segment [lo, hi) (plane columns relative to the image) from row sy to row dy. */
+static void copy_row(float *pl, const struct mcs_denoise_geom *g, int32_t lo, int32_t hi,
+                     int32_t sy, int32_t dy)
+{
+    memcpy(pl + mcs_denoise_index(g, lo, dy), pl + mcs_denoise_index(g, lo, sy),
+           (size_t)(hi - lo) * sizeof *pl);
+}
+
+void mcs_denoise_pad_fill(const struct mcs_denoise_packed *pk, int32_t p, uint32_t x0, uint32_t y0,
+                          uint32_t x1, uint32_t y1)
+{
+    const struct mcs_denoise_geom *g = &pk->geom;
+    float *pl = mcs_denoise_plane(pk, p);
+    const int32_t w = (int32_t)g->width, h = (int32_t)g->height;
+    const int32_t left = -(int32_t)g->xoff, right = (int32_t)(g->pitch - g->xoff);
+    const bool at_left = x0 == 0, at_right = x1 == g->width;
+    /* Columns left and right of the image, for the rows of the rectangle. */
+    for (int32_t y = (int32_t)y0; y < (int32_t)y1; y++) {
+        float *row = pl + mcs_denoise_index(g, 0, y);
+        for (int32_t x = left; x < 0 && at_left; x++)
+            row[x] = row[0];
+        for (int32_t x = w; x < right && at_right; x++)
+            row[x] = row[w - 1];
+    }
+    /* Rows above and below, from the (now padded) first and last image rows. */
+    const int32_t lo = at_left ? left : (int32_t)x0;
+    const int32_t hi = at_right ? right : (int32_t)x1;
+    for (int32_t y = -(int32_t)g->pad; y < 0 && y0 == 0; y++)
+        copy_row(pl, g, lo, hi, 0, y);
+    for (int32_t y = h; y < h + (int32_t)g->pad && y1 == g->height; y++)
+        copy_row(pl, g, lo, hi, h - 1, y);
+}
