@@ -214,12 +214,14 @@ struct scene_light {
         struct {
             struct mat4 light_to_world; /* CTM at the LightSource directive */
             struct mat4 world_to_light;
-            struct vec3 L;                 /* "L" × "scale": constant radiance, or the map's
-                                              multiplier when env_map is not NULL */
-            struct texture_image *env_map; /* NULL, or the lat-long map, linear RGB, owned. In
-                                              light space (s, t) = (φ/2π, θ/π), row 0 is +z;
-                                              look up with texture_image_lookup_latlong */
-            int nsamples;                  /* "nsamples" (informational) */
+            /* L: "L" × "scale", the constant radiance, or the map's multiplier when env_map
+             * is not NULL. env_map: NULL or the lat-long map (linear RGB, owned); in light
+             * space (s, t) = (φ/2π, θ/π) and row 0 is +z: look it up with
+             * texture_image_lookup_latlong. An 8-bit map is taken as linear, as pbrt-v3 (its
+             * InfiniteAreaLight applies no sRGB decode). */
+            struct vec3 L;
+            struct texture_image *env_map;
+            int nsamples; /* "nsamples" (informational) */
         } infinite;
     };
 };

@@ -16,6 +16,7 @@
 
 #include <stb_image.h>
 
+#include "fileio.h"
 #include "mcs_exr.h"
 
 #define TEXTURE_RGB               3        /* channels kept per pixel */
@@ -26,6 +27,7 @@
 #define TEXTURE_SRGB_GAMMA        2.4f
 #define TEXTURE_HALF_TEXEL        0.5f /* texel centres sit at half-integers */
 #define TEXTURE_MAX_CHAIN         16   /* checkerboard nesting handled by texture_eval */
+#define TEXTURE_MAX_FILE_SIZE     ((size_t)1 << 30) /* bytes of a PNG/TGA file read into memory */
 
 float texture_srgb_to_linear(float v)
 {
@@ -94,54 +96,60 @@ static mcs_result texture_load_exr(const char *path, struct texture_image **out,
     return MCS_OK;
 }
 
-/* 8-bit (or 16-bit) images through stb_image; HDR files through stbi_loadf. */
-static mcs_result texture_load_stb(const char *path, bool srgb, struct texture_image **out,
-                                   char *err, size_t err_len)
+/* Decoded stb pixels (TEXTURE_RGB channels) into linear float: the sRGB curve through a
+ * 256-entry table (one pow per code value, not per texel), or a plain copy for HDR data. */
+static void texture_from_u8(struct texture_image *img, const unsigned char *px, bool srgb)
 {
-    int w = 0, h = 0, n = 0;
-    if (!stbi_info(path, &w, &h, &n)) {
-        FILE *f = fopen(path, "rb");
-        if (!f)
-            return texture_fail(err, err_len, MCS_ERR_NOT_FOUND, path, strerror(errno));
-        fclose(f);
-        return texture_fail(err, err_len, MCS_ERR_FILE_FORMAT, path, stbi_failure_reason());
-    }
-    struct texture_image *img = NULL;
-    mcs_result r = texture_image_alloc(w, h, &img);
-    if (r != MCS_OK)
-        return texture_fail(err, err_len, r, path, mcs_strerror(r));
-    size_t count = (size_t)w * (size_t)h * TEXTURE_RGB;
-    if (stbi_is_hdr(path)) {
-        float *px = stbi_loadf(path, &w, &h, &n, TEXTURE_RGB);
-        if (!px || (size_t)w * (size_t)h * TEXTURE_RGB != count)
-            goto corrupt_f;
-        memcpy(img->rgb, px, count * sizeof(float));
-        stbi_image_free(px);
-        *out = img;
-        return MCS_OK;
-    corrupt_f:
-        stbi_image_free(px);
-        goto corrupt;
-    }
-    unsigned char *px = stbi_load(path, &w, &h, &n, TEXTURE_RGB);
-    if (!px || (size_t)w * (size_t)h * TEXTURE_RGB != count) {
-        stbi_image_free(px);
-        goto corrupt;
-    }
-    /* A 256-entry table: the sRGB curve costs one pow per code value, not per texel */
-    float lut[256];
-    for (int i = 0; i < 256; i++) {
+    float lut[UINT8_MAX + 1];
+    for (int i = 0; i <= UINT8_MAX; i++) {
         float v = (float)i / TEXTURE_U8_MAX;
         lut[i] = srgb ? texture_srgb_to_linear(v) : v;
     }
+    size_t count = (size_t)img->width * (size_t)img->height * TEXTURE_RGB;
     for (size_t i = 0; i < count; i++)
         img->rgb[i] = lut[px[i]];
+}
+
+/* PNG, TGA (and whatever else stb reads) from a capped in-memory copy of the file: a special
+ * file or a lying header cannot make the decoder read without bound. */
+static mcs_result texture_load_stb(const char *path, bool srgb, struct texture_image **out,
+                                   char *err, size_t err_len)
+{
+    char *buf = NULL;
+    size_t len = 0;
+    mcs_result r = fileio_read_all(path, TEXTURE_MAX_FILE_SIZE, &buf, &len, err, err_len);
+    if (r != MCS_OK)
+        return r;
+    const stbi_uc *mem = (const stbi_uc *)buf;
+    int w = 0, h = 0, n = 0;
+    struct texture_image *img = NULL;
+    if (len > INT32_MAX || !stbi_info_from_memory(mem, (int)len, &w, &h, &n)) {
+        r = texture_fail(err, err_len, MCS_ERR_FILE_FORMAT, path, "not a PNG/TGA image");
+        goto done;
+    }
+    r = texture_image_alloc(w, h, &img);
+    if (r != MCS_OK) {
+        texture_fail(err, err_len, r, path, mcs_strerror(r));
+        goto done;
+    }
+    bool hdr = stbi_is_hdr_from_memory(mem, (int)len);
+    void *px = hdr ? (void *)stbi_loadf_from_memory(mem, (int)len, &w, &h, &n, TEXTURE_RGB)
+                   : (void *)stbi_load_from_memory(mem, (int)len, &w, &h, &n, TEXTURE_RGB);
+    if (!px || w != img->width || h != img->height) {
+        stbi_image_free(px);
+        texture_image_destroy(&img);
+        r = texture_fail(err, err_len, MCS_ERR_FILE_CORRUPT, path, stbi_failure_reason());
+        goto done;
+    }
+    if (hdr)
+        memcpy(img->rgb, px, (size_t)w * (size_t)h * TEXTURE_RGB * sizeof(float));
+    else
+        texture_from_u8(img, px, srgb);
     stbi_image_free(px);
     *out = img;
-    return MCS_OK;
-corrupt:
-    texture_image_destroy(&img);
-    return texture_fail(err, err_len, MCS_ERR_FILE_CORRUPT, path, stbi_failure_reason());
+done:
+    free(buf);
+    return r;
 }
 
 mcs_result texture_image_load(const char *path, bool srgb, struct texture_image **out, char *err,

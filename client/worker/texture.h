@@ -56,8 +56,9 @@ enum texture_type {
     TEXTURE_CHECKERBOARD = 2, /* "checkerboard" (dimension 2): tex1 where ⌊s⌋+⌊t⌋ is even */
 };
 
-/** One texture. Float textures evaluate to the luminance-free first use of `value`/image: see
- *  texture_eval_float(). */
+/** One texture (an element of scene->textures, owned by the scene). A float texture stores its
+ *  constant in all three components of `value`; texture_eval_float() reduces an RGB image map
+ *  to luminance, as pbrt-v3 converts RGB to float. */
 struct texture {
     enum texture_type type;
     bool is_float; /* declared "float" (else "spectrum"/"color": RGB) */
