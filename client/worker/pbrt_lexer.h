@@ -54,8 +54,8 @@ struct pbrt_lexer {
 
 /**
  * Read `path` whole. MCS_ERR_NOT_FOUND (no such file), MCS_ERR_IO, MCS_ERR_TOO_BIG (over
- * PBRT_MAX_FILE_SIZE), MCS_ERR_OUT_OF_MEMORY; err (err_len bytes) gets "path: reason" (fileio_read_all).
- * On failure there is nothing to finalise.
+ * PBRT_MAX_FILE_SIZE), MCS_ERR_OUT_OF_MEMORY; err (err_len bytes) gets "path: reason"
+ * (fileio_read_all). On failure there is nothing to finalise.
  */
 mcs_result pbrt_lexer_open_file(struct pbrt_lexer *lx, const char *path, char *err, size_t err_len);
 

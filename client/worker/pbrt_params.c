@@ -141,7 +141,9 @@ static mcs_result params_decl(struct pbrt_param *p, const struct pbrt_lexer *lx,
 static mcs_result params_push(struct pbrt_param *p, size_t *cap, const struct pbrt_lexer *lx,
                               const struct pbrt_token *t, char *err, size_t err_len)
 {
-    bool stringy = params_is_stringy(p->type);
+    /* A spectrum is numbers (λ, value pairs) or a file name: both parse, neither is used */
+    bool stringy = params_is_stringy(p->type) ||
+                   (p->type == PBRT_PARAM_SPECTRUM && t->type == PBRT_TOK_STRING);
     bool bare_bool = t->type == PBRT_TOK_WORD && p->type == PBRT_PARAM_BOOL &&
                      (pbrt_token_is(t, "true") || pbrt_token_is(t, "false"));
     if (stringy && t->type != PBRT_TOK_STRING && !bare_bool)

@@ -14,6 +14,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <stb_image_write.h>
+
 #include "mcs_log.h"
 #include "mcs_test.h"
 #include "scene.h"
@@ -538,7 +540,8 @@ static void test_textures(void **state)
         "Texture \"marble\" \"color\" \"marble\"\n"
         "Material \"substrate\" \"texture Kd\" \"checks\" \"texture bumpmap\" \"bump\"\n"
         "  \"texture uroughness\" \"bump\" \"spectrum Ks\" [ 300 .3 800 .4 ]\n"
-        "Shape \"sphere\"\n"));
+        "Shape \"sphere\"\n"
+        "Material \"matte\" \"spectrum Kd\" \"metal-Cu.spd\"\n"));
     assert_int_equal(s->num_textures, 3);
     const struct scene_material *m = &s->materials[s->spheres[0].material];
     assert_int_equal(m->kd.texture, 0);
@@ -555,6 +558,7 @@ static void test_textures(void **state)
     assert_non_null(strstr(test_log, "t.pbrt:5: texture class \"marble\""));
     assert_non_null(strstr(test_log, "t.pbrt:6: bumpmap ignored"));
     assert_non_null(strstr(test_log, "t.pbrt:7: \"spectrum Ks\": spectral values"));
+    assert_non_null(strstr(test_log, "t.pbrt:9: \"spectrum Kd\": spectral values"));
     assert_int_equal(s->flags & SCENE_HAS_TEXTURES, SCENE_HAS_TEXTURES);
     scene_destroy(&s);
 }
@@ -591,6 +595,45 @@ static void test_srgb_and_image_lookup(void **state)
     /* lat-long maps are not flipped: row 0 is theta = 0 */
     assert_float_equal(texture_image_lookup_latlong(&img, 0.5f, 0.25f).x, 1.0f, TEST_TOL);
     assert_float_equal(texture_image_lookup(&img, NAN, 0.5f).x, 0.0f, 0.0);
+}
+
+/* 8-bit PNG and TGA files decode through the sRGB curve (pbrt-v3's "gamma" default for those
+ * extensions), "bool gamma" "false" turns it off, and row 0 of the file is v = 1. */
+static void test_imagemap_files(void **state)
+{
+    (void)state;
+    /* 1 × 2 pixels: top row code 128 grey, bottom row black */
+    static const unsigned char px[6] = {128, 128, 128, 0, 0, 0};
+    char png[TEST_PATH_MAX], tga[TEST_PATH_MAX];
+    snprintf(png, sizeof(png), "%s/img.png", test_dir);
+    snprintf(tga, sizeof(tga), "%s/img.tga", test_dir);
+    assert_true(stbi_write_png(png, 1, 2, 3, px, 3));
+    assert_true(stbi_write_tga(tga, 1, 2, 3, px));
+    struct scene *s = test_load_ok(
+        WORLD("Texture \"p\" \"spectrum\" \"imagemap\" \"string filename\" \"img.png\" "
+              "\"bool trilinear\" \"true\"\n"
+              "Texture \"t\" \"color\" \"imagemap\" \"string filename\" [ \"img.tga\" ] "
+              "\"float scale\" 2\n"
+              "Texture \"lin\" \"spectrum\" \"imagemap\" \"string filename\" \"img.png\" "
+              "\"bool gamma\" false \"float udelta\" 0.5\n"
+              "Texture \"f\" \"float\" \"imagemap\" \"string filename\" \"img.png\"\n"));
+    assert_int_equal(s->num_textures, 4);
+    assert_int_equal(s->num_warnings, 1); /* no Camera */
+    float srgb = texture_srgb_to_linear(128.0f / 255.0f);
+    struct vec2 top = {0.5f, 0.75f}, bottom = {0.5f, 0.25f};
+    struct texture_ref p = {0, {0, 0, 0}}, t = {1, {0, 0, 0}}, lin = {2, {0, 0, 0}};
+    struct texture_fref f = {3, 0};
+    assert_float_equal(texture_eval(s->textures, p, top).x, srgb, 1e-6);
+    assert_float_equal(texture_eval(s->textures, p, bottom).x, 0.0f, 1e-6);
+    assert_float_equal(texture_eval(s->textures, t, top).y, 2.0f * srgb, 1e-6);
+    assert_float_equal(texture_eval(s->textures, lin, top).z, 128.0f / 255.0f, 1e-6);
+    assert_float_equal(texture_eval_float(s->textures, f, top), srgb, 1e-5);
+    scene_destroy(&s);
+    /* a file that is not an image */
+    test_write("notimg.png", "hello");
+    test_expect_error(WORLD("Texture \"p\" \"spectrum\" \"imagemap\" \"string filename\" "
+                            "\"notimg.png\"\n"),
+                      MCS_ERR_FILE_FORMAT, "2:1:");
 }
 
 static int test_setup(void **state)
@@ -638,6 +681,7 @@ int main(void)
         cmocka_unit_test(test_textures),
         cmocka_unit_test(test_unused_parameter_warns),
         cmocka_unit_test(test_srgb_and_image_lookup),
+        cmocka_unit_test(test_imagemap_files),
     };
     return cmocka_run_group_tests(tests, test_setup, test_teardown);
 }
