@@ -13,16 +13,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define LUMA_R           0.2126 /* Rec. 709 luminance weights (DESIGN.md "Samples") */
-#define LUMA_G           0.7152
-#define LUMA_B           0.0722
-#define SCALE_NEUTRAL    1.0
-#define LAMBDA_IDENTITY  1.0
-#define LAMBDA_SQRT      0.5
-#define LAMBDA_SQRT_SQRT 0.25
-#define KURTOSIS_NORMAL  3.0 /* neutral K of struct mcs_moments */
-#define ALBEDO_N         3
-#define NORMAL_N         3
+#define LUMA_R          0.2126 /* Rec. 709 luminance weights (DESIGN.md "Samples") */
+#define LUMA_G          0.7152
+#define LUMA_B          0.0722
+#define SCALE_NEUTRAL   1.0
+#define KURTOSIS_NORMAL 3.0 /* neutral K of struct mcs_moments */
+#define ALBEDO_N        3
+#define NORMAL_N        3
 
 static float *plane_alloc(size_t count, int *failed)
 {
@@ -101,35 +98,31 @@ double mcs_frame_choose_scale(const struct mcs_stats *st)
     return isfinite(s) && s > 0.0 ? s : SCALE_NEUTRAL;
 }
 
-/* s^λ with the same fast exact forms as the Box-Cox transform. */
-static double scale_pow(double s, double lambda)
-{
-    if (lambda == LAMBDA_IDENTITY)
-        return s;
-    if (lambda == LAMBDA_SQRT)
-        return sqrt(s);
-    if (lambda == LAMBDA_SQRT_SQRT)
-        return sqrt(sqrt(s));
-    return pow(s, lambda);
-}
-
-/* Round to float32, saturating at ±FLT_MAX (an out-of-range conversion is undefined in C). */
+/*
+ * Round to float32, saturating at ±FLT_MAX (an out-of-range conversion is undefined in C); a
+ * NaN (only 0/0 from a scale so small that s^2λ underflows) becomes 0.
+ */
 static float to_f32(double v)
 {
     if (v > FLT_MAX)
         return FLT_MAX;
     if (v < -FLT_MAX)
         return -FLT_MAX;
-    return (float)v;
+    return isnan(v) ? 0.0f : (float)v;
 }
 
-/* Divisors per statistic for transform λ: s^λ for means and first-order terms, s^{2λ} for s². */
-static void stat_divisors(double scale, double lambda, double div[MCS_STAT_COUNT])
+/*
+ * Multipliers per statistic for transform λ: 1/s^λ for means and first-order terms, 1/s^{2λ}
+ * for s²; skewness and kurtosis are scale-free. Reciprocals, formed once per frame, spare a
+ * division per stored value.
+ */
+static void stat_factors(double scale, double lambda, double mul[MCS_STAT_COUNT])
 {
-    const double s1 = scale_pow(scale, lambda);
-    div[MCS_STAT_MEAN] = div[MCS_STAT_CX] = div[MCS_STAT_CY] = div[MCS_STAT_M1] = s1;
-    div[MCS_STAT_M2] = s1 * s1;
-    div[MCS_STAT_M3] = div[MCS_STAT_M4] = 1.0; /* skewness and kurtosis are scale-free */
+    const double s1 = mcs_pow_lambda(scale, lambda); /* the power the transform applied */
+    const double inv = 1.0 / s1;
+    mul[MCS_STAT_MEAN] = mul[MCS_STAT_CX] = mul[MCS_STAT_CY] = mul[MCS_STAT_M1] = inv;
+    mul[MCS_STAT_M2] = 1.0 / (s1 * s1);
+    mul[MCS_STAT_M3] = mul[MCS_STAT_M4] = 1.0;
 }
 
 /* The field of struct mcs_moments that plane statistic s holds (mcs_frame.h's mapping). */
@@ -141,7 +134,7 @@ static double *moment_slot(struct mcs_moments *m, int s)
 }
 
 static void store_transform(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t k,
-                            const double div[MCS_STAT_COUNT], struct mcs_frame *f)
+                            const double mul[MCS_STAT_COUNT], struct mcs_frame *f)
 {
     const size_t px = (size_t)f->width * f->height;
     const size_t i = (size_t)y * f->width + x;
@@ -150,7 +143,7 @@ static void store_transform(const struct mcs_stats *st, uint32_t x, uint32_t y, 
         mcs_stats_moments(st, x, y, k, c, &m);
         for (int s = 0; s < MCS_STAT_COUNT; s++)
             if (f->plane[k][s])
-                f->plane[k][s][c * px + i] = to_f32(*moment_slot(&m, s) / div[s]);
+                f->plane[k][s][c * px + i] = to_f32(*moment_slot(&m, s) * mul[s]);
         if (k == 0)
             f->rgb[c * px + i] = to_f32(m.mean);
     }
@@ -182,9 +175,9 @@ mcs_result mcs_frame_from_stats(const struct mcs_stats *st, double scale, struct
     if (!isfinite(scale) || !(scale > 0.0))
         return MCS_ERR_INVALID_ARGUMENT;
     const struct mcs_layout *l = &st->layout;
-    double div[MCS_LAYOUT_MAX_TRANSFORMS][MCS_STAT_COUNT];
+    double mul[MCS_LAYOUT_MAX_TRANSFORMS][MCS_STAT_COUNT];
     for (uint32_t k = 0; k < l->ntransforms; k++)
-        stat_divisors(scale, l->lambda[k], div[k]);
+        stat_factors(scale, l->lambda[k], mul[k]);
 
     f->scale = scale;
     memcpy(f->rejected, st->rejected, sizeof f->rejected);
@@ -194,7 +187,7 @@ mcs_result mcs_frame_from_stats(const struct mcs_stats *st, double scale, struct
             const uint64_t n = st->count[i];
             f->n[i] = n > UINT32_MAX ? UINT32_MAX : (uint32_t)n;
             for (uint32_t k = 0; k < l->ntransforms; k++)
-                store_transform(st, x, y, k, div[k], f);
+                store_transform(st, x, y, k, mul[k], f);
             store_features(st, x, y, f);
         }
     }

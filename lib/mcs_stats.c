@@ -5,10 +5,11 @@
  * tile result, finalize once per pixel and iteration. A pixel's record is layout.nplanes
  * doubles (AoS), so one sample touches one contiguous ~400-byte record.
  *
- * Both hot paths are written once, as inline helpers over one transform block: the full
- * 7-statistic block (the MCL family) calls them with a constant mask and constant plane offsets,
- * so the compiler removes every per-statistic branch; other masks call the same helpers with the
- * layout's mask and plane table.
+ * Both hot paths are written once, as inline helpers over one transform block. Every variant's
+ * blocks use a prefix mask ({μ}, {μ, M2}, ..., the full 7-set), and each prefix mask gets its own
+ * constant-mask instance of the helpers, with no per-statistic branch; any other mask runs the
+ * same helpers with the layout's mask and plane table. Add computes the three channels as SIMD
+ * lane pairs (R, G) and (B, 0); the MCL layout takes ≈36 ns per sample (tests/bench/RESULTS.md).
  *
  * Numerical contract: μ, M2, M3, M4, Cx, Cy and the G-buffer means are exact in double up to
  * rounding, in add (Meng's sequential order) and merge (Pébay's pairwise formulas, written with
@@ -21,29 +22,36 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define POS_CENTRE       0.5                  /* known mean of a uniform in-pixel position */
-#define POS_MAX          0x1.fffffffffffffp-1 /* largest double below 1: positions live in [0, 1) */
-#define LAMBDA_IDENTITY  1.0
-#define LAMBDA_SQRT      0.5  /* x^0.5 via sqrt: exact rounding, 10× faster than pow */
-#define LAMBDA_SQRT_SQRT 0.25 /* x^0.25 via sqrt(sqrt(x)) */
-#define KURTOSIS_NORMAL  3.0  /* neutral K: a normal distribution, so JB = 0 */
-#define JB_DIVISOR       6.0  /* JB = (n/6)(g1² + (K − 3)²/4), Eq. 10 */
-#define JB_KURT_DIVISOR  4.0
-#define LEV_FACTOR       4.0 /* s²_LEV = s² − 4·MAD·(|σx| + |σy|), Eq. 17 */
-#define M3_COEF          3.0 /* Meng / Pébay polynomial coefficients */
-#define M4_COEF_M3       4.0
-#define M4_COEF_M2       6.0
-#define BONETT_SE_SHIFT  3.0 /* se² = (K − (n − 3)/n)/(n − 1) */
+#define POS_CENTRE      0.5                  /* known mean of a uniform in-pixel position */
+#define POS_MAX         0x1.fffffffffffffp-1 /* largest double below 1: positions live in [0, 1) */
+#define LAMBDA_IDENTITY 1.0
+#define KURTOSIS_NORMAL 3.0 /* neutral K: a normal distribution, so JB = 0 */
+#define JB_DIVISOR      6.0 /* JB = (n/6)(g1² + (K − 3)²/4), Eq. 10 */
+#define JB_KURT_DIVISOR 4.0
+#define LEV_FACTOR      4.0 /* s²_LEV = s² − 4·MAD·(|σx| + |σy|), Eq. 17 */
+#define M3_COEF         3.0 /* Meng / Pébay polynomial coefficients */
+#define M4_COEF_M3      4.0
+#define M4_COEF_M2      6.0
+#define BONETT_SE_SHIFT 3.0 /* se² = (K − (n − 3)/n)/(n − 1) */
 
-#define ALBEDO_N  3
-#define NORMAL_N  3
-#define FULL_MASK MCS_STATS_FULL
+#define ALBEDO_N 3 /* albedo planes R, G, B */
+#define NORMAL_N 3 /* normal planes X, Y, Z */
 
-/* Plane offsets of the full 7-set relative to its mean plane (planes follow in enum order). */
-static const uint32_t full_offsets[MCS_STAT_COUNT] = {
-    MCS_STAT_MEAN * MCS_CHANNELS, MCS_STAT_M2 *MCS_CHANNELS, MCS_STAT_M3 *MCS_CHANNELS,
-    MCS_STAT_M4 *MCS_CHANNELS,    MCS_STAT_CX *MCS_CHANNELS, MCS_STAT_CY *MCS_CHANNELS,
-    MCS_STAT_M1 *MCS_CHANNELS};
+/*
+ * Prefix masks: {mean}, {mean, M2}, ..., the full 7-set, i.e. the first `len` statistics of
+ * enum mcs_stat. Every variant's transform blocks are prefix masks. Their planes follow the
+ * mean plane contiguously in enum order, so prefix_offsets serves them all, and dispatching on
+ * a constant mask lets the compiler drop every per-statistic branch of the inline helpers.
+ */
+#define PREFIX_MASK(len)  ((1u << (len)) - 1u)
+#define PREFIX_LENGTHS(X) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
+_Static_assert(PREFIX_MASK(MCS_STAT_COUNT) == MCS_STATS_FULL, "the full set is a prefix mask");
+
+#define PREFIX_OFFSET(s) ((s)*MCS_CHANNELS) /* plane of stat s relative to the mean plane */
+static const uint32_t prefix_offsets[MCS_STAT_COUNT] = {
+    PREFIX_OFFSET(MCS_STAT_MEAN), PREFIX_OFFSET(MCS_STAT_M2), PREFIX_OFFSET(MCS_STAT_M3),
+    PREFIX_OFFSET(MCS_STAT_M4),   PREFIX_OFFSET(MCS_STAT_CX), PREFIX_OFFSET(MCS_STAT_CY),
+    PREFIX_OFFSET(MCS_STAT_M1)};
 
 static inline int has(uint32_t mask, enum mcs_stat s)
 {
@@ -178,22 +186,10 @@ HOT void lane_accumulate(double *p, lane2 inc, int nl)
     lane_store(p, lane_load(p, nl) + inc, nl);
 }
 
-/* x^λ for x ≥ 0, with the exact fast forms of the common λ (§12.1). */
-static inline double pow_lambda(double x, double lambda)
-{
-    if (lambda == LAMBDA_IDENTITY)
-        return x;
-    if (lambda == LAMBDA_SQRT)
-        return sqrt(x);
-    if (lambda == LAMBDA_SQRT_SQRT)
-        return sqrt(sqrt(x));
-    return pow(x, lambda);
-}
-
 /* Unshifted Box-Cox x^λ/λ of one value, x ≥ 0 (dividing by 0.5 or 0.25 is exact). */
 HOT double box_cox(double x, double lambda)
 {
-    return lambda == LAMBDA_IDENTITY ? x : pow_lambda(x, lambda) / lambda;
+    return lambda == LAMBDA_IDENTITY ? x : mcs_pow_lambda(x, lambda) / lambda;
 }
 
 /* Box-Cox of the three channels, clamped to MCS_STATS_VALUE_MAX (mcs_stats.h). */
@@ -346,6 +342,23 @@ HOT void sample_features_add(const struct mcs_layout *l, double *rec, const stru
     }
 }
 
+/* Transform k's block, through the constant-mask instance of its prefix mask if it has one. */
+HOT void transform_add(double *rec, const struct mcs_layout *l, uint32_t k,
+                       const struct rgb_lanes *t, const struct sample_ctx *sc)
+{
+    double *const base = rec + l->plane[k][MCS_STAT_MEAN];
+    switch (l->stats[k]) {
+#define ADD_PREFIX(len)                                                                            \
+    case PREFIX_MASK(len):                                                                         \
+        block_add(base, prefix_offsets, PREFIX_MASK(len), t, sc);                                  \
+        return;
+        PREFIX_LENGTHS(ADD_PREFIX)
+#undef ADD_PREFIX
+    default:
+        block_add(rec, l->plane[k], l->stats[k], t, sc);
+    }
+}
+
 void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mcs_sample *s)
 {
     const struct mcs_layout *l = &st->layout;
@@ -370,10 +383,7 @@ void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mc
         if (!mask)
             continue;
         const struct rgb_lanes t = box_cox_lanes(&v, l->lambda[k]);
-        if (mask == FULL_MASK)
-            block_add(rec + l->plane[k][MCS_STAT_MEAN], full_offsets, FULL_MASK, &t, &sc);
-        else
-            block_add(rec, l->plane[k], mask, &t, &sc);
+        transform_add(rec, l, k, &t, &sc);
     }
     if (cov) {
         rec[l->plane_su] = su + pu;
@@ -467,6 +477,23 @@ static inline void features_merge(double *a, const double *b, uint32_t count,
         a[i] = merged_mean(a[i], b[i], b[i] - a[i], m);
 }
 
+/* Transform k's block, through the constant-mask instance of its prefix mask if it has one. */
+static inline void transform_merge(double *a, const double *b, const struct mcs_layout *l,
+                                   uint32_t k, const struct merge_ctx *m)
+{
+    const uint32_t base = l->plane[k][MCS_STAT_MEAN];
+    switch (l->stats[k]) {
+#define MERGE_PREFIX(len)                                                                          \
+    case PREFIX_MASK(len):                                                                         \
+        block_merge(a + base, b + base, prefix_offsets, PREFIX_MASK(len), m);                      \
+        return;
+        PREFIX_LENGTHS(MERGE_PREFIX)
+#undef MERGE_PREFIX
+    default:
+        block_merge(a, b, l->plane[k], l->stats[k], m);
+    }
+}
+
 static void record_merge(const struct mcs_layout *l, double *a, uint64_t na, const double *b,
                          uint64_t nb)
 {
@@ -481,16 +508,9 @@ static void record_merge(const struct mcs_layout *l, double *a, uint64_t na, con
         m.su_b = b[l->plane_su];
         m.sv_b = b[l->plane_sv];
     }
-    for (uint32_t k = 0; k < l->ntransforms; k++) {
-        const uint32_t mask = l->stats[k];
-        const uint32_t base = l->plane[k][MCS_STAT_MEAN];
-        if (!mask)
-            continue;
-        if (mask == FULL_MASK)
-            block_merge(a + base, b + base, full_offsets, FULL_MASK, &m);
-        else
-            block_merge(a, b, l->plane[k], mask, &m);
-    }
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        if (l->stats[k])
+            transform_merge(a, b, l, k, &m);
     if (cov) {
         a[l->plane_su] = m.su_a + m.su_b;
         a[l->plane_sv] = m.sv_a + m.sv_b;
@@ -508,6 +528,8 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
 {
     if (!dst || !src)
         return MCS_ERR_MISSING_CONTEXT;
+    if (dst == src)
+        return MCS_ERR_INVALID_ARGUMENT; /* the operands must be disjoint sample sets */
     if (!mcs_layout_equal(&dst->layout, &src->layout) || x0 > dst->width || y0 > dst->height ||
         src->width > dst->width - x0 || src->height > dst->height - y0)
         return MCS_ERR_MISMATCH;
@@ -565,23 +587,29 @@ void mcs_stats_moments(const struct mcs_stats *st, uint32_t x, uint32_t y, uint3
     const double *rec = mcs_stats_record(st, x, y);
     const uint64_t n = st->count[(size_t)y * st->width + x];
     const double dn = (double)n;
-    out->mean = plane_value(rec, l, k, MCS_STAT_MEAN, c);
+    /* finite_or: accumulators merged from a corrupt tile must not reach a kernel as NaN.
+     * Reciprocals of n, n − 1 and M2 are formed once: finalize runs per pixel and iteration. */
+    out->mean = finite_or(plane_value(rec, l, k, MCS_STAT_MEAN, c), 0.0);
     if (n >= 1)
-        out->mad = plane_value(rec, l, k, MCS_STAT_M1, c) / dn;
+        out->mad = finite_or(plane_value(rec, l, k, MCS_STAT_M1, c) / dn, 0.0);
     if (n < 2)
         return;
-    const double m2 = plane_value(rec, l, k, MCS_STAT_M2, c);
-    out->var = m2 / (dn - 1.0);
-    out->cx = plane_value(rec, l, k, MCS_STAT_CX, c) / (dn - 1.0);
-    out->cy = plane_value(rec, l, k, MCS_STAT_CY, c) / (dn - 1.0);
-    if (m2 > 0.0 && l->plane[k][MCS_STAT_M3] != MCS_LAYOUT_NO_PLANE) {
-        /* g1 = (M3/n)/(M2/n)^{3/2} = sqrt(n)·M3/(M2·sqrt(M2)): no power of M2 beyond the first */
+    const double inv_n1 = 1.0 / (dn - 1.0);
+    const double m2 = finite_or(plane_value(rec, l, k, MCS_STAT_M2, c), 0.0);
+    out->var = m2 * inv_n1;
+    out->cx = finite_or(plane_value(rec, l, k, MCS_STAT_CX, c) * inv_n1, 0.0);
+    out->cy = finite_or(plane_value(rec, l, k, MCS_STAT_CY, c) * inv_n1, 0.0);
+    if (!(m2 > 0.0))
+        return;
+    const double inv_m2 = 1.0 / m2;
+    if (l->plane[k][MCS_STAT_M3] != MCS_LAYOUT_NO_PLANE) {
+        /* g1 = (M3/n)/(M2/n)^{3/2} = sqrt(n/M2)·M3/M2: no power of M2 beyond the first */
         const double m3 = plane_value(rec, l, k, MCS_STAT_M3, c);
-        out->skew = finite_or(sqrt(dn) * (m3 / m2) / sqrt(m2), 0.0);
+        out->skew = finite_or(sqrt(dn * inv_m2) * (m3 * inv_m2), 0.0);
     }
-    if (m2 > 0.0 && l->plane[k][MCS_STAT_M4] != MCS_LAYOUT_NO_PLANE) {
+    if (l->plane[k][MCS_STAT_M4] != MCS_LAYOUT_NO_PLANE) {
         const double m4 = plane_value(rec, l, k, MCS_STAT_M4, c);
-        out->kurt = finite_or(dn * (m4 / m2) / m2, KURTOSIS_NORMAL);
+        out->kurt = finite_or(dn * (m4 * inv_m2) * inv_m2, KURTOSIS_NORMAL);
     }
 }
 

@@ -29,10 +29,27 @@
 #ifndef MCS_STATS_H
 #define MCS_STATS_H
 
+#include <math.h>
 #include <stdint.h>
 
 #include "mcs_layout.h"
 #include "mcs_result.h"
+
+/**
+ * x^λ for x ≥ 0 exactly as the statistics compute it (§12.1): λ = 1 is the identity, 0.5 is
+ * sqrt(x), 0.25 is sqrt(sqrt(x)), other λ use pow. Frame scales s^λ use it too, so that scaled
+ * values divide by the same power the transform applied.
+ */
+static inline double mcs_pow_lambda(double x, double lambda)
+{
+    if (lambda == 1.0)
+        return x;
+    if (lambda == 0.5)
+        return sqrt(x);
+    if (lambda == 0.25)
+        return sqrt(sqrt(x));
+    return pow(x, lambda);
+}
 
 /** Why a sample was altered before entering the statistics. */
 enum mcs_reject {
@@ -98,7 +115,12 @@ void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mc
  * Merge src (the later samples) into the rectangle of dst whose top-left pixel is (x0, y0):
  * dst ← dst ⊕ src, pixel by pixel, rejected counters added. Layouts must be equal (same λ,
  * stats and features) and src must fit inside dst; otherwise MCS_ERR_MISMATCH and dst is
- * unchanged. Merging is deterministic: the same operands in the same order give the same bits.
+ * unchanged (MCS_ERR_INVALID_ARGUMENT when src is dst). Merging is deterministic: the same operands in the same order give the same bits.
+ * Everything but M1 merges exactly (up to rounding) into the numbers of one stream. M1 merges as
+ * M1_A + M1_B + |δ|·sqrt(n_A·n_B/n) (δ = μ_B − μ_A): exactly the online update when n_B = 1,
+ * unbiased against the stream for i.i.d. normal data, and within
+ * |M1_A − SAD_A| + |M1_B − SAD_B| + (2·n_A·n_B/n + sqrt(n_A·n_B/n))·|δ| of the exact
+ * SAD = Σ|x − x̄| of the union (mcs_stats.c, block_merge).
  */
 mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
                            const struct mcs_stats *src);

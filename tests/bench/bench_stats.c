@@ -7,6 +7,8 @@
  *   merge  GB/s of source accumulator data (uint64 count + record doubles per pixel) merged
  *          into a frame: tiles into a frame that does not fit in cache (the daemon's case),
  *          and one cache-resident tile into another (the arithmetic alone).
+ *   finalize  ns per pixel of mcs_frame_from_stats (every plane of the layout to float32), and
+ *          of mcs_stats_moments + mcs_moments_derive over every transform and channel.
  *
  * Each figure is the median of several timed runs after one warm-up run, in thread CPU time;
  * min and max are printed too because the machine is shared.
@@ -18,6 +20,7 @@
 #include <string.h>
 
 #include "mcs_bench.h"
+#include "mcs_frame.h"
 #include "mcs_stats.h"
 
 #define RUNS_DEFAULT     9
@@ -32,6 +35,8 @@
 #define FRAME_H          512
 #define MERGE_INNER_REPS 64 /* cache-resident merges per timed run */
 #define BYTES_PER_GB     1e9
+#define FINAL_PX         256 /* finalize benchmark: 256 × 256 pixels */
+#define FINAL_SPP        8
 
 static void fill_pool(struct mcs_sample *pool)
 {
@@ -156,6 +161,60 @@ static int bench_merge(const char *name, const struct mcs_sample *pool, int runs
     return 0;
 }
 
+/* Every transform and channel of every pixel through moments + derive; returns seconds. */
+static double derive_pass(const struct mcs_stats *st, double *sink)
+{
+    const int has_cov = mcs_layout_has_covariance(&st->layout);
+    const double t0 = mcs_bench_cpu_s();
+    for (uint32_t y = 0; y < st->height; y++)
+        for (uint32_t x = 0; x < st->width; x++)
+            for (uint32_t k = 0; k < st->layout.ntransforms; k++)
+                for (uint32_t c = 0; c < MCS_CHANNELS; c++) {
+                    struct mcs_moments m;
+                    struct mcs_derived d;
+                    mcs_stats_moments(st, x, y, k, c, &m);
+                    mcs_moments_derive(st->count[y * st->width + x], &m, has_cov, &d);
+                    *sink += d.jb + d.se2; /* keep the work observable */
+                }
+    return mcs_bench_cpu_s() - t0;
+}
+
+static int bench_finalize(const char *name, const struct mcs_sample *pool, int runs)
+{
+    struct mcs_layout l;
+    struct mcs_stats st;
+    struct mcs_frame f;
+    double tf[RUNS_MAX], td[RUNS_MAX], sink = 0.0;
+    const double px = (double)FINAL_PX * FINAL_PX;
+    if (mcs_layout_from_name(name, &l) != MCS_OK || mcs_stats_init(&st, &l, FINAL_PX, FINAL_PX))
+        return 1;
+    if (mcs_frame_init(&f, &l, FINAL_PX, FINAL_PX) != MCS_OK) {
+        mcs_stats_fini(&st);
+        return 1;
+    }
+    fill_tile(&st, pool, FINAL_SPP);
+    const double scale = mcs_frame_choose_scale(&st);
+    for (int r = 0; r <= runs; r++) { /* run 0 is the warm-up */
+        const double t0 = mcs_bench_cpu_s();
+        if (mcs_frame_from_stats(&st, scale, &f) != MCS_OK)
+            return 1;
+        const double dt = mcs_bench_cpu_s() - t0;
+        const double dd = derive_pass(&st, &sink);
+        if (r > 0) {
+            tf[r - 1] = dt * MCS_BENCH_NS_PER_S / px;
+            td[r - 1] = dd * MCS_BENCH_NS_PER_S / px;
+        }
+    }
+    const struct mcs_bench_summary a = mcs_bench_summarise(tf, runs);
+    const struct mcs_bench_summary b = mcs_bench_summarise(td, runs);
+    printf("final  %-8s from_stats %6.1f ns/px (min %.1f);  moments+derive %6.1f ns/px (min %.1f)"
+           "%s\n",
+           name, a.median, a.min, b.median, b.min, sink == 0.0 ? " (?)" : "");
+    mcs_frame_fini(&f);
+    mcs_stats_fini(&st);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     static const char *const add_layouts[] = {"mcl", "noisy", "m", "mc", "statmc", "mt5"};
@@ -175,6 +234,8 @@ int main(int argc, char **argv)
         rc |= bench_add(add_layouts[i], pool, runs);
     for (size_t i = 0; i < sizeof merge_layouts / sizeof merge_layouts[0]; i++)
         rc |= bench_merge(merge_layouts[i], pool, runs);
+    for (size_t i = 0; i < sizeof merge_layouts / sizeof merge_layouts[0]; i++)
+        rc |= bench_finalize(merge_layouts[i], pool, runs);
     free(pool);
     return rc;
 }

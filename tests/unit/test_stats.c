@@ -653,6 +653,7 @@ static void test_merge_mismatch(void **state)
     assert_int_equal(mcs_stats_merge(&dst, 2, 2, &tile), MCS_OK);
     assert_int_equal(dst.count[2 * 4 + 2], 1);
     assert_int_equal(mcs_stats_merge(NULL, 0, 0, &tile), MCS_ERR_MISSING_CONTEXT);
+    assert_int_equal(mcs_stats_merge(&tile, 0, 0, &tile), MCS_ERR_INVALID_ARGUMENT);
     free(before);
     mcs_stats_fini(&dst);
     mcs_stats_fini(&other);
