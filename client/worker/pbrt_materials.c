@@ -37,7 +37,7 @@ static mcs_result materials_texture_name(struct pbrt_parser *p, struct pbrt_para
             kind == PBRT_NAME_TEXTURE_FLOAT ? "float" : "spectrum", prm->strs[0]);
     *index = (int32_t)idx;
     p->scene->flags |= SCENE_HAS_TEXTURES;
-    return MCS_OK;
+    return pbrt_texture_mark_used(p, idx);
 }
 
 /* An RGB parameter: "texture name" → texture reference, rgb → constant. */
@@ -304,14 +304,11 @@ static mcs_result materials_imagemap(struct pbrt_parser *p, struct pbrt_params *
     pbrt_params_find(ps, "trilinear");
     pbrt_params_find(ps, "maxanisotropy");
     pbrt_params_find(ps, "filter");
-    char path[PBRT_MAX_PATH], msg[SCENE_ERR_LEN] = "";
+    char path[PBRT_MAX_PATH];
     r = pbrt_resolve_path(p, file, path);
     if (r != MCS_OK)
         return r;
-    r = texture_image_load(path, gamma, &tex->image, msg, sizeof(msg));
-    if (r != MCS_OK)
-        return pbrt_error(p, r, "Texture \"%s\": %s", tex->name, msg[0] ? msg : mcs_strerror(r));
-    return MCS_OK;
+    return pbrt_image_defer(p, (uint32_t)(tex - p->scene->textures), path, gamma);
 }
 
 static mcs_result materials_checkerboard(struct pbrt_parser *p, struct pbrt_params *ps,

@@ -380,6 +380,7 @@ static void parser_fini(struct pbrt_parser *p)
     for (uint32_t i = 0; i < p->num_coordsys; i++)
         free(p->coordsys[i].name);
     free(p->coordsys);
+    pbrt_images_fini(p);
 }
 
 static mcs_result parser_open(struct pbrt_parser *p, const char *path, const char *text, size_t len,
@@ -412,6 +413,8 @@ mcs_result pbrt_parse(struct scene *scene, const char *path, const char *text, s
         r = pbrt_default_material(&p);
     if (r == MCS_OK)
         r = parser_run(&p);
+    if (r == MCS_OK)
+        r = pbrt_images_decode(&p);
     parser_fini(&p);
     return r;
 }

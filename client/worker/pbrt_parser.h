@@ -7,8 +7,8 @@
  * TransformBegin/End only the transform). Directives are implemented by concept:
  * pbrt_parser.c (driver, errors, includes, transforms, options), pbrt_materials.c (Material,
  * MakeNamedMaterial, NamedMaterial, Texture), pbrt_shapes.c (Shape), pbrt_lights.c
- * (LightSource, AreaLightSource). This header is shared by those files only; scene.c calls
- * pbrt_parse().
+ * (LightSource, AreaLightSource), pbrt_images.c (deferred, parallel image-map decoding). This
+ * header is shared by those files only; scene.c calls pbrt_parse().
  */
 #ifndef MCS_WORKER_PBRT_PARSER_H
 #define MCS_WORKER_PBRT_PARSER_H
@@ -83,6 +83,15 @@ struct pbrt_coordsys {
     struct mat4 m;
 };
 
+/** An image map waiting to be decoded (pbrt_images.c). */
+struct pbrt_pending_image {
+    uint32_t texture; /* index into scene->textures */
+    bool srgb;        /* decode 8-bit data through the sRGB curve */
+    char *path;       /* resolved file path, owned */
+    char *file;       /* the scene file of the Texture directive (messages), owned */
+    int line, column; /* of the Texture directive */
+};
+
 /** Camera settings remembered until the film size is known (the end of the file). */
 struct pbrt_camera_opts {
     bool seen;
@@ -111,6 +120,11 @@ struct pbrt_parser {
     struct pbrt_coordsys *coordsys;
     uint32_t num_coordsys, coordsys_cap;
     struct pbrt_camera_opts camera;
+
+    struct pbrt_pending_image *pending; /* image maps to decode after parsing */
+    uint32_t num_pending, pending_cap;
+    bool *tex_used; /* PBRT_MAX_TEXTURES flags: referenced by a material or texture; NULL until
+                       the first reference */
 
     /* capacities of the scene arrays */
     uint32_t meshes_cap, spheres_cap, materials_cap, textures_cap, lights_cap;
@@ -202,6 +216,14 @@ mcs_result pbrt_dir_texture(struct pbrt_parser *p);
 mcs_result pbrt_dir_shape(struct pbrt_parser *p);
 mcs_result pbrt_dir_light_source(struct pbrt_parser *p);
 mcs_result pbrt_dir_area_light_source(struct pbrt_parser *p);
+
+/** Queue the image of texture `texture` (its file must open now) for pbrt_images_decode. */
+mcs_result pbrt_image_defer(struct pbrt_parser *p, uint32_t texture, const char *path, bool srgb);
+/** Note that a material or texture references texture `texture`. */
+mcs_result pbrt_texture_mark_used(struct pbrt_parser *p, uint32_t texture);
+/** Decode the referenced queued images in parallel (end of parse). */
+mcs_result pbrt_images_decode(struct pbrt_parser *p);
+void pbrt_images_fini(struct pbrt_parser *p);
 
 /** Create pbrt-v3's default material (matte, Kd 0.5) as scene->materials[0]. */
 mcs_result pbrt_default_material(struct pbrt_parser *p);

@@ -616,8 +616,15 @@ static void test_imagemap_files(void **state)
               "\"float scale\" 2\n"
               "Texture \"lin\" \"spectrum\" \"imagemap\" \"string filename\" \"img.png\" "
               "\"bool gamma\" false \"float udelta\" 0.5\n"
-              "Texture \"f\" \"float\" \"imagemap\" \"string filename\" \"img.png\"\n"));
-    assert_int_equal(s->num_textures, 4);
+              "Texture \"f\" \"float\" \"imagemap\" \"string filename\" \"img.png\"\n"
+              "Texture \"unused\" \"spectrum\" \"imagemap\" \"string filename\" \"img.png\"\n"
+              "Material \"matte\" \"texture Kd\" \"p\" \"texture sigma\" \"f\"\n"
+              "Material \"substrate\" \"texture Kd\" \"t\" \"texture Ks\" \"lin\"\n"));
+    assert_int_equal(s->num_textures, 5);
+    /* referenced image maps are decoded; an unreferenced one never is */
+    assert_non_null(s->textures[0].image);
+    assert_null(s->textures[4].image);
+    assert_int_equal(s->textures[4].type, TEXTURE_CONSTANT);
     assert_int_equal(s->num_warnings, 1); /* no Camera */
     float srgb = texture_srgb_to_linear(128.0f / 255.0f);
     struct vec2 top = {0.5f, 0.75f}, bottom = {0.5f, 0.25f};
@@ -629,10 +636,10 @@ static void test_imagemap_files(void **state)
     assert_float_equal(texture_eval(s->textures, lin, top).z, 128.0f / 255.0f, 1e-6);
     assert_float_equal(texture_eval_float(s->textures, f, top), srgb, 1e-5);
     scene_destroy(&s);
-    /* a file that is not an image */
+    /* a file that is not an image: reported at its Texture line once decoding ran */
     test_write("notimg.png", "hello");
     test_expect_error(WORLD("Texture \"p\" \"spectrum\" \"imagemap\" \"string filename\" "
-                            "\"notimg.png\"\n"),
+                            "\"notimg.png\"\nMaterial \"matte\" \"texture Kd\" \"p\"\n"),
                       MCS_ERR_FILE_FORMAT, "2:1:");
 }
 
