@@ -192,6 +192,87 @@ static mcs_result create_kernels(struct mcs_cl *cl, const uint8_t used[CL_KERNEL
     return rc;
 }
 
+/* Warm-up: PoCL compiles a kernel's work-group function at its first launch (0.1-0.5 s cold,
+ * ECOSYSTEM.md §4). Launching every kernel once on a one-pixel dummy frame at start-up moves
+ * that cost out of the first request. The dummy aliases every plane onto one zeroed buffer
+ * (plane stride 0) large enough for a window around pixel (0, 0). */
+#define WARM_PITCH   64 /* floats per dummy row: ≥ 2·R + MCS_DENOISE_VEC */
+#define WARM_ROWS    (2 * MCS_DENOISE_RADIUS + 1)
+#define WARM_FLOATS  (WARM_ROWS * WARM_PITCH + WARM_PITCH)
+#define WARM_OFFSETS ((2 * MCS_DENOISE_RADIUS + 1) * (2 * MCS_DENOISE_RADIUS + 1))
+
+static mcs_result pad_band(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
+                           uint32_t nplanes, cl_int bx0, cl_int by0, cl_int bw, cl_int bh);
+
+static mcs_result warm_buffer(struct mcs_cl *cl, size_t bytes, cl_mem *out)
+{
+    mcs_result rc = MCS_OK;
+    cl_int st = CL_SUCCESS;
+    *out = clCreateBuffer(cl->context, CL_MEM_READ_WRITE, bytes, NULL, &st);
+    CL_CHECK_ERR(st, "clCreateBuffer(warm-up)");
+    const cl_uchar zero = 0;
+    CL_CHECK(clEnqueueFillBuffer(cl->queue, *out, &zero, sizeof zero, 0, bytes, 0, NULL, NULL));
+    return MCS_OK;
+fail:
+    return rc;
+}
+
+static mcs_result warm_launches(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTERS],
+                                const struct cl_frame *f, cl_mem table)
+{
+    const struct cl_rect one = {0, 0, 1, 1};
+    struct mcs_denoise_pass ps;
+    memset(&ps, 0, sizeof ps);
+    mcs_result rc = MCS_OK;
+    for (int i = 0; i < CL_KERNELS_FILTERS && rc == MCS_OK; i++) {
+        if (!used[i])
+            continue;
+        const struct filter_config *c = &filter_table[i];
+        ps.kind = c->fac_min ? MCS_DENOISE_PASS_MEAN : MCS_DENOISE_PASS_VAR_U;
+        ps.ntests = c->nt;
+        ps.naccum = c->nacc;
+        ps.select = c->sel_jb ? MCS_DENOISE_SELECT_JB : MCS_DENOISE_SELECT_ALL;
+        ps.factor_mode = c->fac_min ? MCS_DENOISE_FACTOR_MIN : MCS_DENOISE_FACTOR_NEIGHBOUR;
+        ps.nb = c->nb;
+        rc = cl_kernels_filter(cl, f, &ps, table, one);
+    }
+    ps.kind = MCS_DENOISE_PASS_DISC;
+    ps.ntests = 1;
+    if (rc == MCS_OK)
+        rc = cl_kernels_disc(cl, f, &ps, table, one);
+    if (rc == MCS_OK)
+        rc = pad_band(cl, f, table, 1, -1, 0, 1, 1);
+    return rc;
+}
+
+static mcs_result warm_up(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTERS])
+{
+    struct cl_frame f = {.pstride = 0,
+                         .pitch = WARM_PITCH,
+                         .origin = MCS_DENOISE_RADIUS * WARM_PITCH + MCS_DENOISE_RADIUS,
+                         .width = 1,
+                         .height = 1,
+                         .xoff = MCS_DENOISE_RADIUS,
+                         .pad = MCS_DENOISE_RADIUS};
+    cl_mem table = NULL;
+    mcs_result rc = warm_buffer(cl, WARM_FLOATS * sizeof(cl_float), &f.data);
+    if (rc == MCS_OK)
+        rc = warm_buffer(cl, sizeof(cl_uchar), &f.flags);
+    if (rc == MCS_OK)
+        rc = warm_buffer(cl, WARM_OFFSETS * sizeof(cl_float), &f.es);
+    if (rc == MCS_OK)
+        rc = warm_buffer(cl, CL_KERNELS_TABLE_MAX * sizeof(cl_int), &table);
+    if (rc == MCS_OK)
+        rc = warm_launches(cl, used, &f, table);
+    if (rc == MCS_OK && clFinish(cl->queue) != CL_SUCCESS)
+        rc = MCS_ERR_CL_RUNTIME;
+    const cl_mem all[] = {f.data, f.flags, f.es, table};
+    for (size_t i = 0; i < sizeof all / sizeof all[0]; i++)
+        if (all[i])
+            clReleaseMemObject(all[i]);
+    return rc;
+}
+
 mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, const char *kernel_dir,
                             const char *extra_options, char err[MCS_ERR_LEN])
@@ -219,6 +300,10 @@ mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
         rc = cl_runtime_build(cl, pt.count, pt.text, pt.length, options, err);
     if (rc == MCS_OK)
         rc = create_kernels(cl, used);
+    const double t1 = cl_runtime_now_ms();
+    if (rc == MCS_OK)
+        rc = warm_up(cl, used);
+    cl->warm_ms = cl_runtime_now_ms() - t1;
     cl->build_ms = cl_runtime_now_ms() - t0;
     cl_runtime_sources_fini(&src);
     if (rc != MCS_OK)
@@ -226,8 +311,9 @@ mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
     unsigned nbuilt = 0;
     for (int i = 0; i < CL_KERNELS_FILTERS; i++)
         nbuilt += used[i];
-    mcs_log_debug("OpenCL program %s: %u filter configurations + 2 pixel kernels in %.0f ms",
-                  cl->source_hash, nbuilt, cl->build_ms);
+    mcs_log_debug("OpenCL program %s: %u filter configurations + 2 pixel kernels in %.0f ms "
+                  "(%.0f ms of it the warm-up launches)",
+                  cl->source_hash, nbuilt, cl->build_ms, cl->warm_ms);
     return MCS_OK;
 }
 

@@ -20,7 +20,8 @@
 #include "mcs_denoise.h"
 #include "mcs_result.h"
 
-#define CL_KERNELS_FILTERS 15 /* filter configurations in the table (cl_kernels.c) */
+#define CL_KERNELS_FILTERS   15 /* filter configurations in the table (cl_kernels.c) */
+#define CL_KERNELS_TABLE_MAX 96 /* ints of the longest pass table: ≥ 2 + 3·K + 2·accum */
 
 struct mcs_cl;
 

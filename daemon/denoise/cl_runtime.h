@@ -41,7 +41,8 @@ struct mcs_cl {
     char driver_version[CL_RUNTIME_NAME_MAX];
     char source_hash[CL_RUNTIME_HASH_MAX]; /* "sha256:<hex>" embedded, "fnv1a64:<hex>" dir */
     double open_ms;                        /* platform query + context + queue */
-    double build_ms;                       /* clBuildProgram + kernel creation */
+    double build_ms;                       /* clBuildProgram, kernels and warm-up launches */
+    double warm_ms;                        /* of which the warm-up (PoCL compiles per kernel) */
 };
 
 /** The program source: the kernel files in program order (embedded or --kernel-dir). */

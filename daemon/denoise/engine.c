@@ -21,7 +21,6 @@
 #include "cl_runtime.h"
 #include "mcs_log.h"
 
-#define TABLE_INTS     96 /* ≥ 2 + 3·MAX_TESTS + 2·MAX_ACCUM, the longest pass table */
 #define SECONDS_PER_MS 1e-3
 
 enum engine_kind {
@@ -127,6 +126,7 @@ static void describe_opencl(struct mcs_denoise_engine *e)
     snprintf(e->info.source_hash, sizeof e->info.source_hash, "%s", cl->source_hash);
     e->info.open_ms = cl->open_ms;
     e->info.build_ms = cl->build_ms;
+    e->info.warm_ms = cl->warm_ms;
 }
 
 /* Open and build the OpenCL device; *fallback when auto may use the reference instead. */
@@ -262,9 +262,9 @@ static mcs_result cl_run_tables(struct mcs_cl *cl, const struct mcs_denoise_pack
 {
     const struct mcs_denoise_plan *plan = &pk->plan;
     for (uint32_t p = 0; p < plan->npasses; p++) {
-        cl_int t[TABLE_INTS];
-        const uint32_t n = cl_kernels_pass_table(plan, &plan->pass[p], t, TABLE_INTS);
-        const uint32_t m = cl_kernels_pass_outputs(&plan->pass[p], t + n, TABLE_INTS - n);
+        cl_int t[CL_KERNELS_TABLE_MAX];
+        const uint32_t n = cl_kernels_pass_table(plan, &plan->pass[p], t, CL_KERNELS_TABLE_MAX);
+        const uint32_t m = cl_kernels_pass_outputs(&plan->pass[p], t + n, CL_KERNELS_TABLE_MAX - n);
         if (n == 0 || m == 0)
             return MCS_ERR_INTERNAL;
         mcs_result rc = buffer_copy(cl->context, t, n * sizeof *t, &r->table[p]);

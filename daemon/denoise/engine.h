@@ -59,7 +59,8 @@ struct mcs_denoise_engine_info {
     char device[MCS_DENOISE_ENGINE_DESC_MAX]; /* e.g. "opencl:0:0 pthread-… (PoCL 3.1…)" */
     char source_hash[96];                     /* kernels, "sha256:…"; "" for the reference */
     double open_ms;                           /* platform, context and queue */
-    double build_ms;                          /* program build and kernel creation */
+    double build_ms;                          /* program build, kernels, warm-up launches */
+    double warm_ms;                           /* of which the warm-up (PoCL compiles per kernel) */
 };
 
 /**

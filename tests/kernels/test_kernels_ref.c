@@ -7,8 +7,9 @@
  * (daemon/denoise/kernels/README.md). The statement checked and printed is "max |diff| = 0,
  * max rel diff = 0" over sampled frames with structure (regions, edge, in-pixel ramp,
  * firefly), adaptive sample counts (n = 1 and 2 included), radiance scaled by 1e-10 and 1e10,
- * constant (zero-variance) pixels and non-finite statistics; tiled runs equal whole-frame
- * runs. Frames stay ≤ 128² so the sanitizer run stays fast.
+ * constant (zero-variance) pixels and non-finite statistics, and the repo's own scenes rendered
+ * by mcstat-render (tests/scenes; that test is skipped when mcstat-render was not built);
+ * tiled runs equal whole-frame runs. Frames stay ≤ 128² so the sanitizer run stays fast.
  *
  * SKIPPED (exit 77) when no OpenCL device exists, unless MCSTAT_REQUIRE_OPENCL=1 (then it
  * fails).
@@ -18,9 +19,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "../unit/denoise_fixture.h"
 #include "engine.h"
+#include "mcs_exr_schema.h"
 
 #define W                45 /* px: not a multiple of 16, so partial runs of centres are exercised */
 #define H                37
@@ -33,6 +36,10 @@
 #define SCALE_TINY       1e-10
 #define SCALE_HUGE       1e10
 #define ADAPTIVE_MAX_SPP 40
+#define SCENE_RES        "56x40" /* rendered test frames: small, not a multiple of 16 wide */
+#define SCENE_SPP        "8"
+#define PATH_BYTES       4096
+#define CMD_BYTES        (3 * PATH_BYTES)
 
 static struct mcs_denoise_engine *eng_cl[2];  /* OpenCL, variance_out false / true */
 static struct mcs_denoise_engine *eng_ref[2]; /* the C reference through the same driver */
@@ -322,6 +329,36 @@ static void test_tiled(void **state)
     mcs_frame_fini(&f);
 }
 
+/* The repo's own scenes (tests/scenes), rendered by mcstat-render with the mt5 layout (it
+ * serves every variant): real statistics, every variant, bit for bit. */
+static void test_rendered_scenes(void **state)
+{
+    (void)state;
+    const char *bin = getenv("MCSTAT_BIN_DIR"), *src = getenv("MCSTAT_SOURCE_DIR");
+    char render[PATH_BYTES], dir[] = "/tmp/mcstat-test-kernels-XXXXXX";
+    if (!bin || !src)
+        skip();
+    snprintf(render, sizeof render, "%s/mcstat-render", bin);
+    if (access(render, X_OK) != 0 || !mkdtemp(dir))
+        skip();
+    static const char *const scenes[] = {"cornell-box", "caustic", "envsphere", "furnace"};
+    for (size_t i = 0; i < sizeof scenes / sizeof scenes[0]; i++) {
+        char out[PATH_BYTES], cmd[CMD_BYTES], err[MCS_ERR_LEN] = "";
+        snprintf(out, sizeof out, "%s/%s.exr", dir, scenes[i]);
+        snprintf(cmd, sizeof cmd,
+                 "'%s' '%s/tests/scenes/%s/scene.pbrt' -o '%s' --res " SCENE_RES " --spp " SCENE_SPP
+                 " --layout mt5 -q",
+                 render, src, scenes[i], out);
+        assert_int_equal(system(cmd), 0);
+        struct mcs_frame f;
+        assert_int_equal(mcs_exr_schema_read_frame(out, NULL, &f, err), MCS_OK);
+        compare_variants(&f, scenes[i], true);
+        mcs_frame_fini(&f);
+        remove(out);
+    }
+    rmdir(dir);
+}
+
 /* ---- set-up ---- */
 
 static void open_engines(void)
@@ -359,6 +396,7 @@ int main(void)
         cmocka_unit_test(test_reference_driver), cmocka_unit_test(test_sampled),
         cmocka_unit_test(test_adaptive_counts),  cmocka_unit_test(test_scaled),
         cmocka_unit_test(test_nonfinite),        cmocka_unit_test(test_tiled),
+        cmocka_unit_test(test_rendered_scenes),
     };
     const int failed = cmocka_run_group_tests(tests, NULL, NULL);
     for (int i = 0; i < 2; i++) {

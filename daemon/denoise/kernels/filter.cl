@@ -89,15 +89,22 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
         const int hw = mcs_halfwidth(dy);
         for (int dx = -hw; dx <= hw; dx++, o++) {
             const long off = (long)dy * pitch + dx;
-            float16 g = 0.0f;
+            /* The reference starts from g = 0; 0 + d² is d² exactly (d² is never −0). */
+            const float16 d0 = MCS_LD(feat + off) - fj[0];
+            float16 g = d0 * d0;
 #pragma unroll
-            for (int f = 0; f < MCS_NFEAT; f++) {
+            for (int f = 1; f < MCS_NFEAT; f++) {
                 const float16 d = MCS_LD(feat + f * pstride + off) - fj[f];
                 const float16 dd = d * d;
                 g = g + dd;
             }
             const float16 x = es[o] - g;
             int16 ok = x >= (float16)MCS_EXP_FLOOR;
+            /* Work avoidance, exact: a pair below the floor or rejected adds +0 to every sum,
+             * so a run of 16 centres none of which accepts this offset skips the rest. Runs
+             * across a G-buffer edge fail here already. */
+            if (!any(ok))
+                continue;
             int16 okk[MCS_NT];
 #pragma unroll
             for (int k = 0; k < MCS_NT; k++) {
@@ -131,8 +138,12 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
             for (int k = 0; k < MCS_NT; k++)
                 ok &= okk[k];
 #endif
+            if (!any(ok))
+                continue;
 #if MCS_FAC_MIN
-            const float16 a = fmin(MCS_LD(fac + off), aj);
+            /* The reference's ai < aj ? ai : aj (one vminps; fmin's NaN rules cost three) */
+            const float16 ai = MCS_LD(fac + off);
+            const float16 a = select(aj, ai, ai < aj);
 #else
             const float16 a = MCS_LD(fac + off);
 #endif

@@ -1,0 +1,501 @@
+/*
+ * bench_denoise: the denoise engine's figures for tests/bench/RESULTS.md ("Denoise").
+ *
+ *   peak      fp32 FMA peak of this machine, all online cores (12 independent AVX-512 FMA
+ *             chains per thread; AVX2 when AVX-512 is absent), best of several tries, measured
+ *             before and after the kernels in the same run;
+ *   start-up  engine creation in a fresh process with an empty and then a warm PoCL cache:
+ *             platform + context, program build, kernel creation and the warm-up launches
+ *             (PoCL compiles each kernel at its first launch), for MCL alone and all variants;
+ *   kernels   MCL and StatMC on an N² frame (default 1024², radius 20) through the OpenCL
+ *             engine and through the C reference (OpenMP) in the same run: milliseconds per
+ *             megapixel per pass (median of the timed runs), the floating-point operations the
+ *             kernels execute (counted from kernels/filter.cl), their share of the FMA peak, the
+ *             reference/OpenCL ratio, and a bit-for-bit check of the two outputs;
+ *   sweep     (--sweep) the same MCL run with other OpenCL build options.
+ *
+ * Wall-clock times: the engine uses every core. The machine is shared, so medians and ratios
+ * within one run are what to quote. Usage:
+ *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
+ */
+#include <errno.h>
+#include <ftw.h>
+#include <immintrin.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "engine.h"
+#include "mcs_bench.h"
+#include "mcs_exr_schema.h"
+#include "mcs_frame.h"
+#include "mcs_log.h"
+#include "mcs_stats.h"
+
+#define SIZE_DEFAULT     1024
+#define SIZE_MAX_PX      4096
+#define RUNS_DEFAULT     3
+#define RUNS_MAX         25
+#define REF_RUNS_DEFAULT 1
+#define SPP              8
+#define SEED             0x5eedu
+#define PEAK_TRIES       3
+#define PEAK_ITERS       40000000L /* per thread and try: ≈0.2 s at 3 GHz */
+#define FMA_CHAINS       12        /* independent accumulators: hide the FMA latency */
+#define FMA_FLOPS        2         /* a fused multiply-add counts two operations */
+#define AVX512_LANES     16
+#define AVX2_LANES       8
+#define MAX_THREADS      256
+#define PX_PER_MPX       1e6
+#define MS_PER_S         1e3
+#define FLOP_PER_GFLOP   1e9
+#define LINE_BYTES       512
+#define FIREFLY_P        0.002
+#define FIREFLY          200.0
+#define ZERO_P           0.2
+#define NOPEN_FILES      16 /* nftw descriptors */
+
+/* ---- FMA peak ---- */
+
+struct peak_job {
+    long iters;
+    float sink;
+};
+
+__attribute__((target("avx512f"))) static void *fma512(void *arg)
+{
+    struct peak_job *j = arg;
+    __m512 a[FMA_CHAINS];
+    const __m512 b = _mm512_set1_ps(0.999999f), c = _mm512_set1_ps(1e-7f);
+    for (int i = 0; i < FMA_CHAINS; i++)
+        a[i] = _mm512_set1_ps(1.0f + (float)i);
+    for (long k = 0; k < j->iters; k++)
+        for (int i = 0; i < FMA_CHAINS; i++)
+            a[i] = _mm512_fmadd_ps(a[i], b, c);
+    for (int i = 1; i < FMA_CHAINS; i++)
+        a[0] = _mm512_add_ps(a[0], a[i]);
+    j->sink = _mm512_reduce_add_ps(a[0]);
+    return NULL;
+}
+
+__attribute__((target("avx2,fma"))) static void *fma256(void *arg)
+{
+    struct peak_job *j = arg;
+    __m256 a[FMA_CHAINS];
+    const __m256 b = _mm256_set1_ps(0.999999f), c = _mm256_set1_ps(1e-7f);
+    for (int i = 0; i < FMA_CHAINS; i++)
+        a[i] = _mm256_set1_ps(1.0f + (float)i);
+    for (long k = 0; k < j->iters; k++)
+        for (int i = 0; i < FMA_CHAINS; i++)
+            a[i] = _mm256_fmadd_ps(a[i], b, c);
+    float out[AVX2_LANES];
+    for (int i = 1; i < FMA_CHAINS; i++)
+        a[0] = _mm256_add_ps(a[0], a[i]);
+    _mm256_storeu_ps(out, a[0]);
+    j->sink = out[0];
+    return NULL;
+}
+
+/* GFLOP/s of `threads` threads running FMA chains, best of PEAK_TRIES. */
+static double fma_peak(int threads, const char **isa)
+{
+    const int avx512 = __builtin_cpu_supports("avx512f");
+    void *(*fn)(void *) = avx512 ? fma512 : fma256;
+    const int lanes = avx512 ? AVX512_LANES : AVX2_LANES;
+    *isa = avx512 ? "AVX-512" : "AVX2";
+    pthread_t tid[MAX_THREADS];
+    struct peak_job job[MAX_THREADS];
+    double best = 0.0;
+    for (int t = 0; t < PEAK_TRIES; t++) {
+        const double t0 = mcs_bench_wall_s();
+        for (int i = 0; i < threads; i++) {
+            job[i].iters = PEAK_ITERS;
+            pthread_create(&tid[i], NULL, fn, &job[i]);
+        }
+        for (int i = 0; i < threads; i++)
+            pthread_join(tid[i], NULL);
+        const double s = mcs_bench_wall_s() - t0;
+        const double flop = (double)threads * PEAK_ITERS * FMA_CHAINS * lanes * FMA_FLOPS;
+        best = fmax(best, flop / s / FLOP_PER_GFLOP);
+    }
+    return best;
+}
+
+/* ---- the frame ---- */
+
+/* A sampled frame with structure: three regions (features change between them), an in-pixel
+ * ramp, fireflies, exact-zero samples; λ ∈ {1, 0.25, 0.5} full sets serve MCL and StatMC. */
+static void frame_make(struct mcs_frame *f, uint32_t n)
+{
+    struct mcs_layout l;
+    memset(&l, 0, sizeof l);
+    l.ntransforms = 3;
+    const double lambdas[] = {1.0, 0.25, 0.5};
+    for (uint32_t k = 0; k < l.ntransforms; k++) {
+        l.lambda[k] = lambdas[k];
+        l.stats[k] = MCS_STATS_FULL;
+    }
+    l.features = MCS_FEATURES_DEFAULT;
+    snprintf(l.name, sizeof l.name, "custom");
+    struct mcs_stats st;
+    if (mcs_layout_finish(&l, NULL) != MCS_OK || mcs_stats_init(&st, &l, n, n) != MCS_OK)
+        exit(EXIT_FAILURE);
+    unsigned short seed[3] = {SEED & 0xffff, SEED >> 8, 7};
+    for (uint32_t y = 0; y < n; y++) {
+        for (uint32_t x = 0; x < n; x++) {
+            const uint32_t region = (x * 3 / n + y * 2 / n) % 3;
+            const double base = region == 0 ? 0.2 : region == 1 ? 1.0 : 3.0;
+            for (int k = 0; k < SPP; k++) {
+                struct mcs_sample s;
+                memset(&s, 0, sizeof s);
+                s.u = erand48(seed);
+                s.v = erand48(seed);
+                const double p = erand48(seed);
+                for (int c = 0; c < MCS_CHANNELS; c++) {
+                    const double e = -log(1.0 - erand48(seed));
+                    const double ramp = region == 1 ? 2.0 * s.u : 1.0;
+                    s.rgb[c] =
+                        p < ZERO_P ? 0.0 : base * ramp * e * (p > 1 - FIREFLY_P ? FIREFLY : 1);
+                    s.albedo[c] = (float)(0.2 + 0.3 * region + 0.01 * erand48(seed));
+                }
+                s.normal[0] = (float)(region == 2 ? 0.6 : 0.0);
+                s.normal[2] = (float)(region == 2 ? 0.8 : 1.0);
+                mcs_stats_add(&st, x, y, &s);
+            }
+        }
+    }
+    if (mcs_frame_init(f, &l, n, n) != MCS_OK ||
+        mcs_frame_from_stats(&st, mcs_frame_choose_scale(&st), f) != MCS_OK)
+        exit(EXIT_FAILURE);
+    mcs_stats_fini(&st);
+}
+
+/* ---- operation counts (kernels/filter.cl, per pair and lane) ---- */
+
+#define OPS_FEATURE  3  /* sub, mul, add */
+#define OPS_EXPONENT 2  /* es − g, floor compare */
+#define OPS_EXP      23 /* fmax, 7 for reduction and rounding, 13 polynomial, 2^k product */
+#define OPS_TEST     4  /* sub, mul, add, compare (Moon: no add) */
+#define OPS_JB       2  /* add, compare (the first test: add only) */
+#define OPS_ACCUM    2  /* mul, add */
+
+static double ops_per_pair(const struct mcs_denoise_pass *ps)
+{
+    if (ps->kind == MCS_DENOISE_PASS_DISC)
+        return 0.0;
+    const double test = ps->nb != 0.0f ? OPS_TEST : OPS_TEST - 1;
+    double ops = OPS_FEATURE * MCS_DENOISE_MAX_FEATURES + OPS_EXPONENT + OPS_EXP;
+    ops += test * ps->ntests * MCS_CHANNELS;
+    if (ps->select == MCS_DENOISE_SELECT_JB)
+        ops += OPS_JB * ps->ntests - 1;
+    ops += ps->factor_mode == MCS_DENOISE_FACTOR_MIN ? 2 : 1; /* min, factor product */
+    ops += 1 + OPS_ACCUM * ps->naccum;                        /* W += w', sums */
+    return ops;
+}
+
+/* ---- timed runs ---- */
+
+struct run_figures {
+    double total_ms, pass_ms[MCS_DENOISE_MAX_PASSES];
+    enum mcs_denoise_pass_kind kind[MCS_DENOISE_MAX_PASSES];
+    double ops[MCS_DENOISE_MAX_PASSES]; /* operations per pass */
+    uint32_t npasses;
+};
+
+static const char *kind_name(enum mcs_denoise_pass_kind k)
+{
+    static const char *const names[] = {"variance U", "variance L", "discriminator", "mean"};
+    return (unsigned)k < sizeof names / sizeof names[0] ? names[k] : "?";
+}
+
+/* Offsets of the circular window (1257 for r = 20). */
+static double window_offsets(void)
+{
+    const int r = MCS_DENOISE_RADIUS;
+    int n = 0;
+    for (int dy = -r; dy <= r; dy++)
+        for (int dx = -r; dx <= r; dx++)
+            n += dx * dx + dy * dy <= r * r;
+    return n;
+}
+
+static void plan_ops(const struct mcs_frame *f, enum mcs_variant v, struct run_figures *r)
+{
+    struct mcs_denoise_plan plan;
+    if (mcs_denoise_plan_init(v, &f->layout, NULL, &plan) != MCS_OK)
+        exit(EXIT_FAILURE);
+    const double pairs = (double)f->width * f->height * window_offsets();
+    for (uint32_t p = 0; p < plan.npasses; p++)
+        r->ops[p] = pairs * ops_per_pair(&plan.pass[p]);
+}
+
+/* Median over `runs` runs (after one untimed run) of v on e; out holds the last image. */
+static void time_runs(struct mcs_denoise_engine *e, const struct mcs_frame *f, enum mcs_variant v,
+                      int runs, float *rgb, struct run_figures *r)
+{
+    struct mcs_result_image img;
+    if (mcs_result_image_init(&img, f->width, f->height, 0) != MCS_OK)
+        exit(EXIT_FAILURE);
+    double total[RUNS_MAX + 1], pass[MCS_DENOISE_MAX_PASSES][RUNS_MAX + 1];
+    char err[MCS_ERR_LEN] = "";
+    for (int i = 0; i <= runs; i++) {
+        struct mcs_denoise_timings t;
+        if (mcs_denoise_engine_run(e, f, v, &img, &t, err) != MCS_OK) {
+            fprintf(stderr, "bench_denoise: %s\n", err);
+            exit(EXIT_FAILURE);
+        }
+        if (i == 0 && runs > 0)
+            continue; /* first run: page faults of the packed frame, caches */
+        const int at = runs > 0 ? i - 1 : 0;
+        total[at] = t.total_ms;
+        r->npasses = t.npasses;
+        for (uint32_t p = 0; p < t.npasses; p++) {
+            pass[p][at] = t.pass_ms[p];
+            r->kind[p] = t.pass_kind[p];
+        }
+    }
+    const int n = runs > 0 ? runs : 1;
+    r->total_ms = mcs_bench_summarise(total, n).median;
+    for (uint32_t p = 0; p < r->npasses; p++)
+        r->pass_ms[p] = mcs_bench_summarise(pass[p], n).median;
+    memcpy(rgb, img.rgb, sizeof *rgb * MCS_CHANNELS * f->width * f->height);
+    mcs_result_image_fini(&img);
+    plan_ops(f, v, r);
+}
+
+static struct mcs_denoise_engine *engine_open(const char *device, uint32_t variants,
+                                              const char *options)
+{
+    const struct mcs_denoise_engine_options o = {
+        .device = device, .variants = variants, .build_options = options};
+    struct mcs_denoise_engine *e = NULL;
+    char err[MCS_ERR_LEN] = "";
+    const mcs_result rc = mcs_denoise_engine_create(&o, &e, err);
+    if (rc != MCS_OK) {
+        fprintf(stderr, "bench_denoise: engine %s: %s\n", device, err);
+        return NULL;
+    }
+    return e;
+}
+
+static void print_run(const char *label, const struct mcs_frame *f, const struct run_figures *r,
+                      double peak)
+{
+    const double mpx = (double)f->width * f->height / PX_PER_MPX;
+    double ops = 0.0, ms = 0.0;
+    for (uint32_t p = 0; p < r->npasses; p++) {
+        const double gflop = r->ops[p] / FLOP_PER_GFLOP;
+        const double share = r->pass_ms[p] > 0 ? gflop / (r->pass_ms[p] / MS_PER_S) / peak : 0;
+        printf("| %s | %s | %.0f | %.1f | %.0f %% |\n", label, kind_name(r->kind[p]),
+               r->pass_ms[p] / mpx, gflop / mpx, 100.0 * share);
+        ops += r->ops[p];
+        ms += r->pass_ms[p];
+    }
+    const double gflop = ops / FLOP_PER_GFLOP;
+    printf("| %s | **total** (pack, passes, store) | **%.0f** | %.1f | %.0f %% of passes |\n",
+           label, r->total_ms / mpx, gflop / mpx, 100.0 * gflop / (ms / MS_PER_S) / peak);
+}
+
+static size_t count_diff(const float *a, const float *b, size_t n)
+{
+    size_t d = 0;
+    for (size_t i = 0; i < n; i++)
+        d += memcmp(&a[i], &b[i], sizeof a[i]) != 0;
+    return d;
+}
+
+/* ---- start-up in a fresh process ---- */
+
+static int startup_only(uint32_t variants)
+{
+    const double t0 = mcs_bench_wall_s();
+    struct mcs_denoise_engine *e = engine_open("opencl", variants, NULL);
+    if (!e)
+        return EXIT_FAILURE;
+    const struct mcs_denoise_engine_info *in = mcs_denoise_engine_info(e);
+    printf("%.1f %.1f %.1f %.1f\n", in->open_ms, in->build_ms - in->warm_ms, in->warm_ms,
+           (mcs_bench_wall_s() - t0) * MS_PER_S);
+    mcs_denoise_engine_destroy(&e);
+    return EXIT_SUCCESS;
+}
+
+static void startup_child(const char *self, uint32_t variants, const char *label)
+{
+    char cmd[LINE_BYTES], line[LINE_BYTES];
+    snprintf(cmd, sizeof cmd, "%s --startup-only %u", self, variants);
+    FILE *p = popen(cmd, "r");
+    double open_ms = -1, build_ms = -1, warm_ms = -1, all_ms = -1;
+    if (p && fgets(line, sizeof line, p))
+        sscanf(line, "%lf %lf %lf %lf", &open_ms, &build_ms, &warm_ms, &all_ms);
+    if (p)
+        pclose(p);
+    printf("| %s | %.0f | %.0f | %.0f | %.0f |\n", label, open_ms, build_ms, warm_ms, all_ms);
+}
+
+static int rm_entry(const char *path, const struct stat *sb, int type, struct FTW *ftw)
+{
+    (void)sb;
+    (void)type;
+    (void)ftw;
+    return remove(path);
+}
+
+static void startup_figures(const char *self)
+{
+    char dir[] = "/tmp/mcstat-bench-pocl-XXXXXX";
+    if (!mkdtemp(dir)) {
+        perror("mkdtemp");
+        return;
+    }
+    setenv("POCL_CACHE_DIR", dir, 1); /* before any OpenCL call of this process */
+    const uint32_t mcl = 1u << MCS_VARIANT_MCL;
+    printf("\n| engine start-up (fresh process) | platform+context ms | clBuildProgram+kernels ms "
+           "| warm-up launches ms | create total ms |\n|---|---|---|---|---|\n");
+    startup_child(self, mcl, "MCL, empty cache");
+    startup_child(self, mcl, "MCL, warm cache");
+    startup_child(self, MCS_DENOISE_ENGINE_ALL_VARIANTS, "all variants, empty cache");
+    startup_child(self, MCS_DENOISE_ENGINE_ALL_VARIANTS, "all variants, warm cache");
+}
+
+static void cleanup_cache(void)
+{
+    const char *dir = getenv("POCL_CACHE_DIR");
+    if (dir && strncmp(dir, "/tmp/mcstat-bench-pocl-", 23) == 0)
+        nftw(dir, rm_entry, NOPEN_FILES, FTW_DEPTH | FTW_PHYS);
+}
+
+/* ---- main ---- */
+
+struct args {
+    uint32_t size;
+    int runs, ref_runs, no_ref, sweep;
+    const char *input; /* a statistics EXR instead of the synthetic frame */
+};
+
+static int parse_args(int argc, char **argv, struct args *a)
+{
+    a->size = SIZE_DEFAULT;
+    a->runs = RUNS_DEFAULT;
+    a->ref_runs = REF_RUNS_DEFAULT;
+    for (int i = 1; i < argc; i++) {
+        const int more = i + 1 < argc;
+        long v = more ? strtol(argv[i + 1], NULL, 10) : 0;
+        if (strcmp(argv[i], "--size") == 0 && more && v >= 64 && v <= SIZE_MAX_PX) {
+            a->size = (uint32_t)v;
+            i++;
+        } else if (strcmp(argv[i], "--runs") == 0 && more && v >= 1 && v <= RUNS_MAX) {
+            a->runs = (int)v;
+            i++;
+        } else if (strcmp(argv[i], "--ref-runs") == 0 && more && v >= 0 && v <= RUNS_MAX) {
+            a->ref_runs = (int)v;
+            i++;
+        } else if (strcmp(argv[i], "--input") == 0 && more) {
+            a->input = argv[++i];
+        } else if (strcmp(argv[i], "--no-ref") == 0) {
+            a->no_ref = 1;
+        } else if (strcmp(argv[i], "--sweep") == 0) {
+            a->sweep = 1;
+        } else {
+            fprintf(stderr, "usage: bench_denoise [--size N | --input STATS.exr] [--runs R] "
+                            "[--ref-runs R] [--no-ref] [--sweep]\n");
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void bench_variant(struct mcs_denoise_engine *cl, struct mcs_denoise_engine *ref,
+                          const struct mcs_frame *f, enum mcs_variant v, const struct args *a,
+                          double peak)
+{
+    const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
+    float *out_cl = malloc(n * sizeof *out_cl), *out_ref = malloc(n * sizeof *out_ref);
+    if (!out_cl || !out_ref)
+        exit(EXIT_FAILURE);
+    struct run_figures rc = {0}, rr = {0};
+    time_runs(cl, f, v, a->runs, out_cl, &rc);
+    print_run("OpenCL", f, &rc, peak);
+    if (ref && !a->no_ref) {
+        time_runs(ref, f, v, a->ref_runs, out_ref, &rr);
+        print_run("C reference", f, &rr, peak);
+        printf("| %s | reference / OpenCL | %.2f | | outputs differing: %zu of %zu |\n",
+               mcs_variant_name(v), rr.total_ms / rc.total_ms, count_diff(out_cl, out_ref, n), n);
+    }
+    free(out_cl);
+    free(out_ref);
+}
+
+static void sweep(const struct mcs_frame *f, double peak, const struct args *a)
+{
+    static const char *const options[] = {"-cl-mad-enable", "-cl-fast-relaxed-math",
+                                          "-cl-denorms-are-zero"};
+    for (size_t i = 0; i < sizeof options / sizeof options[0]; i++) {
+        struct mcs_denoise_engine *e = engine_open("opencl", 1u << MCS_VARIANT_MCL, options[i]);
+        if (!e)
+            continue;
+        struct run_figures r = {0};
+        const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
+        float *out = malloc(n * sizeof *out);
+        time_runs(e, f, MCS_VARIANT_MCL, a->runs, out, &r);
+        print_run(options[i], f, &r, peak);
+        free(out);
+        mcs_denoise_engine_destroy(&e);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    if (argc == 3 && strcmp(argv[1], "--startup-only") == 0)
+        return startup_only((uint32_t)strtoul(argv[2], NULL, 10));
+    struct args a;
+    if (parse_args(argc, argv, &a) != 0)
+        return EXIT_FAILURE;
+    mcs_log_set_prefix("bench_denoise");
+    const int threads = (int)sysconf(_SC_NPROCESSORS_ONLN);
+    const char *isa = "?";
+    const double peak0 = fma_peak(threads, &isa);
+    printf("# bench_denoise: radius %d, %d timed runs (reference %d)\n", MCS_DENOISE_RADIUS, a.runs,
+           a.ref_runs);
+    char self[LINE_BYTES];
+    const ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (len > 0) {
+        self[len] = '\0';
+        startup_figures(self);
+    }
+    struct mcs_frame f;
+    if (a.input) {
+        char err[MCS_ERR_LEN] = "";
+        if (mcs_exr_schema_read_frame(a.input, NULL, &f, err) != MCS_OK) {
+            fprintf(stderr, "bench_denoise: %s: %s\n", a.input, err);
+            return EXIT_FAILURE;
+        }
+        printf("\ninput: %s (%u x %u, layout %s)\n", a.input, f.width, f.height, f.layout.name);
+    } else {
+        frame_make(&f, a.size);
+        printf("\ninput: synthetic %u x %u, %d spp\n", a.size, a.size, SPP);
+    }
+    const uint32_t want = (1u << MCS_VARIANT_MCL) | (1u << MCS_VARIANT_STATMC);
+    struct mcs_denoise_engine *cl = engine_open("opencl", want, NULL);
+    struct mcs_denoise_engine *ref = engine_open("cpu", want, NULL);
+    if (!cl || !ref)
+        return EXIT_FAILURE;
+    printf("\ndevice: %s\n\n| run | pass | ms / Mpx | GFLOP / Mpx | share of FMA peak |\n"
+           "|---|---|---|---|---|\n",
+           mcs_denoise_engine_info(cl)->device);
+    bench_variant(cl, ref, &f, MCS_VARIANT_MCL, &a, peak0);
+    bench_variant(cl, ref, &f, MCS_VARIANT_STATMC, &a, peak0);
+    if (a.sweep)
+        sweep(&f, peak0, &a);
+    const double peak1 = fma_peak(threads, &isa);
+    printf("\nfp32 FMA peak (%s, %d threads): %.0f GFLOP/s before the kernels, %.0f after; "
+           "shares use the first.\n",
+           isa, threads, peak0, peak1);
+    mcs_denoise_engine_destroy(&cl);
+    mcs_denoise_engine_destroy(&ref);
+    mcs_frame_fini(&f);
+    cleanup_cache();
+    return EXIT_SUCCESS;
+}
