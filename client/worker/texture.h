@@ -52,7 +52,8 @@ struct texture_fref {
 
 enum texture_type {
     TEXTURE_CONSTANT = 0,     /* "constant": `value` */
-    TEXTURE_IMAGEMAP = 1,     /* "imagemap": `image` × `scale` */
+    TEXTURE_IMAGEMAP = 1,     /* "imagemap": `image` × `scale` (an image map nothing references
+                                 is loaded as a TEXTURE_CONSTANT, never decoded) */
     TEXTURE_CHECKERBOARD = 2, /* "checkerboard" (dimension 2): tex1 where ⌊s⌋+⌊t⌋ is even */
 };
 
