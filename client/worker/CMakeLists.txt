@@ -8,9 +8,6 @@ target_include_directories(mcsworker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(mcsworker PUBLIC mcstat embree PkgConfig::STB Threads::Threads
                       OpenMP::OpenMP_C m)
 
-# mcstat-render: `mcstat render` runs it git-style (DESIGN.md). The guard goes once
-# render_main.c is committed.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/render_main.c)
-  add_executable(mcstat-render ${CMAKE_CURRENT_SOURCE_DIR}/render_main.c)
-  target_link_libraries(mcstat-render PRIVATE mcsworker)
-endif()
+# mcstat-render: `mcstat render` runs it git-style (DESIGN.md).
+add_executable(mcstat-render ${CMAKE_CURRENT_SOURCE_DIR}/render_main.c)
+target_link_libraries(mcstat-render PRIVATE mcsworker)
