@@ -13,11 +13,10 @@
 
 #include "mcs_frame.h"
 
-#define W       4
-#define H       3
-#define SPP_MAX 48
-#define TOL_F32 (8 * FLT_EPSILON) /* a few float32 roundings (one per stored value, plus inputs)   \
-                                   */
+#define W         4
+#define H         3
+#define SPP_MAX   48
+#define TOL_F32   (8 * FLT_EPSILON)   /* a few float32 roundings: inputs and stored values */
 #define POS_SIGMA 0.28867513459481287 /* sqrt(1/12): the scale of a co-moment per unit s.d. */
 
 static struct mcs_layout layout_with(const char *name, uint32_t extra_features)

@@ -5,7 +5,10 @@
  * extremes (magnitudes 1e-30..1e30, a firefly, constant pixels, n = 1, 2, 3, 10^7), sample
  * sanitisation, finalize guards and merge errors.
  *
- * Random data come from erand48 with fixed seeds, so every run checks the same numbers.
+ * Exact statistics must agree within 1e-12 of their natural magnitude: n·s^k for M_k (or
+ * Σ|x − x̄|^k where a heavy tail makes that the larger: rounding errors scale with it), n·s·σ_u
+ * for Cx, Cy, max(|μ|, s) for μ. Random data come from erand48 with fixed seeds, so every run
+ * checks the same numbers.
  */
 #include "mcs_test.h"
 
@@ -214,43 +217,55 @@ static int carries(const struct mcs_layout *l, uint32_t k, enum mcs_stat s)
     return l->plane[k][s] != MCS_LAYOUT_NO_PLANE;
 }
 
-/* Every exact statistic of pixel (x, y) against the reference of samples s[0..n). */
-static void check_exact(const struct mcs_stats *st, uint32_t x, uint32_t y,
-                        const struct mcs_sample *s, size_t n, double tol, int check_m1)
+/* Expected value and natural magnitude of every statistic, from the long-double reference. */
+static void ref_expect(const struct ref *r, double want[MCS_STAT_COUNT], double mag[MCS_STAT_COUNT])
+{
+    const double sd = ref_sd(r), dn = (double)r->n;
+    want[MCS_STAT_MEAN] = (double)r->mean;
+    mag[MCS_STAT_MEAN] = fmax(fabs((double)r->mean), sd);
+    for (int m = 2; m <= 4; m++) {
+        want[MCS_STAT_M2 + m - 2] = (double)r->m[m];
+        mag[MCS_STAT_M2 + m - 2] = moment_scale(r, m);
+    }
+    want[MCS_STAT_CX] = (double)r->cx;
+    want[MCS_STAT_CY] = (double)r->cy;
+    mag[MCS_STAT_CX] = mag[MCS_STAT_CY] = dn * sd * POS_SIGMA; /* n·s·σ_u */
+    want[MCS_STAT_M1] = (double)r->m1;
+    mag[MCS_STAT_M1] = dn * sd;
+}
+
+/*
+ * Every statistic of pixel (x, y) of st against the same pixel of `other` or, when other is
+ * NULL, against the long-double reference of s[0..n); tolerances relative to the reference's
+ * natural magnitudes. M1 only when check_m1 (merges approximate it).
+ */
+static void check_stats(const struct mcs_stats *st, const struct mcs_stats *other, uint32_t x,
+                        uint32_t y, const struct mcs_sample *s, size_t n, double tol, int check_m1)
 {
     const struct mcs_layout *l = &st->layout;
     char what[96];
     for (uint32_t k = 0; k < l->ntransforms; k++) {
         for (int c = 0; c < MCS_CHANNELS; c++) {
             struct ref r;
+            double want[MCS_STAT_COUNT], mag[MCS_STAT_COUNT];
             ref_compute(s, n, l->lambda[k], c, &r);
-            const double sd = ref_sd(&r), dn = (double)n;
-            snprintf(what, sizeof what, "k%u c%d mean", k, c);
-            mcs_assert_close(plane(st, x, y, k, MCS_STAT_MEAN, c), r.mean, tol,
-                             fmax(fabs((double)r.mean), sd), what);
-            for (int m = 2; m <= 4; m++) {
-                const enum mcs_stat stat = (enum mcs_stat)(MCS_STAT_M2 + m - 2);
-                if (!carries(l, k, stat))
+            ref_expect(&r, want, mag);
+            for (int q = 0; q < MCS_STAT_COUNT; q++) {
+                if (!carries(l, k, (enum mcs_stat)q) || (q == MCS_STAT_M1 && !check_m1))
                     continue;
-                snprintf(what, sizeof what, "k%u c%d M%d", k, c, m);
-                mcs_assert_close(plane(st, x, y, k, stat, c), r.m[m], tol, moment_scale(&r, m),
-                                 what);
-            }
-            const double cov_scale = dn * sd * POS_SIGMA;
-            if (carries(l, k, MCS_STAT_CX)) {
-                snprintf(what, sizeof what, "k%u c%d Cx", k, c);
-                mcs_assert_close(plane(st, x, y, k, MCS_STAT_CX, c), r.cx, tol, cov_scale, what);
-            }
-            if (carries(l, k, MCS_STAT_CY)) {
-                snprintf(what, sizeof what, "k%u c%d Cy", k, c);
-                mcs_assert_close(plane(st, x, y, k, MCS_STAT_CY, c), r.cy, tol, cov_scale, what);
-            }
-            if (check_m1 && carries(l, k, MCS_STAT_M1)) {
-                snprintf(what, sizeof what, "k%u c%d M1", k, c);
-                mcs_assert_close(plane(st, x, y, k, MCS_STAT_M1, c), r.m1, tol, dn * sd, what);
+                const double w = other ? plane(other, x, y, k, (enum mcs_stat)q, c) : want[q];
+                snprintf(what, sizeof what, "k%u c%d %s%s", k, c, mcs_stat_exr_name(q),
+                         other ? " vs stream" : "");
+                mcs_assert_close(plane(st, x, y, k, (enum mcs_stat)q, c), w, tol, mag[q], what);
             }
         }
     }
+}
+
+static void check_exact(const struct mcs_stats *st, uint32_t x, uint32_t y,
+                        const struct mcs_sample *s, size_t n, double tol, int check_m1)
+{
+    check_stats(st, NULL, x, y, s, n, tol, check_m1);
 }
 
 static void check_features(const struct mcs_stats *st, uint32_t x, uint32_t y,
@@ -541,6 +556,8 @@ static void merge_partitions(const struct mcs_layout *l, int np, enum tail tail,
     assert_int_equal(tree[0].count[0], NSAMPLES_RANDOM);
     check_exact(&fold, 0, 0, s, NSAMPLES_RANDOM, TOL_EXACT, 0);
     check_exact(&tree[0], 0, 0, s, NSAMPLES_RANDOM, TOL_EXACT, 0);
+    check_stats(&fold, &seq, 0, 0, s, NSAMPLES_RANDOM, TOL_EXACT, 0);
+    check_stats(&tree[0], &seq, 0, 0, s, NSAMPLES_RANDOM, TOL_EXACT, 0);
     check_features(&fold, 0, 0, s, NSAMPLES_RANDOM);
     check_m1_bound(parts, np, cut, s, &fold, &seq, tail);
     for (int p = 0; p < np; p++) {
