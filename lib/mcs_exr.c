@@ -511,6 +511,7 @@ struct exr_writer {
     struct exr_stream st;
     const struct mcs_exr_image *img;
     uint32_t tile;              /* tile size, 0 for scanlines */
+    uint32_t threads;           /* 0: OpenMP's default */
     int32_t lines;              /* scanlines per chunk */
     int32_t nchunks_x, nchunks; /* chunk grid */
     _Atomic int32_t next;       /* the next chunk to hand to the core */
@@ -686,12 +687,20 @@ static exr_result_t writer_thread(void *arg, int32_t t, int32_t nt)
 
 typedef exr_result_t (*thread_fn)(void *arg, int32_t t, int32_t nt);
 
-/* Run fn(arg, t, nt) on every OpenMP thread t of nt (one thread for few chunks); any failure
- * is returned (exr_result_t errors are positive, so the reduction keeps one). */
-static exr_result_t run_threads(int32_t nchunks, thread_fn fn, void *arg)
+/* Run fn(arg, t, nt) on `threads` OpenMP threads (0: the default; one thread for few chunks);
+ * any failure is returned (exr_result_t errors are positive, so the reduction keeps one). */
+static exr_result_t run_threads(int32_t nchunks, uint32_t threads, thread_fn fn, void *arg)
 {
     exr_result_t rv = EXR_ERR_SUCCESS;
-#pragma omp parallel if (nchunks >= EXR_PARALLEL_MIN_CHUNKS) reduction(max : rv)
+    int want = 1;
+#ifdef _OPENMP
+    want = threads ? (int)threads : omp_get_max_threads();
+#else
+    (void)threads;
+#endif
+#pragma omp parallel if (nchunks >= EXR_PARALLEL_MIN_CHUNKS && want > 1) num_threads(want)         \
+    reduction(max                                                                                  \
+              : rv)
     {
         int32_t nt = 1, t = 0;
 #ifdef _OPENMP
@@ -719,7 +728,7 @@ static exr_result_t writer_pixels(struct exr_writer *w)
         w->nchunks_x = 1;
     }
     w->nchunks = w->nchunks_x * (int32_t)((height + (uint32_t)w->lines - 1) / (uint32_t)w->lines);
-    return run_threads(w->nchunks, writer_thread, w);
+    return run_threads(w->nchunks, w->threads, writer_thread, w);
 }
 
 static mcs_result check_write_args(const char *path, const struct mcs_exr_image *img,
@@ -738,6 +747,8 @@ static mcs_result check_write_args(const char *path, const struct mcs_exr_image 
         return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: unknown compression", path);
     if (o->zip_level && (o->zip_level < EXR_MIN_ZIP_LEVEL || o->zip_level > EXR_MAX_ZIP_LEVEL))
         return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: zip level %d", path, o->zip_level);
+    if (o->threads > MCS_EXR_MAX_THREADS)
+        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: %u threads", path, o->threads);
     if (o->tile_size > MCS_EXR_DEFAULT_MAX_DIM)
         return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: tile size %u", path, o->tile_size);
     return MCS_OK;
@@ -746,7 +757,7 @@ static mcs_result check_write_args(const char *path, const struct mcs_exr_image 
 mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
                          const struct mcs_exr_write_opts *opts, char err[MCS_ERR_LEN])
 {
-    static const struct mcs_exr_write_opts defaults = {MCS_EXR_COMPRESSION_ZIP, 0, 0};
+    static const struct mcs_exr_write_opts defaults = {.compression = MCS_EXR_COMPRESSION_ZIP};
     const struct mcs_exr_write_opts *o = opts ? opts : &defaults;
     exr_compression_t comp = EXR_COMPRESSION_ZIP;
     mcs_result r = check_write_args(path, img, o, &comp, err);
@@ -756,7 +767,7 @@ mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
     char tmp[PATH_MAX];
     if (snprintf(tmp, sizeof tmp, "%s%s", path, EXR_TMP_SUFFIX) >= (int)sizeof tmp)
         return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: path too long", path);
-    struct exr_writer w = {.img = img, .tile = o->tile_size};
+    struct exr_writer w = {.img = img, .tile = o->tile_size, .threads = o->threads};
     atomic_init(&w.next, 0);
     atomic_init(&w.failed, false);
     stream_init(&w.st);
@@ -812,6 +823,7 @@ static struct mcs_exr_limits limits_or_defaults(const struct mcs_exr_limits *lim
     l.max_height = l.max_height ? l.max_height : MCS_EXR_DEFAULT_MAX_DIM;
     l.max_channels = l.max_channels ? l.max_channels : MCS_EXR_DEFAULT_MAX_CHANNELS;
     l.max_bytes = l.max_bytes ? l.max_bytes : MCS_EXR_DEFAULT_MAX_BYTES;
+    l.max_threads = l.max_threads < MCS_EXR_MAX_THREADS ? l.max_threads : MCS_EXR_MAX_THREADS;
     return l;
 }
 
@@ -1081,9 +1093,15 @@ mcs_result mcs_exr_reader_set_target(struct mcs_exr_reader *r, const char *name,
     struct reader_target *t = &r->target[ch - r->hdr.channels];
     if (t->x_sampling != 1 || t->y_sampling != 1)
         return fail(err, MCS_ERR_FILE_FORMAT, "%s: channel %s is sub-sampled", r->path, name);
+    const size_t px = pixel_stride ? pixel_stride : EXR_ELEM_BYTES;
+    const size_t line = line_stride ? line_stride : (size_t)r->hdr.width * px;
+    /* The core takes int32 strides. */
+    if (px < EXR_ELEM_BYTES || px > INT32_MAX || line < px || line > INT32_MAX)
+        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: channel %s: bad strides %zu, %zu", r->path,
+                    name, px, line);
     t->dst = dst;
-    t->pixel_stride = pixel_stride ? pixel_stride : EXR_ELEM_BYTES;
-    t->line_stride = line_stride ? line_stride : (size_t)r->hdr.width * t->pixel_stride;
+    t->pixel_stride = px;
+    t->line_stride = line;
     return MCS_OK;
 }
 
@@ -1215,7 +1233,7 @@ mcs_result mcs_exr_reader_decode(struct mcs_exr_reader *r, char err[MCS_ERR_LEN]
     if (bytes > r->lim.max_bytes)
         return fail(err, MCS_ERR_TOO_BIG, "%s: %llu decoded bytes exceed the limit %llu", r->path,
                     (unsigned long long)bytes, (unsigned long long)r->lim.max_bytes);
-    const exr_result_t rv = run_threads(r->nchunks, decode_thread, r);
+    const exr_result_t rv = run_threads(r->nchunks, r->lim.max_threads, decode_thread, r);
     if (rv != EXR_ERR_SUCCESS)
         return core_fail(err, &r->st, rv, true, r->path);
     return MCS_OK;

@@ -13,8 +13,10 @@
  * `char err[MCS_ERR_LEN]` (which may be NULL) and returns a typed mcs_result; a truncated or
  * corrupt file gives MCS_ERR_FILE_CORRUPT or MCS_ERR_FILE_FORMAT, never a crash.
  *
- * Thread-safety: functions on distinct images/readers may run concurrently. Decoding may use
- * several OpenMP threads internally.
+ * Thread-safety: functions on distinct images/readers may run concurrently. Writing and
+ * decoding spread chunks over OpenMP threads (write_opts.threads, limits.max_threads; default
+ * omp_get_max_threads(), so OMP_NUM_THREADS applies) once a file has at least 8 chunks; the
+ * bytes written do not depend on the thread count. Sizes are pixels; strides are bytes.
  */
 #ifndef MCS_EXR_H
 #define MCS_EXR_H
@@ -32,6 +34,7 @@
 #define MCS_EXR_NAME_MAX             256  /* bytes of a channel or attribute name, NUL included */
 #define MCS_EXR_MAX_ATTRS            128  /* attributes kept per image; later ones are ignored */
 #define MCS_EXR_ATTR_STRING_MAX      4096 /* bytes of a kept string attribute; longer are ignored */
+#define MCS_EXR_MAX_THREADS          256  /* cap of the thread-count options */
 #define MCS_EXR_RGB_CHANNELS         3    /* R, G, B */
 #define MCS_EXR_DEFAULT_ZIP_LEVEL    4 /* zlib level: ECOSYSTEM.md §3, the measured sweet spot */
 
@@ -91,13 +94,15 @@ struct mcs_exr_image {
 struct mcs_exr_limits {
     uint32_t max_width, max_height; /* pixels */
     uint32_t max_channels;
-    uint64_t max_bytes; /* in-memory bytes of all decoded channels */
+    uint64_t max_bytes;   /* in-memory bytes of all decoded channels */
+    uint32_t max_threads; /* decoding threads; 0: OpenMP's default (OMP_NUM_THREADS) */
 };
 
 struct mcs_exr_write_opts {
     enum mcs_exr_compression compression; /* default ZIP */
     int zip_level;                        /* 1..9 for ZIP/ZIPS; 0 = MCS_EXR_DEFAULT_ZIP_LEVEL */
     uint32_t tile_size; /* 0 = scanline (the default); else square tiles of this many pixels */
+    uint32_t threads;   /* compressing threads; 0: OpenMP's default (OMP_NUM_THREADS) */
 };
 
 /* ---- images ---------------------------------------------------------------------------- */
@@ -146,8 +151,9 @@ mcs_result mcs_exr_image_get_double(const struct mcs_exr_image *img, const char 
 /**
  * Write img to path as a single-part EXR (opts NULL: scanline, ZIP). Every channel must have
  * data. The file appears atomically: it is written to "<path>.tmp" and renamed, and removed on
- * failure (an existing file at path is then left untouched). Errors: MCS_ERR_INVALID_ARGUMENT
- * (no channels, a channel without data, bad options), MCS_ERR_IO, MCS_ERR_OUT_OF_MEMORY.
+ * failure (an existing file at path is then left untouched). img and its planes are only read.
+ * Errors: MCS_ERR_INVALID_ARGUMENT (no channels, a channel without data, bad options),
+ * MCS_ERR_IO, MCS_ERR_OUT_OF_MEMORY.
  */
 mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
                          const struct mcs_exr_write_opts *opts, char err[MCS_ERR_LEN]);
@@ -184,7 +190,8 @@ const struct mcs_exr_limits *mcs_exr_reader_limits(const struct mcs_exr_reader *
  * window lands at dst + y·line_stride + x·pixel_stride (bytes; 0 means tightly packed: one
  * element, one row). Elements are float for FLOAT/HALF channels and uint32_t for UINT ones.
  * dst is borrowed; it must hold the whole image. Channels without a target are not decoded.
- * MCS_ERR_NOT_FOUND for an unknown channel; MCS_ERR_FILE_FORMAT for a sub-sampled one.
+ * MCS_ERR_NOT_FOUND for an unknown channel; MCS_ERR_FILE_FORMAT for a sub-sampled one;
+ * MCS_ERR_INVALID_ARGUMENT for strides below one element or above INT32_MAX bytes.
  */
 mcs_result mcs_exr_reader_set_target(struct mcs_exr_reader *r, const char *name, void *dst,
                                      size_t pixel_stride, size_t line_stride,
@@ -216,10 +223,11 @@ enum mcs_exr_rgb_order {
 };
 
 /**
- * Read the colour of an image as float32 RGB: channels R, G, B (A and any other channel is
- * ignored and not decoded); a grey image (Y and no R, G, B) is replicated into R, G and B. *rgb is
- * a malloc'ed [3·width·height] array the caller frees with free(). MCS_ERR_FILE_FORMAT when neither
- * R, G, B nor Y exists or they are uint32.
+ * Read the colour of an image (its data window; the display window is ignored) as float32
+ * RGB: channels R, G, B, half or float (A and every other channel are ignored and not
+ * decoded); a grey image (Y and no R, G, B) is replicated into R, G and B. *rgb is a malloc'ed
+ * [3·width·height] array the caller frees with free(); *rgb is NULL on failure.
+ * MCS_ERR_FILE_FORMAT when neither R, G, B nor Y exists, or they are uint32.
  */
 mcs_result mcs_exr_read_rgb(const char *path, const struct mcs_exr_limits *lim,
                             enum mcs_exr_rgb_order order, float **rgb, uint32_t *width,

@@ -2,16 +2,17 @@
  * bench_exr: write and read time of lib/mcs_exr on a statistics-sized file.
  *
  * One 1024 × 1024 image with 40 float32 channels (160 MB raw, the size of a 1-megapixel
- * statistics EXR of a rich layout), written and read with ZIP (the default) and NONE. The
+ * statistics EXR of a rich layout), written and read with ZIP (the default), NONE and PIZ. The
  * pixel data imitates finalized statistics: smooth per-channel structure times a noise factor,
  * so every float carries noisy low mantissa bits (ZIP gains little on real Monte Carlo data).
  * Reads decode into preallocated planes through the reader API (no allocation timed). Each
- * write and read runs once on one OpenMP thread (the sequential baseline) and once on all of
- * them (chunk-parallel compression / decompression, mcs_exr.c).
+ * write and read runs once on one thread (the sequential baseline) and once on one thread per
+ * online CPU (chunk-parallel compression / decompression, mcs_exr.c).
  *
  * Wall time (CLOCK_MONOTONIC: the work is I/O plus compression on several threads), median,
- * min and max of several runs after one warm-up. The file lives in $TMPDIR (default /tmp), so
- * reads come from the page cache: this measures the codec, not the disk.
+ * min and max of several runs after one warm-up, and the median process CPU time (all
+ * threads: the work itself, which a busy shared machine does not inflate). The file lives in
+ * $TMPDIR (default /tmp), so reads come from the page cache: this measures the codec, not the disk.
  * Usage: bench_exr [runs]  (default 5).
  */
 #include <math.h>
@@ -21,10 +22,6 @@
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
-
-#ifdef _OPENMP
-#include <omp.h>
-#endif
 
 #include "mcs_bench.h"
 #include "mcs_exr.h"
@@ -45,117 +42,113 @@ static void fill_plane(float *p, int c, unsigned short seed[3])
     for (size_t y = 0; y < BENCH_H; y++)
         for (size_t x = 0; x < BENCH_W; x++) {
             const double u = (double)x / BENCH_W, v = (double)y / BENCH_H;
-            const double smooth = 1.5 + sin(6.283 * fx * u) * cos(6.283 * fy * v);
+            const double smooth = 1.5 + sin(2.0 * M_PI * fx * u) * cos(2.0 * M_PI * fy * v);
             const double noise = 1.0 + NOISE_REL * (2.0 * erand48(seed) - 1.0);
             p[y * BENCH_W + x] = (float)(smooth * noise);
         }
 }
 
-static int bench_fail(const char *err)
+_Noreturn static void bench_die(const char *err)
 {
     fprintf(stderr, "bench_exr: %s\n", err);
-    return -1;
+    exit(EXIT_FAILURE);
 }
 
-static int make_image(struct mcs_exr_image *img)
+static void make_image(struct mcs_exr_image *img)
 {
     unsigned short seed[3] = {0x3e, 0x11, 0x7a};
     char err[MCS_ERR_LEN];
     if (mcs_exr_image_init(img, BENCH_W, BENCH_H, err) != MCS_OK)
-        return bench_fail(err);
+        bench_die(err);
     for (int c = 0; c < BENCH_CHANNELS; c++) {
         char name[NAME_BYTES];
         struct mcs_exr_channel *ch;
         snprintf(name, sizeof name, "t%d.var.%c", c / 3, "RGB"[c % 3]);
         if (mcs_exr_image_add_channel(img, name, MCS_EXR_FLOAT, NULL, &ch, err) != MCS_OK)
-            return bench_fail(err);
+            bench_die(err);
         fill_plane(ch->data, c, seed);
     }
-    return 0;
 }
 
-static double time_write(const char *path, const struct mcs_exr_image *img,
-                         enum mcs_exr_compression comp)
+/* Process CPU seconds (all threads): the work done, whatever else the shared machine runs. */
+static double process_cpu_s(void)
 {
-    const struct mcs_exr_write_opts o = {.compression = comp};
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec / MCS_BENCH_NS_PER_S;
+}
+
+/* Wall and CPU seconds of each timed run of one case. */
+struct timings {
+    double wall[RUNS_MAX], cpu[RUNS_MAX];
+};
+
+static void time_write(const char *path, const struct mcs_exr_image *img,
+                       enum mcs_exr_compression comp, uint32_t threads, struct timings *t, int i)
+{
+    const struct mcs_exr_write_opts o = {.compression = comp, .threads = threads};
     char err[MCS_ERR_LEN];
-    const double t0 = mcs_bench_wall_s();
-    if (mcs_exr_write(path, img, &o, err) != MCS_OK) {
-        fprintf(stderr, "bench_exr: %s\n", err);
-        exit(EXIT_FAILURE);
-    }
-    return mcs_bench_wall_s() - t0;
+    const double w0 = mcs_bench_wall_s(), c0 = process_cpu_s();
+    if (mcs_exr_write(path, img, &o, err) != MCS_OK)
+        bench_die(err);
+    t->wall[i] = mcs_bench_wall_s() - w0;
+    t->cpu[i] = process_cpu_s() - c0;
 }
 
 /* Decode every channel into the (preallocated) planes of dst. */
-static double time_read(const char *path, struct mcs_exr_image *dst)
+static void time_read(const char *path, struct mcs_exr_image *dst, uint32_t threads,
+                      struct timings *t, int i)
 {
+    const struct mcs_exr_limits lim = {.max_threads = threads};
     struct mcs_exr_reader *r = NULL;
     char err[MCS_ERR_LEN];
-    const double t0 = mcs_bench_wall_s();
-    mcs_result res = mcs_exr_open(&r, path, NULL, err);
-    for (uint32_t i = 0; i < dst->nchannels && res == MCS_OK; i++)
-        res = mcs_exr_reader_set_target(r, dst->channels[i].name, dst->channels[i].data, 0, 0, err);
+    const double w0 = mcs_bench_wall_s(), c0 = process_cpu_s();
+    mcs_result res = mcs_exr_open(&r, path, &lim, err);
+    for (uint32_t k = 0; k < dst->nchannels && res == MCS_OK; k++)
+        res = mcs_exr_reader_set_target(r, dst->channels[k].name, dst->channels[k].data, 0, 0, err);
     if (res == MCS_OK)
         res = mcs_exr_reader_decode(r, err);
     mcs_exr_close(&r);
-    if (res != MCS_OK) {
-        fprintf(stderr, "bench_exr: %s\n", err);
-        exit(EXIT_FAILURE);
-    }
-    return mcs_bench_wall_s() - t0;
+    if (res != MCS_OK)
+        bench_die(err);
+    t->wall[i] = mcs_bench_wall_s() - w0;
+    t->cpu[i] = process_cpu_s() - c0;
 }
 
-static void report(const char *what, double *t, int runs, double raw_mb)
+static void report(const char *what, uint32_t threads, struct timings *t, int runs, double raw_mb)
 {
-    const struct mcs_bench_summary s = mcs_bench_summarise(t, runs);
-    printf("  %-24s median %7.1f ms  (min %7.1f, max %7.1f)  %6.0f MB/s raw\n", what,
-           1e3 * s.median, 1e3 * s.min, 1e3 * s.max, raw_mb / s.median);
-}
-
-static void set_threads(int n)
-{
-#ifdef _OPENMP
-    omp_set_num_threads(n);
-#else
-    (void)n;
-#endif
+    const struct mcs_bench_summary w = mcs_bench_summarise(t->wall, runs);
+    const struct mcs_bench_summary c = mcs_bench_summarise(t->cpu, runs);
+    printf(
+        "  %-6s %2u thr: wall median %7.1f ms (min %7.1f, max %7.1f), %6.0f MB/s; cpu %7.1f ms\n",
+        what, threads, 1e3 * w.median, 1e3 * w.min, 1e3 * w.max, raw_mb / w.median, 1e3 * c.median);
 }
 
 static void bench_compression(const char *path, struct mcs_exr_image *img,
                               struct mcs_exr_image *back, enum mcs_exr_compression comp, int runs)
 {
     const double raw_mb = (double)BENCH_W * BENCH_H * BENCH_CHANNELS * sizeof(float) / BYTES_PER_MB;
-    double tw1[RUNS_MAX], twn[RUNS_MAX], tr1[RUNS_MAX], trn[RUNS_MAX];
-    int threads = 1;
-#ifdef _OPENMP
-    threads = omp_get_max_threads();
-#endif
-    time_write(path, img, comp); /* warm-up */
-    time_read(path, back);
+    static struct timings tw1, twn, tr1, trn, warm;
+    const long cpus = sysconf(_SC_NPROCESSORS_ONLN);
+    const uint32_t threads = cpus > 1 ? (uint32_t)cpus : 1;
+    time_write(path, img, comp, threads, &warm, 0);
+    time_read(path, back, threads, &warm, 0);
     for (int i = 0; i < runs; i++) {
-        set_threads(1);
-        tw1[i] = time_write(path, img, comp);
-        tr1[i] = time_read(path, back);
-        set_threads(threads);
-        twn[i] = time_write(path, img, comp);
-        trn[i] = time_read(path, back);
+        time_write(path, img, comp, 1, &tw1, i);
+        time_read(path, back, 1, &tr1, i);
+        time_write(path, img, comp, threads, &twn, i);
+        time_read(path, back, threads, &trn, i);
     }
     struct stat sb;
     const double file_mb = stat(path, &sb) == 0 ? (double)sb.st_size / BYTES_PER_MB : 0.0;
-    if (memcmp(img->channels[0].data, back->channels[0].data, (size_t)BENCH_W * BENCH_H * 4)) {
-        fprintf(stderr, "bench_exr: read back differs\n");
-        exit(EXIT_FAILURE);
-    }
-    char what[NAME_BYTES * 2];
+    if (memcmp(img->channels[0].data, back->channels[0].data, (size_t)BENCH_W * BENCH_H * 4))
+        bench_die("read back differs");
     printf("%s: file %.1f MB (ratio %.2f)\n", mcs_exr_compression_name(comp), file_mb,
            file_mb > 0 ? raw_mb / file_mb : 0.0);
-    report("write, 1 thread", tw1, runs, raw_mb);
-    snprintf(what, sizeof what, "write, %d threads", threads);
-    report(what, twn, runs, raw_mb);
-    report("read, 1 thread", tr1, runs, raw_mb);
-    snprintf(what, sizeof what, "read, %d threads", threads);
-    report(what, trn, runs, raw_mb);
+    report("write", 1, &tw1, runs, raw_mb);
+    report("write", threads, &twn, runs, raw_mb);
+    report("read", 1, &tr1, runs, raw_mb);
+    report("read", threads, &trn, runs, raw_mb);
 }
 
 int main(int argc, char **argv)
@@ -167,12 +160,14 @@ int main(int argc, char **argv)
     char path[PATH_BYTES];
     snprintf(path, sizeof path, "%s/bench_exr_%ld.exr", tmp && *tmp ? tmp : "/tmp", (long)getpid());
     struct mcs_exr_image img, back;
-    if (make_image(&img) != 0 || make_image(&back) != 0)
-        return EXIT_FAILURE;
-    printf("bench_exr: %dx%d, %d float32 channels, %d runs (median, min, max wall time)\n", BENCH_W,
-           BENCH_H, BENCH_CHANNELS, runs);
+    make_image(&img);
+    make_image(&back);
+    printf("bench_exr: %dx%d, %d float32 channels, %d runs (wall: median, min, max; cpu: median of "
+           "all threads)\n",
+           BENCH_W, BENCH_H, BENCH_CHANNELS, runs);
     bench_compression(path, &img, &back, MCS_EXR_COMPRESSION_ZIP, runs);
     bench_compression(path, &img, &back, MCS_EXR_COMPRESSION_NONE, runs);
+    bench_compression(path, &img, &back, MCS_EXR_COMPRESSION_PIZ, runs);
     unlink(path);
     mcs_exr_image_fini(&back);
     mcs_exr_image_fini(&img);

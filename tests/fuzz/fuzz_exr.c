@@ -20,8 +20,10 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-static const struct mcs_exr_limits fuzz_limits = {FUZZ_MAX_DIM, FUZZ_MAX_DIM, FUZZ_MAX_CHANNELS,
-                                                  FUZZ_MAX_BYTES};
+static const struct mcs_exr_limits fuzz_limits = {.max_width = FUZZ_MAX_DIM,
+                                                  .max_height = FUZZ_MAX_DIM,
+                                                  .max_channels = FUZZ_MAX_CHANNELS,
+                                                  .max_bytes = FUZZ_MAX_BYTES};
 
 /* Decode every channel into one shared plane (contents are not looked at). */
 static void fuzz_decode_all(const uint8_t *data, size_t size)

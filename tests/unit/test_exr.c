@@ -135,6 +135,63 @@ static void test_roundtrip_lossless(void **state)
     roundtrip(NULL);
 }
 
+static uint8_t *slurp(const char *path, size_t *size)
+{
+    FILE *f = fopen(path, "rb");
+    assert_non_null(f);
+    assert_int_equal(fseek(f, 0, SEEK_END), 0);
+    long n = ftell(f);
+    assert_true(n > 0);
+    rewind(f);
+    uint8_t *buf = malloc((size_t)n);
+    assert_non_null(buf);
+    assert_int_equal(fread(buf, 1, (size_t)n, f), (size_t)n);
+    fclose(f);
+    *size = (size_t)n;
+    return buf;
+}
+
+static void spit(const char *path, const uint8_t *buf, size_t size)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(buf, 1, size, f), size);
+    fclose(f);
+}
+
+/* Chunk-parallel writing: the file's bytes do not depend on the thread count. */
+static void test_threads_same_bytes(void **state)
+{
+    (void)state;
+    static const enum mcs_exr_compression comps[] = {MCS_EXR_COMPRESSION_ZIPS,
+                                                     MCS_EXR_COMPRESSION_NONE};
+    struct mcs_exr_image img;
+    char err[MCS_ERR_LEN];
+    make_image(&img, TEST_W, TEST_H);
+    for (size_t i = 0; i < sizeof comps / sizeof comps[0]; i++) {
+        const struct mcs_exr_write_opts one = {.compression = comps[i], .threads = 1};
+        const struct mcs_exr_write_opts many = {.compression = comps[i], .threads = 5};
+        size_t n1, n5;
+        assert_int_equal(mcs_exr_write(tmp_path("t1.exr"), &img, &one, err), MCS_OK);
+        assert_int_equal(mcs_exr_write(tmp_path("t5.exr"), &img, &many, err), MCS_OK);
+        uint8_t *b1 = slurp(tmp_path("t1.exr"), &n1), *b5 = slurp(tmp_path("t5.exr"), &n5);
+        assert_int_equal(n1, n5);
+        assert_memory_equal(b1, b5, n1);
+        free(b1);
+        free(b5);
+        /* Decoding on several threads gives the same pixels. */
+        const struct mcs_exr_limits lim = {.max_threads = 3};
+        struct mcs_exr_image back;
+        assert_int_equal(mcs_exr_read(tmp_path("t5.exr"), &lim, &back, err), MCS_OK);
+        assert_same_pixels(&img, &back);
+        mcs_exr_image_fini(&back);
+    }
+    const struct mcs_exr_write_opts absurd = {.threads = MCS_EXR_MAX_THREADS + 1};
+    assert_int_equal(mcs_exr_write(tmp_path("t.exr"), &img, &absurd, err),
+                     MCS_ERR_INVALID_ARGUMENT);
+    mcs_exr_image_fini(&img);
+}
+
 /* Half channels round to nearest: a value between two halves comes back as one of them. */
 static void test_half_rounding(void **state)
 {
@@ -307,6 +364,10 @@ static void test_reader_targets(void **state)
     assert_int_equal(h->nchannels, 3);
     assert_null(h->channels[0].data);
     assert_int_equal(mcs_exr_reader_set_target(r, "nope", NULL, 0, 0, err), MCS_ERR_NOT_FOUND);
+    float one;
+    assert_int_equal(mcs_exr_reader_set_target(r, "f", &one, 2, 0, err), MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(mcs_exr_reader_set_target(r, "f", &one, 4, (size_t)1 << 40, err),
+                     MCS_ERR_INVALID_ARGUMENT);
     /* Decode only "u", into a padded buffer: 2 elements per pixel, 1 spare row. */
     const size_t px = 2 * sizeof(uint32_t), line = px * TEST_W;
     uint32_t *dst = calloc((TEST_H + 1) * TEST_W * 2, sizeof *dst);
@@ -336,7 +397,11 @@ static void test_caps(void **state)
     const struct mcs_exr_limits low = {.max_height = TEST_H - 1};
     const struct mcs_exr_limits few = {.max_channels = 2};
     const struct mcs_exr_limits small = {.max_bytes = 3ull * TEST_W * TEST_H * 4 - 1};
-    const struct mcs_exr_limits exact = {TEST_W, TEST_H, 3, 3ull * TEST_W * TEST_H * 4};
+    const struct mcs_exr_limits exact = {.max_width = TEST_W,
+                                         .max_height = TEST_H,
+                                         .max_channels = 3,
+                                         .max_bytes = 3ull * TEST_W * TEST_H * 4,
+                                         .max_threads = 1};
     const struct mcs_exr_limits *over[] = {&narrow, &low, &few, &small};
     for (size_t i = 0; i < sizeof over / sizeof over[0]; i++) {
         err[0] = '\0';
@@ -381,30 +446,6 @@ static void test_write_errors(void **state)
 
 /* ---- damaged input ------------------------------------------------------------------------ */
 
-static uint8_t *slurp(const char *path, size_t *size)
-{
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    assert_int_equal(fseek(f, 0, SEEK_END), 0);
-    long n = ftell(f);
-    assert_true(n > 0);
-    rewind(f);
-    uint8_t *buf = malloc((size_t)n);
-    assert_non_null(buf);
-    assert_int_equal(fread(buf, 1, (size_t)n, f), (size_t)n);
-    fclose(f);
-    *size = (size_t)n;
-    return buf;
-}
-
-static void spit(const char *path, const uint8_t *buf, size_t size)
-{
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(buf, 1, size, f), size);
-    fclose(f);
-}
-
 /* Read a damaged file through both sources; returns the (equal) result of the file read. */
 static mcs_result read_damaged(const uint8_t *buf, size_t size)
 {
@@ -433,18 +474,20 @@ static mcs_result read_damaged(const uint8_t *buf, size_t size)
     return rf;
 }
 
+/* A damaged file is corrupt or foreign, or its damaged header claims more than the caps. */
 static void assert_file_error(mcs_result r, size_t at)
 {
-    if (r != MCS_ERR_FILE_CORRUPT && r != MCS_ERR_FILE_FORMAT)
+    if (r != MCS_ERR_FILE_CORRUPT && r != MCS_ERR_FILE_FORMAT && r != MCS_ERR_TOO_BIG)
         fail_msg("damaged at %zu: %s", at, mcs_errname(r));
 }
 
 static void test_truncated(void **state)
 {
     (void)state;
-    static const struct mcs_exr_write_opts kinds[] = {{MCS_EXR_COMPRESSION_ZIP, 0, 0},
-                                                      {MCS_EXR_COMPRESSION_NONE, 0, TEST_TILE},
-                                                      {MCS_EXR_COMPRESSION_PIZ, 0, 0}};
+    static const struct mcs_exr_write_opts kinds[] = {
+        {.compression = MCS_EXR_COMPRESSION_ZIP},
+        {.compression = MCS_EXR_COMPRESSION_NONE, .tile_size = TEST_TILE},
+        {.compression = MCS_EXR_COMPRESSION_PIZ}};
     for (size_t k = 0; k < sizeof kinds / sizeof kinds[0]; k++) {
         struct mcs_exr_image img;
         size_t size;
@@ -572,6 +615,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_roundtrip_lossless),
+        cmocka_unit_test(test_threads_same_bytes),
         cmocka_unit_test(test_half_rounding),
         cmocka_unit_test(test_attributes),
         cmocka_unit_test(test_channel_order),
