@@ -33,6 +33,7 @@ struct embree_scene {
     struct vec3 center;     /* bounding sphere of the geometry */
     float radius;
     float offset_floor;        /* EMBREE_RAY_OFFSET_SCENE_FRAC·radius */
+    uint32_t need;             /* enum embree_need: what hits must compute */
     atomic_int error;          /* first enum RTCError reported by the callback */
     char message[MCS_ERR_LEN]; /* its text (written once, before `error` is set) */
 };
@@ -223,6 +224,21 @@ static void embree_add_sphere(struct embree_scene *es, const struct scene_sphere
     rtcReleaseGeometry(g);
 }
 
+/* uv only for textured scenes, dpdu only where a material's roughness may be anisotropic. */
+static uint32_t embree_scene_need(const struct scene *sc)
+{
+    uint32_t need = (sc->flags & SCENE_HAS_TEXTURES) ? EMBREE_NEED_UV : 0;
+    for (uint32_t i = 0; i < sc->num_materials; i++) {
+        const struct scene_material *m = &sc->materials[i];
+        bool aniso = m->uroughness.texture != TEXTURE_NONE ||
+                     m->vroughness.texture != TEXTURE_NONE ||
+                     m->uroughness.value != m->vroughness.value;
+        if (aniso && m->type != SCENE_MATERIAL_MATTE && m->type != SCENE_MATERIAL_MIRROR)
+            need |= EMBREE_NEED_UV | EMBREE_NEED_DPDU;
+    }
+    return need;
+}
+
 static bool embree_failed(struct embree_scene *es, char err[MCS_ERR_LEN])
 {
     if (atomic_load(&es->error) == RTC_ERROR_NONE)
@@ -284,6 +300,7 @@ mcs_result embree_scene_create(const struct scene *sc, uint32_t threads, struct 
                                          b.upper_z - b.lower_z));
     }
     es->offset_floor = EMBREE_RAY_OFFSET_SCENE_FRAC * es->radius;
+    es->need = embree_scene_need(sc);
     *out = es;
     return MCS_OK;
 }
@@ -298,6 +315,11 @@ void embree_scene_destroy(struct embree_scene **es)
         rtcReleaseDevice((*es)->device);
     free(*es);
     *es = NULL;
+}
+
+RTCScene embree_scene_rtc(const struct embree_scene *es)
+{
+    return es->scene;
 }
 
 void embree_scene_bounds(const struct embree_scene *es, struct vec3 *center, float *radius)
@@ -315,7 +337,7 @@ static float embree_offset(const struct embree_scene *es, struct vec3 p)
 }
 
 void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1, float b2,
-                             struct embree_surface *s)
+                             uint32_t need, struct embree_surface *s)
 {
     const uint32_t *idx = m->indices + 3 * (size_t)prim;
     struct vec3 p0 = m->positions[idx[0]], p1 = m->positions[idx[1]], p2 = m->positions[idx[2]];
@@ -324,19 +346,22 @@ void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1
     struct vec3 dp02 = v3_sub(p0, p2), dp12 = v3_sub(p1, p2);
     s->ng = v3_normalize(v3_cross(dp02, dp12));
 
-    struct vec2 t0 = {0, 0}, t1 = {1, 0}, t2 = {1, 1}; /* pbrt-v3's default triangle uvs */
-    if (m->uvs) {
-        t0 = m->uvs[idx[0]];
-        t1 = m->uvs[idx[1]];
-        t2 = m->uvs[idx[2]];
+    s->uv.x = s->uv.y = 0.0f;
+    s->dpdu = v3(0, 0, 0);
+    if (need) {
+        struct vec2 t0 = {0, 0}, t1 = {1, 0}, t2 = {1, 1}; /* pbrt-v3's default triangle uvs */
+        if (m->uvs) {
+            t0 = m->uvs[idx[0]];
+            t1 = m->uvs[idx[1]];
+            t2 = m->uvs[idx[2]];
+        }
+        s->uv.x = b0 * t0.x + b1 * t1.x + b2 * t2.x;
+        s->uv.y = b0 * t0.y + b1 * t1.y + b2 * t2.y;
+        float du02 = t0.x - t2.x, dv02 = t0.y - t2.y, du12 = t1.x - t2.x, dv12 = t1.y - t2.y;
+        float det = du02 * dv12 - dv02 * du12;
+        if ((need & EMBREE_NEED_DPDU) && fabsf(det) >= EMBREE_UV_DET_MIN)
+            s->dpdu = v3_scale(v3_sub(v3_scale(dp02, dv12), v3_scale(dp12, dv02)), 1.0f / det);
     }
-    s->uv.x = b0 * t0.x + b1 * t1.x + b2 * t2.x;
-    s->uv.y = b0 * t0.y + b1 * t1.y + b2 * t2.y;
-    float du02 = t0.x - t2.x, dv02 = t0.y - t2.y, du12 = t1.x - t2.x, dv12 = t1.y - t2.y;
-    float det = du02 * dv12 - dv02 * du12;
-    s->dpdu = fabsf(det) < EMBREE_UV_DET_MIN
-                  ? v3(0, 0, 0)
-                  : v3_scale(v3_sub(v3_scale(dp02, dv12), v3_scale(dp12, dv02)), 1.0f / det);
 
     if (m->normals) {
         struct vec3 n0 = m->normals[idx[0]], n1 = m->normals[idx[1]], n2 = m->normals[idx[2]];
@@ -356,7 +381,7 @@ void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1
 }
 
 static void embree_surface_sphere(const struct scene_sphere *sp, struct vec3 org, struct vec3 dir,
-                                  float t, struct embree_surface *s)
+                                  float t, uint32_t need, struct embree_surface *s)
 {
     struct vec3 pw = v3_add(org, v3_scale(dir, t));
     struct vec3 po = m4_point(&sp->world_to_object, pw);
@@ -367,16 +392,21 @@ static void embree_surface_sphere(const struct scene_sphere *sp, struct vec3 org
     struct vec3 n = v3_normalize(m4_normal(&sp->world_to_object, po));
     s->ng = sp->reverse_orientation ? v3_neg(n) : n;
     s->ns = s->ng;
+    s->material = sp->material;
+    s->emission = &sp->emission;
+    s->uv.x = s->uv.y = 0.0f;
+    s->dpdu = v3(0, 0, 0);
+    if (!need)
+        return;
     float phi = atan2f(po.y, po.x);
     if (phi < 0.0f)
         phi += (float)(2.0 * VM_PI);
     float cos_theta = fminf(1.0f, fmaxf(-1.0f, po.z / sp->radius));
     s->uv.x = phi * (float)VM_INV_2PI;
     s->uv.y = 1.0f - acosf(cos_theta) * (float)VM_INV_PI;
-    s->dpdu = m4_vector(&sp->object_to_world,
-                        v3((float)(-2.0 * VM_PI) * po.y, (float)(2.0 * VM_PI) * po.x, 0.0f));
-    s->material = sp->material;
-    s->emission = &sp->emission;
+    if (need & EMBREE_NEED_DPDU)
+        s->dpdu = m4_vector(&sp->object_to_world,
+                            v3((float)(-2.0 * VM_PI) * po.y, (float)(2.0 * VM_PI) * po.x, 0.0f));
 }
 
 /* ---- tracing ------------------------------------------------------------------------------- */
@@ -415,9 +445,10 @@ bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, stru
     const struct scene *sc = es->sc;
     uint32_t geom = rh.hit.geomID;
     if (geom < sc->num_meshes)
-        embree_surface_triangle(&sc->meshes[geom], rh.hit.primID, rh.hit.u, rh.hit.v, s);
+        embree_surface_triangle(&sc->meshes[geom], rh.hit.primID, rh.hit.u, rh.hit.v, es->need, s);
     else
-        embree_surface_sphere(&sc->spheres[geom - sc->num_meshes], org, dir, rh.ray.tfar, s);
+        embree_surface_sphere(&sc->spheres[geom - sc->num_meshes], org, dir, rh.ray.tfar, es->need,
+                              s);
     s->t = rh.ray.tfar;
     s->geom = geom;
     s->prim = rh.hit.primID;

@@ -19,6 +19,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include <embree3/rtcore.h>
+
 #include "mcs_result.h"
 #include "scene.h"
 #include "vecmath.h"
@@ -87,13 +89,23 @@ static inline struct vec3 embree_spawn_origin(const struct embree_surface *s, st
     return v3_add(s->p, v3_scale(s->ng, side));
 }
 
+/* What embree_surface_triangle computes beyond p, ng, ns, material and emission. */
+enum embree_need {
+    EMBREE_NEED_UV = 1u << 0,   /* uv: some material is textured */
+    EMBREE_NEED_DPDU = 1u << 1, /* dpdu: some material is anisotropic (else dpdu = 0) */
+};
+
 /**
  * Surface of triangle `prim` of mesh m at barycentrics (b1, b2) (point = b0·p0 + b1·p1 + b2·p2):
- * p, ng, ns, uv, dpdu, material and emission (t, offset, geom, prim are left to the caller).
- * Shared with light sampling so emitters and hits agree on the normal's orientation.
+ * p, ng, ns, material and emission, plus uv and dpdu as `need` (enum embree_need) asks (else
+ * uv = (0, 0) and dpdu = 0); t, offset, geom and prim are left to the caller. Shared with light
+ * sampling so emitters and hits agree on the normal's orientation.
  */
 void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1, float b2,
-                             struct embree_surface *s);
+                             uint32_t need, struct embree_surface *s);
+
+/** The committed RTCScene (borrowed; for benchmarks that trace raw Embree rays). */
+RTCScene embree_scene_rtc(const struct embree_scene *es);
 
 /** World-space bounding sphere of all geometry (centre, radius ≥ 0; radius 0 when empty). */
 void embree_scene_bounds(const struct embree_scene *es, struct vec3 *center, float *radius);

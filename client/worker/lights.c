@@ -347,7 +347,7 @@ static bool lights_sample_triangle(const struct lights *L, const struct lights_l
     const struct scene_mesh *m = &L->sc->meshes[l->shape];
     struct vec2 b = sample_uniform_triangle(u);
     struct embree_surface s;
-    embree_surface_triangle(m, l->prim, b.y, 1.0f - b.x - b.y, &s);
+    embree_surface_triangle(m, l->prim, b.y, 1.0f - b.x - b.y, 0, &s);
     struct vec3 d = v3_sub(s.p, p);
     out->dist = v3_length(d);
     if (!(out->dist > 0.0f) || !(l->area > 0.0f))

@@ -120,27 +120,39 @@ struct render_thread {
     pthread_t id;
 };
 
-static mcs_result render_one_tile(struct render_pool *p, uint32_t t, struct render_counters *cnt)
+/*
+ * Render tile t of the pool. Full-size tiles reuse the thread's accumulators `full` (cleared, not
+ * reallocated: fresh pages for every tile cost more in page faults than the clearing);
+ * the smaller tiles at the right and bottom edges get their own.
+ */
+static mcs_result render_one_tile(struct render_pool *p, uint32_t t, struct mcs_stats *full,
+                                  struct render_counters *cnt)
 {
     const struct render_job *job = p->job;
     uint32_t x0 = (t % p->tiles_x) * p->tile, y0 = (t / p->tiles_x) * p->tile;
     uint32_t w = job->camera.width - x0 < p->tile ? job->camera.width - x0 : p->tile;
     uint32_t h = job->camera.height - y0 < p->tile ? job->camera.height - y0 : p->tile;
-    struct mcs_stats st;
-    mcs_result r = mcs_stats_init(&st, &job->layout, w, h);
+    struct mcs_stats edge = {0}, *st = full;
+    mcs_result r = MCS_OK;
+    if (w == p->tile && h == p->tile && full->acc) {
+        mcs_stats_clear(full);
+    } else {
+        r = mcs_stats_init(&edge, &job->layout, w, h);
+        st = &edge;
+    }
     if (r != MCS_OK)
         return r;
     struct render_range range = {.first = p->first, .count = p->count};
-    r = render_tile(job, x0, y0, &range, &st, cnt);
+    r = render_tile(job, x0, y0, &range, st, cnt);
     if (r == MCS_OK) {
         pthread_mutex_lock(&p->lock);
-        r = mcs_stats_merge(p->frame, x0, y0, &st);
+        r = mcs_stats_merge(p->frame, x0, y0, st);
         p->done++;
         if (p->opt && p->opt->progress)
             p->opt->progress(p->opt->progress_user, p->done, p->tiles_total);
         pthread_mutex_unlock(&p->lock);
     }
-    mcs_stats_fini(&st);
+    mcs_stats_fini(&edge);
     return r;
 }
 
@@ -150,18 +162,23 @@ static void *render_worker(void *arg)
     struct render_pool *p = th->pool;
     unsigned int csr = _mm_getcsr();
     embree_thread_init();
+    struct mcs_stats full = {0};
+    /* Without the reusable tile (out of memory) every tile allocates its own. */
+    if (mcs_stats_init(&full, &p->job->layout, p->tile, p->tile) != MCS_OK)
+        memset(&full, 0, sizeof full);
     for (;;) {
         if (atomic_load(&p->error) != MCS_OK)
             break;
         uint32_t t = atomic_fetch_add(&p->next, 1u);
         if (t >= p->tiles_total)
             break;
-        mcs_result r = render_one_tile(p, t, &th->cnt);
+        mcs_result r = render_one_tile(p, t, &full, &th->cnt);
         if (r != MCS_OK) {
             int expected = MCS_OK;
             atomic_compare_exchange_strong(&p->error, &expected, r);
         }
     }
+    mcs_stats_fini(&full);
     _mm_setcsr(csr); /* the calling thread also runs this: give it back its FP mode */
     return NULL;
 }

@@ -4,8 +4,9 @@
  * `mcstat render ...` runs this executable git-style. Flow: parse options, load the scene,
  * build the job (Embree scene, lights, camera), render every pixel's samples [first,
  * first + spp) on a thread pool, finalize (mcs_frame_from_stats with the frame's mean-luminance
- * scale) and write the EXR atomically: into a temporary file beside the output, renamed over it
- * only when complete, so a crash never leaves a half-written file under the output name.
+ * scale) and write the EXR atomically: mcs_exr writes a temporary file beside the output and
+ * renames it over the output only when complete, so a crash never leaves a half-written file
+ * under the output name.
  *
  * Exit status: 0 success, 1 failure (scene, render, write), 2 bad usage.
  */
@@ -33,10 +34,9 @@
 #define RENDER_MAIN_MAX_DEPTH      100000 /* bounces accepted by --maxdepth */
 #define RENDER_MAIN_EXIT_FAIL      1
 #define RENDER_MAIN_EXIT_USAGE     2
-#define RENDER_MAIN_PATH_MAX       4096 /* bytes of the temporary output path */
-#define RENDER_MAIN_BAR_WIDTH      40   /* characters of the terminal progress bar */
-#define RENDER_MAIN_TTY_PERIOD_S   0.1  /* seconds between terminal bar updates */
-#define RENDER_MAIN_LINE_STEP      10   /* percent between plain progress lines */
+#define RENDER_MAIN_BAR_WIDTH      40  /* characters of the terminal progress bar */
+#define RENDER_MAIN_TTY_PERIOD_S   0.1 /* seconds between terminal bar updates */
+#define RENDER_MAIN_LINE_STEP      10  /* percent between plain progress lines */
 #define RENDER_MAIN_PERCENT        100
 #define RENDER_MAIN_MEGA           1e6
 #define RENDER_MAIN_NS             1e-9 /* seconds per nanosecond */
@@ -260,6 +260,7 @@ static void render_main_progress_cb(void *user, uint64_t done, uint64_t total)
 
 /* ---- output -------------------------------------------------------------------------------- */
 
+/* mcs_exr writes "<path>.tmp" and renames it over the output when complete (lib/mcs_exr.h). */
 static int render_main_write(const struct render_main_opts *o, const struct mcs_stats *st)
 {
     struct mcs_frame f;
@@ -271,20 +272,11 @@ static int render_main_write(const struct render_main_opts *o, const struct mcs_
     r = mcs_frame_from_stats(st, mcs_frame_choose_scale(st), &f);
     f.seed = o->seed;
     f.spp = o->spp;
-    char tmp[RENDER_MAIN_PATH_MAX], err[MCS_ERR_LEN] = "";
-    int n = snprintf(tmp, sizeof tmp, "%s.tmp.%ld", o->out_path, (long)getpid());
-    if (r == MCS_OK && (n < 0 || (size_t)n >= sizeof tmp))
-        r = MCS_ERR_TOO_BIG;
+    char err[MCS_ERR_LEN] = "";
     if (r == MCS_OK)
-        r = mcs_exr_schema_write_frame(tmp, &f, NULL, err);
+        r = mcs_exr_schema_write_frame(o->out_path, &f, NULL, err);
     mcs_frame_fini(&f);
-    if (r == MCS_OK && rename(tmp, o->out_path) != 0) {
-        snprintf(err, sizeof err, "rename to %s: %s", o->out_path, strerror(errno));
-        r = MCS_ERR_IO;
-    }
     if (r != MCS_OK) {
-        if (n > 0 && (size_t)n < sizeof tmp)
-            unlink(tmp);
         mcs_log_error("writing %s: %s%s%s", o->out_path, mcs_strerror(r), *err ? ": " : "", err);
         return RENDER_MAIN_EXIT_FAIL;
     }

@@ -21,7 +21,17 @@
 #include "scene.h"
 
 #define RENDER_TEST_PATH_MAX 4096 /* bytes of a scene path */
-#define RENDER_TEST_NS       1e-9 /* seconds per nanosecond */
+
+/*
+ * Sanitizer builds run ~10× slower: statistical tests divide their sample counts by this (their
+ * bounds come from the measured variances, so they stay valid, only less sharp).
+ */
+#if defined(__SANITIZE_ADDRESS__)
+#define RENDER_TEST_WORK_DIV 8
+#else
+#define RENDER_TEST_WORK_DIV 1
+#endif
+#define RENDER_TEST_NS 1e-9 /* seconds per nanosecond */
 
 struct render_test_job {
     struct scene *sc;

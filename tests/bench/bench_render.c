@@ -1,0 +1,262 @@
+/*
+ * bench_render: render-worker throughput on shared scenes (issue 3 targets).
+ *
+ * For each scene (veach-bidir, cornell-box from ../shared/scenes) at BENCH_RES² with the MCL
+ * layout, on all online cores:
+ *   render   samples/s, Mrays/s of rtcIntersect1 (camera + continuation rays) and of
+ *            rtcOccluded1 (shadow rays), each the median of `runs` renders of BENCH_SPP spp;
+ *   raw      the incoherent rtcIntersect1 and rtcOccluded1 rates of the same Embree scene in
+ *            the same process and thread count: origins uniform in the scene's bounding box,
+ *            directions uniform on the sphere (ECOSYSTEM.md §2's benchmark rays), median too;
+ *   ratios   render rtcIntersect1 rate / raw rtcIntersect1 rate (target ≥ 0.5 on
+ *            veach-bidir), and the time share of pure traversal in the render,
+ *            (rays/raw_i + shadow/raw_o)/wall, which also counts the shadow rays;
+ *   stats    time in mcs_stats_add (MCL) as a share of the render's thread time (target
+ *            ≤ 10 %), measured inside the renderer per batch of RENDER_BATCH samples.
+ * Usage: bench_render [runs]   (default RUNS_DEFAULT); the shared data is found through
+ * $MCSTAT_SHARED_DIR, else ../shared; absent → a message and exit 0.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mcs_bench.h"
+#include "mcs_layout.h"
+#include "mcs_stats.h"
+#include "render.h"
+#include "rng.h"
+#include "scene.h"
+
+#define RUNS_DEFAULT      5
+#define RUNS_MAX          51
+#define BENCH_RES         512        /* film side, pixels */
+#define BENCH_SPP         2          /* samples per pixel per timed render */
+#define RAW_RAYS          (1u << 19) /* random rays per thread per raw run */
+#define RAW_SEED          12345      /* Philox key of the raw rays */
+#define BENCH_PATH_MAX    4096
+#define BENCH_MEGA        1e6
+#define BENCH_PERCENT     100.0
+#define BENCH_THREADS_MAX 256
+
+struct bench_rays {
+    float *org, *dir; /* 3·RAW_RAYS each */
+};
+
+struct bench_raw_thread {
+    RTCScene scene;
+    const struct bench_rays *rays;
+    int occluded; /* 0: rtcIntersect1, 1: rtcOccluded1 */
+    unsigned hits;
+    pthread_t id;
+};
+
+static void bench_make_rays(RTCScene scene, uint32_t thread, struct bench_rays *r)
+{
+    struct RTCBounds b;
+    rtcGetSceneBounds(scene, &b);
+    float lo[3] = {b.lower_x, b.lower_y, b.lower_z}, hi[3] = {b.upper_x, b.upper_y, b.upper_z};
+    r->org = malloc(3 * RAW_RAYS * sizeof(float));
+    r->dir = malloc(3 * RAW_RAYS * sizeof(float));
+    if (!r->org || !r->dir) {
+        fprintf(stderr, "bench_render: out of memory\n");
+        exit(1);
+    }
+    for (uint32_t i = 0; i < RAW_RAYS; i++) {
+        struct rng_stream s;
+        rng_stream_init(&s, RAW_SEED, thread, i);
+        float z = 1.0f - 2.0f * rng_float(&s, 3), phi = 2.0f * (float)VM_PI * rng_float(&s, 4);
+        float rr = sqrtf(fmaxf(0.0f, 1.0f - z * z));
+        float d[3] = {rr * cosf(phi), rr * sinf(phi), z};
+        for (int k = 0; k < 3; k++) {
+            r->org[3 * i + k] = lo[k] + (hi[k] - lo[k]) * rng_float(&s, (uint32_t)k);
+            r->dir[3 * i + k] = d[k];
+        }
+    }
+}
+
+static void *bench_raw_worker(void *arg)
+{
+    struct bench_raw_thread *t = arg;
+    embree_thread_init();
+    struct RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    unsigned hits = 0;
+    for (uint32_t i = 0; i < RAW_RAYS; i++) {
+        struct RTCRayHit rh;
+        const float *o = t->rays->org + 3 * i, *d = t->rays->dir + 3 * i;
+        rh.ray.org_x = o[0];
+        rh.ray.org_y = o[1];
+        rh.ray.org_z = o[2];
+        rh.ray.dir_x = d[0];
+        rh.ray.dir_y = d[1];
+        rh.ray.dir_z = d[2];
+        rh.ray.tnear = 0.0f;
+        rh.ray.tfar = INFINITY;
+        rh.ray.time = 0.0f;
+        rh.ray.mask = 0xFFFFFFFFu;
+        rh.ray.id = 0;
+        rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        if (t->occluded) {
+            rtcOccluded1(t->scene, &ctx, &rh.ray);
+            hits += rh.ray.tfar < 0.0f;
+        } else {
+            rtcIntersect1(t->scene, &ctx, &rh);
+            hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+        }
+    }
+    t->hits = hits;
+    return NULL;
+}
+
+/* Rays per second of `threads` threads tracing their RAW_RAYS each. */
+static double bench_raw_rate(RTCScene scene, const struct bench_rays *rays, uint32_t threads,
+                             int occluded)
+{
+    struct bench_raw_thread th[BENCH_THREADS_MAX];
+    double t0 = mcs_bench_wall_s();
+    for (uint32_t i = 0; i < threads; i++) {
+        th[i] = (struct bench_raw_thread){.scene = scene, .rays = &rays[i], .occluded = occluded};
+        if (pthread_create(&th[i].id, NULL, bench_raw_worker, &th[i]) != 0) {
+            fprintf(stderr, "bench_render: pthread_create failed\n");
+            exit(1);
+        }
+    }
+    for (uint32_t i = 0; i < threads; i++)
+        pthread_join(th[i].id, NULL);
+    return (double)threads * RAW_RAYS / (mcs_bench_wall_s() - t0);
+}
+
+struct bench_result {
+    double samples_s, rays_s, shadow_s, stats_share; /* medians */
+    double raw_i, raw_o;                             /* medians, rays/s */
+    struct mcs_bench_summary sps;                    /* samples/s spread */
+};
+
+static void bench_render_runs(struct render_setup *rs, const struct mcs_layout *layout, int runs,
+                              uint32_t threads, struct bench_result *out)
+{
+    double sps[RUNS_MAX], rays[RUNS_MAX], shadow[RUNS_MAX], share[RUNS_MAX];
+    for (int r = -1; r < runs; r++) { /* run -1 warms caches and page tables */
+        struct mcs_stats st;
+        if (mcs_stats_init(&st, layout, BENCH_RES, BENCH_RES) != MCS_OK) {
+            fprintf(stderr, "bench_render: out of memory\n");
+            exit(1);
+        }
+        struct render_options o = {.threads = threads};
+        struct render_counters c = {0};
+        double t0 = mcs_bench_wall_s();
+        mcs_result res = render_frame(&rs->job, 0, BENCH_SPP, &o, &st, &c);
+        double wall = mcs_bench_wall_s() - t0;
+        mcs_stats_fini(&st);
+        if (res != MCS_OK) {
+            fprintf(stderr, "bench_render: render failed: %s\n", mcs_strerror(res));
+            exit(1);
+        }
+        if (r < 0)
+            continue;
+        sps[r] = (double)c.samples / wall;
+        rays[r] = (double)c.rays / wall;
+        shadow[r] = (double)c.shadow_rays / wall;
+        share[r] = (double)c.stats_ns / MCS_BENCH_NS_PER_S / (wall * threads);
+    }
+    out->sps = mcs_bench_summarise(sps, runs);
+    out->samples_s = out->sps.median;
+    out->rays_s = mcs_bench_summarise(rays, runs).median;
+    out->shadow_s = mcs_bench_summarise(shadow, runs).median;
+    out->stats_share = mcs_bench_summarise(share, runs).median;
+}
+
+static void bench_raw_runs(RTCScene scene, int runs, uint32_t threads, struct bench_result *out)
+{
+    struct bench_rays rays[BENCH_THREADS_MAX];
+    for (uint32_t i = 0; i < threads; i++)
+        bench_make_rays(scene, i, &rays[i]);
+    double ri[RUNS_MAX], ro[RUNS_MAX];
+    bench_raw_rate(scene, rays, threads, 0); /* warm-up */
+    for (int r = 0; r < runs; r++) {
+        ri[r] = bench_raw_rate(scene, rays, threads, 0);
+        ro[r] = bench_raw_rate(scene, rays, threads, 1);
+    }
+    out->raw_i = mcs_bench_summarise(ri, runs).median;
+    out->raw_o = mcs_bench_summarise(ro, runs).median;
+    for (uint32_t i = 0; i < threads; i++) {
+        free(rays[i].org);
+        free(rays[i].dir);
+    }
+}
+
+static int bench_scene(const char *shared, const char *entry, int runs, uint32_t threads)
+{
+    char path[BENCH_PATH_MAX], err[SCENE_ERR_LEN] = "";
+    snprintf(path, sizeof path, "%s/scenes/%s", shared, entry);
+    struct scene *sc = NULL;
+    if (scene_load(path, &sc, err) != MCS_OK) {
+        fprintf(stderr, "bench_render: %s\n", err);
+        return 1;
+    }
+    struct mcs_layout layout;
+    mcs_layout_from_name("mcl", &layout);
+    struct render_params p = {.width = BENCH_RES,
+                              .height = BENCH_RES,
+                              .maxdepth = -1,
+                              .seed = 1,
+                              .layout = &layout,
+                              .build_threads = threads};
+    struct render_setup rs;
+    char rerr[MCS_ERR_LEN] = "";
+    if (render_setup_init(&rs, sc, &p, rerr) != MCS_OK) {
+        fprintf(stderr, "bench_render: %s: %s\n", entry, rerr);
+        scene_destroy(&sc);
+        return 1;
+    }
+    struct bench_result b;
+    bench_render_runs(&rs, &layout, runs, threads, &b);
+    bench_raw_runs(embree_scene_rtc(rs.es), runs, threads, &b);
+    double traversal = b.rays_s / b.raw_i + b.shadow_s / b.raw_o;
+    printf("%s %dx%d, %d spp x %d runs, %u threads, maxdepth %u, %llu triangles\n", entry,
+           BENCH_RES, BENCH_RES, BENCH_SPP, runs, (unsigned)threads,
+           (unsigned)rs.job.integ.maxdepth, (unsigned long long)sc->num_triangles);
+    printf("  render: %.0f samples/s (min %.0f, max %.0f), %.2f Mrays/s rtcIntersect1, %.2f M "
+           "shadow rays/s rtcOccluded1, %.2f rays + %.2f shadow rays per sample\n",
+           b.samples_s, b.sps.min, b.sps.max, b.rays_s / BENCH_MEGA, b.shadow_s / BENCH_MEGA,
+           b.rays_s / b.samples_s, b.shadow_s / b.samples_s);
+    printf("  raw incoherent: %.2f Mrays/s rtcIntersect1, %.2f Mrays/s rtcOccluded1\n",
+           b.raw_i / BENCH_MEGA, b.raw_o / BENCH_MEGA);
+    printf("  ratio render/raw rtcIntersect1: %.2f; traversal share of render time (both ray "
+           "kinds at raw rates): %.0f %%\n",
+           b.rays_s / b.raw_i, BENCH_PERCENT * traversal);
+    printf("  statistics update (mcl): %.1f %% of render thread time\n",
+           BENCH_PERCENT * b.stats_share);
+    render_setup_fini(&rs);
+    scene_destroy(&sc);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    int runs;
+    if (!mcs_bench_runs(argc, argv, RUNS_DEFAULT, RUNS_MAX, &runs))
+        return 1;
+    const char *shared = getenv("MCSTAT_SHARED_DIR");
+    if (!shared || !*shared)
+        shared = "../shared";
+    char probe[BENCH_PATH_MAX];
+    snprintf(probe, sizeof probe, "%s/scenes/README.md", shared);
+    FILE *f = fopen(probe, "r");
+    if (!f) {
+        printf("bench_render: no shared scenes at %s (set MCSTAT_SHARED_DIR); nothing to do\n",
+               shared);
+        return 0;
+    }
+    fclose(f);
+    uint32_t threads = render_online_cores();
+    if (threads > BENCH_THREADS_MAX)
+        threads = BENCH_THREADS_MAX;
+    int rc = bench_scene(shared, "veach-bidir/scene.pbrt", runs, threads);
+    rc |= bench_scene(shared, "cornell-box/scene.pbrt", runs, threads);
+    return rc;
+}
