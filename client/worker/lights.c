@@ -37,6 +37,27 @@ static float lights_det3(const struct mat4 *m)
                        a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]));
 }
 
+/*
+ * Sampling weight of texel (u, v) of a luminance image: the largest value the bilinear lookup
+ * takes over the texel's area, i.e. the maximum of the texel itself and of its four corners
+ * (each the mean of the 2 × 2 texels around it; the lookup wraps in both directions, as
+ * texture_image_lookup_latlong does). Weighting by the texel alone would give a dark texel next
+ * to the sun a tiny probability while the lookup inside it blends in the sun: radiance/pdf spikes
+ * of 100× and more. With the maximum, radiance/pdf stays bounded inside every texel.
+ */
+static float lights_env_weight(const float *lum, size_t nu, size_t nv, size_t u, size_t v)
+{
+    size_t um = (u + nu - 1) % nu, up = (u + 1) % nu, vm = (v + nv - 1) % nv, vp = (v + 1) % nv;
+    const float *r0 = lum + vm * nu, *r1 = lum + v * nu, *r2 = lum + vp * nu;
+    float c = r1[u];
+    float corner[4] = {r0[um] + r0[u] + r1[um] + r1[u], r0[u] + r0[up] + r1[u] + r1[up],
+                       r1[um] + r1[u] + r2[um] + r2[u], r1[u] + r1[up] + r2[u] + r2[up]};
+    float w = c;
+    for (int k = 0; k < 4; k++)
+        w = fmaxf(w, 0.25f * corner[k]);
+    return w;
+}
+
 /* Mean luminance of a lat-long map over the sphere (texels weighted by sin θ), and its table. */
 static mcs_result lights_env_table(struct lights_env *e, float *mean_lum)
 {
@@ -44,22 +65,26 @@ static mcs_result lights_env_table(struct lights_env *e, float *mean_lum)
     size_t nu = (size_t)img->width, nv = (size_t)img->height;
     if (nu * nv > DISTRIB_MAX_SIZE)
         return MCS_ERR_TOO_BIG;
-    float *f = malloc(nu * nv * sizeof *f);
-    if (!f)
+    float *lum = malloc(nu * nv * sizeof *lum), *f = malloc(nu * nv * sizeof *f);
+    if (!lum || !f) {
+        free(lum);
+        free(f);
         return MCS_ERR_OUT_OF_MEMORY;
+    }
+    for (size_t i = 0; i < nu * nv; i++)
+        lum[i] = lights_luminance(v3(img->rgb[3 * i], img->rgb[3 * i + 1], img->rgb[3 * i + 2]));
     double sum = 0.0, wsum = 0.0;
     for (size_t v = 0; v < nv; v++) {
         float sin_theta = sinf((float)VM_PI * ((float)v + 0.5f) / (float)nv);
         for (size_t u = 0; u < nu; u++) {
-            const float *t = img->rgb + 3 * (v * nu + u);
-            float lum = lights_luminance(v3(t[0], t[1], t[2]));
-            f[v * nu + u] = lum * sin_theta;
-            sum += (double)lum * sin_theta;
+            f[v * nu + u] = lights_env_weight(lum, nu, nv, u, v) * sin_theta;
+            sum += (double)lum[v * nu + u] * sin_theta;
         }
         wsum += (double)sin_theta * (double)nu;
     }
     *mean_lum = wsum > 0.0 ? (float)(sum / wsum) : 0.0f;
     mcs_result r = distrib2d_init(&e->dist, f, nu, nv);
+    free(lum);
     free(f);
     return r;
 }

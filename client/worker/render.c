@@ -18,10 +18,11 @@
 
 #define RENDER_NS_PER_S 1000000000ull
 
-static uint64_t render_now_ns(void)
+/* Thread CPU time: a shared machine's preemptions must not count as statistics work. */
+static uint64_t render_cpu_ns(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return (uint64_t)ts.tv_sec * RENDER_NS_PER_S + (uint64_t)ts.tv_nsec;
 }
 
@@ -57,11 +58,14 @@ static void render_pixel(const struct render_job *job, uint32_t x, uint32_t y, u
             s->u = u;
             s->v = v;
         }
-        /* The statistics update is timed per batch: two clock reads per RENDER_BATCH samples. */
-        uint64_t t0 = render_now_ns();
+        /* Timed per batch when asked: two clock reads per RENDER_BATCH samples. */
+        uint64_t t0 = job->time_stats ? render_cpu_ns() : 0;
         for (uint32_t i = 0; i < n; i++)
             mcs_stats_add(tile, tx, ty, &batch[i]);
-        cnt->stats_ns += render_now_ns() - t0;
+        if (job->time_stats) {
+            cnt->stats_ns += render_cpu_ns() - t0;
+            cnt->stats_batches++;
+        }
     }
     cnt->samples += count;
 }
@@ -94,6 +98,7 @@ mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
         cnt->rays += ic.rays;
         cnt->shadow_rays += ic.shadow_rays;
         cnt->stats_ns += local.stats_ns;
+        cnt->stats_batches += local.stats_batches;
         cnt->tiles++;
     }
     return MCS_OK;
@@ -241,6 +246,7 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
         cnt->rays += th[i].cnt.rays;
         cnt->shadow_rays += th[i].cnt.shadow_rays;
         cnt->stats_ns += th[i].cnt.stats_ns;
+        cnt->stats_batches += th[i].cnt.stats_batches;
         cnt->tiles += th[i].cnt.tiles;
     }
     free(th);

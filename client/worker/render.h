@@ -18,6 +18,7 @@
 #ifndef MCS_WORKER_RENDER_H
 #define MCS_WORKER_RENDER_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #include "camera.h"
@@ -38,15 +39,19 @@ struct render_job {
     struct mcs_layout layout; /* finished; the tiles' and the frame's layout */
     uint64_t seed;            /* job seed (rng key) */
     float film_scale;         /* Film "scale": multiplies every sample */
+    bool time_stats;          /* measure mcs_stats_add in thread CPU time into stats_ns (two
+                                 clock reads per RENDER_BATCH samples, ~1 %); samples unchanged */
 };
 
 /** Work and time counters, summed over threads. */
 struct render_counters {
-    uint64_t samples;     /* camera samples rendered */
-    uint64_t rays;        /* rtcIntersect1 calls */
-    uint64_t shadow_rays; /* rtcOccluded1 calls */
-    uint64_t stats_ns;    /* time spent in mcs_stats_add, ns (summed over threads) */
-    uint64_t tiles;       /* tiles rendered */
+    uint64_t samples;       /* camera samples rendered */
+    uint64_t rays;          /* rtcIntersect1 calls */
+    uint64_t shadow_rays;   /* rtcOccluded1 calls */
+    uint64_t stats_ns;      /* thread CPU time in mcs_stats_add, ns, summed over threads; 0 unless
+                               job.time_stats */
+    uint64_t tiles;         /* tiles rendered */
+    uint64_t stats_batches; /* timed batches (each interval also holds one clock read's cost) */
 };
 
 /** Per-pixel sample ranges of a tile: uniform [first, first + count), or per-pixel arrays. */

@@ -283,17 +283,14 @@ static int render_main_write(const struct render_main_opts *o, const struct mcs_
     return 0;
 }
 
-static void render_main_report(const struct render_counters *c, double seconds, uint32_t threads)
+static void render_main_report(const struct render_counters *c, double seconds)
 {
     double s = seconds > 0.0 ? seconds : 1.0;
-    double thread_s = s * threads;
     fprintf(stderr,
             "mcstat-render: %" PRIu64 " samples in %.2f s: %.0f samples/s, %.2f Mrays/s "
-            "(rtcIntersect1), %.2f M shadow rays/s (rtcOccluded1), statistics update %.1f %% "
-            "of thread time\n",
+            "(rtcIntersect1), %.2f M shadow rays/s (rtcOccluded1)\n",
             c->samples, seconds, (double)c->samples / s, (double)c->rays / s / RENDER_MAIN_MEGA,
-            (double)c->shadow_rays / s / RENDER_MAIN_MEGA,
-            RENDER_MAIN_PERCENT * (double)c->stats_ns * RENDER_MAIN_NS / thread_s);
+            (double)c->shadow_rays / s / RENDER_MAIN_MEGA);
 }
 
 /* ---- main ------------------------------------------------------------------------------------ */
@@ -349,7 +346,7 @@ static int render_main_run(const struct render_main_opts *o, const struct scene 
         rc = RENDER_MAIN_EXIT_FAIL;
     } else {
         if (!o->quiet)
-            render_main_report(&cnt, seconds, threads);
+            render_main_report(&cnt, seconds);
         rc = render_main_write(o, &st);
     }
     mcs_stats_fini(&st);

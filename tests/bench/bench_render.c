@@ -12,7 +12,11 @@
  *            veach-bidir), and the time share of pure traversal in the render,
  *            (rays/raw_i + shadow/raw_o)/wall, which also counts the shadow rays;
  *   stats    time in mcs_stats_add (MCL) as a share of the render's thread time (target
- *            ≤ 10 %), measured inside the renderer per batch of RENDER_BATCH samples.
+ *            ≤ 10 %), measured inside the renderer in thread CPU time per batch of
+ *            RENDER_BATCH samples (render_job.time_stats).
+ * Every rate is given twice: per wall-clock second on all threads, and per CPU second of the
+ * process (CLOCK_PROCESS_CPUTIME_ID), which a shared machine disturbs much less; the ratios
+ * and the statistics share are computed from CPU time.
  * Usage: bench_render [runs]   (default RUNS_DEFAULT); the shared data is found through
  * $MCSTAT_SHARED_DIR, else ../shared; absent → a message and exit 0.
  */
@@ -21,6 +25,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "mcs_bench.h"
 #include "mcs_layout.h"
@@ -31,14 +36,36 @@
 
 #define RUNS_DEFAULT      5
 #define RUNS_MAX          51
-#define BENCH_RES         512        /* film side, pixels */
-#define BENCH_SPP         2          /* samples per pixel per timed render */
+#define BENCH_RES         512 /* film side, pixels */
+#define BENCH_SPP         8 /* samples per pixel per timed render: one timed stats batch per pixel */
 #define RAW_RAYS          (1u << 19) /* random rays per thread per raw run */
 #define RAW_SEED          12345      /* Philox key of the raw rays */
 #define BENCH_PATH_MAX    4096
 #define BENCH_MEGA        1e6
 #define BENCH_PERCENT     100.0
 #define BENCH_THREADS_MAX 256
+
+#define CLOCK_CALIBRATION 100000 /* empty timed intervals averaged for the clock's own cost */
+
+/* Mean thread-CPU time of an empty interval: what each timed stats batch holds besides work. */
+static double bench_clock_overhead_ns(void)
+{
+    double sum = 0.0;
+    for (int i = 0; i < CLOCK_CALIBRATION; i++) {
+        struct timespec a, b;
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+        sum += (double)(b.tv_sec - a.tv_sec) * MCS_BENCH_NS_PER_S + (double)(b.tv_nsec - a.tv_nsec);
+    }
+    return sum / CLOCK_CALIBRATION;
+}
+
+static double bench_cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec / MCS_BENCH_NS_PER_S;
+}
 
 struct bench_rays {
     float *org, *dir; /* 3·RAW_RAYS each */
@@ -112,12 +139,12 @@ static void *bench_raw_worker(void *arg)
     return NULL;
 }
 
-/* Rays per second of `threads` threads tracing their RAW_RAYS each. */
+/* Rays per wall second of `threads` threads tracing RAW_RAYS each; *per_cpu per CPU second. */
 static double bench_raw_rate(RTCScene scene, const struct bench_rays *rays, uint32_t threads,
-                             int occluded)
+                             int occluded, double *per_cpu)
 {
     struct bench_raw_thread th[BENCH_THREADS_MAX];
-    double t0 = mcs_bench_wall_s();
+    double t0 = mcs_bench_wall_s(), c0 = bench_cpu_s();
     for (uint32_t i = 0; i < threads; i++) {
         th[i] = (struct bench_raw_thread){.scene = scene, .rays = &rays[i], .occluded = occluded};
         if (pthread_create(&th[i].id, NULL, bench_raw_worker, &th[i]) != 0) {
@@ -127,19 +154,27 @@ static double bench_raw_rate(RTCScene scene, const struct bench_rays *rays, uint
     }
     for (uint32_t i = 0; i < threads; i++)
         pthread_join(th[i].id, NULL);
-    return (double)threads * RAW_RAYS / (mcs_bench_wall_s() - t0);
+    double n = (double)threads * RAW_RAYS;
+    *per_cpu = n / (bench_cpu_s() - c0);
+    return n / (mcs_bench_wall_s() - t0);
 }
 
+/* Medians over the runs; *_cpu per CPU second, the others per wall second. */
 struct bench_result {
-    double samples_s, rays_s, shadow_s, stats_share; /* medians */
-    double raw_i, raw_o;                             /* medians, rays/s */
-    struct mcs_bench_summary sps;                    /* samples/s spread */
+    double samples_s, rays_s, shadow_s;
+    double samples_cpu, rays_cpu, shadow_cpu;
+    double stats_share;           /* mcs_stats_add time / render CPU time */
+    double raw_i, raw_o;          /* raw rtcIntersect1 / rtcOccluded1 rays per wall second */
+    double raw_i_cpu, raw_o_cpu;  /* ... per CPU second */
+    struct mcs_bench_summary sps; /* samples per wall second: median, min, max */
 };
 
 static void bench_render_runs(struct render_setup *rs, const struct mcs_layout *layout, int runs,
                               uint32_t threads, struct bench_result *out)
 {
+    double overhead_ns = bench_clock_overhead_ns();
     double sps[RUNS_MAX], rays[RUNS_MAX], shadow[RUNS_MAX], share[RUNS_MAX];
+    double spc[RUNS_MAX], rayc[RUNS_MAX], shadowc[RUNS_MAX];
     for (int r = -1; r < runs; r++) { /* run -1 warms caches and page tables */
         struct mcs_stats st;
         if (mcs_stats_init(&st, layout, BENCH_RES, BENCH_RES) != MCS_OK) {
@@ -148,9 +183,9 @@ static void bench_render_runs(struct render_setup *rs, const struct mcs_layout *
         }
         struct render_options o = {.threads = threads};
         struct render_counters c = {0};
-        double t0 = mcs_bench_wall_s();
+        double t0 = mcs_bench_wall_s(), c0 = bench_cpu_s();
         mcs_result res = render_frame(&rs->job, 0, BENCH_SPP, &o, &st, &c);
-        double wall = mcs_bench_wall_s() - t0;
+        double wall = mcs_bench_wall_s() - t0, cpu = bench_cpu_s() - c0;
         mcs_stats_fini(&st);
         if (res != MCS_OK) {
             fprintf(stderr, "bench_render: render failed: %s\n", mcs_strerror(res));
@@ -161,13 +196,20 @@ static void bench_render_runs(struct render_setup *rs, const struct mcs_layout *
         sps[r] = (double)c.samples / wall;
         rays[r] = (double)c.rays / wall;
         shadow[r] = (double)c.shadow_rays / wall;
-        share[r] = (double)c.stats_ns / MCS_BENCH_NS_PER_S / (wall * threads);
+        spc[r] = (double)c.samples / cpu;
+        rayc[r] = (double)c.rays / cpu;
+        shadowc[r] = (double)c.shadow_rays / cpu;
+        double stats_ns = (double)c.stats_ns - overhead_ns * (double)c.stats_batches;
+        share[r] = fmax(stats_ns, 0.0) / MCS_BENCH_NS_PER_S / cpu;
     }
     out->sps = mcs_bench_summarise(sps, runs);
     out->samples_s = out->sps.median;
     out->rays_s = mcs_bench_summarise(rays, runs).median;
     out->shadow_s = mcs_bench_summarise(shadow, runs).median;
     out->stats_share = mcs_bench_summarise(share, runs).median;
+    out->samples_cpu = mcs_bench_summarise(spc, runs).median;
+    out->rays_cpu = mcs_bench_summarise(rayc, runs).median;
+    out->shadow_cpu = mcs_bench_summarise(shadowc, runs).median;
 }
 
 static void bench_raw_runs(RTCScene scene, int runs, uint32_t threads, struct bench_result *out)
@@ -175,14 +217,16 @@ static void bench_raw_runs(RTCScene scene, int runs, uint32_t threads, struct be
     struct bench_rays rays[BENCH_THREADS_MAX];
     for (uint32_t i = 0; i < threads; i++)
         bench_make_rays(scene, i, &rays[i]);
-    double ri[RUNS_MAX], ro[RUNS_MAX];
-    bench_raw_rate(scene, rays, threads, 0); /* warm-up */
+    double ri[RUNS_MAX], ro[RUNS_MAX], ric[RUNS_MAX], roc[RUNS_MAX], dummy;
+    bench_raw_rate(scene, rays, threads, 0, &dummy); /* warm-up */
     for (int r = 0; r < runs; r++) {
-        ri[r] = bench_raw_rate(scene, rays, threads, 0);
-        ro[r] = bench_raw_rate(scene, rays, threads, 1);
+        ri[r] = bench_raw_rate(scene, rays, threads, 0, &ric[r]);
+        ro[r] = bench_raw_rate(scene, rays, threads, 1, &roc[r]);
     }
     out->raw_i = mcs_bench_summarise(ri, runs).median;
     out->raw_o = mcs_bench_summarise(ro, runs).median;
+    out->raw_i_cpu = mcs_bench_summarise(ric, runs).median;
+    out->raw_o_cpu = mcs_bench_summarise(roc, runs).median;
     for (uint32_t i = 0; i < threads; i++) {
         free(rays[i].org);
         free(rays[i].dir);
@@ -213,23 +257,29 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
         scene_destroy(&sc);
         return 1;
     }
+    rs.job.time_stats = true;
     struct bench_result b;
     bench_render_runs(&rs, &layout, runs, threads, &b);
     bench_raw_runs(embree_scene_rtc(rs.es), runs, threads, &b);
-    double traversal = b.rays_s / b.raw_i + b.shadow_s / b.raw_o;
+    double traversal = b.rays_cpu / b.raw_i_cpu + b.shadow_cpu / b.raw_o_cpu;
     printf("%s %dx%d, %d spp x %d runs, %u threads, maxdepth %u, %llu triangles\n", entry,
            BENCH_RES, BENCH_RES, BENCH_SPP, runs, (unsigned)threads,
            (unsigned)rs.job.integ.maxdepth, (unsigned long long)sc->num_triangles);
-    printf("  render: %.0f samples/s (min %.0f, max %.0f), %.2f Mrays/s rtcIntersect1, %.2f M "
-           "shadow rays/s rtcOccluded1, %.2f rays + %.2f shadow rays per sample\n",
-           b.samples_s, b.sps.min, b.sps.max, b.rays_s / BENCH_MEGA, b.shadow_s / BENCH_MEGA,
-           b.rays_s / b.samples_s, b.shadow_s / b.samples_s);
-    printf("  raw incoherent: %.2f Mrays/s rtcIntersect1, %.2f Mrays/s rtcOccluded1\n",
-           b.raw_i / BENCH_MEGA, b.raw_o / BENCH_MEGA);
-    printf("  ratio render/raw rtcIntersect1: %.2f; traversal share of render time (both ray "
-           "kinds at raw rates): %.0f %%\n",
-           b.rays_s / b.raw_i, BENCH_PERCENT * traversal);
-    printf("  statistics update (mcl): %.1f %% of render thread time\n",
+    printf("  render, per wall s: %.0f samples/s (min %.0f, max %.0f), %.2f Mrays/s "
+           "rtcIntersect1, %.2f M shadow rays/s rtcOccluded1\n",
+           b.samples_s, b.sps.min, b.sps.max, b.rays_s / BENCH_MEGA, b.shadow_s / BENCH_MEGA);
+    printf("  render, per CPU s: %.0f samples/s, %.2f Mrays/s rtcIntersect1, %.2f M shadow "
+           "rays/s; %.2f rays + %.2f shadow rays per sample\n",
+           b.samples_cpu, b.rays_cpu / BENCH_MEGA, b.shadow_cpu / BENCH_MEGA,
+           b.rays_cpu / b.samples_cpu, b.shadow_cpu / b.samples_cpu);
+    printf("  raw incoherent: %.2f / %.2f Mrays/s rtcIntersect1, %.2f / %.2f Mrays/s "
+           "rtcOccluded1 (per wall s / per CPU s)\n",
+           b.raw_i / BENCH_MEGA, b.raw_i_cpu / BENCH_MEGA, b.raw_o / BENCH_MEGA,
+           b.raw_o_cpu / BENCH_MEGA);
+    printf("  ratio render/raw rtcIntersect1: %.2f (CPU time; %.2f by wall time); traversal "
+           "share of render time (both ray kinds at raw rates): %.0f %%\n",
+           b.rays_cpu / b.raw_i_cpu, b.rays_s / b.raw_i, BENCH_PERCENT * traversal);
+    printf("  statistics update (mcl): %.1f %% of render CPU time\n",
            BENCH_PERCENT * b.stats_share);
     render_setup_fini(&rs);
     scene_destroy(&sc);
