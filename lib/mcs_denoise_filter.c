@@ -18,14 +18,23 @@
  * The sweeps are vectorised by GCC only when it may if-convert float selects, i.e. when FP
  * exceptions are not observable: -fno-trapping-math, for this file only (the whole library
  * must not get fast-math). It changes no value; results stay IEEE and bit-identical between
- * vector and scalar lanes.
+ * vector and scalar lanes. fp-contract=off keeps a*b+c unfused in every ISA clone (ISO C modes
+ * already do; GNU modes would fuse where FMA exists).
  */
 #if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-trapping-math")
+#pragma GCC optimize("no-trapping-math", "fp-contract=off")
 #endif
 
-#define BLOCK           128 /* centres per block: the sweeps' scratch stays in L1 */
-#define SCRATCH_ALIGN   64  /* bytes: sizeof(struct scratch) is a multiple of it */
+#define BLOCK 128 /* centres per block: the sweeps' scratch stays in L1 */
+/* Full unrolling of the fused sweep's inner loops (GCC otherwise may keep a 1-trip k loop and
+ * give up vectorising), bounded by the largest trip count; no-op for other compilers. */
+#define PRAGMA_STR(x) _Pragma(#x)
+#if defined(__GNUC__) && !defined(__clang__)
+#define UNROLL(n) PRAGMA_STR(GCC unroll n)
+#else
+#define UNROLL(n)
+#endif
+#define SCRATCH_ALIGN   64 /* bytes: sizeof(struct scratch) is a multiple of it */
 #define RGB             3
 #define LOG2E           1.44269504088896341f
 #define LN2_HI          0.693359375f /* Cody-Waite split of ln 2 (Cephes): exact in float */
@@ -78,117 +87,143 @@ struct filter {
     ptrdiff_t *delta; /* [noffsets] index offset of each window offset */
 };
 
-/** Per-thread sweep scratch: per-centre accumulators and per-offset temporaries. */
+/** Per-thread scratch: the block's per-centre sums. */
 struct scratch {
     float wsum[BLOCK];
     float sum[MCS_DENOISE_MAX_ACCUM][BLOCK];
-    float g[BLOCK];    /* range exponent, then weight, then w' */
-    float ok[BLOCK];   /* 1/0: the pair passes */
-    float okk[BLOCK];  /* 1/0: test k passes (JB choice) */
-    float best[BLOCK]; /* least JB_i + JB_j so far (JB choice) */
 };
 
-/* w = exp(es − Σ_f (F_i − F_j)²) for the block (centre index j0, neighbour j0 + d). */
-static void sweep_weights(const struct filter *f, ptrdiff_t d, float es, int len, float *restrict g)
+/* (V_i − V_j)² ≤ nb·T_i + T_j for R, G and B of test k, centre t, neighbour t + d. */
+static inline __attribute__((always_inline)) bool pair_test(const struct filter *f, uint32_t k,
+                                                            int t, ptrdiff_t d, float nb)
 {
-    for (int t = 0; t < len; t++)
-        g[t] = 0.0f;
-    for (uint32_t q = 0; q < f->pk->plan.nfeat; q++) {
-        const float *restrict fj = f->feat[q];
-        const float *restrict fi = f->feat[q] + d;
-#pragma omp simd
-        for (int t = 0; t < len; t++) {
-            const float df = fi[t] - fj[t];
-            g[t] = g[t] + df * df;
-        }
+    bool pass = true;
+    UNROLL(RGB)
+    for (uint32_t c = 0; c < RGB; c++) {
+        const float *restrict v = f->val[k][c], *restrict th = f->thr[k][c];
+        const float dv = v[t + d] - v[t];
+        pass = pass & (dv * dv <= nb * th[t + d] + th[t]); /* &, not &&: no branch */
     }
-#pragma omp simd
-    for (int t = 0; t < len; t++)
-        g[t] = expf_inline(es - g[t]);
+    return pass;
 }
 
-/* ok &= (V_i − V_j)² ≤ nb·T_i + T_j over the block, for one test and channel. */
-static void sweep_test(const float *restrict v, const float *restrict th, float nb, ptrdiff_t d,
-                       int len, float *restrict ok)
+/*
+ * One window offset for the whole block, fused into one loop over centres t (neighbour
+ * t + d): range weight, tests, factor, sums. The shape (nfeat, ntests, jb, ntriples) is a
+ * compile-time constant in the specialised instances below (the inner loops unroll and the
+ * loop vectorises) and a runtime value in the generic one.
+ */
+static inline __attribute__((always_inline)) void sweep_offset(const struct filter *f, ptrdiff_t d,
+                                                               float es, int len, struct scratch *s,
+                                                               uint32_t nfeat, uint32_t ntests,
+                                                               bool jb, uint32_t ntriples)
 {
+    const float nb = f->ps->nb;
+    const bool min = f->ps->factor_mode == MCS_DENOISE_FACTOR_MIN;
+    const float *restrict a = f->fac;
+    float *restrict wsum = s->wsum;
 #pragma omp simd
     for (int t = 0; t < len; t++) {
-        const float dv = v[t + d] - v[t];
-        const float rhs = nb * th[t + d] + th[t];
-        ok[t] = dv * dv <= rhs ? ok[t] : 0.0f;
+        float e = 0.0f;
+        UNROLL(MCS_DENOISE_MAX_FEATURES)
+        for (uint32_t q = 0; q < nfeat; q++) {
+            const float df = f->feat[q][t + d] - f->feat[q][t];
+            e = e + df * df;
+        }
+        const float w = expf_inline(es - e);
+        /* ALL: every test passes. JB: the test of the first least JB_i + JB_j passes. */
+        /* ok is 1/0 as a float: float selects vectorise in every ISA clone (ntests ≥ 1) */
+        float ok = pair_test(f, 0, t, d, nb) ? 1.0f : 0.0f;
+        float best = jb ? f->jb[0][t + d] + f->jb[0][t] : 0.0f;
+        UNROLL(MCS_DENOISE_MAX_TESTS)
+        for (uint32_t k = 1; k < ntests; k++) {
+            const float pass = pair_test(f, k, t, d, nb) ? 1.0f : 0.0f;
+            if (!jb) {
+                ok = pass != 0.0f ? ok : 0.0f;
+                continue;
+            }
+            const float sc = f->jb[k][t + d] + f->jb[k][t];
+            const bool better = sc < best;
+            best = better ? sc : best;
+            ok = better ? pass : ok;
+        }
+        const float ai = a[t + d], aj = a[t];
+        const float fac = min && aj < ai ? aj : ai;
+        const float wp = ok != 0.0f ? w * fac : 0.0f;
+        wsum[t] = wsum[t] + wp;
+        UNROLL(MCS_DENOISE_MAX_ACCUM)
+        for (uint32_t q = 0; q < RGB * ntriples; q++)
+            s->sum[q][t] = s->sum[q][t] + wp * f->src[q][t + d];
     }
 }
 
-static void fill(float *restrict a, float v, int len)
+/* Every window offset, in order, for one block. */
+static inline __attribute__((always_inline)) void block_offsets(const struct filter *b, int len,
+                                                                struct scratch *s, uint32_t nfeat,
+                                                                uint32_t ntests, bool jb,
+                                                                uint32_t ntriples)
 {
-    for (int t = 0; t < len; t++)
-        a[t] = v;
+    const struct mcs_denoise_packed *pk = b->pk;
+    for (uint32_t o = 0; o < pk->noffsets; o++)
+        sweep_offset(b, b->delta[o], pk->es[o], len, s, nfeat, ntests, jb, ntriples);
 }
 
-static void sweep_test_k(const struct filter *f, uint32_t k, ptrdiff_t d, int len,
-                         float *restrict ok)
+static void block_generic(const struct filter *b, int len, struct scratch *s)
 {
-    for (uint32_t c = 0; c < RGB; c++)
-        sweep_test(f->val[k][c], f->thr[k][c], f->ps->nb, d, len, ok);
+    const struct mcs_denoise_pass *ps = b->ps;
+    block_offsets(b, len, s, b->pk->plan.nfeat, ps->ntests, ps->select == MCS_DENOISE_SELECT_JB,
+                  ps->naccum / RGB);
 }
 
-/* The pair decision over the block: all tests, or the one of least JB_i + JB_j (ties: first). */
-static void sweep_tests(const struct filter *f, ptrdiff_t d, int len, struct scratch *s)
+/*
+ * The shapes the variants use with the default features (albedo + normal), as (K, JB
+ * choice, accumulated RGB triples): mean passes (K, ALL or JB, 1), variance passes
+ * (K, JB, 1 for λ = 1 only or K for every transform). Each is compiled for AVX-512, AVX2 and
+ * the baseline, picked at load time (no -march flag needed); contraction stays off, so every
+ * clone computes the same bits.
+ */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define SWEEP_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define SWEEP_CLONES
+#endif
+#define SWEEP_SHAPES(X)                                                                            \
+    X(1, false, 1)                                                                                 \
+    X(2, false, 1)                                                                                 \
+    X(2, true, 1)                                                                                  \
+    X(2, true, 2)                                                                                  \
+    X(4, false, 1)                                                                                 \
+    X(4, true, 1)                                                                                  \
+    X(4, true, 4)                                                                                  \
+    X(6, false, 1)                                                                                 \
+    X(6, true, 1)                                                                                  \
+    X(6, true, 6)
+
+#define SWEEP_DEFINE(k, jb, tr)                                                                    \
+    SWEEP_CLONES static void block_##k##_##jb##_##tr(const struct filter *b, int len,              \
+                                                     struct scratch *s)                            \
+    {                                                                                              \
+        block_offsets(b, len, s, MCS_DENOISE_MAX_FEATURES, k, jb, tr);                             \
+    }
+SWEEP_SHAPES(SWEEP_DEFINE)
+#undef SWEEP_DEFINE
+
+typedef void (*block_fn)(const struct filter *b, int len, struct scratch *s);
+
+/** The specialised block loop for a pass, or the generic one. */
+static block_fn block_pick(const struct filter *f)
 {
     const struct mcs_denoise_pass *ps = f->ps;
-    fill(s->ok, 1.0f, len);
-    if (ps->select == MCS_DENOISE_SELECT_ALL) {
-        for (uint32_t k = 0; k < ps->ntests; k++)
-            sweep_test_k(f, k, d, len, s->ok);
-        return;
-    }
-    sweep_test_k(f, 0, d, len, s->ok);
-    const float *restrict jb0 = f->jb[0];
-#pragma omp simd
-    for (int t = 0; t < len; t++)
-        s->best[t] = jb0[t + d] + jb0[t];
-    for (uint32_t k = 1; k < ps->ntests; k++) {
-        fill(s->okk, 1.0f, len);
-        sweep_test_k(f, k, d, len, s->okk);
-        const float *restrict jb = f->jb[k];
-#pragma omp simd
-        for (int t = 0; t < len; t++) {
-            const float sc = jb[t + d] + jb[t];
-            const bool better = sc < s->best[t];
-            s->best[t] = better ? sc : s->best[t];
-            s->ok[t] = better ? s->okk[t] : s->ok[t];
-        }
-    }
-}
-
-/* w' = ok ? w·factor : 0; W += w'; S_q += w'·X_q,i. */
-static void sweep_accum(const struct filter *f, ptrdiff_t d, int len, struct scratch *s)
-{
-    const float *restrict a = f->fac;
-    float *restrict g = s->g;
-    const float *restrict ok = s->ok;
-    if (f->ps->factor_mode == MCS_DENOISE_FACTOR_MIN) {
-#pragma omp simd
-        for (int t = 0; t < len; t++) {
-            const float ai = a[t + d], aj = a[t];
-            const float fac = ai < aj ? ai : aj;
-            g[t] = ok[t] != 0.0f ? g[t] * fac : 0.0f;
-        }
-    } else {
-#pragma omp simd
-        for (int t = 0; t < len; t++)
-            g[t] = ok[t] != 0.0f ? g[t] * a[t + d] : 0.0f;
-    }
-#pragma omp simd
-    for (int t = 0; t < len; t++)
-        s->wsum[t] = s->wsum[t] + g[t];
-    for (uint32_t q = 0; q < f->ps->naccum; q++) {
-        const float *restrict x = f->src[q] + d;
-        float *restrict acc = s->sum[q];
-#pragma omp simd
-        for (int t = 0; t < len; t++)
-            acc[t] = acc[t] + g[t] * x[t];
-    }
+    const bool jb = ps->select == MCS_DENOISE_SELECT_JB;
+    const uint32_t tr = ps->naccum / RGB;
+    if (f->pk->plan.nfeat != MCS_DENOISE_MAX_FEATURES)
+        return block_generic;
+#define SWEEP_MATCH(k, j, t)                                                                       \
+    if (ps->ntests == k && jb == j && tr == t)                                                     \
+        return block_##k##_##j##_##t;
+    SWEEP_SHAPES(SWEEP_MATCH)
+#undef SWEEP_MATCH
+    return block_generic;
 }
 
 /* Rebase every plane pointer of f onto the block's first centre. */
@@ -224,19 +259,15 @@ static void block_store(const struct filter *b, const uint8_t *flags, int len,
             b->dst[q][t] = (flags[t] & bad) ? b->src[q][t] : s->sum[q][t] / s->wsum[t];
 }
 
-static void filter_block(const struct filter *f, int32_t x, int32_t y, int len, struct scratch *s)
+static void filter_block(const struct filter *f, block_fn fn, int32_t x, int32_t y, int len,
+                         struct scratch *s)
 {
     const struct mcs_denoise_packed *pk = f->pk;
     const struct filter b = filter_at(f, mcs_denoise_index(&pk->geom, x, y));
     memset(s->wsum, 0, sizeof s->wsum);
     for (uint32_t q = 0; q < f->ps->naccum; q++)
         memset(s->sum[q], 0, sizeof s->sum[q]);
-    for (uint32_t o = 0; o < pk->noffsets; o++) {
-        const ptrdiff_t d = f->delta[o];
-        sweep_weights(&b, d, pk->es[o], len, s->g);
-        sweep_tests(&b, d, len, s);
-        sweep_accum(&b, d, len, s);
-    }
+    fn(&b, len, s);
     block_store(&b, pk->flags + (size_t)y * pk->geom.width + x, len, s);
 }
 
@@ -272,6 +303,7 @@ static mcs_result filter_run(const struct mcs_denoise_packed *pk, const struct m
     for (uint32_t o = 0; o < pk->noffsets; o++)
         delta[o] = (ptrdiff_t)pk->off_dy[o] * pk->geom.pitch + pk->off_dx[o];
     f.delta = delta;
+    const block_fn fn = block_pick(&f);
     const uint32_t nbx = (x1 - x0 + BLOCK - 1) / BLOCK;
     const long nblocks = (long)nbx * (y1 - y0);
     mcs_result rc = MCS_OK;
@@ -288,7 +320,7 @@ static mcs_result filter_run(const struct mcs_denoise_packed *pk, const struct m
             const uint32_t x = x0 + (uint32_t)(b % nbx) * BLOCK;
             const uint32_t len = x1 - x < BLOCK ? x1 - x : BLOCK;
             if (s)
-                filter_block(&f, (int32_t)x, (int32_t)y, (int)len, s);
+                filter_block(&f, fn, (int32_t)x, (int32_t)y, (int)len, s);
         }
         free(s);
     }

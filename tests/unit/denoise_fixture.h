@@ -70,12 +70,11 @@ static inline struct fx_pixel fx_pixel_gray(uint32_t n, double mean, double var)
     return p;
 }
 
-/** A zeroed hand-built frame with the mt5 layout, constant features, scale 1. */
-static inline void fx_frame_init(struct mcs_frame *f, uint32_t w, uint32_t h)
+/** A zeroed hand-built frame with layout l, constant features, scale 1. */
+static inline void fx_frame_init_layout(struct mcs_frame *f, const struct mcs_layout *l, uint32_t w,
+                                        uint32_t h)
 {
-    struct mcs_layout l;
-    fx_layout(&l);
-    assert_int_equal(mcs_frame_init(f, &l, w, h), MCS_OK);
+    assert_int_equal(mcs_frame_init(f, l, w, h), MCS_OK);
     const size_t npix = (size_t)w * h;
     for (size_t i = 0; i < npix; i++) {
         for (int c = 0; c < FX_RGB; c++) {
@@ -83,6 +82,14 @@ static inline void fx_frame_init(struct mcs_frame *f, uint32_t w, uint32_t h)
             f->normal[c * npix + i] = c == 2 ? FX_NORMAL_Z : 0.0f;
         }
     }
+}
+
+/** A zeroed hand-built frame with the mt5 layout (serves every variant). */
+static inline void fx_frame_init(struct mcs_frame *f, uint32_t w, uint32_t h)
+{
+    struct mcs_layout l;
+    fx_layout(&l);
+    fx_frame_init_layout(f, &l, w, h);
 }
 
 static inline float *fx_plane(const struct mcs_frame *f, uint32_t k, enum mcs_stat s, int c)

@@ -361,11 +361,17 @@ static void test_tiles_bitexact(void **state)
     assert_non_null(rgb);
     assert_non_null(var);
     const struct mcs_denoise_opts opts = {.variance_out = true};
-    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+    /* One variant per pipeline shape: no passes, mean only (K = 1, 2, 6), U + mean, L + mean,
+     * U + L + mean, JB-selected mean, adaptive factors. */
+    const enum mcs_variant vs[] = {MCS_VARIANT_NOISY,   MCS_VARIANT_MOON, MCS_VARIANT_STATMC,
+                                   MCS_VARIANT_ASM_M,   MCS_VARIANT_MC,   MCS_VARIANT_MCL,
+                                   MCS_VARIANT_ASM_MCL, MCS_VARIANT_MT5,  MCS_VARIANT_MT4_JB};
+    for (size_t q = 0; q < sizeof vs / sizeof vs[0]; q++) {
+        const enum mcs_variant v = vs[q];
         struct fx_out whole;
-        fx_run(&f, (enum mcs_variant)v, true, &whole);
+        fx_run(&f, v, true, &whole);
         struct mcs_denoise_packed pk;
-        assert_int_equal(mcs_denoise_pack(&f, (enum mcs_variant)v, &opts, &pk), MCS_OK);
+        assert_int_equal(mcs_denoise_pack(&f, v, &opts, &pk), MCS_OK);
         uint64_t nonfinite = 0;
         /* Tiles in reverse order, so stale work planes of a neighbour tile cannot help. */
         for (int ty = (H - 1) / TILE_H; ty >= 0; ty--) {

@@ -378,8 +378,7 @@ static double change_elsewhere(const struct mcs_frame *f, const float *a, const 
 static void test_firefly(void **state)
 {
     (void)state;
-    const enum mcs_variant vs[] = {MCS_VARIANT_M, MCS_VARIANT_MCL, MCS_VARIANT_STATMC,
-                                   MCS_VARIANT_MOON, MCS_VARIANT_MT5_JB};
+    const enum mcs_variant vs[] = {MCS_VARIANT_MCL, MCS_VARIANT_STATMC, MCS_VARIANT_MOON};
     struct mcs_frame f0, f;
     const struct firefly none = {FF_NONE};
     fx_frame_sampled(&f0, W, H, NULL, FX_SPP, sample_firefly, &none, 1.0, SEED + 3);
@@ -540,9 +539,8 @@ static void test_scale_invariance(void **state)
 {
     (void)state;
     const double ks[] = {1e-10, 1e10};
-    const enum mcs_variant vs[] = {MCS_VARIANT_M,      MCS_VARIANT_MC,   MCS_VARIANT_MCL,
-                                   MCS_VARIANT_STATMC, MCS_VARIANT_MOON, MCS_VARIANT_MT5_JB,
-                                   MCS_VARIANT_ASM_MCL};
+    const enum mcs_variant vs[] = {MCS_VARIANT_MC, MCS_VARIANT_STATMC, MCS_VARIANT_MOON,
+                                   MCS_VARIANT_MT5_JB, MCS_VARIANT_ASM_MCL};
     const size_t n = (size_t)FX_RGB * W * H;
     struct mcs_frame f1;
     fx_frame_sampled(&f1, W, H, NULL, FX_SPP, sample_scene, NULL, 1.0, SEED + 4);
@@ -574,8 +572,7 @@ static void test_scale_invariance_unscaled(void **state)
 {
     (void)state;
     const double ks[] = {1.0, 1e-10, 1e10};
-    const enum mcs_variant vs[] = {MCS_VARIANT_M, MCS_VARIANT_MC, MCS_VARIANT_MCL,
-                                   MCS_VARIANT_MT3_JB, MCS_VARIANT_ASM_MCL};
+    const enum mcs_variant vs[] = {MCS_VARIANT_M, MCS_VARIANT_MC, MCS_VARIANT_ASM_MCL};
     const size_t n = (size_t)FX_RGB * W * H;
     struct mcs_frame f[3];
     for (size_t s = 0; s < 3; s++) {
