@@ -9,6 +9,8 @@
  *  - Two ranges added to the same accumulators in order equal one range bit for bit.
  *  - The same job with the same seed gives the same statistics bit for bit, whatever the
  *    thread count or tile size; a different seed gives different numbers.
+ *  - Per-pixel sample ranges (an adaptive lease) give each pixel exactly the bits of its own
+ *    range rendered alone; a tile outside the frame is refused.
  * The scene is tests/scenes/caustic (glass, an area light, diffuse interreflection) at 12 × 12.
  */
 #include <math.h>
@@ -250,13 +252,46 @@ static void test_same_seed_same_bits(void **state)
     render_test_close(&j);
 }
 
+/* Per-pixel ranges (an adaptive lease): pixel i renders [i % 3, i % 3 + 1 + i % 5). */
+static void test_per_pixel_ranges(void **state)
+{
+    (void)state;
+    struct render_test_job j;
+    render_test_open(&j, "caustic/scene.pbrt", REPRO_RES, REPRO_RES, -1, REPRO_SEED, "mcl");
+    uint32_t first[REPRO_RES * REPRO_RES], count[REPRO_RES * REPRO_RES];
+    for (uint32_t i = 0; i < REPRO_RES * REPRO_RES; i++) {
+        first[i] = i % 3;
+        count[i] = 1 + i % 5;
+    }
+    struct mcs_stats st;
+    assert_int_equal(mcs_stats_init(&st, &j.layout, REPRO_RES, REPRO_RES), MCS_OK);
+    struct render_range r = {.first_px = first, .count_px = count};
+    assert_int_equal(render_tile(&j.rs.job, 0, 0, &r, &st, NULL), MCS_OK);
+    for (uint32_t i = 0; i < REPRO_RES * REPRO_RES; i++) {
+        assert_int_equal(st.count[i], count[i]);
+        /* the same pixel rendered alone with its uniform range gives the same bits */
+        struct mcs_stats one;
+        assert_int_equal(mcs_stats_init(&one, &j.layout, 1, 1), MCS_OK);
+        struct render_range u = {.first = first[i], .count = count[i]};
+        assert_int_equal(render_tile(&j.rs.job, i % REPRO_RES, i / REPRO_RES, &u, &one, NULL),
+                         MCS_OK);
+        assert_memory_equal(one.acc, mcs_stats_record(&st, i % REPRO_RES, i / REPRO_RES),
+                            j.layout.nplanes * sizeof(double));
+        mcs_stats_fini(&one);
+    }
+    /* a tile leaving the frame is refused */
+    struct render_range u = {.first = 0, .count = 1};
+    assert_int_equal(render_tile(&j.rs.job, 1, 0, &u, &st, NULL), MCS_ERR_INVALID_ARGUMENT);
+    mcs_stats_fini(&st);
+    render_test_close(&j);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_philox_known_answers),
-        cmocka_unit_test(test_rng_uniform),
-        cmocka_unit_test(test_split_equals_one_range),
-        cmocka_unit_test(test_same_seed_same_bits),
+        cmocka_unit_test(test_philox_known_answers),   cmocka_unit_test(test_rng_uniform),
+        cmocka_unit_test(test_split_equals_one_range), cmocka_unit_test(test_same_seed_same_bits),
+        cmocka_unit_test(test_per_pixel_ranges),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
