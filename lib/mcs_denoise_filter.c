@@ -4,10 +4,11 @@
  * mcs_denoise_pass, gives the exact arithmetic).
  *
  * Loop order (ECOSYSTEM.md §8): for each block of ≤ BLOCK contiguous centres of one row, for
- * each window offset, a few short sweeps over the block (range weights, tests, factors,
- * sums), each a plain vectorisable loop over centres reading padded planes with a constant
- * offset. Per-centre accumulators live in a small per-thread scratch. Nothing depends on the
- * block's position, so any tiling gives the same bits.
+ * each window offset in order, one fused loop over the block's centres (range weight, tests,
+ * factor, sums) reading the padded planes at a constant offset; vectorised across centres.
+ * The loop is specialised at compile time for the shapes the variants use (sweep_offset) and
+ * built for several instruction sets. Per-centre sums live in a small per-thread scratch.
+ * Nothing depends on the block's position, so any tiling gives the same bits.
  */
 #include <stdlib.h>
 #include <string.h>
@@ -15,7 +16,7 @@
 #include "mcs_denoise_ref.h"
 
 /*
- * The sweeps are vectorised by GCC only when it may if-convert float selects, i.e. when FP
+ * The sweep is vectorised by GCC only when it may if-convert float selects, i.e. when FP
  * exceptions are not observable: -fno-trapping-math, for this file only (the whole library
  * must not get fast-math). It changes no value; results stay IEEE and bit-identical between
  * vector and scalar lanes. fp-contract=off keeps a*b+c unfused in every ISA clone (ISO C modes
@@ -33,6 +34,10 @@
 #define UNROLL(n) PRAGMA_STR(GCC unroll n)
 #else
 #define UNROLL(n)
+#endif
+#if defined(__clang__)
+/* clang reports an omp simd loop it leaves scalar (the generic shape) as a warning */
+#pragma clang diagnostic ignored "-Wpass-failed"
 #endif
 #define SCRATCH_ALIGN   64 /* bytes: sizeof(struct scratch) is a multiple of it */
 #define RGB             3
