@@ -18,7 +18,6 @@
 #include <limits.h>
 #include <sched.h>
 #include <stdatomic.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -77,18 +76,6 @@ static const struct {
 #define N_COMPRESSIONS (sizeof compressions / sizeof compressions[0])
 
 /* ---- errors and streams ------------------------------------------------------------------ */
-
-static mcs_result fail(char *err, mcs_result code, const char *fmt, ...) MCS_PRINTF(3, 4);
-static mcs_result fail(char *err, mcs_result code, const char *fmt, ...)
-{
-    if (err) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, MCS_ERR_LEN, fmt, ap);
-        va_end(ap);
-    }
-    return code;
-}
 
 struct exr_stream {
     int fd;                /* descriptor we own, or -1 for a memory source */
@@ -229,8 +216,8 @@ static mcs_result core_fail(char *err, const struct exr_stream *s, exr_result_t 
     const mcs_result code = reading ? map_read_error(s, rv) : map_write_error(rv);
     const char *why =
         s->code != EXR_ERR_SUCCESS && s->msg[0] ? s->msg : exr_get_default_error_message(rv);
-    return fail(err, code, "%s: %s%s (%s)", what, s->short_read ? "truncated file: " : "", why,
-                exr_get_error_code_as_string(rv));
+    return mcs_fail(err, code, "%s: %s%s (%s)", what, s->short_read ? "truncated file: " : "", why,
+                    exr_get_error_code_as_string(rv));
 }
 
 /* ---- images and attributes --------------------------------------------------------------- */
@@ -260,10 +247,10 @@ mcs_result mcs_exr_image_init(struct mcs_exr_image *img, uint32_t width, uint32_
         return MCS_ERR_MISSING_CONTEXT;
     memset(img, 0, sizeof *img);
     if (width < 1 || height < 1)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "image size %ux%u is empty", width, height);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "image size %ux%u is empty", width, height);
     if (width > MCS_EXR_DEFAULT_MAX_DIM || height > MCS_EXR_DEFAULT_MAX_DIM)
-        return fail(err, MCS_ERR_TOO_BIG, "image size %ux%u exceeds %u per side", width, height,
-                    MCS_EXR_DEFAULT_MAX_DIM);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "image size %ux%u exceeds %u per side", width, height,
+                        MCS_EXR_DEFAULT_MAX_DIM);
     img->width = width;
     img->height = height;
     return MCS_OK;
@@ -319,21 +306,21 @@ mcs_result mcs_exr_image_add_channel(struct mcs_exr_image *img, const char *name
     if (!img)
         return MCS_ERR_MISSING_CONTEXT;
     if (!valid_name(name) || (unsigned)type > MCS_EXR_UINT)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "invalid channel name or type");
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "invalid channel name or type");
     if (mcs_exr_image_find(img, name))
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "channel %s added twice", name);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "channel %s added twice", name);
     void *arr = img->channels;
     mcs_result r = grow(&arr, &img->channel_cap, img->nchannels, MCS_EXR_DEFAULT_MAX_CHANNELS,
                         sizeof *img->channels);
     img->channels = arr;
     if (r != MCS_OK)
-        return fail(err, r, "channel %s: more than %u channels or out of memory", name,
-                    MCS_EXR_DEFAULT_MAX_CHANNELS);
+        return mcs_fail(err, r, "channel %s: more than %u channels or out of memory", name,
+                        MCS_EXR_DEFAULT_MAX_CHANNELS);
     bool owned = false;
     if (!data) {
         data = calloc(plane_elems(img), EXR_ELEM_BYTES);
         if (!data)
-            return fail(err, MCS_ERR_OUT_OF_MEMORY, "channel %s: out of memory", name);
+            return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "channel %s: out of memory", name);
         owned = true;
     }
     struct mcs_exr_channel *ch = &img->channels[img->nchannels++];
@@ -736,21 +723,21 @@ static mcs_result check_write_args(const char *path, const struct mcs_exr_image 
                                    char *err)
 {
     if (!path || !img)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no path or image");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no path or image");
     if (img->nchannels == 0 || img->width < 1 || img->height < 1)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: empty image", path);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: empty image", path);
     for (uint32_t i = 0; i < img->nchannels; i++)
         if (!img->channels[i].data)
-            return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: channel %s has no data", path,
-                        img->channels[i].name);
+            return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: channel %s has no data", path,
+                            img->channels[i].name);
     if (!core_compression(o->compression, comp))
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: unknown compression", path);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: unknown compression", path);
     if (o->zip_level && (o->zip_level < EXR_MIN_ZIP_LEVEL || o->zip_level > EXR_MAX_ZIP_LEVEL))
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: zip level %d", path, o->zip_level);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: zip level %d", path, o->zip_level);
     if (o->threads > MCS_EXR_MAX_THREADS)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: %u threads", path, o->threads);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: %u threads", path, o->threads);
     if (o->tile_size > MCS_EXR_DEFAULT_MAX_DIM)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: tile size %u", path, o->tile_size);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: tile size %u", path, o->tile_size);
     return MCS_OK;
 }
 
@@ -766,14 +753,14 @@ mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
 
     char tmp[PATH_MAX];
     if (snprintf(tmp, sizeof tmp, "%s%s", path, EXR_TMP_SUFFIX) >= (int)sizeof tmp)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: path too long", path);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: path too long", path);
     struct exr_writer w = {.img = img, .tile = o->tile_size, .threads = o->threads};
     atomic_init(&w.next, 0);
     atomic_init(&w.failed, false);
     stream_init(&w.st);
     w.st.fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, EXR_FILE_MODE);
     if (w.st.fd < 0)
-        return fail(err, MCS_ERR_IO, "%s: %s", tmp, strerror(errno));
+        return mcs_fail(err, MCS_ERR_IO, "%s: %s", tmp, strerror(errno));
 
     const exr_context_initializer_t ini = stream_initializer(&w.st, false);
     exr_result_t rv = exr_start_write(&w.ctx, path, EXR_WRITE_FILE_DIRECTLY, &ini);
@@ -787,9 +774,9 @@ mcs_result mcs_exr_write(const char *path, const struct mcs_exr_image *img,
     if (rv != EXR_ERR_SUCCESS)
         r = core_fail(err, &w.st, rv, false, path);
     if (close(w.st.fd) != 0 && r == MCS_OK)
-        r = fail(err, MCS_ERR_IO, "%s: %s", tmp, strerror(errno));
+        r = mcs_fail(err, MCS_ERR_IO, "%s: %s", tmp, strerror(errno));
     if (r == MCS_OK && rename(tmp, path) != 0)
-        r = fail(err, MCS_ERR_IO, "%s: rename: %s", path, strerror(errno));
+        r = mcs_fail(err, MCS_ERR_IO, "%s: rename: %s", path, strerror(errno));
     if (r != MCS_OK)
         unlink(tmp);
     return r;
@@ -835,10 +822,10 @@ static mcs_result reader_size(struct mcs_exr_reader *r, char *err)
         return core_fail(err, &r->st, rv, true, r->path);
     const int64_t w = (int64_t)dw.max.x - dw.min.x + 1, h = (int64_t)dw.max.y - dw.min.y + 1;
     if (w < 1 || h < 1)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: empty data window", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: empty data window", r->path);
     if (w > r->lim.max_width || h > r->lim.max_height)
-        return fail(err, MCS_ERR_TOO_BIG, "%s: %lldx%lld pixels exceed the limit %ux%u", r->path,
-                    (long long)w, (long long)h, r->lim.max_width, r->lim.max_height);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "%s: %lldx%lld pixels exceed the limit %ux%u",
+                        r->path, (long long)w, (long long)h, r->lim.max_width, r->lim.max_height);
     r->hdr.width = (uint32_t)w;
     r->hdr.height = (uint32_t)h;
     r->hdr.origin_x = dw.min.x;
@@ -853,21 +840,21 @@ static mcs_result reader_channels(struct mcs_exr_reader *r, char *err)
     if (rv != EXR_ERR_SUCCESS)
         return core_fail(err, &r->st, rv, true, r->path);
     if (!cl || cl->num_channels < 1)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: no channels", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: no channels", r->path);
     if ((uint32_t)cl->num_channels > r->lim.max_channels)
-        return fail(err, MCS_ERR_TOO_BIG, "%s: %d channels exceed the limit %u", r->path,
-                    cl->num_channels, r->lim.max_channels);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "%s: %d channels exceed the limit %u", r->path,
+                        cl->num_channels, r->lim.max_channels);
     const uint32_t n = (uint32_t)cl->num_channels;
     r->hdr.channels = calloc(n, sizeof *r->hdr.channels);
     r->target = calloc(n, sizeof *r->target);
     if (!r->hdr.channels || !r->target)
-        return fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
     r->hdr.channel_cap = n;
     for (uint32_t i = 0; i < n; i++) {
         const exr_attr_chlist_entry_t *e = &cl->entries[i];
         struct mcs_exr_channel *ch = &r->hdr.channels[i];
         if (!e->name.str || e->name.length < 1 || e->name.length >= MCS_EXR_NAME_MAX)
-            return fail(err, MCS_ERR_FILE_FORMAT, "%s: bad channel name", r->path);
+            return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: bad channel name", r->path);
         memcpy(ch->name, e->name.str, (size_t)e->name.length);
         ch->type = e->pixel_type == EXR_PIXEL_UINT   ? MCS_EXR_UINT
                    : e->pixel_type == EXR_PIXEL_HALF ? MCS_EXR_HALF
@@ -917,7 +904,7 @@ static mcs_result reader_attrs(struct mcs_exr_reader *r, char *err)
         if (rv != EXR_ERR_SUCCESS)
             return core_fail(err, &r->st, rv, true, r->path);
         if (a && reader_attr(r, a) == MCS_ERR_OUT_OF_MEMORY)
-            return fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
+            return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
     }
     return MCS_OK;
 }
@@ -930,7 +917,7 @@ static mcs_result reader_chunks(struct mcs_exr_reader *r, char *err)
     if (rv != EXR_ERR_SUCCESS)
         return core_fail(err, &r->st, rv, true, r->path);
     if (storage != EXR_STORAGE_SCANLINE && storage != EXR_STORAGE_TILED)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: deep images are not supported", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: deep images are not supported", r->path);
     r->tiled = storage == EXR_STORAGE_TILED;
     if (r->tiled) {
         uint32_t tw = 0, th = 0;
@@ -940,7 +927,7 @@ static mcs_result reader_chunks(struct mcs_exr_reader *r, char *err)
         if (rv != EXR_ERR_SUCCESS)
             return core_fail(err, &r->st, rv, true, r->path);
         if (tw < 1 || th < 1 || tw > MCS_EXR_DEFAULT_MAX_DIM || th > MCS_EXR_DEFAULT_MAX_DIM)
-            return fail(err, MCS_ERR_FILE_FORMAT, "%s: bad tile size %ux%u", r->path, tw, th);
+            return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: bad tile size %ux%u", r->path, tw, th);
         r->chunk_w = (int32_t)tw;
         r->chunk_h = (int32_t)th;
     } else {
@@ -948,7 +935,7 @@ static mcs_result reader_chunks(struct mcs_exr_reader *r, char *err)
         if (rv != EXR_ERR_SUCCESS)
             return core_fail(err, &r->st, rv, true, r->path);
         if (r->chunk_h < 1)
-            return fail(err, MCS_ERR_FILE_FORMAT, "%s: bad scanlines per chunk", r->path);
+            return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: bad scanlines per chunk", r->path);
         r->chunk_w = (int32_t)r->hdr.width;
     }
     r->nchunks_x = (int32_t)((r->hdr.width + (uint32_t)r->chunk_w - 1) / (uint32_t)r->chunk_w);
@@ -963,13 +950,13 @@ static mcs_result reader_check_magic(struct mcs_exr_reader *r, char *err)
     const int64_t got = stream_read(NULL, &r->st, head, sizeof head, 0, NULL);
     r->st.short_read = false;
     if (got == 0)
-        return fail(err, MCS_ERR_FILE_CORRUPT, "%s: empty file", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "%s: empty file", r->path);
     if (got < 0)
-        return fail(err, MCS_ERR_IO, "%s: %s", r->path, strerror(errno));
+        return mcs_fail(err, MCS_ERR_IO, "%s: %s", r->path, strerror(errno));
     if (memcmp(head, exr_magic, (size_t)got) != 0)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: not an OpenEXR file (bad magic)", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: not an OpenEXR file (bad magic)", r->path);
     if (got < EXR_MAGIC_BYTES)
-        return fail(err, MCS_ERR_FILE_CORRUPT, "%s: truncated file", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "%s: truncated file", r->path);
     return MCS_OK;
 }
 
@@ -987,7 +974,7 @@ static mcs_result reader_start(struct mcs_exr_reader *r, char *err)
     if (rv != EXR_ERR_SUCCESS)
         return core_fail(err, &r->st, rv, true, r->path);
     if (parts < 1)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: no image part", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: no image part", r->path);
     res = reader_size(r, err);
     if (res == MCS_OK)
         res = reader_chunks(r, err);
@@ -1002,11 +989,11 @@ static mcs_result reader_new(struct mcs_exr_reader **out, const char *name,
                              const struct mcs_exr_limits *lim, struct mcs_exr_reader **r, char *err)
 {
     if (!out)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
     *out = NULL;
     *r = calloc(1, sizeof **r);
     if (!*r)
-        return fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", name ? name : "?");
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", name ? name : "?");
     stream_init(&(*r)->st);
     (*r)->lim = limits_or_defaults(lim);
     snprintf((*r)->path, sizeof(*r)->path, "%s", name ? name : "?");
@@ -1036,8 +1023,8 @@ mcs_result mcs_exr_open(struct mcs_exr_reader **out, const char *path,
     r->st.fd = path ? open(path, O_RDONLY | O_CLOEXEC) : -1;
     if (r->st.fd < 0 || fstat(r->st.fd, &sb) != 0 || !S_ISREG(sb.st_mode)) {
         const int e = r->st.fd < 0 ? errno : EINVAL;
-        res = fail(err, e == ENOENT ? MCS_ERR_NOT_FOUND : MCS_ERR_IO, "%s: %s", r->path,
-                   r->st.fd >= 0 ? "not a regular file" : strerror(e));
+        res = mcs_fail(err, e == ENOENT ? MCS_ERR_NOT_FOUND : MCS_ERR_IO, "%s: %s", r->path,
+                       r->st.fd >= 0 ? "not a regular file" : strerror(e));
         mcs_exr_close(&r);
         return res;
     }
@@ -1086,19 +1073,19 @@ mcs_result mcs_exr_reader_set_target(struct mcs_exr_reader *r, const char *name,
                                      size_t pixel_stride, size_t line_stride, char err[MCS_ERR_LEN])
 {
     if (!r)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
     const struct mcs_exr_channel *ch = mcs_exr_image_find(&r->hdr, name);
     if (!ch)
-        return fail(err, MCS_ERR_NOT_FOUND, "%s: no channel %s", r->path, name ? name : "?");
+        return mcs_fail(err, MCS_ERR_NOT_FOUND, "%s: no channel %s", r->path, name ? name : "?");
     struct reader_target *t = &r->target[ch - r->hdr.channels];
     if (t->x_sampling != 1 || t->y_sampling != 1)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: channel %s is sub-sampled", r->path, name);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: channel %s is sub-sampled", r->path, name);
     const size_t px = pixel_stride ? pixel_stride : EXR_ELEM_BYTES;
     const size_t line = line_stride ? line_stride : (size_t)r->hdr.width * px;
     /* The core takes int32 strides. */
     if (px < EXR_ELEM_BYTES || px > INT32_MAX || line < px || line > INT32_MAX)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: channel %s: bad strides %zu, %zu", r->path,
-                    name, px, line);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: channel %s: bad strides %zu, %zu",
+                        r->path, name, px, line);
     t->dst = dst;
     t->pixel_stride = px;
     t->line_stride = line;
@@ -1228,11 +1215,11 @@ static uint64_t target_bytes(const struct mcs_exr_reader *r)
 mcs_result mcs_exr_reader_decode(struct mcs_exr_reader *r, char err[MCS_ERR_LEN])
 {
     if (!r)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
     const uint64_t bytes = target_bytes(r);
     if (bytes > r->lim.max_bytes)
-        return fail(err, MCS_ERR_TOO_BIG, "%s: %llu decoded bytes exceed the limit %llu", r->path,
-                    (unsigned long long)bytes, (unsigned long long)r->lim.max_bytes);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "%s: %llu decoded bytes exceed the limit %llu",
+                        r->path, (unsigned long long)bytes, (unsigned long long)r->lim.max_bytes);
     const exr_result_t rv = run_threads(r->nchunks, r->lim.max_threads, decode_thread, r);
     if (rv != EXR_ERR_SUCCESS)
         return core_fail(err, &r->st, rv, true, r->path);
@@ -1244,13 +1231,13 @@ static mcs_result reader_alloc_all(struct mcs_exr_reader *r, char *err)
 {
     const uint64_t plane = (uint64_t)r->hdr.width * r->hdr.height * EXR_ELEM_BYTES;
     if (plane * r->hdr.nchannels > r->lim.max_bytes)
-        return fail(err, MCS_ERR_TOO_BIG, "%s: %u channels of %ux%u exceed the byte limit", r->path,
-                    r->hdr.nchannels, r->hdr.width, r->hdr.height);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "%s: %u channels of %ux%u exceed the byte limit",
+                        r->path, r->hdr.nchannels, r->hdr.width, r->hdr.height);
     for (uint32_t i = 0; i < r->hdr.nchannels; i++) {
         struct mcs_exr_channel *ch = &r->hdr.channels[i];
         ch->data = calloc(plane_elems(&r->hdr), EXR_ELEM_BYTES);
         if (!ch->data)
-            return fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
+            return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
         ch->owned = true;
         mcs_result res = mcs_exr_reader_set_target(r, ch->name, ch->data, 0, 0, err);
         if (res != MCS_OK)
@@ -1263,7 +1250,7 @@ mcs_result mcs_exr_read(const char *path, const struct mcs_exr_limits *lim,
                         struct mcs_exr_image *out, char err[MCS_ERR_LEN])
 {
     if (!out)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no image");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no image");
     memset(out, 0, sizeof *out);
     struct mcs_exr_reader *r = NULL;
     mcs_result res = mcs_exr_open(&r, path, lim, err);
@@ -1321,14 +1308,14 @@ static mcs_result rgb_decode(struct mcs_exr_reader *r, enum mcs_exr_rgb_order or
     const struct mcs_exr_image *h = &r->hdr;
     const bool colour = colour_channel(h, "R") && colour_channel(h, "G") && colour_channel(h, "B");
     if (!colour && !colour_channel(h, "Y"))
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s: no float R, G, B or Y channels", r->path);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s: no float R, G, B or Y channels", r->path);
     const size_t plane = plane_elems(h);
     if ((uint64_t)plane * MCS_EXR_RGB_CHANNELS * sizeof(float) > r->lim.max_bytes)
-        return fail(err, MCS_ERR_TOO_BIG, "%s: RGB of %ux%u exceeds the byte limit", r->path,
-                    h->width, h->height);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "%s: RGB of %ux%u exceeds the byte limit", r->path,
+                        h->width, h->height);
     float *buf = calloc(plane * MCS_EXR_RGB_CHANNELS, sizeof *buf);
     if (!buf)
-        return fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory", r->path);
     mcs_result res = rgb_targets(r, buf, order, !colour, err);
     if (res == MCS_OK)
         res = mcs_exr_reader_decode(r, err);
@@ -1347,7 +1334,7 @@ mcs_result mcs_exr_read_rgb(const char *path, const struct mcs_exr_limits *lim,
                             uint32_t *height, char err[MCS_ERR_LEN])
 {
     if (!rgb || !width || !height)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no output");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no output");
     *rgb = NULL;
     *width = *height = 0;
     struct mcs_exr_reader *r = NULL;
@@ -1367,8 +1354,8 @@ mcs_result mcs_exr_write_rgb(const char *path, const float *rgb, uint32_t width,
 {
     static const char *const names[MCS_EXR_RGB_CHANNELS] = {"R", "G", "B"};
     if (!rgb || type == MCS_EXR_UINT)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: no RGB data or integer type",
-                    path ? path : "?");
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: no RGB data or integer type",
+                        path ? path : "?");
     struct mcs_exr_image img;
     mcs_result res = mcs_exr_image_init(&img, width, height, err);
     const size_t plane = (size_t)width * height;

@@ -12,7 +12,6 @@
 
 #include <errno.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -44,18 +43,6 @@ static const char *const reject_attr[MCS_REJECT_COUNT] = {"mcstat.rejected.nonfi
                                                           "mcstat.rejected.negative"};
 _Static_assert(MCS_REJECT_COUNT == 2, "name every rejection reason in reject_attr");
 
-static mcs_result fail(char *err, mcs_result code, const char *fmt, ...) MCS_PRINTF(3, 4);
-static mcs_result fail(char *err, mcs_result code, const char *fmt, ...)
-{
-    if (err) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, MCS_ERR_LEN, fmt, ap);
-        va_end(ap);
-    }
-    return code;
-}
-
 /* ---- shared helpers ---------------------------------------------------------------------- */
 
 /* "<prefix>.<suffix>", or the bare suffix for prefix NULL; false (never for the schema's
@@ -84,7 +71,8 @@ static mcs_result add_triple(struct mcs_exr_image *img, const char *prefix,
     for (int c = 0; c < MCS_CHANNELS; c++) {
         char name[CHANNEL_NAME_MAX];
         if (!join_name(name, prefix, suffix[c]))
-            return fail(err, MCS_ERR_INTERNAL, "channel name %s too long", prefix ? prefix : "?");
+            return mcs_fail(err, MCS_ERR_INTERNAL, "channel name %s too long",
+                            prefix ? prefix : "?");
         mcs_result r =
             mcs_exr_image_add_channel(img, name, type, planes + (size_t)c * plane, NULL, err);
         if (r != MCS_OK)
@@ -113,7 +101,7 @@ static mcs_result get_u64(const struct mcs_exr_image *h, const char *name, uint6
     const unsigned long long v =
         r == MCS_OK && s[0] >= '0' && s[0] <= '9' ? strtoull(s, &end, 10) : 0;
     if (r != MCS_OK || !end || *end != '\0' || errno == ERANGE)
-        return fail(err, MCS_ERR_FILE_FORMAT, "attribute %s is not a decimal uint64", name);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "attribute %s is not a decimal uint64", name);
     *out = (uint64_t)v;
     return MCS_OK;
 }
@@ -124,13 +112,13 @@ static mcs_result check_version(const struct mcs_exr_image *h, const char *kind,
     int32_t v = 0;
     const char *k = NULL;
     if (mcs_exr_image_get_int(h, ATTR_VERSION, &v) != MCS_OK || v < 1)
-        return fail(err, MCS_ERR_FILE_FORMAT, "not an mcstat file (no int %s)", ATTR_VERSION);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "not an mcstat file (no int %s)", ATTR_VERSION);
     if (v > MCS_EXR_SCHEMA_VERSION)
-        return fail(err, MCS_ERR_UNSUPPORTED, "schema version %d is newer than this build (%d)", v,
-                    MCS_EXR_SCHEMA_VERSION);
+        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "schema version %d is newer than this build (%d)",
+                        v, MCS_EXR_SCHEMA_VERSION);
     if (mcs_exr_image_get_string(h, ATTR_KIND, &k) != MCS_OK || strcmp(k, kind) != 0)
-        return fail(err, MCS_ERR_FILE_FORMAT, "not an mcstat %s file (%s is \"%s\")", kind,
-                    ATTR_KIND, k ? k : "absent");
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "not an mcstat %s file (%s is \"%s\")", kind,
+                        ATTR_KIND, k ? k : "absent");
     return MCS_OK;
 }
 
@@ -149,11 +137,12 @@ static mcs_result target_triple(struct mcs_exr_reader *rd, const char *prefix,
     for (int c = 0; c < MCS_CHANNELS; c++) {
         char name[CHANNEL_NAME_MAX];
         if (!join_name(name, prefix, suffix[c]))
-            return fail(err, MCS_ERR_INTERNAL, "channel name %s too long", prefix ? prefix : "?");
+            return mcs_fail(err, MCS_ERR_INTERNAL, "channel name %s too long",
+                            prefix ? prefix : "?");
         const struct mcs_exr_channel *ch = mcs_exr_image_find(h, name);
         if (!ch || ch->type == MCS_EXR_UINT)
-            return fail(err, MCS_ERR_FILE_FORMAT, "%s channel %s", ch ? "integer" : "missing",
-                        name);
+            return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s channel %s", ch ? "integer" : "missing",
+                            name);
         mcs_result r = mcs_exr_reader_set_target(rd, name, planes + (size_t)c * plane, 0, 0, err);
         if (r != MCS_OK)
             return r;
@@ -165,7 +154,7 @@ static mcs_result target_count(struct mcs_exr_reader *rd, uint32_t *n, char *err
 {
     const struct mcs_exr_channel *ch = mcs_exr_image_find(mcs_exr_reader_header(rd), "n");
     if (!ch || ch->type != MCS_EXR_UINT)
-        return fail(err, MCS_ERR_FILE_FORMAT, "%s channel n", ch ? "non-uint32" : "missing");
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "%s channel n", ch ? "non-uint32" : "missing");
     return mcs_exr_reader_set_target(rd, "n", n, 0, 0, err);
 }
 
@@ -176,8 +165,8 @@ static mcs_result check_bytes(const struct mcs_exr_reader *rd, uint64_t planes, 
     const uint64_t bytes = planes * h->width * h->height * sizeof(float);
     const uint64_t cap = mcs_exr_reader_limits(rd)->max_bytes;
     if (bytes > cap)
-        return fail(err, MCS_ERR_TOO_BIG, "%llu bytes of planes exceed the limit %llu",
-                    (unsigned long long)bytes, (unsigned long long)cap);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "%llu bytes of planes exceed the limit %llu",
+                        (unsigned long long)bytes, (unsigned long long)cap);
     return MCS_OK;
 }
 
@@ -225,7 +214,7 @@ static mcs_result frame_attrs(struct mcs_exr_image *img, const struct mcs_frame 
         r = set_u64(img, ATTR_SPP, f->spp);
     for (int i = 0; i < MCS_REJECT_COUNT && r == MCS_OK; i++)
         r = set_u64(img, reject_attr[i], f->rejected[i]);
-    return r == MCS_OK ? r : fail(err, r, "statistics attributes: %s", mcs_strerror(r));
+    return r == MCS_OK ? r : mcs_fail(err, r, "statistics attributes: %s", mcs_strerror(r));
 }
 
 static bool frame_complete(const struct mcs_frame *f)
@@ -244,9 +233,10 @@ mcs_result mcs_exr_schema_write_frame(const char *path, const struct mcs_frame *
                                       const struct mcs_exr_write_opts *opts, char err[MCS_ERR_LEN])
 {
     if (!f || !path)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no frame or path");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no frame or path");
     if (!frame_complete(f))
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: frame lacks a plane of its layout", path);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: frame lacks a plane of its layout",
+                        path);
     struct mcs_exr_image img;
     mcs_result r = mcs_exr_image_init(&img, f->width, f->height, err);
     if (r == MCS_OK)
@@ -297,10 +287,10 @@ static mcs_result census_transform(struct census *cs, const char *name, uint32_t
     const int s = dot ? stat_index(end + 1, (size_t)(dot - end - 1)) : -1;
     const int c = dot ? suffix_index(dot + 1, rgb_suffix) : -1;
     if (s < 0 || c < 0)
-        return fail(err, MCS_ERR_FILE_FORMAT, "channel %s is not t<k>.<stat>.<R|G|B>", name);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "channel %s is not t<k>.<stat>.<R|G|B>", name);
     if (k >= ntransforms)
-        return fail(err, MCS_ERR_FILE_FORMAT, "channel %s: transform %lu not in %s", name, k,
-                    ATTR_LAMBDAS);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "channel %s: transform %lu not in %s", name, k,
+                        ATTR_LAMBDAS);
     cs->seen[k][s] |= 1u << c;
     return MCS_OK;
 }
@@ -350,8 +340,8 @@ static mcs_result triple_bits(uint32_t bits, const char *prefix, const char *con
     int c = 0;
     while (bits & (1u << c))
         c++;
-    return fail(err, MCS_ERR_FILE_FORMAT, "missing channel %s%s%s", prefix, prefix[0] ? "." : "",
-                suffix[c]);
+    return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing channel %s%s%s", prefix,
+                    prefix[0] ? "." : "", suffix[c]);
 }
 
 static mcs_result parse_lambdas(const char *s, struct mcs_layout *l, char *err)
@@ -363,12 +353,12 @@ static mcs_result parse_lambdas(const char *s, struct mcs_layout *l, char *err)
         const double v = strtod(p, &end);
         if (end == p || (*end != ',' && *end != '\0') ||
             l->ntransforms >= MCS_LAYOUT_MAX_TRANSFORMS)
-            return fail(err, MCS_ERR_FILE_FORMAT, "bad %s \"%s\"", ATTR_LAMBDAS, s);
+            return mcs_fail(err, MCS_ERR_FILE_FORMAT, "bad %s \"%s\"", ATTR_LAMBDAS, s);
         l->lambda[l->ntransforms++] = v;
         p = *end == ',' ? end + 1 : end;
     }
     if (l->ntransforms == 0)
-        return fail(err, MCS_ERR_FILE_FORMAT, "empty %s", ATTR_LAMBDAS);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "empty %s", ATTR_LAMBDAS);
     return MCS_OK;
 }
 
@@ -386,7 +376,7 @@ static mcs_result layout_from_census(const struct census *cs, struct mcs_layout 
             l->stats[k] |= present ? MCS_STAT_BIT(s) : 0;
         }
     if (!(l->stats[0] & MCS_STAT_BIT(MCS_STAT_MEAN)))
-        return fail(err, MCS_ERR_FILE_FORMAT, "missing channel t0.mean.R");
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing channel t0.mean.R");
     bool albedo, normal;
     mcs_result r = triple_bits(cs->albedo, "Albedo", rgb_suffix, &albedo, err);
     if (r == MCS_OK)
@@ -397,7 +387,7 @@ static mcs_result layout_from_census(const struct census *cs, struct mcs_layout 
                   (cs->depth ? MCS_FEATURE_DEPTH : 0u);
     char why[MCS_ERR_LEN];
     if (mcs_layout_finish(l, why) != MCS_OK)
-        return fail(err, MCS_ERR_FILE_FORMAT, "channels form no valid layout: %s", why);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "channels form no valid layout: %s", why);
     return MCS_OK;
 }
 
@@ -406,9 +396,10 @@ static mcs_result read_layout(const struct mcs_exr_image *h, struct mcs_layout *
     const char *name = NULL, *lambdas = NULL;
     memset(l, 0, sizeof *l);
     if (mcs_exr_image_get_string(h, ATTR_LAMBDAS, &lambdas) != MCS_OK)
-        return fail(err, MCS_ERR_FILE_FORMAT, "missing string attribute %s", ATTR_LAMBDAS);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing string attribute %s", ATTR_LAMBDAS);
     if (mcs_exr_image_get_string(h, ATTR_LAYOUT, &name) != MCS_OK || strlen(name) >= sizeof l->name)
-        return fail(err, MCS_ERR_FILE_FORMAT, "missing or long string attribute %s", ATTR_LAYOUT);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing or long string attribute %s",
+                        ATTR_LAYOUT);
     snprintf(l->name, sizeof l->name, "%s", name);
     mcs_result r = parse_lambdas(lambdas, l, err);
     struct census cs;
@@ -421,7 +412,7 @@ static mcs_result read_frame_attrs(const struct mcs_exr_image *h, struct mcs_fra
 {
     if (mcs_exr_image_get_double(h, ATTR_SCALE, &f->scale) != MCS_OK || !isfinite(f->scale) ||
         f->scale <= 0)
-        return fail(err, MCS_ERR_FILE_FORMAT, "missing or non-positive double %s", ATTR_SCALE);
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing or non-positive double %s", ATTR_SCALE);
     mcs_result r = get_u64(h, ATTR_SEED, &f->seed, err);
     if (r == MCS_OK)
         r = get_u64(h, ATTR_SPP, &f->spp, err);
@@ -458,11 +449,11 @@ mcs_result mcs_exr_schema_frame_from_reader(struct mcs_exr_reader *r, struct mcs
                                             char err[MCS_ERR_LEN])
 {
     if (!out)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no frame");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no frame");
     memset(out, 0, sizeof *out);
     const struct mcs_exr_image *h = mcs_exr_reader_header(r);
     if (!h)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
     struct mcs_layout layout;
     mcs_result res = check_version(h, KIND_STATISTICS, err);
     if (res == MCS_OK)
@@ -472,7 +463,7 @@ mcs_result mcs_exr_schema_frame_from_reader(struct mcs_exr_reader *r, struct mcs
     if (res == MCS_OK) {
         res = mcs_frame_init(out, &layout, h->width, h->height);
         if (res != MCS_OK)
-            return fail(err, res, "frame of %ux%u: %s", h->width, h->height, mcs_strerror(res));
+            return mcs_fail(err, res, "frame of %ux%u: %s", h->width, h->height, mcs_strerror(res));
     }
     if (res == MCS_OK)
         res = read_frame_attrs(h, out, err);
@@ -491,7 +482,7 @@ static mcs_result with_path(mcs_result r, const char *path, char *err)
     if (r != MCS_OK && err && strncmp(err, path, strlen(path)) != 0) {
         char tmp[MCS_ERR_LEN];
         snprintf(tmp, sizeof tmp, "%s", err);
-        return fail(err, r, "%s: %s", path, tmp);
+        return mcs_fail(err, r, "%s: %s", path, tmp);
     }
     return r;
 }
@@ -519,7 +510,7 @@ mcs_result mcs_exr_schema_read_frame(const char *path, const struct mcs_exr_limi
                                      struct mcs_frame *out, char err[MCS_ERR_LEN])
 {
     if (!out)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no frame");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no frame");
     memset(out, 0, sizeof *out);
     return read_with(path, lim, frame_from_reader, out, err);
 }
@@ -634,7 +625,7 @@ static mcs_result result_channels(struct mcs_exr_image *img, const struct mcs_re
     const size_t px = (size_t)ri->width * ri->height;
     uint8_t *marks = calloc(px, 1);
     if (!marks)
-        return fail(err, MCS_ERR_OUT_OF_MEMORY, "out of memory");
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "out of memory");
     mcs_result r = MCS_OK;
     for (size_t i = 0; i < N_FLOAT_LAYERS && r == MCS_OK; i++) {
         const struct layer_desc *d = &float_layers[i];
@@ -643,7 +634,7 @@ static mcs_result result_channels(struct mcs_exr_image *img, const struct mcs_re
             continue;
         bool oom = false;
         float *copy = finite_copy(p, px, marks, &oom);
-        r = oom ? fail(err, MCS_ERR_OUT_OF_MEMORY, "out of memory")
+        r = oom ? mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "out of memory")
                 : add_triple(img, d->prefix, d->suffix, MCS_EXR_FLOAT, copy ? copy : p, err);
         for (uint32_t c = 0; copy && r == MCS_OK && c < MCS_CHANNELS; c++)
             img->channels[img->nchannels - MCS_CHANNELS + c].owned = c == 0;
@@ -672,16 +663,16 @@ static mcs_result result_attrs(struct mcs_exr_image *img, const struct mcs_resul
         r = set_u64(img, ATTR_NONFINITE, nonfinite);
     if (r == MCS_OK)
         r = set_u64(img, ATTR_SPP, ri->spp);
-    return r == MCS_OK ? r : fail(err, r, "result attributes: %s", mcs_strerror(r));
+    return r == MCS_OK ? r : mcs_fail(err, r, "result attributes: %s", mcs_strerror(r));
 }
 
 mcs_result mcs_exr_schema_write_result(const char *path, const struct mcs_result_image *ri,
                                        const struct mcs_exr_write_opts *opts, char err[MCS_ERR_LEN])
 {
     if (!path || !ri)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no path or result image");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no path or result image");
     if (!ri->rgb)
-        return fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: no denoised image", path);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: no denoised image", path);
     struct mcs_exr_image img;
     uint64_t nonfinite = ri->nonfinite;
     mcs_result r = mcs_exr_image_init(&img, ri->width, ri->height, err);
@@ -720,7 +711,7 @@ static mcs_result result_census(const struct mcs_exr_image *h, uint32_t *layers,
         if (r != MCS_OK)
             return r;
         if (!d->bit && !present)
-            return fail(err, MCS_ERR_FILE_FORMAT, "missing channel R");
+            return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing channel R");
         *layers |= present ? d->bit : 0;
     }
     return MCS_OK;
@@ -764,7 +755,7 @@ static mcs_result result_from_reader(struct mcs_exr_reader *rd, void *dst, char 
     if (r == MCS_OK) {
         r = mcs_result_image_init(out, h->width, h->height, layers);
         if (r != MCS_OK)
-            return fail(err, r, "result of %ux%u: %s", h->width, h->height, mcs_strerror(r));
+            return mcs_fail(err, r, "result of %ux%u: %s", h->width, h->height, mcs_strerror(r));
     }
     if (r == MCS_OK)
         r = result_read_attrs(h, out, err);
@@ -781,7 +772,7 @@ mcs_result mcs_exr_schema_read_result(const char *path, const struct mcs_exr_lim
                                       struct mcs_result_image *out, char err[MCS_ERR_LEN])
 {
     if (!out)
-        return fail(err, MCS_ERR_MISSING_CONTEXT, "no result image");
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no result image");
     memset(out, 0, sizeof *out);
     return read_with(path, lim, result_from_reader, out, err);
 }

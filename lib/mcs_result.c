@@ -1,6 +1,9 @@
 /* mcs_result: messages and names generated from the one X-macro list of mcs_result.h. */
 #include "mcs_result.h"
 
+#include <stdarg.h>
+#include <stdio.h>
+
 const char *mcs_strerror(mcs_result r)
 {
     switch (r) {
@@ -23,4 +26,15 @@ const char *mcs_errname(mcs_result r)
 #undef MCS_RESULT_NAME
     }
     return "MCS_ERR_UNKNOWN";
+}
+
+mcs_result mcs_fail(char *err, mcs_result code, const char *fmt, ...)
+{
+    if (err) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err, MCS_ERR_LEN, fmt, ap);
+        va_end(ap);
+    }
+    return code;
 }

@@ -44,6 +44,14 @@ if(TARGET mcsdenoise)
   mcs_add_test_group(kernels kernels mcsdenoise)
 endif()
 
+# Long renders: left out of CI's sanitizer run (ctest -LE long).
+foreach(name test_render_cornell)
+  if(TEST ${name})
+    get_test_property(${name} LABELS labels)
+    set_tests_properties(${name} PROPERTIES LABELS "${labels};long")
+  endif()
+endforeach()
+
 if(MCSTAT_BENCH)
   add_subdirectory(bench)
 endif()

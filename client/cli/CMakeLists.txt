@@ -3,3 +3,5 @@ file(GLOB MCSTAT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 add_executable(mcstat_cli ${MCSTAT_CLI_SOURCES})
 set_target_properties(mcstat_cli PROPERTIES OUTPUT_NAME mcstat)
 target_link_libraries(mcstat_cli PRIVATE mcstat)
+# The demo's default scene and reference live in the source tree.
+target_compile_definitions(mcstat_cli PRIVATE MCSTAT_SCENES_DIR="${CMAKE_SOURCE_DIR}/tests/scenes")

@@ -8,9 +8,11 @@
 #ifndef MCS_CLI_H
 #define MCS_CLI_H
 
-#define CLI_EXIT_OK 0
+#define CLI_EXIT_OK      0
 #define CLI_EXIT_FAILURE 1
-#define CLI_EXIT_USAGE 2
+#define CLI_EXIT_USAGE   2
+
+int cmd_demo(int argc, char **argv);
 
 /** Directory holding the running executable (for sibling lookup); "" if unknown. */
 const char *cli_self_dir(void);

@@ -28,11 +28,23 @@ static const struct external_cmd external_cmds[] = {
     {"denoise", "mcstat-denoise", "denoise a statistics EXR into a result EXR"},
 };
 
+struct builtin_cmd {
+    const char *name;
+    int (*run)(int argc, char **argv); /* argv[0] is the subcommand name */
+    const char *summary;
+};
+
+static const struct builtin_cmd builtin_cmds[] = {
+    {"demo", cmd_demo, "render and denoise the shipped Cornell box; print the error"},
+};
+
 static void usage(FILE *out)
 {
     fprintf(out, "usage: mcstat <command> [options]\n\ncommands:\n");
     for (size_t i = 0; i < sizeof external_cmds / sizeof external_cmds[0]; i++)
         fprintf(out, "  %-10s %s\n", external_cmds[i].name, external_cmds[i].summary);
+    for (size_t i = 0; i < sizeof builtin_cmds / sizeof builtin_cmds[0]; i++)
+        fprintf(out, "  %-10s %s\n", builtin_cmds[i].name, builtin_cmds[i].summary);
     fprintf(out, "  %-10s %s\n", "version", "print the version");
     fprintf(out, "  %-10s %s\n", "help", "print this help");
     fprintf(out, "\n'mcstat <command> --help' describes each command.\n");
@@ -112,6 +124,9 @@ int main(int argc, char **argv)
         printf("mcstat %s\n", MCSTAT_VERSION);
         return CLI_EXIT_OK;
     }
+    for (size_t i = 0; i < sizeof builtin_cmds / sizeof builtin_cmds[0]; i++)
+        if (strcmp(sub, builtin_cmds[i].name) == 0)
+            return builtin_cmds[i].run(argc - 1, argv + 1);
     for (size_t i = 0; i < sizeof external_cmds / sizeof external_cmds[0]; i++)
         if (strcmp(sub, external_cmds[i].name) == 0)
             return cli_run_sibling(external_cmds[i].program, argc - 1, argv + 1);

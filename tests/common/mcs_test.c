@@ -5,8 +5,15 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
-#define PATH_BYTES 4096
+#define PATH_BYTES           4096
+#define TMPDIR_BYTES         1024 /* leaves room for a file name within PATH_BYTES */
+#define TMP_LIVE_PATHS       4    /* mcs_test_tmp_path buffers in rotation */
+#define XORSHIFT_MULT        0x2545F4914F6CDD1Dull /* xorshift64* output multiplier */
+#define DOUBLE_MANTISSA_BITS 53
+
+static char tmpdir[TMPDIR_BYTES];
 
 _Noreturn void mcs_test_skip(const char *why)
 {
@@ -61,4 +68,49 @@ void mcs_assert_close_impl(double a, double b, double tol, double scale, const c
         print_error("%s: %.17g vs %.17g (|diff| %.3g > %.3g)\n", what, a, b, err, tol * scale);
         _fail(file, line);
     }
+}
+
+uint32_t mcs_test_rng_u32(struct mcs_test_rng *r)
+{
+    r->state ^= r->state >> 12;
+    r->state ^= r->state << 25;
+    r->state ^= r->state >> 27;
+    return (uint32_t)((r->state * XORSHIFT_MULT) >> 32);
+}
+
+double mcs_test_rng_uniform(struct mcs_test_rng *r)
+{
+    const uint64_t hi = mcs_test_rng_u32(r), lo = mcs_test_rng_u32(r);
+    const uint64_t bits = ((hi << 32) | lo) >> (64 - DOUBLE_MANTISSA_BITS);
+    return ldexp((double)bits, -DOUBLE_MANTISSA_BITS);
+}
+
+int mcs_test_tmpdir_create(const char *tag)
+{
+    const char *base = getenv("TMPDIR");
+    snprintf(tmpdir, sizeof tmpdir, "%s/mcs_test_%s_XXXXXX", base && *base ? base : "/tmp", tag);
+    return mkdtemp(tmpdir) ? 0 : -1;
+}
+
+int mcs_test_tmpdir_remove(void)
+{
+    char cmd[PATH_BYTES + 16];
+    if (!tmpdir[0])
+        return 0;
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+const char *mcs_test_tmpdir(void)
+{
+    return tmpdir;
+}
+
+const char *mcs_test_tmp_path(const char *name)
+{
+    static char path[TMP_LIVE_PATHS][PATH_BYTES];
+    static unsigned next;
+    char *p = path[next++ % TMP_LIVE_PATHS];
+    snprintf(p, PATH_BYTES, "%s/%s", tmpdir, name);
+    return p;
 }

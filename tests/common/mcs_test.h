@@ -33,9 +33,29 @@ const char *mcs_test_source_dir(void);
 /** Directory of the built executables ($MCSTAT_BIN_DIR, set by ctest); skips when unset. */
 const char *mcs_test_bin_dir(void);
 
+/** Deterministic test data: xorshift64* (Vigna 2016); any nonzero seed. */
+struct mcs_test_rng {
+    uint64_t state;
+};
+uint32_t mcs_test_rng_u32(struct mcs_test_rng *r);
+/** Uniform in [0, 1) with 53 random bits. */
+double mcs_test_rng_uniform(struct mcs_test_rng *r);
+
+/**
+ * A fresh private directory under $TMPDIR (else /tmp) named after `tag`, for cmocka
+ * group setup; mcs_test_tmpdir_remove() deletes it with its contents (group teardown).
+ * Both return 0 on success, -1 on failure (cmocka's setup/teardown convention).
+ */
+int mcs_test_tmpdir_create(const char *tag);
+int mcs_test_tmpdir_remove(void);
+/** The directory made by mcs_test_tmpdir_create. */
+const char *mcs_test_tmpdir(void);
+/** "<tmpdir>/<name>" in one of a few rotating static buffers (two may be live at once). */
+const char *mcs_test_tmp_path(const char *name);
+
 /** |a − b| ≤ tol·scale, with a readable failure message naming `what`. */
-#define mcs_assert_close(a, b, tol, scale, what)                                                  \
-    mcs_assert_close_impl((double)(a), (double)(b), (double)(tol), (double)(scale), (what),       \
+#define mcs_assert_close(a, b, tol, scale, what)                                                   \
+    mcs_assert_close_impl((double)(a), (double)(b), (double)(tol), (double)(scale), (what),        \
                           __FILE__, __LINE__)
 void mcs_assert_close_impl(double a, double b, double tol, double scale, const char *what,
                            const char *file, int line);

@@ -25,40 +25,17 @@
 #define HALF_MANTISSA    1024.0f /* 2^10: k / 1024 is exact in half for |k| < 2048 */
 #define HALF_STEPS       2047
 #define PATH_BYTES       4096
-#define TMPDIR_BYTES     1024 /* leaves room for a file name within PATH_BYTES */
-#define TRUNCATION_STEPS 97   /* offsets tried between 0 and the file size */
+#define TRUNCATION_STEPS 97 /* offsets tried between 0 and the file size */
 #define FLIP_TRIALS      200
 #define RNG_SEED         0x9e3779b97f4a7c15ull
 
-static char tmpdir[TMPDIR_BYTES];
-
-static uint64_t rng_state = RNG_SEED;
-
-static uint32_t rng_u32(void)
-{
-    /* xorshift64*: deterministic test data */
-    rng_state ^= rng_state >> 12;
-    rng_state ^= rng_state << 25;
-    rng_state ^= rng_state >> 27;
-    return (uint32_t)((rng_state * 0x2545F4914F6CDD1Dull) >> 32);
-}
-
-/* Rotating buffers: two paths may be live in one call, e.g. rewrite(src, dst). */
-static const char *tmp_path(const char *name)
-{
-    enum { LIVE_PATHS = 4 };
-    static char path[LIVE_PATHS][PATH_BYTES];
-    static unsigned next;
-    char *p = path[next++ % LIVE_PATHS];
-    snprintf(p, PATH_BYTES, "%s/%s", tmpdir, name);
-    return p;
-}
+static struct mcs_test_rng rng = {RNG_SEED};
 
 /* Random finite float bit patterns of every exponent, signs and denormals included. */
 static void fill_float(float *p, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
-        uint32_t bits = rng_u32();
+        uint32_t bits = mcs_test_rng_u32(&rng);
         if (((bits >> 23) & 0xffu) == 0xffu)
             bits &= ~(1u << 30); /* keep it finite */
         memcpy(&p[i], &bits, sizeof bits);
@@ -68,13 +45,14 @@ static void fill_float(float *p, size_t n)
 static void fill_half_exact(float *p, size_t n)
 {
     for (size_t i = 0; i < n; i++)
-        p[i] = (float)((int32_t)(rng_u32() % (2 * HALF_STEPS + 1)) - HALF_STEPS) / HALF_MANTISSA;
+        p[i] = (float)((int32_t)(mcs_test_rng_u32(&rng) % (2 * HALF_STEPS + 1)) - HALF_STEPS) /
+               HALF_MANTISSA;
 }
 
 static void fill_uint(uint32_t *p, size_t n)
 {
     for (size_t i = 0; i < n; i++)
-        p[i] = rng_u32();
+        p[i] = mcs_test_rng_u32(&rng);
 }
 
 /* An image with one channel of each type; data owned by the image. */
@@ -110,7 +88,7 @@ static void roundtrip(const struct mcs_exr_write_opts *opts)
     struct mcs_exr_image img, back;
     char err[MCS_ERR_LEN] = "";
     make_image(&img, TEST_W, TEST_H);
-    const char *path = tmp_path("rt.exr");
+    const char *path = mcs_test_tmp_path("rt.exr");
     assert_int_equal(mcs_exr_write(path, &img, opts, err), MCS_OK);
     mcs_result r = mcs_exr_read(path, NULL, &back, err);
     if (r != MCS_OK)
@@ -172,9 +150,10 @@ static void test_threads_same_bytes(void **state)
         const struct mcs_exr_write_opts one = {.compression = comps[i], .threads = 1};
         const struct mcs_exr_write_opts many = {.compression = comps[i], .threads = 5};
         size_t n1, n5;
-        assert_int_equal(mcs_exr_write(tmp_path("t1.exr"), &img, &one, err), MCS_OK);
-        assert_int_equal(mcs_exr_write(tmp_path("t5.exr"), &img, &many, err), MCS_OK);
-        uint8_t *b1 = slurp(tmp_path("t1.exr"), &n1), *b5 = slurp(tmp_path("t5.exr"), &n5);
+        assert_int_equal(mcs_exr_write(mcs_test_tmp_path("t1.exr"), &img, &one, err), MCS_OK);
+        assert_int_equal(mcs_exr_write(mcs_test_tmp_path("t5.exr"), &img, &many, err), MCS_OK);
+        uint8_t *b1 = slurp(mcs_test_tmp_path("t1.exr"), &n1),
+                *b5 = slurp(mcs_test_tmp_path("t5.exr"), &n5);
         assert_int_equal(n1, n5);
         assert_memory_equal(b1, b5, n1);
         free(b1);
@@ -182,12 +161,12 @@ static void test_threads_same_bytes(void **state)
         /* Decoding on several threads gives the same pixels. */
         const struct mcs_exr_limits lim = {.max_threads = 3};
         struct mcs_exr_image back;
-        assert_int_equal(mcs_exr_read(tmp_path("t5.exr"), &lim, &back, err), MCS_OK);
+        assert_int_equal(mcs_exr_read(mcs_test_tmp_path("t5.exr"), &lim, &back, err), MCS_OK);
         assert_same_pixels(&img, &back);
         mcs_exr_image_fini(&back);
     }
     const struct mcs_exr_write_opts absurd = {.threads = MCS_EXR_MAX_THREADS + 1};
-    assert_int_equal(mcs_exr_write(tmp_path("t.exr"), &img, &absurd, err),
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("t.exr"), &img, &absurd, err),
                      MCS_ERR_INVALID_ARGUMENT);
     mcs_exr_image_fini(&img);
 }
@@ -203,8 +182,8 @@ static void test_half_rounding(void **state)
     assert_int_equal(mcs_exr_image_init(&img, n, 1, NULL), MCS_OK);
     assert_int_equal(mcs_exr_image_add_channel(&img, "Y", MCS_EXR_HALF, (void *)in, NULL, NULL),
                      MCS_OK);
-    assert_int_equal(mcs_exr_write(tmp_path("half.exr"), &img, NULL, NULL), MCS_OK);
-    assert_int_equal(mcs_exr_read(tmp_path("half.exr"), NULL, &back, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("half.exr"), &img, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_read(mcs_test_tmp_path("half.exr"), NULL, &back, NULL), MCS_OK);
     const float *got = back.channels[0].data;
     for (uint32_t i = 0; i < n; i++)
         assert_true(got[i] == want[i]);
@@ -227,8 +206,8 @@ static void test_attributes(void **state)
     /* The core owns these names. */
     assert_int_equal(mcs_exr_image_set_string(&img, "compression", "x"), MCS_ERR_INVALID_ARGUMENT);
     assert_int_equal(mcs_exr_image_set_int(&img, "", 1), MCS_ERR_INVALID_ARGUMENT);
-    assert_int_equal(mcs_exr_write(tmp_path("attr.exr"), &img, NULL, err), MCS_OK);
-    assert_int_equal(mcs_exr_read(tmp_path("attr.exr"), NULL, &back, err), MCS_OK);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("attr.exr"), &img, NULL, err), MCS_OK);
+    assert_int_equal(mcs_exr_read(mcs_test_tmp_path("attr.exr"), NULL, &back, err), MCS_OK);
 
     const char *s = NULL;
     int32_t i = 0;
@@ -269,8 +248,8 @@ static void test_channel_order(void **state)
     }
     assert_int_equal(mcs_exr_image_add_channel(&img, "Z", MCS_EXR_FLOAT, NULL, NULL, NULL),
                      MCS_ERR_INVALID_ARGUMENT);
-    assert_int_equal(mcs_exr_write(tmp_path("order.exr"), &img, NULL, NULL), MCS_OK);
-    assert_int_equal(mcs_exr_read(tmp_path("order.exr"), NULL, &back, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("order.exr"), &img, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_read(mcs_test_tmp_path("order.exr"), NULL, &back, NULL), MCS_OK);
     assert_same_pixels(&img, &back);
     /* The file order is the sorted order. */
     for (uint32_t i = 1; i < back.nchannels; i++)
@@ -306,26 +285,27 @@ static void test_read_rgb(void **state)
     float *rgb;
     uint32_t rw, rh;
     /* RGBA half, tiled: A ignored; planar and interleaved agree with the source. */
-    write_colour(tmp_path("rgba.exr"), rgba, 4, MCS_EXR_HALF, TEST_TILE, src, w, h);
-    assert_int_equal(
-        mcs_exr_read_rgb(tmp_path("rgba.exr"), NULL, MCS_EXR_RGB_PLANAR, &rgb, &rw, &rh, NULL),
-        MCS_OK);
+    write_colour(mcs_test_tmp_path("rgba.exr"), rgba, 4, MCS_EXR_HALF, TEST_TILE, src, w, h);
+    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("rgba.exr"), NULL, MCS_EXR_RGB_PLANAR, &rgb,
+                                      &rw, &rh, NULL),
+                     MCS_OK);
     assert_int_equal(rw, w);
     assert_int_equal(rh, h);
     assert_memory_equal(rgb, src, 3 * n * sizeof *src);
     free(rgb);
-    assert_int_equal(
-        mcs_exr_read_rgb(tmp_path("rgba.exr"), NULL, MCS_EXR_RGB_INTERLEAVED, &rgb, &rw, &rh, NULL),
-        MCS_OK);
+    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("rgba.exr"), NULL, MCS_EXR_RGB_INTERLEAVED,
+                                      &rgb, &rw, &rh, NULL),
+                     MCS_OK);
     for (size_t i = 0; i < n; i++)
         for (int c = 0; c < 3; c++)
             assert_true(rgb[3 * i + (size_t)c] == src[(size_t)c * n + i]);
     free(rgb);
     /* Grey: Y replicated. */
-    write_colour(tmp_path("grey.exr"), grey, 1, MCS_EXR_FLOAT, 0, src, w, h);
+    write_colour(mcs_test_tmp_path("grey.exr"), grey, 1, MCS_EXR_FLOAT, 0, src, w, h);
     for (int order = MCS_EXR_RGB_PLANAR; order <= MCS_EXR_RGB_INTERLEAVED; order++) {
-        assert_int_equal(mcs_exr_read_rgb(tmp_path("grey.exr"), NULL, order, &rgb, &rw, &rh, NULL),
-                         MCS_OK);
+        assert_int_equal(
+            mcs_exr_read_rgb(mcs_test_tmp_path("grey.exr"), NULL, order, &rgb, &rw, &rh, NULL),
+            MCS_OK);
         for (size_t i = 0; i < n; i++)
             for (int c = 0; c < 3; c++) {
                 const size_t at =
@@ -335,16 +315,17 @@ static void test_read_rgb(void **state)
         free(rgb);
     }
     /* No colour channel at all. */
-    write_colour(tmp_path("nocolour.exr"), rgba + 3, 1, MCS_EXR_FLOAT, 0, src, w, h);
-    assert_int_equal(
-        mcs_exr_read_rgb(tmp_path("nocolour.exr"), NULL, MCS_EXR_RGB_PLANAR, &rgb, &rw, &rh, NULL),
-        MCS_ERR_FILE_FORMAT);
+    write_colour(mcs_test_tmp_path("nocolour.exr"), rgba + 3, 1, MCS_EXR_FLOAT, 0, src, w, h);
+    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("nocolour.exr"), NULL, MCS_EXR_RGB_PLANAR,
+                                      &rgb, &rw, &rh, NULL),
+                     MCS_ERR_FILE_FORMAT);
     assert_null(rgb);
     /* write_rgb/read_rgb round trip. */
-    assert_int_equal(mcs_exr_write_rgb(tmp_path("w.exr"), src, w, h, MCS_EXR_FLOAT, NULL), MCS_OK);
-    assert_int_equal(
-        mcs_exr_read_rgb(tmp_path("w.exr"), NULL, MCS_EXR_RGB_PLANAR, &rgb, &rw, &rh, NULL),
-        MCS_OK);
+    assert_int_equal(mcs_exr_write_rgb(mcs_test_tmp_path("w.exr"), src, w, h, MCS_EXR_FLOAT, NULL),
+                     MCS_OK);
+    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("w.exr"), NULL, MCS_EXR_RGB_PLANAR, &rgb,
+                                      &rw, &rh, NULL),
+                     MCS_OK);
     assert_memory_equal(rgb, src, 3 * n * sizeof *src);
     free(rgb);
     free(src);
@@ -357,8 +338,8 @@ static void test_reader_targets(void **state)
     struct mcs_exr_reader *r = NULL;
     char err[MCS_ERR_LEN];
     make_image(&img, TEST_W, TEST_H);
-    assert_int_equal(mcs_exr_write(tmp_path("tg.exr"), &img, NULL, NULL), MCS_OK);
-    assert_int_equal(mcs_exr_open(&r, tmp_path("tg.exr"), NULL, err), MCS_OK);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("tg.exr"), &img, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_open(&r, mcs_test_tmp_path("tg.exr"), NULL, err), MCS_OK);
     const struct mcs_exr_image *h = mcs_exr_reader_header(r);
     assert_int_equal(h->width, TEST_W);
     assert_int_equal(h->nchannels, 3);
@@ -392,7 +373,7 @@ static void test_caps(void **state)
     struct mcs_exr_image img, back;
     char err[MCS_ERR_LEN] = "";
     make_image(&img, TEST_W, TEST_H);
-    assert_int_equal(mcs_exr_write(tmp_path("caps.exr"), &img, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("caps.exr"), &img, NULL, NULL), MCS_OK);
     const struct mcs_exr_limits narrow = {.max_width = TEST_W - 1};
     const struct mcs_exr_limits low = {.max_height = TEST_H - 1};
     const struct mcs_exr_limits few = {.max_channels = 2};
@@ -405,11 +386,12 @@ static void test_caps(void **state)
     const struct mcs_exr_limits *over[] = {&narrow, &low, &few, &small};
     for (size_t i = 0; i < sizeof over / sizeof over[0]; i++) {
         err[0] = '\0';
-        assert_int_equal(mcs_exr_read(tmp_path("caps.exr"), over[i], &back, err), MCS_ERR_TOO_BIG);
+        assert_int_equal(mcs_exr_read(mcs_test_tmp_path("caps.exr"), over[i], &back, err),
+                         MCS_ERR_TOO_BIG);
         assert_true(strlen(err) > 0);
         assert_int_equal(back.nchannels, 0);
     }
-    assert_int_equal(mcs_exr_read(tmp_path("caps.exr"), &exact, &back, err), MCS_OK);
+    assert_int_equal(mcs_exr_read(mcs_test_tmp_path("caps.exr"), &exact, &back, err), MCS_OK);
     mcs_exr_image_fini(&back);
     struct mcs_exr_image big;
     assert_int_equal(mcs_exr_image_init(&big, MCS_EXR_DEFAULT_MAX_DIM + 1, 1, NULL),
@@ -426,16 +408,18 @@ static void test_write_errors(void **state)
     const struct mcs_exr_write_opts bad_level = {.zip_level = 42};
     const struct mcs_exr_write_opts bad_comp = {.compression = (enum mcs_exr_compression)99};
     make_image(&img, 4, 4);
-    assert_int_equal(mcs_exr_write(tmp_path("no/such/dir/x.exr"), &img, NULL, err), MCS_ERR_IO);
-    assert_int_equal(mcs_exr_write(tmp_path("x.exr"), &img, &bad_level, err),
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("no/such/dir/x.exr"), &img, NULL, err),
+                     MCS_ERR_IO);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("x.exr"), &img, &bad_level, err),
                      MCS_ERR_INVALID_ARGUMENT);
-    assert_int_equal(mcs_exr_write(tmp_path("x.exr"), &img, &bad_comp, err),
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("x.exr"), &img, &bad_comp, err),
                      MCS_ERR_INVALID_ARGUMENT);
-    assert_int_equal(access(tmp_path("x.exr.tmp"), F_OK), -1);
-    assert_int_equal(access(tmp_path("x.exr"), F_OK), -1);
+    assert_int_equal(access(mcs_test_tmp_path("x.exr.tmp"), F_OK), -1);
+    assert_int_equal(access(mcs_test_tmp_path("x.exr"), F_OK), -1);
     struct mcs_exr_image empty;
     assert_int_equal(mcs_exr_image_init(&empty, 4, 4, NULL), MCS_OK);
-    assert_int_equal(mcs_exr_write(tmp_path("x.exr"), &empty, NULL, err), MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("x.exr"), &empty, NULL, err),
+                     MCS_ERR_INVALID_ARGUMENT);
     mcs_exr_image_fini(&empty);
     mcs_exr_image_fini(&img);
     enum mcs_exr_compression c;
@@ -452,8 +436,8 @@ static mcs_result read_damaged(const uint8_t *buf, size_t size)
     struct mcs_exr_image img;
     struct mcs_exr_reader *r = NULL;
     char err[MCS_ERR_LEN] = "";
-    spit(tmp_path("bad.exr"), buf, size);
-    mcs_result rf = mcs_exr_read(tmp_path("bad.exr"), NULL, &img, err);
+    spit(mcs_test_tmp_path("bad.exr"), buf, size);
+    mcs_result rf = mcs_exr_read(mcs_test_tmp_path("bad.exr"), NULL, &img, err);
     if (rf == MCS_OK)
         mcs_exr_image_fini(&img);
     else
@@ -492,9 +476,10 @@ static void test_truncated(void **state)
         struct mcs_exr_image img;
         size_t size;
         make_image(&img, TEST_W, TEST_H);
-        assert_int_equal(mcs_exr_write(tmp_path("whole.exr"), &img, &kinds[k], NULL), MCS_OK);
+        assert_int_equal(mcs_exr_write(mcs_test_tmp_path("whole.exr"), &img, &kinds[k], NULL),
+                         MCS_OK);
         mcs_exr_image_fini(&img);
-        uint8_t *buf = slurp(tmp_path("whole.exr"), &size);
+        uint8_t *buf = slurp(mcs_test_tmp_path("whole.exr"), &size);
         assert_int_equal(read_damaged(buf, size), MCS_OK);
         for (size_t s = 0; s < TRUNCATION_STEPS; s++) {
             const size_t at = size * s / TRUNCATION_STEPS;
@@ -514,9 +499,9 @@ static void test_garbage(void **state)
     struct mcs_exr_image img;
     size_t size;
     make_image(&img, TEST_W, TEST_H);
-    assert_int_equal(mcs_exr_write(tmp_path("whole.exr"), &img, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_write(mcs_test_tmp_path("whole.exr"), &img, NULL, NULL), MCS_OK);
     mcs_exr_image_fini(&img);
-    uint8_t *buf = slurp(tmp_path("whole.exr"), &size);
+    uint8_t *buf = slurp(mcs_test_tmp_path("whole.exr"), &size);
     uint8_t *bad = malloc(size);
     assert_non_null(bad);
     /* Bad magic */
@@ -525,7 +510,7 @@ static void test_garbage(void **state)
     assert_int_equal(read_damaged(bad, size), MCS_ERR_FILE_FORMAT);
     /* Garbage */
     for (size_t i = 0; i < size; i++)
-        bad[i] = (uint8_t)rng_u32();
+        bad[i] = (uint8_t)mcs_test_rng_u32(&rng);
     assert_int_equal(read_damaged(bad, size), MCS_ERR_FILE_FORMAT);
     /* Garbage behind a good magic and version */
     memcpy(bad, buf, 8);
@@ -533,8 +518,8 @@ static void test_garbage(void **state)
     /* Single flipped bytes anywhere: any typed outcome, no crash (ASan watches). */
     for (int t = 0; t < FLIP_TRIALS; t++) {
         memcpy(bad, buf, size);
-        const size_t at = rng_u32() % size;
-        bad[at] ^= (uint8_t)(1u + rng_u32() % 255u);
+        const size_t at = mcs_test_rng_u32(&rng) % size;
+        bad[at] ^= (uint8_t)(1u + mcs_test_rng_u32(&rng) % 255u);
         mcs_result r = read_damaged(bad, size);
         if (r != MCS_OK)
             assert_file_error(r, at);
@@ -548,20 +533,21 @@ static void test_missing_and_empty(void **state)
     (void)state;
     struct mcs_exr_image img;
     char err[MCS_ERR_LEN] = "";
-    assert_int_equal(mcs_exr_read(tmp_path("does-not-exist.exr"), NULL, &img, err),
+    assert_int_equal(mcs_exr_read(mcs_test_tmp_path("does-not-exist.exr"), NULL, &img, err),
                      MCS_ERR_NOT_FOUND);
     assert_non_null(strstr(err, "does-not-exist.exr"));
-    assert_int_equal(mcs_exr_read(tmpdir, NULL, &img, err), MCS_ERR_IO);
-    spit(tmp_path("empty.exr"), (const uint8_t *)"", 0);
-    assert_int_equal(mcs_exr_read(tmp_path("empty.exr"), NULL, &img, err), MCS_ERR_FILE_CORRUPT);
+    assert_int_equal(mcs_exr_read(mcs_test_tmpdir(), NULL, &img, err), MCS_ERR_IO);
+    spit(mcs_test_tmp_path("empty.exr"), (const uint8_t *)"", 0);
+    assert_int_equal(mcs_exr_read(mcs_test_tmp_path("empty.exr"), NULL, &img, err),
+                     MCS_ERR_FILE_CORRUPT);
     struct mcs_exr_reader *r = (struct mcs_exr_reader *)&img; /* must be reset to NULL */
     assert_int_equal(mcs_exr_open_memory(&r, NULL, 0, NULL, err), MCS_ERR_FILE_CORRUPT);
     assert_null(r);
     float *rgb;
     uint32_t w, h;
-    assert_int_equal(
-        mcs_exr_read_rgb(tmp_path("empty.exr"), NULL, MCS_EXR_RGB_PLANAR, &rgb, &w, &h, NULL),
-        MCS_ERR_FILE_CORRUPT);
+    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("empty.exr"), NULL, MCS_EXR_RGB_PLANAR,
+                                      &rgb, &w, &h, NULL),
+                     MCS_ERR_FILE_CORRUPT);
 }
 
 /* Files written by OpenEXR's own tools: exrmaketiled turns a shared scanline texture into a
@@ -579,15 +565,15 @@ static void test_shared_textures(void **state)
         return;
     }
     snprintf(cmd, sizeof cmd, "exrmaketiled -m -t 64 64 '%s' '%s' >/dev/null", src,
-             tmp_path("tiled.exr"));
+             mcs_test_tmp_path("tiled.exr"));
     assert_int_equal(system(cmd), 0);
     float *a, *b;
     uint32_t wa, ha, wb, hb;
     char err[MCS_ERR_LEN];
     assert_int_equal(mcs_exr_read_rgb(src, NULL, MCS_EXR_RGB_PLANAR, &a, &wa, &ha, err), MCS_OK);
-    assert_int_equal(
-        mcs_exr_read_rgb(tmp_path("tiled.exr"), NULL, MCS_EXR_RGB_PLANAR, &b, &wb, &hb, err),
-        MCS_OK);
+    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("tiled.exr"), NULL, MCS_EXR_RGB_PLANAR, &b,
+                                      &wb, &hb, err),
+                     MCS_OK);
     assert_int_equal(wa, wb);
     assert_int_equal(ha, hb);
     assert_memory_equal(a, b, 3 * (size_t)wa * ha * sizeof *a);
@@ -598,17 +584,13 @@ static void test_shared_textures(void **state)
 static int setup(void **state)
 {
     (void)state;
-    const char *base = getenv("TMPDIR");
-    snprintf(tmpdir, sizeof tmpdir, "%s/mcs_test_exr_XXXXXX", base && *base ? base : "/tmp");
-    return mkdtemp(tmpdir) ? 0 : -1;
+    return mcs_test_tmpdir_create("exr");
 }
 
 static int teardown(void **state)
 {
-    char cmd[PATH_BYTES + 16];
     (void)state;
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
-    return system(cmd) == 0 ? 0 : -1;
+    return mcs_test_tmpdir_remove();
 }
 
 int main(void)

@@ -18,40 +18,19 @@
 #include "mcs_exr.h"
 #include "mcs_exr_schema.h"
 
-#define TEST_W       19 /* odd: a short last ZIP chunk */
-#define TEST_H       21
-#define PATH_BYTES   4096
-#define TMPDIR_BYTES 1024
-#define RNG_SEED     0x243f6a8885a308d3ull
-#define BIG_SEED     (UINT64_MAX - 5) /* above 2^63: must survive as a string */
-#define BIG_COUNT    ((uint64_t)1 << 40)
+#define TEST_W     19 /* odd: a short last ZIP chunk */
+#define TEST_H     21
+#define PATH_BYTES 4096
+#define RNG_SEED   0x243f6a8885a308d3ull
+#define BIG_SEED   (UINT64_MAX - 5) /* above 2^63: must survive as a string */
+#define BIG_COUNT  ((uint64_t)1 << 40)
 
-static char tmpdir[TMPDIR_BYTES];
-static uint64_t rng_state = RNG_SEED;
-
-static uint32_t rng_u32(void)
-{
-    rng_state ^= rng_state >> 12;
-    rng_state ^= rng_state << 25;
-    rng_state ^= rng_state >> 27;
-    return (uint32_t)((rng_state * 0x2545F4914F6CDD1Dull) >> 32);
-}
-
-/* Rotating buffers: two paths may be live in one call, e.g. rewrite(src, dst). */
-static const char *tmp_path(const char *name)
-{
-    enum { LIVE_PATHS = 4 };
-    static char path[LIVE_PATHS][PATH_BYTES];
-    static unsigned next;
-    char *p = path[next++ % LIVE_PATHS];
-    snprintf(p, PATH_BYTES, "%s/%s", tmpdir, name);
-    return p;
-}
+static struct mcs_test_rng rng = {RNG_SEED};
 
 static void fill_float(float *p, size_t n)
 {
     for (size_t i = 0; p && i < n; i++) {
-        uint32_t bits = rng_u32();
+        uint32_t bits = mcs_test_rng_u32(&rng);
         if (((bits >> 23) & 0xffu) == 0xffu)
             bits &= ~(1u << 30);
         memcpy(&p[i], &bits, sizeof bits);
@@ -62,7 +41,7 @@ static void fill_frame(struct mcs_frame *f)
 {
     const size_t px = (size_t)f->width * f->height;
     for (size_t i = 0; i < px; i++)
-        f->n[i] = rng_u32();
+        f->n[i] = mcs_test_rng_u32(&rng);
     fill_float(f->rgb, 3 * px);
     for (uint32_t k = 0; k < MCS_LAYOUT_MAX_TRANSFORMS; k++)
         for (int s = 0; s < MCS_STAT_COUNT; s++)
@@ -128,8 +107,9 @@ static void frame_roundtrip(const struct mcs_layout *l)
     char err[MCS_ERR_LEN] = "";
     assert_int_equal(mcs_frame_init(&f, l, TEST_W, TEST_H), MCS_OK);
     fill_frame(&f);
-    assert_int_equal(mcs_exr_schema_write_frame(tmp_path("stats.exr"), &f, NULL, err), MCS_OK);
-    mcs_result r = mcs_exr_schema_read_frame(tmp_path("stats.exr"), NULL, &back, err);
+    assert_int_equal(mcs_exr_schema_write_frame(mcs_test_tmp_path("stats.exr"), &f, NULL, err),
+                     MCS_OK);
+    mcs_result r = mcs_exr_schema_read_frame(mcs_test_tmp_path("stats.exr"), NULL, &back, err);
     if (r != MCS_OK)
         fail_msg("%s: %s", l->name, err);
     assert_frame_equal(&f, &back);
@@ -223,8 +203,8 @@ static void expect_frame_error(const struct edit *e, mcs_result want, const char
 {
     struct mcs_frame f;
     char err[MCS_ERR_LEN] = "";
-    rewrite(tmp_path("good.exr"), tmp_path("edited.exr"), e);
-    mcs_result r = mcs_exr_schema_read_frame(tmp_path("edited.exr"), NULL, &f, err);
+    rewrite(mcs_test_tmp_path("good.exr"), mcs_test_tmp_path("edited.exr"), e);
+    mcs_result r = mcs_exr_schema_read_frame(mcs_test_tmp_path("edited.exr"), NULL, &f, err);
     if (r != want || !strstr(err, needle))
         fail_msg("want %s naming \"%s\", got %s: %s", mcs_errname(want), needle, mcs_errname(r),
                  err);
@@ -239,13 +219,15 @@ static void test_frame_damaged(void **state)
     assert_int_equal(mcs_layout_from_name("mcl", &l), MCS_OK);
     assert_int_equal(mcs_frame_init(&f, &l, TEST_W, TEST_H), MCS_OK);
     fill_frame(&f);
-    assert_int_equal(mcs_exr_schema_write_frame(tmp_path("good.exr"), &f, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_schema_write_frame(mcs_test_tmp_path("good.exr"), &f, NULL, NULL),
+                     MCS_OK);
     mcs_frame_fini(&f);
 
     const struct edit untouched = {0};
     struct mcs_frame ok;
-    rewrite(tmp_path("good.exr"), tmp_path("edited.exr"), &untouched);
-    assert_int_equal(mcs_exr_schema_read_frame(tmp_path("edited.exr"), NULL, &ok, NULL), MCS_OK);
+    rewrite(mcs_test_tmp_path("good.exr"), mcs_test_tmp_path("edited.exr"), &untouched);
+    assert_int_equal(mcs_exr_schema_read_frame(mcs_test_tmp_path("edited.exr"), NULL, &ok, NULL),
+                     MCS_OK);
     mcs_frame_fini(&ok);
 
     const struct {
@@ -290,12 +272,13 @@ static void test_frame_damaged(void **state)
     const struct edit extra = {.kind = EDIT_CHANNEL_ADD, .name = "beauty.R"};
     const struct mcs_exr_limits tight = {.max_bytes = (uint64_t)TEST_W * TEST_H * 4 * 30};
     char err[MCS_ERR_LEN];
-    rewrite(tmp_path("good.exr"), tmp_path("edited.exr"), &extra);
-    assert_int_equal(mcs_exr_schema_read_frame(tmp_path("edited.exr"), NULL, &ok, err), MCS_OK);
+    rewrite(mcs_test_tmp_path("good.exr"), mcs_test_tmp_path("edited.exr"), &extra);
+    assert_int_equal(mcs_exr_schema_read_frame(mcs_test_tmp_path("edited.exr"), NULL, &ok, err),
+                     MCS_OK);
     mcs_frame_fini(&ok);
-    assert_int_equal(mcs_exr_schema_read_frame(tmp_path("edited.exr"), &tight, &ok, err),
+    assert_int_equal(mcs_exr_schema_read_frame(mcs_test_tmp_path("edited.exr"), &tight, &ok, err),
                      MCS_ERR_TOO_BIG);
-    assert_int_equal(mcs_exr_schema_read_frame(tmp_path("absent.exr"), NULL, &ok, err),
+    assert_int_equal(mcs_exr_schema_read_frame(mcs_test_tmp_path("absent.exr"), NULL, &ok, err),
                      MCS_ERR_NOT_FOUND);
 }
 
@@ -311,7 +294,7 @@ static void fill_result(struct mcs_result_image *ri)
     fill_float(ri->albedo, 3 * px);
     fill_float(ri->normal, 3 * px);
     for (size_t i = 0; ri->n && i < px; i++)
-        ri->n[i] = rng_u32();
+        ri->n[i] = mcs_test_rng_u32(&rng);
     snprintf(ri->variant, sizeof ri->variant, "asm+mcl");
     snprintf(ri->device, sizeof ri->device, "opencl:0:0 pthread-skylake-avx512");
     ri->denoise_seconds = 0.731;
@@ -351,8 +334,9 @@ static void test_result_roundtrip(void **state)
         assert_int_equal(mcs_result_image_init(&ri, TEST_W, TEST_H, layer_sets[i]), MCS_OK);
         assert_int_equal(mcs_result_image_layers(&ri), layer_sets[i]);
         fill_result(&ri);
-        assert_int_equal(mcs_exr_schema_write_result(tmp_path("res.exr"), &ri, NULL, err), MCS_OK);
-        mcs_result r = mcs_exr_schema_read_result(tmp_path("res.exr"), NULL, &back, err);
+        assert_int_equal(mcs_exr_schema_write_result(mcs_test_tmp_path("res.exr"), &ri, NULL, err),
+                         MCS_OK);
+        mcs_result r = mcs_exr_schema_read_result(mcs_test_tmp_path("res.exr"), NULL, &back, err);
         if (r != MCS_OK)
             fail_msg("layers 0x%x: %s", layer_sets[i], err);
         assert_result_equal(&ri, &back);
@@ -374,9 +358,11 @@ static void test_result_nonfinite(void **state)
     ri.rgb[3] = NAN;
     ri.rgb[2 * px + 3] = INFINITY; /* same pixel, another channel: counted once */
     ri.variance[px + 7] = -INFINITY;
-    assert_int_equal(mcs_exr_schema_write_result(tmp_path("nf.exr"), &ri, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_schema_write_result(mcs_test_tmp_path("nf.exr"), &ri, NULL, NULL),
+                     MCS_OK);
     assert_true(isnan(ri.rgb[3])); /* the caller's planes are left alone */
-    assert_int_equal(mcs_exr_schema_read_result(tmp_path("nf.exr"), NULL, &back, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_schema_read_result(mcs_test_tmp_path("nf.exr"), NULL, &back, NULL),
+                     MCS_OK);
     assert_true(back.nonfinite == 5 + 2);
     assert_true(back.rgb[3] == 0.0f && back.rgb[2 * px + 3] == 0.0f);
     assert_true(back.variance[px + 7] == 0.0f);
@@ -392,21 +378,22 @@ static void test_result_damaged(void **state)
     char err[MCS_ERR_LEN] = "";
     assert_int_equal(mcs_result_image_init(&ri, TEST_W, TEST_H, MCS_RESULT_LAYERS_ALL), MCS_OK);
     fill_result(&ri);
-    assert_int_equal(mcs_exr_schema_write_result(tmp_path("good.exr"), &ri, NULL, NULL), MCS_OK);
+    assert_int_equal(mcs_exr_schema_write_result(mcs_test_tmp_path("good.exr"), &ri, NULL, NULL),
+                     MCS_OK);
     mcs_result_image_fini(&ri);
     const struct edit gap = {.drop_channel = "variance.G"};
-    rewrite(tmp_path("good.exr"), tmp_path("edited.exr"), &gap);
-    assert_int_equal(mcs_exr_schema_read_result(tmp_path("edited.exr"), NULL, &back, err),
+    rewrite(mcs_test_tmp_path("good.exr"), mcs_test_tmp_path("edited.exr"), &gap);
+    assert_int_equal(mcs_exr_schema_read_result(mcs_test_tmp_path("edited.exr"), NULL, &back, err),
                      MCS_ERR_FILE_FORMAT);
     assert_non_null(strstr(err, "variance.G"));
     const struct edit no_r = {.drop_channel = "R"};
-    rewrite(tmp_path("good.exr"), tmp_path("edited.exr"), &no_r);
-    assert_int_equal(mcs_exr_schema_read_result(tmp_path("edited.exr"), NULL, &back, err),
+    rewrite(mcs_test_tmp_path("good.exr"), mcs_test_tmp_path("edited.exr"), &no_r);
+    assert_int_equal(mcs_exr_schema_read_result(mcs_test_tmp_path("edited.exr"), NULL, &back, err),
                      MCS_ERR_FILE_FORMAT);
     assert_non_null(strstr(err, "channel R"));
     /* A statistics file is not a result file, and the other way round. */
     struct mcs_frame f;
-    assert_int_equal(mcs_exr_schema_read_frame(tmp_path("good.exr"), NULL, &f, err),
+    assert_int_equal(mcs_exr_schema_read_frame(mcs_test_tmp_path("good.exr"), NULL, &f, err),
                      MCS_ERR_FILE_FORMAT);
     assert_null(back.rgb);
 }
@@ -414,17 +401,13 @@ static void test_result_damaged(void **state)
 static int setup(void **state)
 {
     (void)state;
-    const char *base = getenv("TMPDIR");
-    snprintf(tmpdir, sizeof tmpdir, "%s/mcs_test_exr_schema_XXXXXX", base && *base ? base : "/tmp");
-    return mkdtemp(tmpdir) ? 0 : -1;
+    return mcs_test_tmpdir_create("exr_schema");
 }
 
 static int teardown(void **state)
 {
-    char cmd[PATH_BYTES];
     (void)state;
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
-    return system(cmd) == 0 ? 0 : -1;
+    return mcs_test_tmpdir_remove();
 }
 
 int main(void)
