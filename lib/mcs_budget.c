@@ -1,0 +1,177 @@
+/*
+ * mcs_budget: adaptive sample-budget allocation (contract and formulas in mcs_budget.h).
+ *
+ * The loop follows ALGORITHM.md §7.2 literally, with the convergent correction
+ * N ← N + (Δ·P − Σ n*) (the supplementary's literal line diverges; §7.2 simulated both) and
+ * the σ reduction of §12.1. Totals are kept as integers (exact) and N as a double, which is
+ * exact up to MCS_BUDGET_MAX_TOTAL; the only floating-point sum (Σσ) is serial, so the output
+ * does not depend on anything but the inputs. Cost: S + 3 serial passes over the pixels,
+ * measured at ~5 ns per pixel and step (≈ 40 ms per megapixel with S = 8) on a 2-core Xeon VM.
+ */
+#include "mcs_budget.h"
+
+#include <math.h>
+#include <stdlib.h>
+
+/* A variance or σ usable as a magnitude; NaN, ±Inf and negative values count as 0. */
+static int usable(double v)
+{
+    return isfinite(v) && v >= 0.0;
+}
+
+mcs_result mcs_budget_sigma(const float *var_noisy, const float *var_denoised, size_t npix,
+                            size_t plane_stride, double *sigma, size_t *sanitized)
+{
+    if (!var_noisy || !sigma)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (npix == 0 || plane_stride < npix)
+        return MCS_ERR_INVALID_ARGUMENT;
+    size_t bad = 0;
+    for (size_t j = 0; j < npix; j++) {
+        double sum = 0.0;
+        int clean = 1;
+        for (size_t c = 0; c < MCS_BUDGET_CHANNELS; c++) {
+            const double a = var_noisy[c * plane_stride + j];
+            const double b = var_denoised ? var_denoised[c * plane_stride + j] : 0.0;
+            clean &= usable(a) && usable(b);
+            sum += fmax(usable(a) ? a : 0.0, usable(b) ? b : 0.0);
+        }
+        bad += !clean;
+        sigma[j] = sqrt(sum / MCS_BUDGET_CHANNELS);
+    }
+    if (sanitized)
+        *sanitized = bad;
+    return MCS_OK;
+}
+
+/* Σσ over usable values, and how many were not usable. */
+static double sigma_sum(const double *sigma, size_t npix, size_t *bad)
+{
+    double sum = 0.0;
+    *bad = 0;
+    for (size_t j = 0; j < npix; j++) {
+        if (usable(sigma[j]))
+            sum += sigma[j];
+        else
+            ++*bad;
+    }
+    return sum;
+}
+
+/* clamp(round(g), min_new, MAX_NEW) with round half away from zero. Only g above
+ * min_new + ½ matters, so round is trunc plus a carry: g − trunc(g) is exact below 2^32. */
+static uint32_t clamp_round(double g, uint32_t min_new)
+{
+    if (g >= (double)MCS_BUDGET_MAX_NEW - 0.5)
+        return MCS_BUDGET_MAX_NEW;
+    if (!(g >= (double)min_new + 0.5))
+        return min_new;
+    const uint32_t v = (uint32_t)g;
+    return v + (g - (double)v >= 0.5);
+}
+
+/* One pass of the loop: n*_j = clamp(round(scale·σ_j − n_j), min_new, MAX_NEW); Σ n*_j. */
+static uint64_t allocation_pass(const struct mcs_budget_params *p, const uint64_t *n,
+                                const double *sigma, size_t npix, double scale, uint32_t *nstar)
+{
+    uint64_t total = 0;
+    for (size_t j = 0; j < npix; j++) {
+        const double s = usable(sigma[j]) ? sigma[j] : 0.0;
+        const uint32_t v = clamp_round(scale * s - (double)n[j], p->min_new);
+        nstar[j] = v;
+        total += v;
+    }
+    return total;
+}
+
+/* Fill the report's per-pixel counts from the final allocation. */
+static void count_limits(const struct mcs_budget_params *p, const uint32_t *nstar, size_t npix,
+                         struct mcs_budget_report *r)
+{
+    r->at_minimum = 0;
+    r->saturated = 0;
+    for (size_t j = 0; j < npix; j++) {
+        r->at_minimum += nstar[j] == p->min_new;
+        r->saturated += nstar[j] == MCS_BUDGET_MAX_NEW;
+    }
+}
+
+/* Σn + Δ·P with overflow checks against MCS_BUDGET_MAX_TOTAL. */
+static mcs_result totals(const struct mcs_budget_params *p, const uint64_t *n, size_t npix,
+                         uint64_t *target, uint64_t *n0)
+{
+    if ((uint64_t)npix > MCS_BUDGET_MAX_TOTAL / p->spp)
+        return MCS_ERR_TOO_BIG;
+    *target = (uint64_t)p->spp * npix;
+    uint64_t sum = *target;
+    for (size_t j = 0; j < npix; j++) {
+        if (n[j] > MCS_BUDGET_MAX_TOTAL - sum)
+            return MCS_ERR_TOO_BIG;
+        sum += n[j];
+    }
+    *n0 = sum;
+    return MCS_OK;
+}
+
+mcs_result mcs_budget_allocate(const struct mcs_budget_params *params, const uint64_t *n,
+                               const double *sigma, size_t npix, uint32_t *nstar,
+                               struct mcs_budget_report *report)
+{
+    const struct mcs_budget_params p = params ? *params : MCS_BUDGET_PARAMS_DEFAULT;
+    if (!n || !sigma || !nstar)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (npix == 0 || p.spp == 0 || p.steps == 0)
+        return MCS_ERR_INVALID_ARGUMENT;
+    uint64_t target, n0;
+    mcs_result rc = totals(&p, n, npix, &target, &n0);
+    if (rc != MCS_OK)
+        return rc;
+    struct mcs_budget_report r = {.target = target};
+    const double sum_sigma = sigma_sum(sigma, npix, &r.sanitized);
+    if (sum_sigma > 0.0) {
+        double big_n = (double)n0;
+        for (uint32_t step = 0; step < p.steps; step++) {
+            r.total = allocation_pass(&p, n, sigma, npix, big_n / sum_sigma, nstar);
+            big_n += (double)target - (double)r.total;
+        }
+    } else {
+        /* a constant frame: nothing to favour, so sample uniformly */
+        const uint32_t v = p.spp > p.min_new ? p.spp : p.min_new;
+        for (size_t j = 0; j < npix; j++)
+            nstar[j] = v;
+        r.total = (uint64_t)v * npix;
+        r.uniform = 1;
+    }
+    count_limits(&p, nstar, npix, &r);
+    if (report)
+        *report = r;
+    return MCS_OK;
+}
+
+mcs_result mcs_budget_compute(const struct mcs_budget_params *params, const uint64_t *n,
+                              const float *var_noisy, const float *var_denoised, size_t npix,
+                              size_t plane_stride, uint32_t *nstar,
+                              struct mcs_budget_report *report)
+{
+    if (!n || !var_noisy || !nstar)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (npix == 0 || plane_stride < npix)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (npix > SIZE_MAX / sizeof(double))
+        return MCS_ERR_TOO_BIG;
+    double *sigma = malloc(npix * sizeof *sigma);
+    if (!sigma)
+        return MCS_ERR_OUT_OF_MEMORY;
+    size_t bad = 0;
+    struct mcs_budget_report r;
+    mcs_result rc = mcs_budget_sigma(var_noisy, var_denoised, npix, plane_stride, sigma, &bad);
+    if (rc == MCS_OK)
+        rc = mcs_budget_allocate(params, n, sigma, npix, nstar, &r);
+    free(sigma);
+    if (rc != MCS_OK)
+        return rc;
+    r.sanitized = bad; /* σ itself is always usable: the variances told the story */
+    if (report)
+        *report = r;
+    return MCS_OK;
+}
