@@ -226,7 +226,8 @@ struct mcs_denoise_pass {
 struct mcs_denoise_opts {
     bool variance_out; /* run pass U for the untransformed denoised variance (result EXR) even
                           when the variant would not; otherwise such variants report the noisy
-                          s² as their "denoised" variance */
+                          s² as their "denoised" variance. Layouts without the untransformed M2
+                          (statmc's, mt1's, mt2's own) have neither: the variance is 0 */
 };
 
 /**

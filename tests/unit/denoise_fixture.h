@@ -76,7 +76,7 @@ static inline void fx_frame_init_layout(struct mcs_frame *f, const struct mcs_la
 {
     assert_int_equal(mcs_frame_init(f, l, w, h), MCS_OK);
     const size_t npix = (size_t)w * h;
-    for (size_t i = 0; i < npix; i++) {
+    for (size_t i = 0; i < npix && f->albedo && f->normal; i++) {
         for (int c = 0; c < FX_RGB; c++) {
             f->albedo[c * npix + i] = FX_ALBEDO;
             f->normal[c * npix + i] = c == 2 ? FX_NORMAL_Z : 0.0f;
@@ -97,6 +97,14 @@ static inline float *fx_plane(const struct mcs_frame *f, uint32_t k, enum mcs_st
     return f->plane[k][s] + (size_t)c * f->width * f->height;
 }
 
+/* Store v into plane (k, s, c) at pixel i when the layout carries that statistic. */
+static inline void fx_put(const struct mcs_frame *f, uint32_t k, enum mcs_stat s, int c, size_t i,
+                          double v)
+{
+    if (f->plane[k][s])
+        fx_plane(f, k, s, c)[i] = (float)v;
+}
+
 static inline void fx_set_pixel(struct mcs_frame *f, uint32_t x, uint32_t y,
                                 const struct fx_pixel *p)
 {
@@ -109,13 +117,13 @@ static inline void fx_set_pixel(struct mcs_frame *f, uint32_t x, uint32_t y,
             /* dμ_λ/dm; a zero mean (all samples 0) has no spread in any transform. */
             const double dm = lam == 1.0 ? 1.0 : m > 0.0 ? pow(m, lam - 1.0) : 0.0;
             const double v = p->var[c] * dm * dm;
-            fx_plane(f, k, MCS_STAT_MEAN, c)[i] = (float)(lam == 1.0 ? m : pow(m, lam) / lam);
-            fx_plane(f, k, MCS_STAT_M2, c)[i] = (float)v;
-            fx_plane(f, k, MCS_STAT_M3, c)[i] = (float)p->skew;
-            fx_plane(f, k, MCS_STAT_M4, c)[i] = (float)p->kurt;
-            fx_plane(f, k, MCS_STAT_CX, c)[i] = (float)(p->cx * dm);
-            fx_plane(f, k, MCS_STAT_CY, c)[i] = (float)(p->cy * dm);
-            fx_plane(f, k, MCS_STAT_M1, c)[i] = (float)(FX_MAD_NORMAL * sqrt(v));
+            fx_put(f, k, MCS_STAT_MEAN, c, i, lam == 1.0 ? m : pow(m, lam) / lam);
+            fx_put(f, k, MCS_STAT_M2, c, i, v);
+            fx_put(f, k, MCS_STAT_M3, c, i, p->skew);
+            fx_put(f, k, MCS_STAT_M4, c, i, p->kurt);
+            fx_put(f, k, MCS_STAT_CX, c, i, p->cx * dm);
+            fx_put(f, k, MCS_STAT_CY, c, i, p->cy * dm);
+            fx_put(f, k, MCS_STAT_M1, c, i, FX_MAD_NORMAL * sqrt(v));
         }
     }
     for (int c = 0; c < FX_RGB; c++)

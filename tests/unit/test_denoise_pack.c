@@ -441,13 +441,45 @@ static void test_adaptive_twins(void **state)
     free(spp);
 }
 
+/* Every variant on the minimal layout mcs_layout_for_variant gives it (what a render for that
+ * variant writes): two regions, means 1 and 4, each kept apart and averaged. */
+static void test_own_layouts(void **state)
+{
+    (void)state;
+    const uint32_t w = 32, h = 24;
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+        struct mcs_layout l;
+        assert_int_equal(mcs_layout_for_variant((enum mcs_variant)v, MCS_FEATURES_DEFAULT, &l),
+                         MCS_OK);
+        struct mcs_frame f;
+        fx_frame_init_layout(&f, &l, w, h);
+        struct fx_rng r = {SEED + 3};
+        for (uint32_t y = 0; y < h; y++) {
+            for (uint32_t x = 0; x < w; x++) {
+                const double m = (x < w / 2 ? 1.0 : 4.0) * (1.0 + 0.01 * (fx_uniform(&r) - 0.5));
+                struct fx_pixel p = fx_pixel_gray(FX_SPP, m, x < w / 2 ? 1.0 / 12 : 64.0 / 12);
+                fx_set_pixel(&f, x, y, &p);
+            }
+        }
+        struct fx_out o;
+        fx_run(&f, (enum mcs_variant)v, true, &o);
+        for (uint32_t y = 0; y < h; y++)
+            for (uint32_t x = 0; x < w; x++)
+                mcs_assert_close(fx_at(o.rgb, &f, 0, x, y), x < w / 2 ? 1.0 : 4.0, 0.01,
+                                 x < w / 2 ? 1.0 : 4.0, "region mean on the variant's layout");
+        assert_true(fx_all_finite(o.var, (size_t)FX_RGB * w * h));
+        fx_out_free(&o);
+        mcs_frame_fini(&f);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_expf),           cmocka_unit_test(test_plans),
         cmocka_unit_test(test_pack_values),    cmocka_unit_test(test_nonfinite),
         cmocka_unit_test(test_small_n),        cmocka_unit_test(test_tiles_bitexact),
-        cmocka_unit_test(test_adaptive_twins),
+        cmocka_unit_test(test_adaptive_twins), cmocka_unit_test(test_own_layouts),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
