@@ -13,6 +13,7 @@
 #define CLI_EXIT_USAGE   2
 
 int cmd_demo(int argc, char **argv);
+int cmd_metrics(int argc, char **argv);
 
 /** Directory holding the running executable (for sibling lookup); "" if unknown. */
 const char *cli_self_dir(void);

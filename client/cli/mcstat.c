@@ -36,6 +36,7 @@ struct builtin_cmd {
 
 static const struct builtin_cmd builtin_cmds[] = {
     {"demo", cmd_demo, "render and denoise the shipped Cornell box; print the error"},
+    {"metrics", cmd_metrics, "error of an image against a reference (relMSE, MSE, RMSE, SMAPE)"},
 };
 
 static void usage(FILE *out)

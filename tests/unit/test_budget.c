@@ -15,15 +15,6 @@
 #define DELTA   MCS_BUDGET_DEFAULT_SPP
 #define MIN_NEW MCS_BUDGET_DEFAULT_MIN_NEW
 
-/* Deterministic pseudo-random numbers in [0, 1) (xorshift64*). */
-static double rnd(uint64_t *s)
-{
-    *s ^= *s >> 12;
-    *s ^= *s << 25;
-    *s ^= *s >> 27;
-    return (double)((*s * UINT64_C(2685821657736338717)) >> 11) * 0x1p-53;
-}
-
 struct frame {
     size_t npix;
     uint64_t *n;
@@ -69,9 +60,9 @@ static void test_total(void **state)
     (void)state;
     struct frame f;
     frame_init(&f, 64 * 64, DELTA);
-    uint64_t seed = 1;
+    struct mcs_test_rng rng = {1};
     for (size_t j = 0; j < f.npix; j++)
-        f.sigma[j] = exp(2.5 * log(10.0) * (rnd(&seed) - 0.5));
+        f.sigma[j] = exp(2.5 * log(10.0) * (mcs_test_rng_uniform(&rng) - 0.5));
     double prev = INFINITY;
     for (uint32_t steps = 1; steps <= MCS_BUDGET_DEFAULT_STEPS; steps++) {
         const struct mcs_budget_params p = {DELTA, steps, MIN_NEW};
@@ -176,9 +167,9 @@ static void test_huge_budget(void **state)
     (void)state;
     struct frame f;
     frame_init(&f, 4096, 0);
-    uint64_t seed = 5;
+    struct mcs_test_rng rng = {5};
     for (size_t j = 0; j < f.npix; j++)
-        f.sigma[j] = 1.0 + rnd(&seed);
+        f.sigma[j] = 1.0 + mcs_test_rng_uniform(&rng);
     const struct mcs_budget_params p = {UINT32_C(1) << 31, MCS_BUDGET_DEFAULT_STEPS, MIN_NEW};
     struct mcs_budget_report r;
     allocate(&f, &p, &r);
@@ -208,9 +199,9 @@ static void test_nonfinite_sigma(void **state)
     struct frame f, g;
     frame_init(&f, 500, DELTA);
     frame_init(&g, 500, DELTA);
-    uint64_t seed = 9;
+    struct mcs_test_rng rng = {9};
     for (size_t j = 0; j < f.npix; j++)
-        f.sigma[j] = g.sigma[j] = 0.1 + rnd(&seed);
+        f.sigma[j] = g.sigma[j] = 0.1 + mcs_test_rng_uniform(&rng);
     f.sigma[3] = NAN;
     f.sigma[4] = INFINITY;
     f.sigma[5] = -2.0;
@@ -290,10 +281,11 @@ static void test_deterministic(void **state)
     (void)state;
     struct frame f;
     frame_init(&f, 256 * 256, 0);
-    uint64_t seed = 77;
+    struct mcs_test_rng rng = {77};
     for (size_t j = 0; j < f.npix; j++) {
-        f.n[j] = 32 + (uint64_t)(200.0 * rnd(&seed));
-        f.sigma[j] = rnd(&seed) < 0.2 ? 0.0 : pow(rnd(&seed), 3.0) * 1e3;
+        f.n[j] = 32 + (uint64_t)(200.0 * mcs_test_rng_uniform(&rng));
+        f.sigma[j] =
+            mcs_test_rng_uniform(&rng) < 0.2 ? 0.0 : pow(mcs_test_rng_uniform(&rng), 3.0) * 1e3;
     }
     uint32_t *first = malloc(f.npix * sizeof *first);
     assert_non_null(first);

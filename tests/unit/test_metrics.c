@@ -1,35 +1,31 @@
 /*
  * test_metrics: relMSE, MSE, RMSE, SMAPE against hand-computed values and a long-double
- * reference; non-finite pixels; box downsampling; comparisons across resolutions.
+ * reference; non-finite pixels; box downsampling; comparisons across resolutions; and the
+ * `mcstat metrics` command on EXR files (output format, exit status).
  */
 #include "mcs_test.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include "mcs_exr.h"
 #include "mcs_metrics.h"
 
 #define NCH      MCS_METRICS_CHANNELS
 #define HAND_TOL 1e-15 /* relative: hand formulas evaluated in double */
 #define LD_TOL   1e-15 /* relative, against the long-double reference */
 
-/* Deterministic pseudo-random numbers in [0, 1) (xorshift64*), so failures reproduce. */
-static double rnd(uint64_t *s)
-{
-    *s ^= *s >> 12;
-    *s ^= *s << 25;
-    *s ^= *s >> 27;
-    return (double)((*s * UINT64_C(2685821657736338717)) >> 11) * 0x1p-53;
-}
-
 /* An HDR-like value: sign-mixed, magnitudes from 1e-4 to 1e4, some exact zeros. */
-static float hdr(uint64_t *s)
+static float hdr(struct mcs_test_rng *s)
 {
-    const double u = rnd(s);
+    const double u = mcs_test_rng_uniform(s);
     if (u < 0.05)
         return 0.0f;
-    const double mag = pow(10.0, -4.0 + 8.0 * rnd(s));
+    const double mag = pow(10.0, -4.0 + 8.0 * mcs_test_rng_uniform(s));
     return (float)(u < 0.1 ? -mag : mag);
 }
 
@@ -115,14 +111,14 @@ static void test_hand_values(void **state)
 static void test_long_double_reference(void **state)
 {
     (void)state;
-    uint64_t seed = 0x9e3779b97f4a7c15u;
+    struct mcs_test_rng rng = {0x9e3779b97f4a7c15u};
     const uint32_t w = 173, h = 97;
     const size_t np = (size_t)w * h;
     float *x = image(np), *r = image(np);
     for (size_t i = 0; i < np * NCH; i++) {
-        r[i] = hdr(&seed);
-        x[i] =
-            (float)(r[i] * (1.0 + 0.3 * (rnd(&seed) - 0.5))) + (rnd(&seed) < 0.01 ? 50.0f : 0.0f);
+        r[i] = hdr(&rng);
+        x[i] = (float)(r[i] * (1.0 + 0.3 * (mcs_test_rng_uniform(&rng) - 0.5))) +
+               (mcs_test_rng_uniform(&rng) < 0.01 ? 50.0f : 0.0f);
     }
     assert_matches_ld(x, r, w, h);
     free(x);
@@ -136,10 +132,10 @@ static void test_large_image_compensated(void **state)
     const uint32_t w = 2048, h = 2048;
     const size_t np = (size_t)w * h;
     float *x = image(np), *r = image(np);
-    uint64_t seed = 12345;
+    struct mcs_test_rng rng = {12345};
     for (size_t i = 0; i < np * NCH; i++) {
-        r[i] = (float)(0.5 + rnd(&seed));
-        x[i] = r[i] + (float)(1e-3 * (rnd(&seed) - 0.5));
+        r[i] = (float)(0.5 + mcs_test_rng_uniform(&rng));
+        x[i] = r[i] + (float)(1e-3 * (mcs_test_rng_uniform(&rng) - 0.5));
     }
     x[0] = 3e4f; /* one firefly dominates the first partial sums */
     assert_matches_ld(x, r, w, h);
@@ -154,10 +150,10 @@ static void test_nonfinite(void **state)
     const uint32_t w = 4, h = 3;
     const size_t np = (size_t)w * h;
     float *x = image(np), *r = image(np), *x0 = image(np), *r0 = image(np);
-    uint64_t seed = 99;
+    struct mcs_test_rng rng = {99};
     for (size_t i = 0; i < np * NCH; i++) {
-        x[i] = (float)rnd(&seed);
-        r[i] = (float)rnd(&seed);
+        x[i] = (float)mcs_test_rng_uniform(&rng);
+        r[i] = (float)mcs_test_rng_uniform(&rng);
     }
     x[1 * np + 5] = NAN;       /* pixel 5, G */
     x[2 * np + 7] = INFINITY;  /* pixel 7, B */
@@ -231,11 +227,11 @@ static void test_compare_resolutions(void **state)
     const uint32_t bw = 12, bh = 8, sw = 4, sh = 2; /* factors 3 × 4 */
     const size_t bnp = (size_t)bw * bh, snp = (size_t)sw * sh;
     float *big = image(bnp), *small = image(snp), *shrunk = image(snp);
-    uint64_t seed = 7;
+    struct mcs_test_rng rng = {7};
     for (size_t i = 0; i < bnp * NCH; i++)
-        big[i] = (float)(10.0 * rnd(&seed));
+        big[i] = (float)(10.0 * mcs_test_rng_uniform(&rng));
     for (size_t i = 0; i < snp * NCH; i++)
-        small[i] = (float)(10.0 * rnd(&seed));
+        small[i] = (float)(10.0 * mcs_test_rng_uniform(&rng));
     big[5] = NAN;
     uint64_t bad = 0;
     assert_int_equal(mcs_metrics_box_downsample(big, bw, bh, 3, 4, shrunk, &bad), MCS_OK);
@@ -284,6 +280,129 @@ static void test_errors(void **state)
     assert_true(m.mse == 42.0);
 }
 
+/* ---- mcstat metrics --------------------------------------------------------------------- */
+
+#define CLI_CMD_BYTES 8192
+#define CLI_OUT_BYTES 4096
+
+/* Run `mcstat metrics ARGS` (stderr discarded); its stdout into out; returns the exit status. */
+static int run_cli(const char *args, char *out, size_t cap)
+{
+    char exe[CLI_CMD_BYTES], cmd[2 * CLI_CMD_BYTES];
+    snprintf(exe, sizeof exe, "%s/mcstat", mcs_test_bin_dir());
+    if (access(exe, X_OK) != 0)
+        skip(); /* the CLI target was not built (e.g. a test-only build) */
+    snprintf(cmd, sizeof cmd, "'%s' metrics %s 2>/dev/null", exe, args);
+    FILE *p = popen(cmd, "r");
+    assert_non_null(p);
+    const size_t n = fread(out, 1, cap - 1, p);
+    out[n] = '\0';
+    const int status = pclose(p);
+    assert_true(WIFEXITED(status));
+    return WEXITSTATUS(status);
+}
+
+/* The value of `name value` in text output (NAN if absent). */
+static double cli_value(const char *out, const char *name)
+{
+    const size_t len = strlen(name);
+    for (const char *line = out; *line; line = strchr(line, '\n') ? strchr(line, '\n') + 1 : "")
+        if (strncmp(line, name, len) == 0 && line[len] == ' ')
+            return strtod(line + len + 1, NULL);
+    return NAN;
+}
+
+static void write_rgb(const char *name, const float *rgb, uint32_t w, uint32_t h)
+{
+    char err[MCS_ERR_LEN];
+    assert_int_equal(mcs_exr_write_rgb(mcs_test_tmp_path(name), rgb, w, h, MCS_EXR_FLOAT, err),
+                     MCS_OK);
+}
+
+/* Text and JSON output carry exactly the library's figures (17 digits round-trip). */
+static void test_cli_output(void **state)
+{
+    (void)state;
+    enum { BW = 8, BH = 4, SW = 4, SH = 2 };
+    float big[NCH * BW * BH], small[NCH * SW * SH];
+    struct mcs_test_rng rng = {31};
+    for (int i = 0; i < NCH * BW * BH; i++)
+        big[i] = (float)(4.0 * mcs_test_rng_uniform(&rng));
+    for (int i = 0; i < NCH * SW * SH; i++)
+        small[i] = (float)(4.0 * mcs_test_rng_uniform(&rng));
+    big[9] = INFINITY;
+    write_rgb("big.exr", big, BW, BH);
+    write_rgb("small.exr", small, SW, SH);
+    struct mcs_metrics m;
+    assert_int_equal(mcs_metrics_compare(big, BW, BH, small, SW, SH, &m), MCS_OK);
+
+    char args[CLI_CMD_BYTES], out[CLI_OUT_BYTES];
+    snprintf(args, sizeof args, "'%s' '%s'", mcs_test_tmp_path("big.exr"),
+             mcs_test_tmp_path("small.exr"));
+    assert_int_equal(run_cli(args, out, sizeof out), 0);
+    assert_true(cli_value(out, "relmse") == m.relmse);
+    assert_true(cli_value(out, "mse") == m.mse);
+    assert_true(cli_value(out, "rmse") == m.rmse);
+    assert_true(cli_value(out, "smape") == m.smape);
+    assert_true(cli_value(out, "nonfinite_test") == 1.0);
+    assert_true(cli_value(out, "nonfinite_ref") == 0.0);
+    assert_true(cli_value(out, "width") == SW && cli_value(out, "height") == SH);
+    assert_non_null(strstr(out, "\ndownsampled test\n"));
+
+    snprintf(args, sizeof args, "--json '%s' '%s'", mcs_test_tmp_path("big.exr"),
+             mcs_test_tmp_path("small.exr"));
+    assert_int_equal(run_cli(args, out, sizeof out), 0);
+    const char *rel = strstr(out, "\"relmse\": ");
+    assert_true(out[0] == '{' && rel != NULL);
+    assert_true(strtod(rel + strlen("\"relmse\": "), NULL) == m.relmse);
+    assert_non_null(strstr(out, "\"nonfinite_test\": 1,"));
+}
+
+/* Unreadable files and unrelated sizes exit 1; usage errors exit 2; --help exits 0. */
+static void test_cli_errors(void **state)
+{
+    (void)state;
+    const float px[NCH * 6] = {0};
+    write_rgb("a.exr", px, 3, 2);
+    write_rgb("b.exr", px, 2, 1);
+    FILE *f = fopen(mcs_test_tmp_path("corrupt.exr"), "wb");
+    assert_non_null(f);
+    fputs("v/1\001 this is not an EXR file", f);
+    fclose(f);
+    const char *a = mcs_test_tmp_path("a.exr");
+    char args[CLI_CMD_BYTES], out[CLI_OUT_BYTES];
+    static const struct {
+        const char *fmt; /* %s: a.exr, %s: the other file */
+        const char *other;
+        int status;
+    } cases[] = {
+        {"'%s' '%s'", "missing.exr", 1},
+        {"'%s' '%s'", "corrupt.exr", 1},
+        {"'%s' '%s'", "b.exr", 1},
+        {"'%s'", "", 2},
+        {"--frob '%s' '%s'", "b.exr", 2},
+        {"'%s' '%s' extra", "a.exr", 2},
+        {"--help", "", 0},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        snprintf(args, sizeof args, cases[i].fmt, a, mcs_test_tmp_path(cases[i].other));
+        assert_int_equal(run_cli(args, out, sizeof out), cases[i].status);
+    }
+    assert_non_null(strstr(out, "usage: mcstat metrics"));
+}
+
+static int group_setup(void **state)
+{
+    (void)state;
+    return mcs_test_tmpdir_create("metrics");
+}
+
+static int group_teardown(void **state)
+{
+    (void)state;
+    return mcs_test_tmpdir_remove();
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -294,6 +413,8 @@ int main(void)
         cmocka_unit_test(test_box_downsample),
         cmocka_unit_test(test_compare_resolutions),
         cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_cli_output),
+        cmocka_unit_test(test_cli_errors),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return cmocka_run_group_tests(tests, group_setup, group_teardown);
 }

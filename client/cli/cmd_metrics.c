@@ -1,0 +1,157 @@
+/*
+ * mcstat metrics: the error of an image against a reference (lib/mcs_metrics).
+ *
+ * Reads the colour (R, G, B, or a grey Y) of two EXR files, box-downsamples the larger when
+ * its size is a whole multiple of the other's (references are usually rendered at reduced
+ * resolution), and prints relMSE, MSE, RMSE, SMAPE and the non-finite pixel counts, one
+ * `name value` per line (or one JSON object with --json), for scripts and plots. Exit status:
+ * 0 success, 1 an unreadable file or unrelated sizes, 2 a usage error.
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "mcs_exr.h"
+#include "mcs_log.h"
+#include "mcs_metrics.h"
+
+#define METRICS_NUM_FMT "%.17g" /* round-trips every double */
+
+struct metrics_opts {
+    const char *test, *ref;
+    int json;
+};
+
+/* An RGB image as mcs_exr_read_rgb returns it (planar). */
+struct metrics_image {
+    float *rgb;
+    uint32_t w, h;
+};
+
+static void metrics_usage(FILE *f)
+{
+    fprintf(f, "usage: mcstat metrics [--json] TEST.exr REFERENCE.exr\n\n"
+               "Print the error of TEST against REFERENCE over pixels and R, G, B:\n"
+               "  relmse  mean (x - r)^2 / (r^2 + 0.01)\n"
+               "  mse     mean (x - r)^2        rmse  sqrt(mse)\n"
+               "  smape   mean |x - r| / (|x| + |r| + 0.01)\n"
+               "one 'name value' per line. When one image is a whole multiple of the other\n"
+               "in both dimensions, the larger is box-downsampled first. Pixels with a NaN or\n"
+               "Inf channel count as 0 and are reported (nonfinite_test, nonfinite_ref).\n\n"
+               "options:\n"
+               "  --json      print one JSON object instead\n"
+               "  -h, --help  this help\n\n"
+               "exit status: 0 success, 1 unreadable file or unrelated sizes, 2 usage error\n");
+}
+
+/* 1: help printed; 0: parsed; -1: usage error (reported). */
+static int parse_args(int argc, char **argv, struct metrics_opts *o)
+{
+    const char *pos[2] = {NULL, NULL};
+    int npos = 0, options_done = 0;
+    *o = (struct metrics_opts){NULL, NULL, 0};
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (!options_done && (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0)) {
+            metrics_usage(stdout);
+            return 1;
+        }
+        if (!options_done && strcmp(a, "--json") == 0) {
+            o->json = 1;
+        } else if (!options_done && strcmp(a, "--") == 0) {
+            options_done = 1;
+        } else if (!options_done && a[0] == '-' && a[1] != '\0') {
+            mcs_log_error("metrics: unknown option '%s' (see 'mcstat metrics --help')", a);
+            return -1;
+        } else if (npos < 2) {
+            pos[npos++] = a;
+        } else {
+            mcs_log_error("metrics: too many arguments (see 'mcstat metrics --help')");
+            return -1;
+        }
+    }
+    if (npos != 2) {
+        mcs_log_error("metrics: need a test and a reference image (see 'mcstat metrics --help')");
+        return -1;
+    }
+    o->test = pos[0];
+    o->ref = pos[1];
+    return 0;
+}
+
+static int read_image(const char *path, struct metrics_image *img)
+{
+    char err[MCS_ERR_LEN] = "";
+    mcs_result r =
+        mcs_exr_read_rgb(path, NULL, MCS_EXR_RGB_PLANAR, &img->rgb, &img->w, &img->h, err);
+    if (r != MCS_OK) {
+        if (err[0]) /* mcs_exr's reasons name the file */
+            mcs_log_error("metrics: %s", err);
+        else
+            mcs_log_error("metrics: cannot read %s: %s", path, mcs_strerror(r));
+        return -1;
+    }
+    return 0;
+}
+
+/* Which image gets downsampled (valid only once the sizes are known to be related). */
+static const char *downsampled(const struct metrics_image *t, const struct metrics_image *r)
+{
+    if (t->w == r->w && t->h == r->h)
+        return "none";
+    return t->w >= r->w && t->h >= r->h ? "test" : "reference";
+}
+
+/* Literal formats (checked by the compiler), one per output style. */
+static void print_result(const struct metrics_opts *o, const struct mcs_metrics *m, uint32_t w,
+                         uint32_t h, const char *which)
+{
+    const unsigned long long bad_test = m->test_nonfinite, bad_ref = m->ref_nonfinite;
+    if (o->json)
+        printf("{\"relmse\": " METRICS_NUM_FMT ", \"mse\": " METRICS_NUM_FMT
+               ", \"rmse\": " METRICS_NUM_FMT ", \"smape\": " METRICS_NUM_FMT
+               ", \"nonfinite_test\": %llu, \"nonfinite_ref\": %llu, \"width\": %u, "
+               "\"height\": %u, \"downsampled\": \"%s\"}\n",
+               m->relmse, m->mse, m->rmse, m->smape, bad_test, bad_ref, w, h, which);
+    else
+        printf("relmse " METRICS_NUM_FMT "\nmse " METRICS_NUM_FMT "\nrmse " METRICS_NUM_FMT
+               "\nsmape " METRICS_NUM_FMT "\nnonfinite_test %llu\nnonfinite_ref %llu\n"
+               "width %u\nheight %u\ndownsampled %s\n",
+               m->relmse, m->mse, m->rmse, m->smape, bad_test, bad_ref, w, h, which);
+}
+
+static int compare(const struct metrics_opts *o, const struct metrics_image *t,
+                   const struct metrics_image *r)
+{
+    struct mcs_metrics m;
+    mcs_result rc = mcs_metrics_compare(t->rgb, t->w, t->h, r->rgb, r->w, r->h, &m);
+    if (rc == MCS_ERR_MISMATCH) {
+        mcs_log_error("metrics: sizes %ux%u (%s) and %ux%u (%s) are neither equal nor whole "
+                      "multiples of each other",
+                      t->w, t->h, o->test, r->w, r->h, o->ref);
+        return CLI_EXIT_FAILURE;
+    }
+    if (rc != MCS_OK) {
+        mcs_log_error("metrics: %s", mcs_strerror(rc));
+        return CLI_EXIT_FAILURE;
+    }
+    const int small_is_ref = t->w >= r->w && t->h >= r->h;
+    print_result(o, &m, small_is_ref ? r->w : t->w, small_is_ref ? r->h : t->h, downsampled(t, r));
+    return fflush(stdout) == 0 ? CLI_EXIT_OK : CLI_EXIT_FAILURE;
+}
+
+int cmd_metrics(int argc, char **argv)
+{
+    struct metrics_opts o;
+    const int parsed = parse_args(argc, argv, &o);
+    if (parsed != 0)
+        return parsed > 0 ? CLI_EXIT_OK : CLI_EXIT_USAGE;
+    struct metrics_image t = {NULL, 0, 0}, r = {NULL, 0, 0};
+    int rc = CLI_EXIT_FAILURE;
+    if (read_image(o.test, &t) == 0 && read_image(o.ref, &r) == 0)
+        rc = compare(&o, &t, &r);
+    free(t.rgb);
+    free(r.rgb);
+    return rc;
+}
