@@ -3,9 +3,12 @@
  *
  * The mean test of the denoiser needs the two-sided critical value t_{1−α/2, ν} for ν = 2n − 2
  * with α = 0.005 and no cap on ν. This module computes it for any real ν > 0 (ν = +∞ gives the
- * normal quantile) and any α in (0, 1), to about 1e-14 relative, with our own code (the packaged
- * implementations are GPL). A table builder evaluates it once per sample count n so the denoiser
- * looks values up instead of solving per pixel.
+ * normal quantile) and any α in (0, 1) with our own code (the packaged implementations are GPL).
+ * Accuracy, measured against 40-digit references: ≤ 2e-15 relative for ν ≥ 1 over α in
+ * [1e-300, 0.99]; for ν < 1 the problem itself is ill-conditioned (t ∝ α^(−1/ν)) and the error
+ * grows like |ln α|·ε/ν (2.4e-14 at ν = 0.31, α = 1e-14). One call costs ~0.25 µs on average.
+ * A table builder evaluates it once per sample count n so the denoiser looks values up instead
+ * of solving per pixel.
  *
  * Everything here is pure computation: no allocation except in mcs_tdist_table_init, no global
  * state, thread-safe.
@@ -20,7 +23,7 @@
 /** The significance level of the mean test (ALGORITHM.md §5.2): two-sided, α = 0.005. */
 #define MCS_TDIST_MEAN_TEST_ALPHA 0.005
 
-/** Largest n a table may cover (2^26 entries = 512 MiB of double would be absurd). */
+/** Largest n a table may cover: 2^24 entries, 128 MiB of double (far above any spp). */
 #define MCS_TDIST_TABLE_MAX_N (UINT32_C(1) << 24)
 
 /**
@@ -53,9 +56,11 @@ struct mcs_tdist_table {
 };
 
 /**
- * Build a table for α and counts 2..n_max (2 ≤ n_max ≤ MCS_TDIST_TABLE_MAX_N). Costs about
- * 1 µs per entry (each entry is solved from the previous one as the starting point). On failure
- * nothing is allocated and *tab is zeroed; on success mcs_tdist_table_fini is mandatory.
+ * Build a table for α and counts 2..n_max (2 ≤ n_max ≤ MCS_TDIST_TABLE_MAX_N). Each entry is
+ * solved from the previous one as the starting point, and large ν use the closed expansion:
+ * 5 ms for n_max = 10^5 at α = 0.005 on a 2-core Xeon VM. Entries equal
+ * mcs_tdist_quantile(2n − 2, α) to ~1e-15. On failure nothing is allocated and *tab is zeroed;
+ * on success mcs_tdist_table_fini is mandatory.
  * Errors: MCS_ERR_INVALID_ARGUMENT, MCS_ERR_TOO_BIG (n_max over the cap), MCS_ERR_OUT_OF_MEMORY,
  * and the errors of mcs_tdist_quantile.
  */
