@@ -17,6 +17,7 @@
 #define DEFINE_BYTES        512 /* one configuration's #define block */
 #define PRELUDE_BYTES       512 /* the build-time constants */
 #define PIXEL_LOCAL         64  /* work-group size of the per-pixel kernels (one JIT variant) */
+#define STRIP_RUNS          8 /* filter runs per strip: 128 px, a window band of ≈0.7 MB (in L2) */
 #define PROGRAM_STRINGS     (4 + 3 * CL_KERNELS_FILTERS)
 #define BUILD_OPTIONS_BYTES 512
 
@@ -98,14 +99,29 @@ static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts
 
 /* Composing and building the program */
 
+int cl_kernels_window_offsets(void)
+{
+    const int r = MCS_DENOISE_RADIUS;
+    int n = 0;
+    for (int dy = -r; dy <= r; dy++)
+        for (int dx = -r; dx <= r; dx++)
+            n += dx * dx + dy * dy <= r * r;
+    return n;
+}
+
+int cl_kernels_window_slots(void)
+{
+    return (cl_kernels_window_offsets() + 1) / 2 * 2;
+}
+
 /* The build-time constants, from lib/mcs_denoise.h: one source of truth for both sides. */
 static int prelude(char *buf, size_t size)
 {
     return snprintf(buf, size,
-                    "#define MCS_R %d\n#define MCS_VEC %d\n#define MCS_NFEAT %d\n"
-                    "#define MCS_EXP_FLOOR (%.9g)\n",
-                    MCS_DENOISE_RADIUS, MCS_DENOISE_VEC, MCS_DENOISE_MAX_FEATURES,
-                    (double)MCS_DENOISE_EXP_FLOOR);
+                    "#define MCS_R %d\n#define MCS_NOFF2 %d\n#define MCS_VEC %d\n"
+                    "#define MCS_NFEAT %d\n#define MCS_EXP_FLOOR (%.9g)\n",
+                    MCS_DENOISE_RADIUS, cl_kernels_window_slots(), MCS_DENOISE_VEC,
+                    MCS_DENOISE_MAX_FEATURES, (double)MCS_DENOISE_EXP_FLOOR);
 }
 
 static const char undef_block[] = "#undef MCS_FNAME\n#undef MCS_NT\n#undef MCS_NACC\n"
@@ -261,12 +277,14 @@ static mcs_result warm_up(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTE
     if (rc == MCS_OK)
         rc = warm_buffer(cl, WARM_OFFSETS * sizeof(cl_float), &f.es);
     if (rc == MCS_OK)
+        rc = warm_buffer(cl, WARM_OFFSETS * sizeof(cl_int), &f.delta);
+    if (rc == MCS_OK)
         rc = warm_buffer(cl, CL_KERNELS_TABLE_MAX * sizeof(cl_int), &table);
     if (rc == MCS_OK)
         rc = warm_launches(cl, used, &f, table);
     if (rc == MCS_OK && clFinish(cl->queue) != CL_SUCCESS)
         rc = MCS_ERR_CL_RUNTIME;
-    const cl_mem all[] = {f.data, f.flags, f.es, table};
+    const cl_mem all[] = {f.data, f.flags, f.es, f.delta, table};
     for (size_t i = 0; i < sizeof all / sizeof all[0]; i++)
         if (all[i])
             clReleaseMemObject(all[i]);
@@ -401,12 +419,12 @@ struct kernel_arg {
 #define NARGS(a) ((cl_uint)(sizeof(a) / sizeof((a)[0])))
 
 static mcs_result launch(struct mcs_cl *cl, cl_kernel k, const struct kernel_arg *args,
-                         cl_uint nargs, const size_t global[2], const size_t local[2])
+                         cl_uint nargs, cl_uint dims, const size_t *global, const size_t *local)
 {
     mcs_result rc = MCS_OK;
     for (cl_uint i = 0; i < nargs; i++)
         CL_CHECK(clSetKernelArg(k, i, args[i].size, args[i].value));
-    CL_CHECK(clEnqueueNDRangeKernel(cl->queue, k, 2, NULL, global, local, 0, NULL, NULL));
+    CL_CHECK(clEnqueueNDRangeKernel(cl->queue, k, dims, NULL, global, local, 0, NULL, NULL));
     return MCS_OK;
 fail:
     return rc;
@@ -427,15 +445,17 @@ mcs_result cl_kernels_filter(struct mcs_cl *cl, const struct cl_frame *f,
         return MCS_OK;
     const cl_int rx0 = (cl_int)r.x0, ry0 = (cl_int)r.y0, rx1 = (cl_int)r.x1;
     const cl_int centre_flags = ps->centre_flags;
-    const struct kernel_arg args[] = {ARG(f->data),  ARG(table),     ARG(f->pstride),
-                                      ARG(f->pitch), ARG(f->origin), ARG(rx0),
-                                      ARG(ry0),      ARG(rx1),       ARG(f->es),
-                                      ARG(f->flags), ARG(f->width),  ARG(centre_flags)};
-    /* One work-item per MCS_DENOISE_VEC centres; work-groups of one item: each item is
-     * ~20 µs of work, and a fixed local size keeps PoCL at one compiled variant. */
-    const size_t global[2] = {(r.x1 - r.x0 + MCS_DENOISE_VEC - 1) / MCS_DENOISE_VEC, r.y1 - r.y0};
-    const size_t local[2] = {1, 1};
-    return launch(cl, cl->k.filter[i], args, NARGS(args), global, local);
+    const struct kernel_arg args[] = {
+        ARG(f->data),  ARG(table),    ARG(f->pstride),  ARG(f->pitch), ARG(f->origin),
+        ARG(rx0),      ARG(ry0),      ARG(rx1),         ARG(f->es),    ARG(f->delta),
+        ARG(f->flags), ARG(f->width), ARG(centre_flags)};
+    /* One work-item per MCS_DENOISE_VEC centres; work-groups of STRIP_RUNS items, one strip
+     * row each, strips swept top to bottom. Always that local size (unused items return at
+     * once): PoCL compiles one variant per local size. */
+    const size_t runs = (r.x1 - r.x0 + MCS_DENOISE_VEC - 1) / MCS_DENOISE_VEC;
+    const size_t global[3] = {STRIP_RUNS, r.y1 - r.y0, (runs + STRIP_RUNS - 1) / STRIP_RUNS};
+    const size_t local[3] = {STRIP_RUNS, 1, 1};
+    return launch(cl, cl->k.filter[i], args, NARGS(args), 3, global, local);
 }
 
 mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
@@ -450,7 +470,7 @@ mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
                                       ARG(ry0),      ARG(nx),        ARG(count)};
     const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), ps->ntests};
     const size_t local[2] = {PIXEL_LOCAL, 1};
-    return launch(cl, cl->k.disc, args, NARGS(args), global, local);
+    return launch(cl, cl->k.disc, args, NARGS(args), 2, global, local);
 }
 
 /* One padding band: cells [bx0, bx0 + bw) × [by0, by0 + bh), image coordinates. */
@@ -465,7 +485,7 @@ static mcs_result pad_band(struct mcs_cl *cl, const struct cl_frame *f, cl_mem p
                                       ARG(by0),       ARG(bw),       ARG(count)};
     const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), nplanes};
     const size_t local[2] = {PIXEL_LOCAL, 1};
-    return launch(cl, cl->k.pad, args, NARGS(args), global, local);
+    return launch(cl, cl->k.pad, args, NARGS(args), 2, global, local);
 }
 mcs_result cl_kernels_pad(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
                           uint32_t nplanes, struct cl_rect r)

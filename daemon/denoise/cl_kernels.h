@@ -37,6 +37,7 @@ struct cl_frame {
     cl_mem data;     /* every plane: nplanes · plane_stride floats */
     cl_mem flags;    /* [width·height] uint8 enum mcs_denoise_flag */
     cl_mem es;       /* [noffsets] spatial exponents, the window's loop order */
+    cl_mem delta;    /* [noffsets] int dy·pitch + dx, the same order */
     cl_long pstride; /* floats per plane */
     cl_int pitch;    /* floats per padded row */
     cl_int origin;   /* index of image pixel (0, 0) inside a plane */
@@ -59,6 +60,15 @@ struct cl_rect {
 mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, const char *kernel_dir,
                             const char *extra_options, char err[MCS_ERR_LEN]);
+
+/** Offsets of the circular window (1257 for r = 20). */
+int cl_kernels_window_offsets(void);
+
+/** Window slots the filter loops over, two at a time: the offsets rounded up to even (the
+ * kernels' MCS_NOFF2); the pad slot has delta 0 and es CL_KERNELS_ES_PAD, which no pair
+ * passes. The es and delta buffers hold this many entries. */
+int cl_kernels_window_slots(void);
+#define CL_KERNELS_ES_PAD (-1.0e30f)
 
 /** Release every kernel (safe on a zeroed struct and twice). */
 void cl_kernels_release(struct cl_kernels *k);

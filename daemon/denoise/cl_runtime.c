@@ -160,6 +160,13 @@ double cl_runtime_now_ms(void)
     return (double)ts.tv_sec * MS_PER_S + (double)ts.tv_nsec / NS_PER_MS;
 }
 
+double cl_runtime_cpu_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec * MS_PER_S + (double)ts.tv_nsec / NS_PER_MS;
+}
+
 /* PoCL cache directory */
 
 /* mkdir -p with CACHE_DIR_MODE; true when path is then a directory we may write. */

@@ -131,4 +131,7 @@ void cl_runtime_errf(char *err, const char *fmt, ...) MCS_PRINTF(2, 3);
 /** Milliseconds of a monotonic clock (for the timings the engine reports). */
 double cl_runtime_now_ms(void);
 
+/** CPU milliseconds of the whole process, every thread (PoCL's workers included). */
+double cl_runtime_cpu_ms(void);
+
 #endif

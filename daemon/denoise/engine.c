@@ -237,6 +237,8 @@ static void cl_run_release(struct cl_run *r)
         clReleaseMemObject(r->f.flags);
     if (r->f.es)
         clReleaseMemObject(r->f.es);
+    if (r->f.delta)
+        clReleaseMemObject(r->f.delta);
     memset(r, 0, sizeof *r);
 }
 
@@ -254,6 +256,29 @@ static mcs_result buffer_copy(cl_context ctx, const void *src, size_t bytes, cl_
     return MCS_OK;
 fail:
     *out = NULL;
+    return rc;
+}
+
+/* The window as the kernels loop over it: spatial exponents and index deltas of this frame's
+ * pitch in pack's (the reference's) order, padded to cl_kernels_window_slots(). */
+static mcs_result window_tables(struct mcs_cl *cl, const struct mcs_denoise_packed *pk,
+                                struct cl_frame *f)
+{
+    const uint32_t slots = (uint32_t)cl_kernels_window_slots();
+    cl_int *d = calloc(slots, sizeof *d);
+    cl_float *es = malloc(slots * sizeof *es);
+    mcs_result rc = d && es ? MCS_OK : MCS_ERR_OUT_OF_MEMORY;
+    for (uint32_t o = 0; o < slots && rc == MCS_OK; o++) {
+        const bool real = o < pk->noffsets;
+        d[o] = real ? (cl_int)(pk->off_dy[o] * (int32_t)pk->geom.pitch + pk->off_dx[o]) : 0;
+        es[o] = real ? pk->es[o] : CL_KERNELS_ES_PAD;
+    }
+    if (rc == MCS_OK)
+        rc = buffer_copy(cl->context, d, slots * sizeof *d, &f->delta);
+    if (rc == MCS_OK)
+        rc = buffer_copy(cl->context, es, slots * sizeof *es, &f->es);
+    free(d);
+    free(es);
     return rc;
 }
 
@@ -295,7 +320,7 @@ static mcs_result cl_run_open(struct mcs_cl *cl, struct mcs_denoise_packed *pk, 
     CL_CHECK_ERR(st, "clCreateBuffer(packed planes)");
     rc = buffer_copy(cl->context, pk->flags, (size_t)g->width * g->height, &r->f.flags);
     if (rc == MCS_OK)
-        rc = buffer_copy(cl->context, pk->es, pk->noffsets * sizeof *pk->es, &r->f.es);
+        rc = window_tables(cl, pk, &r->f);
     if (rc == MCS_OK)
         rc = cl_run_tables(cl, pk, r);
     if (rc != MCS_OK)
@@ -374,13 +399,14 @@ static mcs_result run_tile(struct mcs_denoise_engine *e, struct mcs_denoise_pack
 {
     const struct mcs_denoise_plan *plan = &pk->plan;
     for (uint32_t p = 0; p < plan->npasses; p++) {
-        const double t0 = cl_runtime_now_ms();
+        const double t0 = cl_runtime_now_ms(), c0 = cl_runtime_cpu_ms();
         mcs_result rc = pass_run(e, pk, run, p, pass_rect(tile, plan->margin[p], &pk->geom));
         if (rc == MCS_OK)
             rc = pass_wait(e);
         if (rc != MCS_OK)
             return rc;
         t->pass_ms[p] += cl_runtime_now_ms() - t0;
+        t->pass_cpu_ms[p] += cl_runtime_cpu_ms() - c0;
     }
     return MCS_OK;
 }
@@ -418,21 +444,10 @@ static mcs_result store_outputs(const struct mcs_denoise_packed *pk, struct cl_r
     return mcs_denoise_ref_tile(&done, r.x0, r.y0, r.x1, r.y1, rgb, var, cn);
 }
 
-/* The kernels loop over the window in the reference's order: check pack's tables agree. */
+/* The kernels loop over pack's window tables with their length built in: check it. */
 static mcs_result check_window(const struct mcs_denoise_packed *pk)
 {
-    const int r = MCS_DENOISE_RADIUS;
-    uint32_t o = 0;
-    for (int dy = -r; dy <= r; dy++) {
-        for (int dx = -r; dx <= r; dx++) {
-            if (dx * dx + dy * dy > r * r)
-                continue;
-            if (o >= pk->noffsets || pk->off_dx[o] != dx || pk->off_dy[o] != dy)
-                return MCS_ERR_INTERNAL;
-            o++;
-        }
-    }
-    return o == pk->noffsets ? MCS_OK : MCS_ERR_INTERNAL;
+    return pk->noffsets == (uint32_t)cl_kernels_window_offsets() ? MCS_OK : MCS_ERR_INTERNAL;
 }
 
 /* Run */

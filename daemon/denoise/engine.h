@@ -45,8 +45,10 @@ struct mcs_denoise_engine_options {
 
 /** Where the time of one run went, in milliseconds. */
 struct mcs_denoise_timings {
-    double pack_ms;                         /* mcs_denoise_pack on the host */
-    double pass_ms[MCS_DENOISE_MAX_PASSES]; /* by plan pass index, all tiles summed */
+    double pack_ms;                             /* mcs_denoise_pack on the host */
+    double pass_ms[MCS_DENOISE_MAX_PASSES];     /* by plan pass index, all tiles summed */
+    double pass_cpu_ms[MCS_DENOISE_MAX_PASSES]; /* the same in process CPU time (every thread):
+                                                   on a shared machine, the work itself */
     enum mcs_denoise_pass_kind pass_kind[MCS_DENOISE_MAX_PASSES];
     uint32_t npasses;
     double store_ms; /* read-back and unscaling */

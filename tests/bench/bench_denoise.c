@@ -17,6 +17,7 @@
  * Wall-clock times: the engine uses every core. The machine is shared, so medians and ratios
  * within one run are what to quote. Usage:
  *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
+ *                 [--no-startup] [--kernel-dir DIR]
  */
 #include <errno.h>
 #include <ftw.h>
@@ -28,6 +29,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "cl_kernels.h"
 #include "engine.h"
 #include "mcs_bench.h"
 #include "mcs_exr_schema.h"
@@ -63,6 +65,7 @@
 struct peak_job {
     long iters;
     float sink;
+    double cpu_s; /* the thread's own CPU time */
 };
 
 __attribute__((target("avx512f"))) static void *fma512(void *arg)
@@ -72,12 +75,14 @@ __attribute__((target("avx512f"))) static void *fma512(void *arg)
     const __m512 b = _mm512_set1_ps(0.999999f), c = _mm512_set1_ps(1e-7f);
     for (int i = 0; i < FMA_CHAINS; i++)
         a[i] = _mm512_set1_ps(1.0f + (float)i);
+    const double c0 = mcs_bench_cpu_s();
     for (long k = 0; k < j->iters; k++)
         for (int i = 0; i < FMA_CHAINS; i++)
             a[i] = _mm512_fmadd_ps(a[i], b, c);
     for (int i = 1; i < FMA_CHAINS; i++)
         a[0] = _mm512_add_ps(a[0], a[i]);
     j->sink = _mm512_reduce_add_ps(a[0]);
+    j->cpu_s = mcs_bench_cpu_s() - c0;
     return NULL;
 }
 
@@ -88,9 +93,11 @@ __attribute__((target("avx2,fma"))) static void *fma256(void *arg)
     const __m256 b = _mm256_set1_ps(0.999999f), c = _mm256_set1_ps(1e-7f);
     for (int i = 0; i < FMA_CHAINS; i++)
         a[i] = _mm256_set1_ps(1.0f + (float)i);
+    const double c0 = mcs_bench_cpu_s();
     for (long k = 0; k < j->iters; k++)
         for (int i = 0; i < FMA_CHAINS; i++)
             a[i] = _mm256_fmadd_ps(a[i], b, c);
+    j->cpu_s = mcs_bench_cpu_s() - c0;
     float out[AVX2_LANES];
     for (int i = 1; i < FMA_CHAINS; i++)
         a[0] = _mm256_add_ps(a[0], a[i]);
@@ -99,29 +106,39 @@ __attribute__((target("avx2,fma"))) static void *fma256(void *arg)
     return NULL;
 }
 
-/* GFLOP/s of `threads` threads running FMA chains, best of PEAK_TRIES. */
-static double fma_peak(int threads, const char **isa)
+/* The peak of `threads` threads running FMA chains, best of PEAK_TRIES: in wall time (what
+ * the machine gave us now) and per CPU-second of each thread times the threads (what the cores
+ * do when they run: the figure a shared machine can still measure). */
+struct peak {
+    double wall, cpu; /* GFLOP/s */
+    const char *isa;
+};
+
+static struct peak fma_peak(int threads)
 {
     const int avx512 = __builtin_cpu_supports("avx512f");
     void *(*fn)(void *) = avx512 ? fma512 : fma256;
     const int lanes = avx512 ? AVX512_LANES : AVX2_LANES;
-    *isa = avx512 ? "AVX-512" : "AVX2";
+    struct peak pk = {0.0, 0.0, avx512 ? "AVX-512" : "AVX2"};
     pthread_t tid[MAX_THREADS];
     struct peak_job job[MAX_THREADS];
-    double best = 0.0;
+    const double flop1 = (double)PEAK_ITERS * FMA_CHAINS * lanes * FMA_FLOPS; /* per thread */
     for (int t = 0; t < PEAK_TRIES; t++) {
         const double t0 = mcs_bench_wall_s();
         for (int i = 0; i < threads; i++) {
             job[i].iters = PEAK_ITERS;
             pthread_create(&tid[i], NULL, fn, &job[i]);
         }
-        for (int i = 0; i < threads; i++)
+        double per_core = 0.0;
+        for (int i = 0; i < threads; i++) {
             pthread_join(tid[i], NULL);
+            per_core += flop1 / job[i].cpu_s / threads;
+        }
         const double s = mcs_bench_wall_s() - t0;
-        const double flop = (double)threads * PEAK_ITERS * FMA_CHAINS * lanes * FMA_FLOPS;
-        best = fmax(best, flop / s / FLOP_PER_GFLOP);
+        pk.wall = fmax(pk.wall, threads * flop1 / s / FLOP_PER_GFLOP);
+        pk.cpu = fmax(pk.cpu, per_core * threads / FLOP_PER_GFLOP);
     }
-    return best;
+    return pk;
 }
 
 /* ---- the frame ---- */
@@ -200,6 +217,7 @@ static double ops_per_pair(const struct mcs_denoise_pass *ps)
 
 struct run_figures {
     double total_ms, pass_ms[MCS_DENOISE_MAX_PASSES];
+    double pass_cpu_ms[MCS_DENOISE_MAX_PASSES]; /* process CPU time */
     enum mcs_denoise_pass_kind kind[MCS_DENOISE_MAX_PASSES];
     double ops[MCS_DENOISE_MAX_PASSES]; /* operations per pass */
     uint32_t npasses;
@@ -211,23 +229,12 @@ static const char *kind_name(enum mcs_denoise_pass_kind k)
     return (unsigned)k < sizeof names / sizeof names[0] ? names[k] : "?";
 }
 
-/* Offsets of the circular window (1257 for r = 20). */
-static double window_offsets(void)
-{
-    const int r = MCS_DENOISE_RADIUS;
-    int n = 0;
-    for (int dy = -r; dy <= r; dy++)
-        for (int dx = -r; dx <= r; dx++)
-            n += dx * dx + dy * dy <= r * r;
-    return n;
-}
-
 static void plan_ops(const struct mcs_frame *f, enum mcs_variant v, struct run_figures *r)
 {
     struct mcs_denoise_plan plan;
     if (mcs_denoise_plan_init(v, &f->layout, NULL, &plan) != MCS_OK)
         exit(EXIT_FAILURE);
-    const double pairs = (double)f->width * f->height * window_offsets();
+    const double pairs = (double)f->width * f->height * cl_kernels_window_offsets();
     for (uint32_t p = 0; p < plan.npasses; p++)
         r->ops[p] = pairs * ops_per_pair(&plan.pass[p]);
 }
@@ -240,6 +247,7 @@ static void time_runs(struct mcs_denoise_engine *e, const struct mcs_frame *f, e
     if (mcs_result_image_init(&img, f->width, f->height, 0) != MCS_OK)
         exit(EXIT_FAILURE);
     double total[RUNS_MAX + 1], pass[MCS_DENOISE_MAX_PASSES][RUNS_MAX + 1];
+    double cpu[MCS_DENOISE_MAX_PASSES][RUNS_MAX + 1];
     char err[MCS_ERR_LEN] = "";
     for (int i = 0; i <= runs; i++) {
         struct mcs_denoise_timings t;
@@ -254,23 +262,28 @@ static void time_runs(struct mcs_denoise_engine *e, const struct mcs_frame *f, e
         r->npasses = t.npasses;
         for (uint32_t p = 0; p < t.npasses; p++) {
             pass[p][at] = t.pass_ms[p];
+            cpu[p][at] = t.pass_cpu_ms[p];
             r->kind[p] = t.pass_kind[p];
         }
     }
     const int n = runs > 0 ? runs : 1;
     r->total_ms = mcs_bench_summarise(total, n).median;
-    for (uint32_t p = 0; p < r->npasses; p++)
+    for (uint32_t p = 0; p < r->npasses; p++) {
         r->pass_ms[p] = mcs_bench_summarise(pass[p], n).median;
+        r->pass_cpu_ms[p] = mcs_bench_summarise(cpu[p], n).median;
+    }
     memcpy(rgb, img.rgb, sizeof *rgb * MCS_CHANNELS * f->width * f->height);
     mcs_result_image_fini(&img);
     plan_ops(f, v, r);
 }
 
+static const char *kernel_dir; /* --kernel-dir, for every engine of the run */
+
 static struct mcs_denoise_engine *engine_open(const char *device, uint32_t variants,
                                               const char *options)
 {
     const struct mcs_denoise_engine_options o = {
-        .device = device, .variants = variants, .build_options = options};
+        .device = device, .variants = variants, .build_options = options, .kernel_dir = kernel_dir};
     struct mcs_denoise_engine *e = NULL;
     char err[MCS_ERR_LEN] = "";
     const mcs_result rc = mcs_denoise_engine_create(&o, &e, err);
@@ -281,22 +294,45 @@ static struct mcs_denoise_engine *engine_open(const char *device, uint32_t varia
     return e;
 }
 
+/* One row per pass: wall ms/Mpx; CPU ms/Mpx over the cores (the wall time the machine would
+ * give with nobody else on it); the operations executed; their rate per CPU-second against
+ * the FMA peak per CPU-second (both immune to time spent descheduled). */
 static void print_run(const char *label, const struct mcs_frame *f, const struct run_figures *r,
-                      double peak)
+                      const struct peak *pk, int threads)
 {
     const double mpx = (double)f->width * f->height / PX_PER_MPX;
-    double ops = 0.0, ms = 0.0;
+    double ops = 0.0, ms = 0.0, cpu = 0.0;
     for (uint32_t p = 0; p < r->npasses; p++) {
         const double gflop = r->ops[p] / FLOP_PER_GFLOP;
-        const double share = r->pass_ms[p] > 0 ? gflop / (r->pass_ms[p] / MS_PER_S) / peak : 0;
-        printf("| %s | %s | %.0f | %.1f | %.0f %% |\n", label, kind_name(r->kind[p]),
-               r->pass_ms[p] / mpx, gflop / mpx, 100.0 * share);
+        const double cpu_s = r->pass_cpu_ms[p] / MS_PER_S;
+        const double share = cpu_s > 0 ? gflop / cpu_s / (pk->cpu / threads) : 0;
+        printf("| %s | %s | %.0f | %.0f | %.1f | %.0f %% |\n", label, kind_name(r->kind[p]),
+               r->pass_ms[p] / mpx, r->pass_cpu_ms[p] / threads / mpx, gflop / mpx, 100.0 * share);
         ops += r->ops[p];
         ms += r->pass_ms[p];
+        cpu += r->pass_cpu_ms[p];
     }
     const double gflop = ops / FLOP_PER_GFLOP;
-    printf("| %s | **total** (pack, passes, store) | **%.0f** | %.1f | %.0f %% of passes |\n",
-           label, r->total_ms / mpx, gflop / mpx, 100.0 * gflop / (ms / MS_PER_S) / peak);
+    printf("| %s | **passes** | **%.0f** | **%.0f** | %.1f | %.0f %% |\n", label, ms / mpx,
+           cpu / threads / mpx, gflop / mpx,
+           100.0 * gflop / (cpu / MS_PER_S) / (pk->cpu / threads));
+    printf("| %s | whole run (pack, passes, store) | %.0f | | | |\n", label, r->total_ms / mpx);
+}
+
+static double passes_cpu(const struct run_figures *r)
+{
+    double cpu = 0.0;
+    for (uint32_t p = 0; p < r->npasses; p++)
+        cpu += r->pass_cpu_ms[p];
+    return cpu;
+}
+
+static double passes_wall(const struct run_figures *r)
+{
+    double ms = 0.0;
+    for (uint32_t p = 0; p < r->npasses; p++)
+        ms += r->pass_ms[p];
+    return ms;
 }
 
 static size_t count_diff(const float *a, const float *b, size_t n)
@@ -372,7 +408,9 @@ static void cleanup_cache(void)
 struct args {
     uint32_t size;
     int runs, ref_runs, no_ref, sweep;
-    const char *input; /* a statistics EXR instead of the synthetic frame */
+    const char *input;      /* a statistics EXR instead of the synthetic frame */
+    const char *kernel_dir; /* development: kernels from here (engine option) */
+    int no_startup;         /* skip the fresh-process start-up figures */
 };
 
 static int parse_args(int argc, char **argv, struct args *a)
@@ -394,13 +432,18 @@ static int parse_args(int argc, char **argv, struct args *a)
             i++;
         } else if (strcmp(argv[i], "--input") == 0 && more) {
             a->input = argv[++i];
+        } else if (strcmp(argv[i], "--kernel-dir") == 0 && more) {
+            a->kernel_dir = argv[++i];
+        } else if (strcmp(argv[i], "--no-startup") == 0) {
+            a->no_startup = 1;
         } else if (strcmp(argv[i], "--no-ref") == 0) {
             a->no_ref = 1;
         } else if (strcmp(argv[i], "--sweep") == 0) {
             a->sweep = 1;
         } else {
             fprintf(stderr, "usage: bench_denoise [--size N | --input STATS.exr] [--runs R] "
-                            "[--ref-runs R] [--no-ref] [--sweep]\n");
+                            "[--ref-runs R] [--no-ref] [--sweep] [--no-startup] "
+                            "[--kernel-dir DIR]\n");
             return -1;
         }
     }
@@ -409,26 +452,32 @@ static int parse_args(int argc, char **argv, struct args *a)
 
 static void bench_variant(struct mcs_denoise_engine *cl, struct mcs_denoise_engine *ref,
                           const struct mcs_frame *f, enum mcs_variant v, const struct args *a,
-                          double peak)
+                          const struct peak *pk, int threads)
 {
     const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
     float *out_cl = malloc(n * sizeof *out_cl), *out_ref = malloc(n * sizeof *out_ref);
     if (!out_cl || !out_ref)
         exit(EXIT_FAILURE);
     struct run_figures rc = {0}, rr = {0};
+    char label[LINE_BYTES];
+    snprintf(label, sizeof label, "%s OpenCL", mcs_variant_name(v));
     time_runs(cl, f, v, a->runs, out_cl, &rc);
-    print_run("OpenCL", f, &rc, peak);
+    print_run(label, f, &rc, pk, threads);
     if (ref && !a->no_ref) {
+        snprintf(label, sizeof label, "%s C reference", mcs_variant_name(v));
         time_runs(ref, f, v, a->ref_runs, out_ref, &rr);
-        print_run("C reference", f, &rr, peak);
-        printf("| %s | reference / OpenCL | %.2f | | outputs differing: %zu of %zu |\n",
-               mcs_variant_name(v), rr.total_ms / rc.total_ms, count_diff(out_cl, out_ref, n), n);
+        print_run(label, f, &rr, pk, threads);
+        printf("| %s | reference / OpenCL, passes | %.2f | %.2f | | outputs differing: %zu of "
+               "%zu |\n",
+               mcs_variant_name(v), passes_wall(&rr) / passes_wall(&rc),
+               passes_cpu(&rr) / passes_cpu(&rc), count_diff(out_cl, out_ref, n), n);
     }
     free(out_cl);
     free(out_ref);
 }
 
-static void sweep(const struct mcs_frame *f, double peak, const struct args *a)
+static void sweep(const struct mcs_frame *f, const struct peak *pk, int threads,
+                  const struct args *a)
 {
     static const char *const options[] = {"-cl-mad-enable", "-cl-fast-relaxed-math",
                                           "-cl-denorms-are-zero"};
@@ -440,7 +489,7 @@ static void sweep(const struct mcs_frame *f, double peak, const struct args *a)
         const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
         float *out = malloc(n * sizeof *out);
         time_runs(e, f, MCS_VARIANT_MCL, a->runs, out, &r);
-        print_run(options[i], f, &r, peak);
+        print_run(options[i], f, &r, pk, threads);
         free(out);
         mcs_denoise_engine_destroy(&e);
     }
@@ -451,17 +500,19 @@ int main(int argc, char **argv)
     if (argc == 3 && strcmp(argv[1], "--startup-only") == 0)
         return startup_only((uint32_t)strtoul(argv[2], NULL, 10));
     struct args a;
+    memset(&a, 0, sizeof a);
+    setvbuf(stdout, NULL, _IOLBF, 0); /* progress shows in a log file */
     if (parse_args(argc, argv, &a) != 0)
         return EXIT_FAILURE;
     mcs_log_set_prefix("bench_denoise");
     const int threads = (int)sysconf(_SC_NPROCESSORS_ONLN);
-    const char *isa = "?";
-    const double peak0 = fma_peak(threads, &isa);
+    const struct peak peak0 = fma_peak(threads);
     printf("# bench_denoise: radius %d, %d timed runs (reference %d)\n", MCS_DENOISE_RADIUS, a.runs,
            a.ref_runs);
     char self[LINE_BYTES];
     const ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
-    if (len > 0) {
+    kernel_dir = a.kernel_dir;
+    if (len > 0 && !a.no_startup) {
         self[len] = '\0';
         startup_figures(self);
     }
@@ -482,17 +533,18 @@ int main(int argc, char **argv)
     struct mcs_denoise_engine *ref = engine_open("cpu", want, NULL);
     if (!cl || !ref)
         return EXIT_FAILURE;
-    printf("\ndevice: %s\n\n| run | pass | ms / Mpx | GFLOP / Mpx | share of FMA peak |\n"
-           "|---|---|---|---|---|\n",
-           mcs_denoise_engine_info(cl)->device);
-    bench_variant(cl, ref, &f, MCS_VARIANT_MCL, &a, peak0);
-    bench_variant(cl, ref, &f, MCS_VARIANT_STATMC, &a, peak0);
+    printf("\ndevice: %s\n\n| run | pass | wall ms / Mpx | CPU ms / Mpx / %d cores | GFLOP / Mpx "
+           "| share of FMA peak (CPU time) |\n|---|---|---|---|---|---|\n",
+           mcs_denoise_engine_info(cl)->device, threads);
+    bench_variant(cl, ref, &f, MCS_VARIANT_MCL, &a, &peak0, threads);
+    bench_variant(cl, ref, &f, MCS_VARIANT_STATMC, &a, &peak0, threads);
     if (a.sweep)
-        sweep(&f, peak0, &a);
-    const double peak1 = fma_peak(threads, &isa);
-    printf("\nfp32 FMA peak (%s, %d threads): %.0f GFLOP/s before the kernels, %.0f after; "
-           "shares use the first.\n",
-           isa, threads, peak0, peak1);
+        sweep(&f, &peak0, threads, &a);
+    const struct peak peak1 = fma_peak(threads);
+    printf("\nfp32 FMA peak (%s, %d threads): before the kernels %.0f GFLOP/s wall, %.0f per "
+           "CPU-second x %d; after %.0f wall, %.0f per CPU-second x %d. Shares use the CPU-time "
+           "peak before.\n",
+           peak0.isa, threads, peak0.wall, peak0.cpu, threads, peak1.wall, peak1.cpu, threads);
     mcs_denoise_engine_destroy(&cl);
     mcs_denoise_engine_destroy(&ref);
     mcs_frame_fini(&f);

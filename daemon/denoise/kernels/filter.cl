@@ -24,36 +24,109 @@
  *   [2+K, 2+2K) T_k, [2+2K, 2+3K) JB_k, then MCS_NACC sources X_q, then MCS_NACC outputs Y_q.
  *
  * Work: one work-item = MCS_VEC consecutive centres of one row of the region
- * [rx0, rx1) × [ry0, ry1) (image coordinates); global size (ceil(nx/VEC), ny).
+ * [rx0, rx1) × [ry0, ry1) (image coordinates); global size (runs per strip, ny, strips).
  */
 
-#define MCS_PL_FEAT 0
+#define MCS_PL_FEAT   0
 #define MCS_PL_FACTOR 1
-#define MCS_PL_V 2
-#define MCS_PL_T (2 + MCS_NT)
-#define MCS_PL_JB (2 + 2 * MCS_NT)
-#define MCS_PL_SRC (2 + 3 * MCS_NT)
-#define MCS_PL_DST (2 + 3 * MCS_NT + MCS_NACC)
+#define MCS_PL_V      2
+#define MCS_PL_T      (2 + MCS_NT)
+#define MCS_PL_JB     (2 + 2 * MCS_NT)
+#define MCS_PL_SRC    (2 + 3 * MCS_NT)
+#define MCS_PL_DST    (2 + 3 * MCS_NT + MCS_NACC)
+
+/* x = es − Σ_f (F_f,i − F_f,j)² of the offset `off`, in the reference's order (it starts from
+ * g = 0; 0 + d² is d² exactly, d² is never −0). */
+inline float16 MCS_LOCAL(range)(__global const float *feat, long pstride, long off,
+                                const float16 *fj, float es)
+{
+    const float16 d0 = MCS_LD(feat + off) - fj[0];
+    float16 g = d0 * d0;
+#pragma unroll
+    for (int f = 1; f < MCS_NFEAT; f++) {
+        const float16 d = MCS_LD(feat + f * pstride + off) - fj[f];
+        const float16 dd = d * d;
+        g = g + dd;
+    }
+    return es - g;
+}
+
+/* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·T_i + T_j, then AND
+ * over tests, or test k* = first argmin JB_k,i + JB_k,j only (strict <: the first on ties). */
+inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
+                              __global const float *const *jbp, long pstride, long off,
+                              const float16 (*vj)[3], const float16 (*tj)[3], const float16 *jbj)
+{
+    int16 okk[MCS_NT];
+#pragma unroll
+    for (int k = 0; k < MCS_NT; k++) {
+        okk[k] = (int16)(-1);
+#pragma unroll
+        for (int c = 0; c < 3; c++) {
+            const float16 d = MCS_LD(val[k] + c * pstride + off) - vj[k][c];
+            const float16 dd = d * d;
+#if MCS_NB
+            const float16 lim = MCS_LD(thr[k] + c * pstride + off) + tj[k][c];
+#else
+            const float16 lim = tj[k][c];
+#endif
+            okk[k] &= dd <= lim;
+        }
+    }
+#if MCS_SEL_JB
+    float16 best = MCS_LD(jbp[0] + off) + jbj[0];
+    int16 ok = okk[0];
+#pragma unroll
+    for (int k = 1; k < MCS_NT; k++) {
+        const float16 s = MCS_LD(jbp[k] + off) + jbj[k];
+        const int16 better = s < best;
+        ok = select(ok, okk[k], better);
+        best = select(best, s, better);
+    }
+    return ok;
+#else
+    int16 ok = okk[0];
+#pragma unroll
+    for (int k = 1; k < MCS_NT; k++)
+        ok &= okk[k];
+    return ok;
+#endif
+}
+
+/* The sample-count factor of the pair: the reference's ai < aj ? ai : aj (one vminps;
+ * fmin's NaN rules cost three), or the neighbour's own. */
+inline float16 MCS_LOCAL(factor)(__global const float *fac, long off, float16 aj)
+{
+    const float16 ai = MCS_LD(fac + off);
+#if MCS_FAC_MIN
+    return select(aj, ai, ai < aj);
+#else
+    (void)aj;
+    return ai;
+#endif
+}
 
 __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, int pitch,
                         int origin, int rx0, int ry0, int rx1, __constant float *es,
-                        __global const uchar *flags, int width, int centre_flags)
+                        __constant int *delta, __global const uchar *flags, int width,
+                        int centre_flags)
 {
-    const int x0 = rx0 + (int)get_global_id(0) * MCS_VEC;
+    /* Work-items are ordered strip by strip (gid2), then row by row: a strip's window band
+     * stays in L2 while its rows are swept (kernels/README.md, "Locality"). */
+    const int run = (int)(get_global_id(2) * get_global_size(0) + get_global_id(0));
+    const int x0 = rx0 + run * MCS_VEC;
     const int y = ry0 + (int)get_global_id(1);
+    if (x0 >= rx1)
+        return;                                          /* the last strip's unused runs */
     const long cj = (long)origin + (long)y * pitch + x0; /* centre index of lane 0 */
     __global const float *feat = data + (long)pl[MCS_PL_FEAT] * pstride + cj;
     __global const float *fac = data + (long)pl[MCS_PL_FACTOR] * pstride + cj;
     __global const float *val[MCS_NT], *thr[MCS_NT];
     __global const float *src[MCS_NACC];
     float16 fj[MCS_NFEAT], vj[MCS_NT][3], tj[MCS_NT][3];
-#if MCS_SEL_JB
-    __global const float *jbp[MCS_NT];
+    __global const float *jbp[MCS_NT]; /* read only with the JB choice */
     float16 jbj[MCS_NT];
-#endif
-#if MCS_FAC_MIN
     const float16 aj = MCS_LD(fac);
-#endif
 
     /* Centre values, loaded once */
 #pragma unroll
@@ -68,10 +141,8 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
             vj[k][c] = MCS_LD(val[k] + c * pstride);
             tj[k][c] = MCS_LD(thr[k] + c * pstride);
         }
-#if MCS_SEL_JB
         jbp[k] = data + (long)pl[MCS_PL_JB + k] * pstride + cj;
-        jbj[k] = MCS_LD(jbp[k]);
-#endif
+        jbj[k] = MCS_LD(jbp[k]); /* JB_k plane, or V_k's when there is no JB choice */
     }
 #pragma unroll
     for (int q = 0; q < MCS_NACC; q++)
@@ -83,77 +154,39 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     for (int q = 0; q < MCS_NACC; q++)
         acc[q] = 0.0f;
 
-    /* Window: dy outer, dx inner, as the reference; the centre is offset (0, 0) */
-    int o = 0;
-    for (int dy = -MCS_R; dy <= MCS_R; dy++) {
-        const int hw = mcs_halfwidth(dy);
-        for (int dx = -hw; dx <= hw; dx++, o++) {
-            const long off = (long)dy * pitch + dx;
-            /* The reference starts from g = 0; 0 + d² is d² exactly (d² is never −0). */
-            const float16 d0 = MCS_LD(feat + off) - fj[0];
-            float16 g = d0 * d0;
+    /* Window: the reference's order (dy outer, dx inner) flattened into MCS_NOFF2 slots,
+     * delta[o] = dy·pitch + dx, taken two at a time so that two independent exponential chains
+     * are in flight (mcs_exp16x2); the sums still add slot o before slot o + 1. The last slot
+     * pads an odd window with es = −1e30, which no pair passes. The centre is one of the
+     * offsets, (0, 0). */
+    for (int o = 0; o < MCS_NOFF2; o += 2) {
+        const long offa = delta[o], offb = delta[o + 1];
+        const float16 xa = MCS_LOCAL(range)(feat, pstride, offa, fj, es[o]);
+        const float16 xb = MCS_LOCAL(range)(feat, pstride, offb, fj, es[o + 1]);
+        int16 oka = xa >= (float16)MCS_EXP_FLOOR;
+        int16 okb = xb >= (float16)MCS_EXP_FLOOR;
+        /* Work avoidance, exact: a pair below the floor or rejected adds +0 to every sum, so
+         * 16 centres none of which accepts either offset skip the rest. */
+        if (!MCS_ANY(oka | okb))
+            continue;
+        oka &= MCS_LOCAL(tests)(val, thr, jbp, pstride, offa, vj, tj, jbj);
+        okb &= MCS_LOCAL(tests)(val, thr, jbp, pstride, offb, vj, tj, jbj);
+        if (!MCS_ANY(oka | okb))
+            continue;
+        const float16 aa = MCS_LOCAL(factor)(fac, offa, aj);
+        const float16 ab = MCS_LOCAL(factor)(fac, offb, aj);
+        float16 ea, eb;
+        mcs_exp16x2(xa, xb, &ea, &eb);
+        const float16 wa = select((float16)0.0f, ea * aa, oka);
+        const float16 wb = select((float16)0.0f, eb * ab, okb);
+        wsum = wsum + wa;
+        wsum = wsum + wb;
 #pragma unroll
-            for (int f = 1; f < MCS_NFEAT; f++) {
-                const float16 d = MCS_LD(feat + f * pstride + off) - fj[f];
-                const float16 dd = d * d;
-                g = g + dd;
-            }
-            const float16 x = es[o] - g;
-            int16 ok = x >= (float16)MCS_EXP_FLOOR;
-            /* Work avoidance, exact: a pair below the floor or rejected adds +0 to every sum,
-             * so a run of 16 centres none of which accepts this offset skips the rest. Runs
-             * across a G-buffer edge fail here already. */
-            if (!any(ok))
-                continue;
-            int16 okk[MCS_NT];
-#pragma unroll
-            for (int k = 0; k < MCS_NT; k++) {
-                okk[k] = (int16)(-1);
-#pragma unroll
-                for (int c = 0; c < 3; c++) {
-                    const float16 d = MCS_LD(val[k] + c * pstride + off) - vj[k][c];
-                    const float16 dd = d * d;
-#if MCS_NB
-                    const float16 lim = MCS_LD(thr[k] + c * pstride + off) + tj[k][c];
-#else
-                    const float16 lim = tj[k][c];
-#endif
-                    okk[k] &= dd <= lim;
-                }
-            }
-#if MCS_SEL_JB
-            /* k* = first argmin of JB_k,i + JB_k,j: strict < keeps the first on ties */
-            float16 best = MCS_LD(jbp[0] + off) + jbj[0];
-            int16 oksel = okk[0];
-#pragma unroll
-            for (int k = 1; k < MCS_NT; k++) {
-                const float16 s = MCS_LD(jbp[k] + off) + jbj[k];
-                const int16 better = s < best;
-                oksel = select(oksel, okk[k], better);
-                best = select(best, s, better);
-            }
-            ok &= oksel;
-#else
-#pragma unroll
-            for (int k = 0; k < MCS_NT; k++)
-                ok &= okk[k];
-#endif
-            if (!any(ok))
-                continue;
-#if MCS_FAC_MIN
-            /* The reference's ai < aj ? ai : aj (one vminps; fmin's NaN rules cost three) */
-            const float16 ai = MCS_LD(fac + off);
-            const float16 a = select(aj, ai, ai < aj);
-#else
-            const float16 a = MCS_LD(fac + off);
-#endif
-            const float16 w = select((float16)0.0f, mcs_exp16(x) * a, ok);
-            wsum = wsum + w;
-#pragma unroll
-            for (int q = 0; q < MCS_NACC; q++) {
-                const float16 wx = w * MCS_LD(src[q] + off);
-                acc[q] = acc[q] + wx;
-            }
+        for (int q = 0; q < MCS_NACC; q++) {
+            const float16 xwa = wa * MCS_LD(src[q] + offa);
+            const float16 xwb = wb * MCS_LD(src[q] + offb);
+            acc[q] = acc[q] + xwa;
+            acc[q] = acc[q] + xwb;
         }
     }
 
