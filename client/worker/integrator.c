@@ -65,6 +65,11 @@ struct integrator_path {
     struct vec3 prev_p; /* the last shading point */
 };
 
+/* rng_prefetch2 covers a vertex's dimensions when they fill exactly two aligned blocks. */
+_Static_assert(INTEGRATOR_DIM_BOUNCE0 % RNG_WORDS_PER_BLOCK == 0 &&
+                   INTEGRATOR_DIMS_PER_BOUNCE == 2 * RNG_WORDS_PER_BLOCK,
+               "a vertex's random dimensions must be two aligned Philox blocks");
+
 static uint32_t integrator_dim(uint32_t bounce, uint32_t offset)
 {
     return INTEGRATOR_DIM_BOUNCE0 + bounce * INTEGRATOR_DIMS_PER_BOUNCE + offset;
@@ -231,6 +236,8 @@ void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3
             integrator_features(&b, &s, wo_l, it->features, out);
         if (bounce >= it->maxdepth || b.nlobes == 0)
             break;
+        /* The vertex scatters: it reads both of its blocks, so compute them together. */
+        rng_prefetch2(rng, integrator_dim(bounce, 0));
 
         if (!bsdf_is_delta(&b))
             integrator_nee(it, &s, &fr, &b, wo, wo_l, bounce, rng, &path, cnt);

@@ -31,36 +31,65 @@
 #define RNG_FLOAT_SCALE     0x1p-24f   /* 2^-RNG_FLOAT_BITS */
 #define RNG_DOMAIN_PATH     0u         /* counter word 3 of camera-path streams */
 #define RNG_BLOCK_NONE      UINT32_MAX /* no block cached yet */
+#define RNG_SLOTS           2          /* blocks cached per stream (rng_prefetch2) */
+
+/* One Philox-4x32 round on c[4] with round key (k0, k1). */
+static inline void rng_philox_round(uint32_t c[4], uint32_t k0, uint32_t k1)
+{
+    uint64_t p0 = (uint64_t)RNG_PHILOX_M0 * c[0];
+    uint64_t p1 = (uint64_t)RNG_PHILOX_M1 * c[2];
+    c[0] = (uint32_t)(p1 >> 32) ^ c[1] ^ k0;
+    c[1] = (uint32_t)p1;
+    c[2] = (uint32_t)(p0 >> 32) ^ c[3] ^ k1;
+    c[3] = (uint32_t)p0;
+}
 
 /** Philox-4x32-10: out = bijection_key(ctr). Matches Random123's known-answer vectors. */
 static inline void rng_philox4x32(const uint32_t ctr[4], const uint32_t key[2], uint32_t out[4])
 {
-    uint32_t c0 = ctr[0], c1 = ctr[1], c2 = ctr[2], c3 = ctr[3];
+    uint32_t c[4] = {ctr[0], ctr[1], ctr[2], ctr[3]};
     uint32_t k0 = key[0], k1 = key[1];
     for (int r = 0; r < RNG_PHILOX_ROUNDS; r++) {
-        uint64_t p0 = (uint64_t)RNG_PHILOX_M0 * c0;
-        uint64_t p1 = (uint64_t)RNG_PHILOX_M1 * c2;
-        uint32_t n0 = (uint32_t)(p1 >> 32) ^ c1 ^ k0;
-        uint32_t n2 = (uint32_t)(p0 >> 32) ^ c3 ^ k1;
-        c0 = n0;
-        c1 = (uint32_t)p1;
-        c2 = n2;
-        c3 = (uint32_t)p0;
+        rng_philox_round(c, k0, k1);
         k0 += RNG_PHILOX_W0;
         k1 += RNG_PHILOX_W1;
     }
-    out[0] = c0;
-    out[1] = c1;
-    out[2] = c2;
-    out[3] = c3;
+    for (int i = 0; i < RNG_WORDS_PER_BLOCK; i++)
+        out[i] = c[i];
 }
 
-/** The random stream of one camera sample: random access by dimension, one block cached. */
+/*
+ * Two Philox-4x32-10 blocks, counters a and b, in one loop: the rounds of one block are a
+ * serial chain of multiply latencies, so interleaving two independent chains costs little more
+ * than one. Bit-identical to two rng_philox4x32 calls.
+ */
+static inline void rng_philox4x32_x2(const uint32_t a[4], const uint32_t b[4],
+                                     const uint32_t key[2], uint32_t out_a[4], uint32_t out_b[4])
+{
+    uint32_t ca[4] = {a[0], a[1], a[2], a[3]}, cb[4] = {b[0], b[1], b[2], b[3]};
+    uint32_t k0 = key[0], k1 = key[1];
+    for (int r = 0; r < RNG_PHILOX_ROUNDS; r++) {
+        rng_philox_round(ca, k0, k1);
+        rng_philox_round(cb, k0, k1);
+        k0 += RNG_PHILOX_W0;
+        k1 += RNG_PHILOX_W1;
+    }
+    for (int i = 0; i < RNG_WORDS_PER_BLOCK; i++) {
+        out_a[i] = ca[i];
+        out_b[i] = cb[i];
+    }
+}
+
+/*
+ * The random stream of one camera sample: random access by dimension. Two blocks are cached,
+ * block b in slot b % RNG_SLOTS, so that a consumer reading the dimensions of two adjacent
+ * blocks (a path vertex: integrator.h) can have both computed at once (rng_prefetch2).
+ */
 struct rng_stream {
-    uint32_t key[2];                     /* job seed, low and high word */
-    uint32_t ctr[4];                     /* pixel, sample, block (set per draw), domain */
-    uint32_t block;                      /* block index cached in `words`, or RNG_BLOCK_NONE */
-    uint32_t words[RNG_WORDS_PER_BLOCK]; /* Philox output of `block` */
+    uint32_t key[2];           /* job seed, low and high word */
+    uint32_t ctr[4];           /* pixel, sample, block (set per draw), domain */
+    uint32_t block[RNG_SLOTS]; /* block index cached per slot, or RNG_BLOCK_NONE */
+    uint32_t words[RNG_SLOTS][RNG_WORDS_PER_BLOCK]; /* Philox output of each slot's block */
 };
 
 /** Start the stream of sample `sample` of frame pixel `pixel` for job seed `seed`. */
@@ -73,19 +102,37 @@ static inline void rng_stream_init(struct rng_stream *s, uint64_t seed, uint32_t
     s->ctr[1] = sample;
     s->ctr[2] = 0;
     s->ctr[3] = RNG_DOMAIN_PATH;
-    s->block = RNG_BLOCK_NONE;
+    for (int i = 0; i < RNG_SLOTS; i++)
+        s->block[i] = RNG_BLOCK_NONE;
+}
+
+/**
+ * Compute the blocks of dimension `dim` and of the RNG_WORDS_PER_BLOCK dimensions after it
+ * together (two interleaved Philox chains) and cache both. Only a speed hint: what rng_u32
+ * returns does not depend on it.
+ */
+static inline void rng_prefetch2(struct rng_stream *s, uint32_t dim)
+{
+    uint32_t b0 = dim / RNG_WORDS_PER_BLOCK, b1 = b0 + 1;
+    if (s->block[b0 % RNG_SLOTS] == b0 && s->block[b1 % RNG_SLOTS] == b1)
+        return;
+    uint32_t c1[4] = {s->ctr[0], s->ctr[1], b1, s->ctr[3]};
+    s->ctr[2] = b0;
+    rng_philox4x32_x2(s->ctr, c1, s->key, s->words[b0 % RNG_SLOTS], s->words[b1 % RNG_SLOTS]);
+    s->block[b0 % RNG_SLOTS] = b0;
+    s->block[b1 % RNG_SLOTS] = b1;
 }
 
 /** The 32-bit word of dimension `dim`: a pure function of (seed, pixel, sample, dim). */
 static inline uint32_t rng_u32(struct rng_stream *s, uint32_t dim)
 {
-    uint32_t block = dim / RNG_WORDS_PER_BLOCK;
-    if (block != s->block) {
+    uint32_t block = dim / RNG_WORDS_PER_BLOCK, slot = block % RNG_SLOTS;
+    if (block != s->block[slot]) {
         s->ctr[2] = block;
-        rng_philox4x32(s->ctr, s->key, s->words);
-        s->block = block;
+        rng_philox4x32(s->ctr, s->key, s->words[slot]);
+        s->block[slot] = block;
     }
-    return s->words[dim % RNG_WORDS_PER_BLOCK];
+    return s->words[slot][dim % RNG_WORDS_PER_BLOCK];
 }
 
 /** Uniform float in [0, 1) of dimension `dim` (never 1: callers may use it as an index). */
