@@ -276,7 +276,7 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
            "rtcOccluded1 (per wall s / per CPU s)\n",
            b.raw_i / BENCH_MEGA, b.raw_i_cpu / BENCH_MEGA, b.raw_o / BENCH_MEGA,
            b.raw_o_cpu / BENCH_MEGA);
-    printf("  ratio render/raw rtcIntersect1: %.2f (CPU time; %.2f by wall time); traversal "
+    printf("  ratio render/raw rtcIntersect1: %.3f (CPU time; %.3f by wall time); traversal "
            "share of render time (both ray kinds at raw rates): %.0f %%\n",
            b.rays_cpu / b.raw_i_cpu, b.rays_s / b.raw_i, BENCH_PERCENT * traversal);
     printf("  statistics update (mcl): %.1f %% of render CPU time\n",
