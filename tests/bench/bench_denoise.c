@@ -18,6 +18,7 @@
  * within one run are what to quote. Usage:
  *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
  *                 [--no-startup] [--kernel-dir DIR]
+ *   bench_denoise --alternatives WORKDIR --shared SHARED_DIR     (ALGORITHM.md §12.1 study)
  */
 #include <errno.h>
 #include <ftw.h>
@@ -35,6 +36,7 @@
 #include "mcs_exr_schema.h"
 #include "mcs_frame.h"
 #include "mcs_log.h"
+#include "mcs_metrics.h"
 #include "mcs_stats.h"
 
 #define SIZE_DEFAULT     1024
@@ -403,6 +405,253 @@ static void cleanup_cache(void)
         nftw(dir, rm_entry, NOPEN_FILES, FTW_DEPTH | FTW_PHYS);
 }
 
+/* ---- ALGORITHM.md §12.1 alternatives (--alternatives WORKDIR --shared DIR) ----
+ *
+ * Shared scenes rendered by mcstat-render into WORKDIR (kept out of the repo; reused when
+ * present): a reference at ALT_REF_SPP and noisy MCL statistics at ALT_SPP_LO / ALT_SPP_HI
+ * (other seeds), all at the same reduced resolution. Each alternative edits the packed planes
+ * of the MCL pipeline (what pack would have computed under it) and the reference denoiser
+ * runs; relMSE and SMAPE against the reference. */
+
+#define ALT_REF_SPP    "2048"
+#define ALT_SPP_LO     "16"
+#define ALT_SPP_HI     "128"
+#define ALT_SEED_REF   "7"
+#define ALT_SEED_NOISY "1"
+#define ALT_Z_PRECISE  2.807034 /* z_{0.9975} to 7 digits, against the authors' 2.80703 */
+#define LEV_TEXTBOOK   12.0     /* Var(b·(u − ½)) = b²/12 = 12·Cov(L, u)² */
+#define JB_DIV         6.0
+#define JB_KURT_DIV    4.0
+#define NORMAL_KURT    3.0
+
+struct alt_scene {
+    const char *name, *file, *res;
+};
+
+static const struct alt_scene alt_scenes[] = {
+    {"cornell-box", "cornell-box/scene.pbrt", "128x128"},
+    {"veach-mis", "veach-mis/scene.pbrt", "160x90"},
+};
+
+/* Run cb(pk, f, x, y, i, at) over the image pixels of pk that pack did not flag. */
+typedef void (*pixel_fn)(struct mcs_denoise_packed *pk, const struct mcs_frame *f, size_t i,
+                         ptrdiff_t at);
+
+static void each_pixel(struct mcs_denoise_packed *pk, const struct mcs_frame *f, pixel_fn fn)
+{
+    for (uint32_t y = 0; y < f->height; y++) {
+        for (uint32_t x = 0; x < f->width; x++) {
+            const size_t i = (size_t)y * f->width + x;
+            if (pk->flags[i] & (MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_VAR))
+                continue;
+            fn(pk, f, i, mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y));
+        }
+    }
+}
+
+static void refill(struct mcs_denoise_packed *pk, int32_t plane, int32_t count)
+{
+    for (int32_t p = 0; p < count; p++)
+        mcs_denoise_pad_fill(pk, plane + p, 0, 0, pk->geom.width, pk->geom.height);
+}
+
+static double bonett_c(uint32_t n)
+{
+    return (double)n / ((double)n - MCS_DENOISE_Z);
+}
+
+/* The 2024 kernel's window: offsets dx = r and dy = r dropped ([−r, r−1]). */
+static void alt_window(struct mcs_denoise_packed *pk, const struct mcs_frame *f)
+{
+    (void)f;
+    uint32_t k = 0;
+    for (uint32_t o = 0; o < pk->noffsets; o++) {
+        if (pk->off_dx[o] == MCS_DENOISE_RADIUS || pk->off_dy[o] == MCS_DENOISE_RADIUS)
+            continue;
+        pk->off_dx[k] = pk->off_dx[o];
+        pk->off_dy[k] = pk->off_dy[o];
+        pk->es[k] = pk->es[o];
+        k++;
+    }
+    pk->noffsets = k;
+}
+
+static void scale_q(struct mcs_denoise_packed *pk, const struct mcs_frame *f, size_t i,
+                    ptrdiff_t at, double by)
+{
+    (void)f;
+    (void)i;
+    for (uint32_t k = 0; k < pk->plan.ntests; k++)
+        for (int32_t c = 0; c < MCS_CHANNELS; c++)
+            mcs_denoise_plane(pk, pk->plan.plane[MCS_DENOISE_P_Q][k] + c)[at] *= (float)by;
+}
+
+static void pix_z(struct mcs_denoise_packed *pk, const struct mcs_frame *f, size_t i, ptrdiff_t at)
+{
+    const double r = ALT_Z_PRECISE / MCS_DENOISE_Z;
+    scale_q(pk, f, i, at, r * r);
+}
+
+static void pix_c2(struct mcs_denoise_packed *pk, const struct mcs_frame *f, size_t i, ptrdiff_t at)
+{
+    const double c = bonett_c(f->n[i]);
+    scale_q(pk, f, i, at, c * c);
+}
+
+static void pix_jb_max(struct mcs_denoise_packed *pk, const struct mcs_frame *f, size_t i,
+                       ptrdiff_t at)
+{
+    const size_t np = (size_t)f->width * f->height;
+    for (uint32_t k = 0; k < pk->plan.ntests && pk->plan.plane[MCS_DENOISE_P_JB][k] >= 0; k++) {
+        const uint32_t t = pk->plan.transform[k];
+        double jb = 0.0;
+        for (int c = 0; c < MCS_CHANNELS; c++) {
+            const double g1 = f->plane[t][MCS_STAT_M3][c * np + i];
+            const double ek = f->plane[t][MCS_STAT_M4][c * np + i] - NORMAL_KURT;
+            jb = fmax(jb, f->n[i] / JB_DIV * (g1 * g1 + ek * ek / JB_KURT_DIV));
+        }
+        mcs_denoise_plane(pk, pk->plan.plane[MCS_DENOISE_P_JB][k])[at] = (float)jb;
+    }
+}
+
+static void pix_lev(struct mcs_denoise_packed *pk, const struct mcs_frame *f, size_t i,
+                    ptrdiff_t at)
+{
+    const size_t np = (size_t)f->width * f->height;
+    for (uint32_t k = 0; k < pk->plan.ntests; k++) {
+        const uint32_t t = pk->plan.transform[k];
+        for (int c = 0; c < MCS_CHANNELS; c++) {
+            const size_t j = c * np + i;
+            const double cx = f->plane[t][MCS_STAT_CX][j], cy = f->plane[t][MCS_STAT_CY][j];
+            const double v =
+                fmax(f->plane[t][MCS_STAT_M2][j] - LEV_TEXTBOOK * (cx * cx + cy * cy), 0);
+            mcs_denoise_plane(pk, pk->plan.plane[MCS_DENOISE_P_VARL][k] + c)[at] = (float)v;
+            mcs_denoise_plane(pk, pk->plan.plane[MCS_DENOISE_P_LNS2L][k] + c)[at] =
+                v > 0 ? (float)log(bonett_c(f->n[i]) * v) : MCS_DENOISE_LNS2_ZERO;
+        }
+    }
+}
+
+static void alt_z(struct mcs_denoise_packed *pk, const struct mcs_frame *f)
+{
+    each_pixel(pk, f, pix_z);
+}
+
+static void alt_c2(struct mcs_denoise_packed *pk, const struct mcs_frame *f)
+{
+    each_pixel(pk, f, pix_c2);
+}
+
+static void alt_jb_max(struct mcs_denoise_packed *pk, const struct mcs_frame *f)
+{
+    each_pixel(pk, f, pix_jb_max);
+}
+
+static void alt_lev(struct mcs_denoise_packed *pk, const struct mcs_frame *f)
+{
+    each_pixel(pk, f, pix_lev);
+}
+
+struct alternative {
+    const char *name;
+    void (*apply)(struct mcs_denoise_packed *pk, const struct mcs_frame *f);
+};
+
+static const struct alternative alternatives[] = {
+    {"mcstat default (§12.1)", NULL}, {"window [-r, r-1] (2024 kernel)", alt_window},
+    {"z = 2.807034", alt_z},          {"Bonett se2 with c^2", alt_c2},
+    {"JB: max over RGB", alt_jb_max}, {"LEV: 12(sx^2 + sy^2)", alt_lev},
+};
+
+static void refill_inputs(struct mcs_denoise_packed *pk)
+{
+    refill(pk, 0, (int32_t)pk->plan.ninput);
+}
+
+static int render(const char *bin, const char *shared, const struct alt_scene *sc, const char *spp,
+                  const char *seed, const char *layout, const char *out)
+{
+    if (access(out, R_OK) == 0)
+        return 0;
+    char cmd[4 * LINE_BYTES];
+    snprintf(cmd, sizeof cmd,
+             "'%s/mcstat-render' '%s/scenes/%s' -o '%s' --res %s --spp %s --seed %s "
+             "--layout %s -q",
+             bin, shared, sc->file, out, sc->res, spp, seed, layout);
+    printf("rendering %s\n", out);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+static void alt_run(const struct mcs_frame *noisy, const struct mcs_frame *ref, const char *label)
+{
+    const size_t n = (size_t)MCS_CHANNELS * noisy->width * noisy->height;
+    float *rgb = malloc(n * sizeof *rgb);
+    struct mcs_metrics m0, m;
+    if (!rgb || mcs_metrics_compute(noisy->rgb, ref->rgb, noisy->width, noisy->height, &m0))
+        exit(EXIT_FAILURE);
+    printf("| %s | noisy input | %.5f | %.5f | |\n", label, m0.relmse, m0.smape);
+    double base = 0.0;
+    for (size_t a = 0; a < sizeof alternatives / sizeof alternatives[0]; a++) {
+        struct mcs_denoise_packed pk;
+        struct mcs_denoise_counts cn;
+        if (mcs_denoise_pack(noisy, MCS_VARIANT_MCL, NULL, &pk) != MCS_OK)
+            exit(EXIT_FAILURE);
+        if (alternatives[a].apply) {
+            alternatives[a].apply(&pk, noisy);
+            refill_inputs(&pk);
+        }
+        if (mcs_denoise_ref_frame(&pk, rgb, NULL, &cn) != MCS_OK ||
+            mcs_metrics_compute(rgb, ref->rgb, noisy->width, noisy->height, &m) != MCS_OK)
+            exit(EXIT_FAILURE);
+        mcs_denoise_packed_fini(&pk);
+        if (a == 0)
+            base = m.relmse;
+        printf("| %s | %s | %.5f | %.5f | %.3f |\n", label, alternatives[a].name, m.relmse, m.smape,
+               m.relmse / base);
+    }
+    free(rgb);
+}
+
+static int read_frame(const char *path, struct mcs_frame *f)
+{
+    char err[MCS_ERR_LEN] = "";
+    if (mcs_exr_schema_read_frame(path, NULL, f, err) == MCS_OK)
+        return 0;
+    fprintf(stderr, "bench_denoise: %s: %s\n", path, err);
+    return -1;
+}
+
+static int alternatives_study(const char *self_dir, const char *shared, const char *work)
+{
+    printf("\n| scene, spp | MCL with | relMSE | SMAPE | relMSE / default |\n"
+           "|---|---|---|---|---|\n");
+    for (size_t s = 0; s < sizeof alt_scenes / sizeof alt_scenes[0]; s++) {
+        const struct alt_scene *sc = &alt_scenes[s];
+        char ref_path[LINE_BYTES], path[LINE_BYTES], label[LINE_BYTES];
+        snprintf(ref_path, sizeof ref_path, "%s/%s-ref.exr", work, sc->name);
+        if (render(self_dir, shared, sc, ALT_REF_SPP, ALT_SEED_REF, "noisy", ref_path) != 0)
+            return EXIT_FAILURE;
+        struct mcs_frame ref;
+        if (read_frame(ref_path, &ref) != 0)
+            return EXIT_FAILURE;
+        const char *spps[] = {ALT_SPP_LO, ALT_SPP_HI};
+        for (size_t k = 0; k < sizeof spps / sizeof spps[0]; k++) {
+            snprintf(path, sizeof path, "%s/%s-%s.exr", work, sc->name, spps[k]);
+            struct mcs_frame f;
+            if (render(self_dir, shared, sc, spps[k], ALT_SEED_NOISY, "mcl", path) != 0 ||
+                read_frame(path, &f) != 0)
+                return EXIT_FAILURE;
+            snprintf(label, sizeof label, "%s %s, %s spp", sc->name, sc->res, spps[k]);
+            alt_run(&f, &ref, label);
+            mcs_frame_fini(&f);
+        }
+        mcs_frame_fini(&ref);
+    }
+    printf("\nreferences: %s spp (seed %s); noisy: seed %s\n", ALT_REF_SPP, ALT_SEED_REF,
+           ALT_SEED_NOISY);
+    return EXIT_SUCCESS;
+}
+
 /* ---- main ---- */
 
 struct args {
@@ -410,6 +659,8 @@ struct args {
     int runs, ref_runs, no_ref, sweep;
     const char *input;      /* a statistics EXR instead of the synthetic frame */
     const char *kernel_dir; /* development: kernels from here (engine option) */
+    const char *alt_work;   /* --alternatives: the study's render directory */
+    const char *shared;     /* --shared: the shared scenes' parent directory */
     int no_startup;         /* skip the fresh-process start-up figures */
 };
 
@@ -432,6 +683,10 @@ static int parse_args(int argc, char **argv, struct args *a)
             i++;
         } else if (strcmp(argv[i], "--input") == 0 && more) {
             a->input = argv[++i];
+        } else if (strcmp(argv[i], "--alternatives") == 0 && more) {
+            a->alt_work = argv[++i];
+        } else if (strcmp(argv[i], "--shared") == 0 && more) {
+            a->shared = argv[++i];
         } else if (strcmp(argv[i], "--kernel-dir") == 0 && more) {
             a->kernel_dir = argv[++i];
         } else if (strcmp(argv[i], "--no-startup") == 0) {
@@ -443,7 +698,8 @@ static int parse_args(int argc, char **argv, struct args *a)
         } else {
             fprintf(stderr, "usage: bench_denoise [--size N | --input STATS.exr] [--runs R] "
                             "[--ref-runs R] [--no-ref] [--sweep] [--no-startup] "
-                            "[--kernel-dir DIR]\n");
+                            "[--kernel-dir DIR]\n       bench_denoise --alternatives WORKDIR "
+                            "--shared SHARED_DIR\n");
             return -1;
         }
     }
@@ -505,17 +761,30 @@ int main(int argc, char **argv)
     if (parse_args(argc, argv, &a) != 0)
         return EXIT_FAILURE;
     mcs_log_set_prefix("bench_denoise");
+    char self[LINE_BYTES];
+    const ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (len <= 0)
+        return EXIT_FAILURE;
+    self[len] = '\0';
+    kernel_dir = a.kernel_dir;
+    if (a.alt_work) {
+        char dir[LINE_BYTES];
+        snprintf(dir, sizeof dir, "%s", self);
+        char *slash = strrchr(dir, '/');
+        const char *shared = a.shared ? a.shared : getenv("MCSTAT_SHARED_DIR");
+        if (!slash || !shared) {
+            fprintf(stderr, "bench_denoise: --alternatives needs --shared DIR\n");
+            return EXIT_FAILURE;
+        }
+        *slash = '\0';
+        return alternatives_study(dir, shared, a.alt_work);
+    }
     const int threads = (int)sysconf(_SC_NPROCESSORS_ONLN);
     const struct peak peak0 = fma_peak(threads);
     printf("# bench_denoise: radius %d, %d timed runs (reference %d)\n", MCS_DENOISE_RADIUS, a.runs,
            a.ref_runs);
-    char self[LINE_BYTES];
-    const ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
-    kernel_dir = a.kernel_dir;
-    if (len > 0 && !a.no_startup) {
-        self[len] = '\0';
+    if (!a.no_startup)
         startup_figures(self);
-    }
     struct mcs_frame f;
     if (a.input) {
         char err[MCS_ERR_LEN] = "";

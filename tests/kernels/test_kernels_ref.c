@@ -25,8 +25,8 @@
 #include "engine.h"
 #include "mcs_exr_schema.h"
 
-#define W                45 /* px: not a multiple of 16, so partial runs of centres are exercised */
-#define H                37
+#define W                37 /* px: not a multiple of 16, so partial runs of centres are exercised */
+#define H                29
 #define SPP              12
 #define SEED             77u
 #define TILE_ODD         13 /* px: tiles that cut the 16-centre runs anywhere */
@@ -36,7 +36,7 @@
 #define SCALE_TINY       1e-10
 #define SCALE_HUGE       1e10
 #define ADAPTIVE_MAX_SPP 40
-#define SCENE_RES        "56x40" /* rendered test frames: small, not a multiple of 16 wide */
+#define SCENE_RES        "40x28" /* rendered test frames: small, not a multiple of 16 wide */
 #define SCENE_SPP        "8"
 #define PATH_BYTES       4096
 #define CMD_BYTES        (3 * PATH_BYTES)
@@ -177,12 +177,32 @@ static void run_engine(struct mcs_denoise_engine *e, const struct mcs_frame *f, 
         fail_msg("%s on %s: %s", mcs_variant_name(v), mcs_denoise_engine_info(e)->device, err);
 }
 
-/* Every variant the frame's layout serves: OpenCL and reference give the same bits. */
-static void compare_variants(const struct mcs_frame *f, const char *label, bool var_out)
+/* Variants that together use every kernel configuration of cl_kernels.c's table (with the
+ * result-EXR variance pass): the lighter sweep, so the sanitizer run stays within its time. */
+static const enum mcs_variant every_kernel[] = {
+    MCS_VARIANT_MOON, MCS_VARIANT_STATMC,  MCS_VARIANT_M,   MCS_VARIANT_MC,
+    MCS_VARIANT_MCL,  MCS_VARIANT_ASM_MCL, MCS_VARIANT_MT1, MCS_VARIANT_MT2_JB,
+    MCS_VARIANT_MT4,  MCS_VARIANT_MT4_JB,  MCS_VARIANT_MT5, MCS_VARIANT_MT5_JB};
+
+static bool in_sweep(enum mcs_variant v, bool all)
+{
+    if (all)
+        return true;
+    for (size_t i = 0; i < sizeof every_kernel / sizeof every_kernel[0]; i++)
+        if (every_kernel[i] == v)
+            return true;
+    return false;
+}
+
+/* Every variant the frame's layout serves (all) or those of every_kernel: OpenCL and
+ * reference give the same bits. */
+static void compare_variants(const struct mcs_frame *f, const char *label, bool var_out,
+                             bool all_variants)
 {
     struct diff all = {0};
     for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
-        if (!mcs_layout_serves(&f->layout, (enum mcs_variant)v))
+        if (!mcs_layout_serves(&f->layout, (enum mcs_variant)v) ||
+            !in_sweep((enum mcs_variant)v, all_variants))
             continue;
         struct mcs_denoise_packed pa, pb;
         struct outputs oa, ob;
@@ -246,8 +266,8 @@ static void test_sampled(void **state)
     (void)state;
     struct mcs_frame f;
     frame_scene(&f, W, H, NULL, 1.0);
-    compare_variants(&f, "sampled", false);
-    compare_variants(&f, "sampled", true);
+    compare_variants(&f, "sampled", false, true);
+    compare_variants(&f, "sampled", true, false);
     mcs_frame_fini(&f);
 }
 
@@ -257,7 +277,7 @@ static void test_adaptive_counts(void **state)
     uint32_t *spp = spp_adaptive(W, H);
     struct mcs_frame f;
     frame_scene(&f, W, H, spp, 1.0);
-    compare_variants(&f, "adaptive n", true);
+    compare_variants(&f, "adaptive n", true, false);
     mcs_frame_fini(&f);
     free(spp);
 }
@@ -269,7 +289,7 @@ static void test_scaled(void **state)
     for (size_t i = 0; i < sizeof scales / sizeof scales[0]; i++) {
         struct mcs_frame f;
         frame_scene(&f, W, H, NULL, scales[i]);
-        compare_variants(&f, i == 0 ? "radiance x1e-10" : "radiance x1e10", true);
+        compare_variants(&f, i == 0 ? "radiance x1e-10" : "radiance x1e10", true, false);
         mcs_frame_fini(&f);
     }
 }
@@ -285,10 +305,10 @@ static void test_nonfinite(void **state)
     f.plane[1][MCS_STAT_M2][5 * W + 7] = NAN;
     f.plane[0][MCS_STAT_MEAN][npix + 9 * W + 30] = INFINITY;
     f.rgb[2 * npix + 20 * W + 20] = -INFINITY;
-    f.plane[0][MCS_STAT_M4][30 * W + 40] = NAN;
-    f.plane[2][MCS_STAT_MEAN][2 * W + 44] = 1e30f; /* beyond MCS_DENOISE_MAX_MEAN */
-    f.albedo[npix + 33 * W + 3] = NAN;
-    compare_variants(&f, "non-finite", true);
+    f.plane[0][MCS_STAT_M4][(H - 1) * W + W - 2] = NAN; /* near a corner */
+    f.plane[2][MCS_STAT_MEAN][2 * W + W - 1] = 1e30f;   /* beyond MCS_DENOISE_MAX_MEAN */
+    f.albedo[npix + (H - 4) * W + 3] = NAN;
+    compare_variants(&f, "non-finite", true, false);
     mcs_frame_fini(&f);
 }
 
@@ -352,7 +372,7 @@ static void test_rendered_scenes(void **state)
         assert_int_equal(system(cmd), 0);
         struct mcs_frame f;
         assert_int_equal(mcs_exr_schema_read_frame(out, NULL, &f, err), MCS_OK);
-        compare_variants(&f, scenes[i], true);
+        compare_variants(&f, scenes[i], true, i == 0);
         mcs_frame_fini(&f);
         remove(out);
     }
@@ -360,6 +380,14 @@ static void test_rendered_scenes(void **state)
 }
 
 /* ---- set-up ---- */
+
+/* LeakSanitizer: PoCL 3.1 keeps what LLVM allocates while it compiles a kernel (a cold cache
+ * only; a warm one reports nothing). Those allocations are PoCL's and LLVM's, not ours. */
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+    return "leak:libpocl.so\nleak:libLLVM-15.so\n";
+}
 
 static void open_engines(void)
 {
