@@ -284,9 +284,13 @@ float bsdf_roughness_to_alpha(float roughness)
 
 /* --- constructors ----------------------------------------------------------------------- */
 
+/* An empty BSDF. Only the header: lobes past nlobes are never read, and add_lobe clears each
+   lobe it appends (the four lobes are most of the struct's ~300 bytes, cleared per hit). */
 static void bsdf_clear(struct bsdf *b)
 {
-    memset(b, 0, sizeof(*b));
+    b->weight_sum = 0.0f;
+    b->nlobes = 0;
+    b->flags = 0;
 }
 
 /* Append a lobe (if there is room and its weight is positive) and return it, else NULL. */

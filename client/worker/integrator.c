@@ -22,6 +22,12 @@ struct integrator_frame {
 static void integrator_frame_init(struct integrator_frame *f, const struct embree_surface *surf)
 {
     f->n = surf->ns;
+    /* Scenes without anisotropic materials leave dpdu = 0 (EMBREE_NEED_DPDU): the projection
+       below would give s = 0 and the same v3_basis, after two square roots. */
+    if (v3_is_black(surf->dpdu)) {
+        v3_basis(f->n, &f->s, &f->t);
+        return;
+    }
     struct vec3 s = v3_sub(surf->dpdu, v3_scale(f->n, v3_dot(f->n, surf->dpdu)));
     float len = v3_length(s);
     if (len > 0.0f && len > INTEGRATOR_TANGENT_MIN_FRAC * v3_length(surf->dpdu)) {
