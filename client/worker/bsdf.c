@@ -66,9 +66,16 @@ static bool two_sided(const struct bsdf_lobe *l)
 
 /* --- lobe dispatch ---------------------------------------------------------------------- */
 
-static struct vec3 lobe_eval(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi)
+/*
+ * f (without the cosine) and solid-angle pdf of one lobe for the pair (wo, wi), in one pass:
+ * the renderer always wants both, and they share the side flip and, for the microfacet lobes,
+ * the half vector.
+ */
+static struct vec3 lobe_eval_pdf(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi,
+                                 float *pdf)
 {
     struct vec3 zero = v3(0.0f, 0.0f, 0.0f);
+    *pdf = 0.0f;
     if (l->flags & BSDF_SPECULAR)
         return zero;
     if (two_sided(l) && wo.z < 0.0f) {
@@ -77,32 +84,15 @@ static struct vec3 lobe_eval(const struct bsdf_lobe *l, struct vec3 wo, struct v
     }
     switch (l->kind) {
     case BSDF_LOBE_LAMBERT:
-        if (wo.z > BSDF_COS_EPS && wi.z > BSDF_COS_EPS)
-            return v3_scale(l->r, (float)VM_INV_PI);
-        return zero;
+        if (!(wo.z > BSDF_COS_EPS && wi.z > BSDF_COS_EPS))
+            return zero;
+        *pdf = sample_cosine_hemisphere_pdf(wi.z);
+        return v3_scale(l->r, (float)VM_INV_PI);
     case BSDF_LOBE_DIELECTRIC:
+        *pdf = bsdf_dielectric_pdf(l, wo, wi);
         return bsdf_dielectric_eval(l, wo, wi);
     default:
-        return bsdf_microfacet_eval(l, wo, wi);
-    }
-}
-
-static float lobe_pdf(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi)
-{
-    if (l->flags & BSDF_SPECULAR)
-        return 0.0f;
-    if (two_sided(l) && wo.z < 0.0f) {
-        wo = flip_z(wo);
-        wi = flip_z(wi);
-    }
-    switch (l->kind) {
-    case BSDF_LOBE_LAMBERT:
-        return wo.z > BSDF_COS_EPS && wi.z > BSDF_COS_EPS ? sample_cosine_hemisphere_pdf(wi.z)
-                                                          : 0.0f;
-    case BSDF_LOBE_DIELECTRIC:
-        return bsdf_dielectric_pdf(l, wo, wi);
-    default:
-        return bsdf_microfacet_pdf(l, wo, wi);
+        return bsdf_microfacet_eval_pdf(l, wo, wi, pdf);
     }
 }
 
@@ -168,24 +158,34 @@ static struct vec3 lobe_albedo(const struct bsdf_lobe *l, struct vec3 wo)
 
 /* --- queries ---------------------------------------------------------------------------- */
 
-struct vec3 bsdf_eval(const struct bsdf *b, struct vec3 wo, struct vec3 wi)
+struct vec3 bsdf_eval_pdf(const struct bsdf *b, struct vec3 wo, struct vec3 wi, float *pdf)
 {
     struct vec3 f = v3(0.0f, 0.0f, 0.0f);
+    *pdf = 0.0f;
     if (!b || !usable_dir(wo) || !usable_dir(wi))
         return f;
-    for (int i = 0; i < b->nlobes; i++)
-        f = v3_add(f, lobe_eval(&b->lobe[i], wo, wi));
+    float p = 0.0f;
+    for (int i = 0; i < b->nlobes; i++) {
+        float pi;
+        f = v3_add(f, lobe_eval_pdf(&b->lobe[i], wo, wi, &pi));
+        p += b->lobe[i].weight * pi;
+    }
+    if (b->nlobes > 0)
+        *pdf = finite_nonneg(p / b->weight_sum);
     return sanitize(f);
+}
+
+struct vec3 bsdf_eval(const struct bsdf *b, struct vec3 wo, struct vec3 wi)
+{
+    float pdf;
+    return bsdf_eval_pdf(b, wo, wi, &pdf);
 }
 
 float bsdf_pdf(const struct bsdf *b, struct vec3 wo, struct vec3 wi)
 {
-    if (!b || b->nlobes == 0 || !usable_dir(wo) || !usable_dir(wi))
-        return 0.0f;
-    float p = 0.0f;
-    for (int i = 0; i < b->nlobes; i++)
-        p += b->lobe[i].weight * lobe_pdf(&b->lobe[i], wo, wi);
-    return finite_nonneg(p / b->weight_sum);
+    float pdf;
+    bsdf_eval_pdf(b, wo, wi, &pdf);
+    return pdf;
 }
 
 /* Pick a lobe with probability weight / weight_sum; *uc gets u1 rescaled within the pick. */
@@ -224,8 +224,7 @@ bool bsdf_sample(const struct bsdf *b, struct vec3 wo, float u1, const float u2[
         s->pdf = finite_nonneg(s->pdf * l->weight / b->weight_sum);
         s->f = sanitize(s->f);
     } else {
-        s->f = bsdf_eval(b, wo, s->wi);
-        s->pdf = bsdf_pdf(b, wo, s->wi);
+        s->f = bsdf_eval_pdf(b, wo, s->wi, &s->pdf);
     }
     if (!(s->pdf > 0.0f))
         return sample_fail(s);

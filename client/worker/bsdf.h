@@ -196,6 +196,10 @@ struct vec3 bsdf_eval(const struct bsdf *b, struct vec3 wo, struct vec3 wi);
 /** Solid-angle pdf of bsdf_sample drawing wi from its non-delta lobes (sum_i p_i pdf_i). */
 float bsdf_pdf(const struct bsdf *b, struct vec3 wo, struct vec3 wi);
 
+/** bsdf_eval and bsdf_pdf of one pair in one pass (the same values, bit for bit): f returned,
+ *  the pdf in *pdf. */
+struct vec3 bsdf_eval_pdf(const struct bsdf *b, struct vec3 wo, struct vec3 wi, float *pdf);
+
 /**
  * Draw wi given wo. u1 picks the lobe (and is then reused, rescaled, for discrete choices
  * inside it); u2 drives the direction. All in [0, 1). Returns false (and s->pdf = 0, s->f = 0)

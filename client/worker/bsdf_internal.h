@@ -31,8 +31,9 @@ static inline float bsdf_mean3(struct vec3 v)
 }
 
 /* conductor, coat and substrate lobes (bsdf_microfacet.c); wo.z > 0 */
-struct vec3 bsdf_microfacet_eval(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi);
-float bsdf_microfacet_pdf(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi);
+/* f (returned) and pdf (*pdf) of the pair together: they share the half vector */
+struct vec3 bsdf_microfacet_eval_pdf(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi,
+                                     float *pdf);
 bool bsdf_microfacet_sample(const struct bsdf_lobe *l, struct vec3 wo, float uc, const float u2[2],
                             struct bsdf_sample *s);
 /* Fresnel-weighted tint of a conductor or coat lobe at cosine c (for eval and albedo). */

@@ -18,8 +18,9 @@
 
 #define SUBSTRATE_DIFFUSE_NORM (28.0f / (23.0f * (float)VM_PI)) /* A-S 2000 eq. 5 */
 #define SUBSTRATE_HALF         0.5f /* the (1 - cos/2)^5 terms of A-S eq. 5 */
-#define SUBSTRATE_SPECULAR_P   0.5f /* chance of sampling the specular lobe (pbrt-v3 FresnelBlend) \
-                                     */
+#define SUBSTRATE_SPECULAR_P                                                                       \
+    0.5f /* chance of sampling the specular lobe (pbrt-v3 FresnelBlend)                            \
+          */
 
 static float pow5(float x)
 {
@@ -73,19 +74,6 @@ static struct vec3 substrate_eval(const struct bsdf_lobe *l, const struct microf
     return v3_add(diffuse, v3_scale(fresnel_schlick_rgb(c, l->t), spec));
 }
 
-struct vec3 bsdf_microfacet_eval(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi)
-{
-    struct vec3 h, zero = v3(0.0f, 0.0f, 0.0f);
-    if (!(wo.z > BSDF_COS_EPS && wi.z > BSDF_COS_EPS) || !half_vector(wo, wi, &h))
-        return zero;
-    struct microfacet md = lobe_distrib(l);
-    if (l->kind == BSDF_LOBE_SUBSTRATE)
-        return substrate_eval(l, &md, wo, wi, h);
-    float dg = microfacet_d(&md, h) * microfacet_g(&md, wo, wi);
-    struct vec3 f = bsdf_microfacet_fresnel(l, v3_dot(wo, h));
-    return v3_scale(f, dg / (4.0f * wo.z * wi.z));
-}
-
 /* Density of wi under visible-normal sampling of the reflected direction. */
 static float reflect_pdf(const struct microfacet *md, struct vec3 wo, struct vec3 h)
 {
@@ -96,17 +84,24 @@ static float reflect_pdf(const struct microfacet *md, struct vec3 wo, struct vec
     return microfacet_pdf_visible(md, wo, h) / (4.0f * c);
 }
 
-float bsdf_microfacet_pdf(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi)
+struct vec3 bsdf_microfacet_eval_pdf(const struct bsdf_lobe *l, struct vec3 wo, struct vec3 wi,
+                                     float *pdf)
 {
-    struct vec3 h;
+    struct vec3 h, zero = v3(0.0f, 0.0f, 0.0f);
+    *pdf = 0.0f;
     if (!(wo.z > BSDF_COS_EPS && wi.z > BSDF_COS_EPS) || !half_vector(wo, wi, &h))
-        return 0.0f;
+        return zero;
     struct microfacet md = lobe_distrib(l);
     float p = reflect_pdf(&md, wo, h);
-    if (l->kind != BSDF_LOBE_SUBSTRATE)
-        return p;
-    return SUBSTRATE_SPECULAR_P * p +
-           (1.0f - SUBSTRATE_SPECULAR_P) * sample_cosine_hemisphere_pdf(wi.z);
+    if (l->kind == BSDF_LOBE_SUBSTRATE) {
+        *pdf = SUBSTRATE_SPECULAR_P * p +
+               (1.0f - SUBSTRATE_SPECULAR_P) * sample_cosine_hemisphere_pdf(wi.z);
+        return substrate_eval(l, &md, wo, wi, h);
+    }
+    *pdf = p;
+    float dg = microfacet_d(&md, h) * microfacet_g(&md, wo, wi);
+    struct vec3 f = bsdf_microfacet_fresnel(l, v3_dot(wo, h));
+    return v3_scale(f, dg / (4.0f * wo.z * wi.z));
 }
 
 static bool smooth_sample(const struct bsdf_lobe *l, struct vec3 wo, struct bsdf_sample *s)

@@ -101,12 +101,13 @@ static void integrator_nee(const struct integrator *it, const struct embree_surf
     struct vec3 wi_l = integrator_to_local(fr, ls.wi);
     if (!integrator_sides_agree(s->ng, wo, ls.wi, wo_l, wi_l))
         return;
-    struct vec3 f = v3_scale(bsdf_eval(b, wo_l, wi_l), fabsf(wi_l.z));
+    float pdf_bsdf;
+    struct vec3 f = v3_scale(bsdf_eval_pdf(b, wo_l, wi_l, &pdf_bsdf), fabsf(wi_l.z));
     if (v3_is_black(f))
         return;
     float weight = 1.0f;
     if (!ls.delta)
-        weight = sample_power_heuristic(1.0f, pmf * ls.pdf, 1.0f, bsdf_pdf(b, wo_l, wi_l));
+        weight = sample_power_heuristic(1.0f, pmf * ls.pdf, 1.0f, pdf_bsdf);
     struct vec3 org = embree_spawn_origin(s, ls.wi);
     float tmax = isinf(ls.dist) ? INFINITY : ls.dist * (1.0f - EMBREE_SHADOW_SHORTEN);
     cnt->shadow_rays++;
