@@ -20,11 +20,12 @@
 #include "mcs_exr_schema.h"
 #include "mcs_log.h"
 
-#define EXIT_USAGE      2
-#define DEFAULT_VARIANT MCS_VARIANT_MCL
-#define MISSING_BYTES   512   /* the "missing channels" list of an error message */
-#define MAX_TILE_PX     65536 /* larger tiles are the whole frame anyway */
-#define PX_PER_MPX      1e6
+#define EXIT_USAGE       2
+#define DEFAULT_VARIANT  MCS_VARIANT_MCL
+#define MISSING_BYTES    512   /* the "missing channels" list of an error message */
+#define MAX_TILE_PX      65536 /* larger tiles are the whole frame anyway */
+#define PX_PER_MPX       1e6
+#define GROUP_NAME_BYTES 64 /* one "t1.kurt.*" entry of the missing-channels list */
 
 struct cli {
     const char *in, *out;
@@ -80,8 +81,11 @@ static int parse_args(int argc, char **argv, struct cli *c)
     memset(c, 0, sizeof *c);
     c->variant = DEFAULT_VARIANT;
     c->eng.variance_out = true;
-    int ch, lvl;
-    while ((ch = getopt_long(argc, argv, "o:v:d:t:h", longopts, NULL)) != -1) {
+    for (;;) {
+        const int ch = getopt_long(argc, argv, "o:v:d:t:h", longopts, NULL);
+        if (ch == -1)
+            break;
+        int lvl;
         switch (ch) {
         case 'o':
             c->out = optarg;
@@ -147,7 +151,7 @@ static void describe_missing(const struct mcs_layout *l, enum mcs_variant v, cha
     buf[0] = '\0';
     if (mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &need) != MCS_OK)
         return;
-    char name[64];
+    char name[GROUP_NAME_BYTES];
     for (uint32_t k = 0; k < need.ntransforms; k++) {
         const int t = mcs_layout_find_lambda(l, need.lambda[k]);
         if (t < 0) {

@@ -30,6 +30,7 @@
 
 #define MCS_DENOISE_ENGINE_ALL_VARIANTS ((1u << MCS_VARIANT_COUNT) - 1u)
 #define MCS_DENOISE_ENGINE_DESC_MAX     256 /* bytes of a device description, NUL included */
+#define MCS_DENOISE_ENGINE_HASH_MAX     96  /* bytes of the kernels' hash string, NUL included */
 #define MCS_DENOISE_REQUIRE_ENV         "MCSTAT_REQUIRE_OPENCL" /* "1": no OpenCL device is an error */
 
 struct mcs_denoise_engine; /* opaque */
@@ -57,12 +58,12 @@ struct mcs_denoise_timings {
 
 /** What the engine runs on, for logs and the result EXR's mcstat.device. */
 struct mcs_denoise_engine_info {
-    bool opencl;                              /* false: the C reference */
-    char device[MCS_DENOISE_ENGINE_DESC_MAX]; /* e.g. "opencl:0:0 pthread-… (PoCL 3.1…)" */
-    char source_hash[96];                     /* kernels, "sha256:…"; "" for the reference */
-    double open_ms;                           /* platform, context and queue */
-    double build_ms;                          /* program build, kernels, warm-up launches */
-    double warm_ms;                           /* of which the warm-up (PoCL compiles per kernel) */
+    bool opencl;                                   /* false: the C reference */
+    char device[MCS_DENOISE_ENGINE_DESC_MAX];      /* e.g. "opencl:0:0 pthread-… (PoCL 3.1…)" */
+    char source_hash[MCS_DENOISE_ENGINE_HASH_MAX]; /* kernels, "sha256:…"; "" for the reference */
+    double open_ms;                                /* platform, context and queue */
+    double build_ms;                               /* program build, kernels, warm-up launches */
+    double warm_ms; /* of which the warm-up (PoCL compiles per kernel) */
 };
 
 /**

@@ -60,7 +60,8 @@
 #define FIREFLY_P        0.002
 #define FIREFLY          200.0
 #define ZERO_P           0.2
-#define NOPEN_FILES      16 /* nftw descriptors */
+#define NOPEN_FILES      16   /* nftw descriptors */
+#define REL_FLOOR        1e-6 /* radiance below which relative differences are not reported */
 
 /* ---- FMA peak ---- */
 
@@ -335,6 +336,17 @@ static double passes_wall(const struct run_figures *r)
     for (uint32_t p = 0; p < r->npasses; p++)
         ms += r->pass_ms[p];
     return ms;
+}
+
+/* max |a − b| / |b| over values with |b| above REL_FLOOR (a relative figure for the rest
+ * would only measure how close to 0 they are). */
+static double max_rel_diff(const float *a, const float *b, size_t n)
+{
+    double rel = 0.0;
+    for (size_t i = 0; i < n; i++)
+        if (fabs(b[i]) > REL_FLOOR)
+            rel = fmax(rel, fabs((double)a[i] - b[i]) / fabs(b[i]));
+    return rel;
 }
 
 static size_t count_diff(const float *a, const float *b, size_t n)
@@ -732,23 +744,32 @@ static void bench_variant(struct mcs_denoise_engine *cl, struct mcs_denoise_engi
     free(out_ref);
 }
 
+/* Other build options: their time, and how far their output is from the exact build's. */
 static void sweep(const struct mcs_frame *f, const struct peak *pk, int threads,
                   const struct args *a)
 {
-    static const char *const options[] = {"-cl-mad-enable", "-cl-fast-relaxed-math",
+    static const char *const options[] = {NULL, "-cl-mad-enable", "-cl-fast-relaxed-math",
                                           "-cl-denorms-are-zero"};
+    const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
+    float *exact = malloc(n * sizeof *exact), *out = malloc(n * sizeof *out);
+    if (!exact || !out)
+        exit(EXIT_FAILURE);
     for (size_t i = 0; i < sizeof options / sizeof options[0]; i++) {
         struct mcs_denoise_engine *e = engine_open("opencl", 1u << MCS_VARIANT_MCL, options[i]);
         if (!e)
             continue;
         struct run_figures r = {0};
-        const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
-        float *out = malloc(n * sizeof *out);
-        time_runs(e, f, MCS_VARIANT_MCL, a->runs, out, &r);
-        print_run(options[i], f, &r, pk, threads);
-        free(out);
+        time_runs(e, f, MCS_VARIANT_MCL, a->runs, i == 0 ? exact : out, &r);
+        const char *label = options[i] ? options[i] : "exact (default)";
+        print_run(label, f, &r, pk, threads);
+        if (i > 0)
+            printf("| %s | outputs differing from the exact build | %zu of %zu | max rel diff "
+                   "%.3g | | |\n",
+                   label, count_diff(out, exact, n), n, max_rel_diff(out, exact, n));
         mcs_denoise_engine_destroy(&e);
     }
+    free(exact);
+    free(out);
 }
 
 int main(int argc, char **argv)

@@ -40,6 +40,7 @@
 #define SCENE_SPP        "8"
 #define PATH_BYTES       4096
 #define CMD_BYTES        (3 * PATH_BYTES)
+#define LABEL_BYTES      64 /* a printed case label */
 
 static struct mcs_denoise_engine *eng_cl[2];  /* OpenCL, variance_out false / true */
 static struct mcs_denoise_engine *eng_ref[2]; /* the C reference through the same driver */
@@ -216,7 +217,7 @@ static void compare_variants(const struct mcs_frame *f, const char *label, bool 
         assert_true(fx_all_finite(ob.rgb, n));
         assert_true(fx_all_finite(ob.var, n));
         assert_int_equal(oa.counts.nonfinite, ob.counts.nonfinite);
-        char what[64];
+        char what[LABEL_BYTES];
         snprintf(what, sizeof what, "%s %s%s", label, mcs_variant_name((enum mcs_variant)v),
                  var_out ? " +var" : "");
         if (d.mismatched)
