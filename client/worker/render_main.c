@@ -365,7 +365,11 @@ int main(int argc, char **argv)
     char err[SCENE_ERR_LEN] = "";
     mcs_result r = scene_load(o.scene_path, &sc, err);
     if (r != MCS_OK) {
-        mcs_log_error("%s", *err ? err : mcs_strerror(r));
+        /* The loader's message is compiler-style ("file:line:column: error: ..."), complete. */
+        if (*err)
+            fprintf(stderr, "%s\n", err);
+        else
+            mcs_log_error("%s: %s", o.scene_path, mcs_strerror(r));
         return RENDER_MAIN_EXIT_FAIL;
     }
     rc = render_main_run(&o, sc);
