@@ -132,7 +132,8 @@ static int run_step(const char *title, const char *program, const char *const *a
     return 0;
 }
 
-static int measure(const char *label, const char *path, const float *ref, uint32_t rw, uint32_t rh)
+static int measure(const char *label, const char *path, const float *ref, uint32_t rw, uint32_t rh,
+                   double *relmse)
 {
     char err[MCS_ERR_LEN];
     float *rgb = NULL;
@@ -149,6 +150,7 @@ static int measure(const char *label, const char *path, const float *ref, uint32
         mcs_log_error("demo: cannot compare %s with the reference: %s", path, mcs_strerror(r));
         return CLI_EXIT_FAILURE;
     }
+    *relmse = m.relmse;
     printf("   %-9s relMSE %.5f  RMSE %.5f  SMAPE %.5f  %s\n", label, m.relmse, m.rmse, m.smape,
            path);
     return 0;
@@ -164,9 +166,12 @@ static int report(const struct demo_opts *o, const char *stats, const char *resu
         mcs_log_error("demo: %s", err);
         return CLI_EXIT_FAILURE;
     }
-    int rc = measure("noisy", stats, ref, rw, rh);
+    double noisy = 0.0, denoised = 0.0;
+    int rc = measure("noisy", stats, ref, rw, rh, &noisy);
     if (rc == 0)
-        rc = measure("denoised", result, ref, rw, rh);
+        rc = measure("denoised", result, ref, rw, rh, &denoised);
+    if (rc == 0 && denoised > 0.0)
+        printf("   relMSE reduced %.1fx by %s\n", noisy / denoised, o->variant);
     free(ref);
     return rc;
 }
