@@ -68,15 +68,14 @@ const char *cl_kernels_filter_name(int i)
     return i >= 0 && i < CL_KERNELS_FILTERS ? filter_table[i].name : "?";
 }
 
-/* Mark the configurations of variant v's plan on its own layout; -1 on an unknown one. */
-static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts *opts,
-                               uint8_t used[CL_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+/* Mark the configurations of variant v's plan on one layout; MCS_ERR_UNSUPPORTED when the
+ * table lacks one. */
+static mcs_result mark_plan(enum mcs_variant v, const struct mcs_layout *layout,
+                            const struct mcs_denoise_opts *opts, uint8_t used[CL_KERNELS_FILTERS],
+                            char err[MCS_ERR_LEN])
 {
-    struct mcs_layout layout;
     struct mcs_denoise_plan plan;
-    mcs_result rc = mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &layout);
-    if (rc == MCS_OK)
-        rc = mcs_denoise_plan_init(v, &layout, opts, &plan);
+    mcs_result rc = mcs_denoise_plan_init(v, layout, opts, &plan);
     if (rc != MCS_OK) {
         cl_runtime_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
         return rc;
@@ -95,6 +94,25 @@ static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts
         used[i] = 1;
     }
     return MCS_OK;
+}
+
+/*
+ * Mark every configuration variant v can need. A plan's passes depend on the file's layout
+ * only through whether transform 0 carries M2 (then pass U can denoise the untransformed
+ * variance, e.g. statmc or mt2 on an mt5 file), so both forms of v's own layout are marked.
+ */
+static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts *opts,
+                               uint8_t used[CL_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+{
+    struct mcs_layout layout;
+    mcs_result rc = mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &layout);
+    if (rc == MCS_OK)
+        rc = mark_plan(v, &layout, opts, used, err);
+    if (rc != MCS_OK || v == MCS_VARIANT_NOISY || (layout.stats[0] & MCS_STAT_BIT(MCS_STAT_M2)))
+        return rc;
+    layout.stats[0] |= MCS_STATS_MEAN_M2;
+    rc = mcs_layout_finish(&layout, err);
+    return rc == MCS_OK ? mark_plan(v, &layout, opts, used, err) : rc;
 }
 
 /* Composing and building the program */

@@ -295,6 +295,52 @@ static void test_scaled(void **state)
     }
 }
 
+/* True when variant v's own layout lacks the untransformed M2 that the (mt5) test frame has:
+ * there the result EXR's variance pass adds kernel configurations v's own layout never needs. */
+static bool own_layout_lacks_m2(enum mcs_variant v)
+{
+    struct mcs_layout own;
+    assert_int_equal(mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &own), MCS_OK);
+    return v != MCS_VARIANT_NOISY && !(own.stats[0] & MCS_STAT_BIT(MCS_STAT_M2));
+}
+
+/* An engine built for one variant, as `mcstat denoise` builds it, runs that variant on any
+ * layout that serves it (statmc or mt2 on an mt5 file) and matches the reference. */
+static void test_single_variant_engines(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    frame_scene(&f, W, H, NULL, 1.0);
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+        if (!mcs_layout_serves(&f.layout, (enum mcs_variant)v) ||
+            !own_layout_lacks_m2((enum mcs_variant)v))
+            continue;
+        const struct mcs_denoise_engine_options o = {
+            .device = "opencl", .variance_out = true, .variants = 1u << v};
+        struct mcs_denoise_engine *e = NULL;
+        char err[MCS_ERR_LEN] = "";
+        if (mcs_denoise_engine_create(&o, &e, err) != MCS_OK)
+            fail_msg("engine for %s only: %s", mcs_variant_name((enum mcs_variant)v), err);
+        struct mcs_denoise_packed pa, pb;
+        struct outputs oa, ob;
+        run_engine(eng_ref[1], &f, (enum mcs_variant)v, true, &pa, &oa);
+        run_engine(e, &f, (enum mcs_variant)v, true, &pb, &ob);
+        struct diff d = {0};
+        const size_t n = (size_t)FX_RGB * f.width * f.height;
+        diff_add(&d, oa.rgb, ob.rgb, n);
+        diff_add(&d, oa.var, ob.var, n);
+        printf("  %-7s engine for this variant only: %zu values, %zu differ\n",
+               mcs_variant_name((enum mcs_variant)v), d.n, d.mismatched);
+        assert_int_equal(d.mismatched, 0);
+        mcs_denoise_packed_fini(&pa);
+        mcs_denoise_packed_fini(&pb);
+        outputs_free(&oa);
+        outputs_free(&ob);
+        mcs_denoise_engine_destroy(&e);
+    }
+    mcs_frame_fini(&f);
+}
+
 /* Non-finite and out-of-range statistics: flagged by pack, zero in the outputs, never a
  * neighbour; both backends agree and nothing non-finite comes out. */
 static void test_nonfinite(void **state)
@@ -425,7 +471,7 @@ int main(void)
         cmocka_unit_test(test_reference_driver), cmocka_unit_test(test_sampled),
         cmocka_unit_test(test_adaptive_counts),  cmocka_unit_test(test_scaled),
         cmocka_unit_test(test_nonfinite),        cmocka_unit_test(test_tiled),
-        cmocka_unit_test(test_rendered_scenes),
+        cmocka_unit_test(test_rendered_scenes),  cmocka_unit_test(test_single_variant_engines),
     };
     const int failed = cmocka_run_group_tests(tests, NULL, NULL);
     for (int i = 0; i < 2; i++) {
