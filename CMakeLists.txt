@@ -42,3 +42,6 @@ if(MCSTAT_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+if(MCSTAT_FUZZ) # independent of the tests: a fuzz build is a clang build of its own
+  add_subdirectory(tests/fuzz)
+endif()

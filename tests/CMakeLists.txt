@@ -56,6 +56,3 @@ if(MCSTAT_BENCH)
   add_subdirectory(bench)
 endif()
 
-if(MCSTAT_FUZZ)
-  add_subdirectory(fuzz)
-endif()
