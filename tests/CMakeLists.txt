@@ -44,6 +44,14 @@ if(TARGET mcsdenoise)
   mcs_add_test_group(kernels kernels mcsdenoise)
 endif()
 
+# Generated scene assets are rebuilt by their generators and must equal the committed files.
+add_executable(make_sky scenes/envsphere/make_sky.c)
+target_link_libraries(make_sky PRIVATE mcstat)
+add_test(NAME test_asset_sky
+         COMMAND sh -c "$<TARGET_FILE:make_sky> \"$1\" && cmp \"$1\" \"$2\""
+                 sh ${CMAKE_CURRENT_BINARY_DIR}/sky.exr ${CMAKE_CURRENT_SOURCE_DIR}/scenes/envsphere/sky.exr)
+set_tests_properties(test_asset_sky PROPERTIES LABELS unit)
+
 # Long renders: left out of CI's sanitizer run (ctest -LE long).
 foreach(name test_render_cornell)
   if(TEST ${name})

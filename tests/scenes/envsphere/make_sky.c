@@ -1,10 +1,9 @@
 /*
  * make_sky: writes sky.exr, the 128 × 64 lat-long environment map of the envsphere scene.
  *
- * Not part of the build (the map is committed); rebuild it by hand with, from the repository
- * root and a configured build directory BUILD:
- *   cc -std=c11 -D_GNU_SOURCE -Ilib tests/scenes/envsphere/make_sky.c BUILD/lib/libmcstat.a \
- *      -lOpenEXRCore -lm -fopenmp -o make_sky && ./make_sky tests/scenes/envsphere/sky.exr
+ * The map is committed so the scene needs no build step; the build makes this program as
+ * BUILD/bin/make_sky, and the test test_asset_sky checks that it rebuilds sky.exr byte for
+ * byte. To change the map: BUILD/bin/make_sky tests/scenes/envsphere/sky.exr
  *
  * Light space as pbrt-v3's infinite light reads it: column s = φ/2π, row t = θ/π, row 0 is +z
  * (the zenith once the scene rotates +z to world +y). Content, in linear RGB: a sky that darkens
