@@ -24,15 +24,13 @@ else
   exit 1
 fi
 
-# shellcheck disable=SC2086
-missing=$(dpkg-query -W -f='${Package} ${Status}\n' $PACKAGES 2>/dev/null |
-  awk '$NF != "installed" {print $1}' || true)
-# dpkg-query prints nothing for packages it has never heard of; count those too.
+# A package counts as present only when dpkg says "install ok installed".
+missing=""
 for p in $PACKAGES; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
 done
 
-if [ -z "$(echo "$missing" | tr -d ' \n')" ]; then
+if [ -z "$missing" ]; then
   echo "deps.sh: all packages already installed"
   exit 0
 fi
