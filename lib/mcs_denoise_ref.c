@@ -65,12 +65,28 @@ static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float
         *counts = cn;
 }
 
+static bool tile_valid(const struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0, uint32_t x1,
+                       uint32_t y1, const float *rgb)
+{
+    return pk && pk->data && rgb && x0 < x1 && y0 < y1 && x1 <= pk->geom.width &&
+           y1 <= pk->geom.height;
+}
+
+mcs_result mcs_denoise_ref_store(const struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0,
+                                 uint32_t x1, uint32_t y1, float *rgb, float *var,
+                                 struct mcs_denoise_counts *counts)
+{
+    if (!tile_valid(pk, x0, y0, x1, y1, rgb))
+        return MCS_ERR_INVALID_ARGUMENT;
+    tile_store(pk, (struct rect){x0, y0, x1, y1}, rgb, var, counts);
+    return MCS_OK;
+}
+
 mcs_result mcs_denoise_ref_tile(struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0,
                                 uint32_t x1, uint32_t y1, float *rgb, float *var,
                                 struct mcs_denoise_counts *counts)
 {
-    if (!pk || !pk->data || !rgb || x0 >= x1 || y0 >= y1 || x1 > pk->geom.width ||
-        y1 > pk->geom.height)
+    if (!tile_valid(pk, x0, y0, x1, y1, rgb))
         return MCS_ERR_INVALID_ARGUMENT;
     const struct mcs_denoise_plan *p = &pk->plan;
     const struct rect tile = {x0, y0, x1, y1};

@@ -61,6 +61,15 @@ mcs_result mcs_denoise_ref_tile(struct mcs_denoise_packed *pk, uint32_t x0, uint
                                 uint32_t x1, uint32_t y1, float *rgb, float *var,
                                 struct mcs_denoise_counts *counts);
 
+/**
+ * Only the store step of mcs_denoise_ref_tile: write the tile's outputs (as described there)
+ * from work planes that some backend (this reference or the OpenCL engine) has already
+ * computed. pk is not changed. Errors as for mcs_denoise_ref_tile.
+ */
+mcs_result mcs_denoise_ref_store(const struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0,
+                                 uint32_t x1, uint32_t y1, float *rgb, float *var,
+                                 struct mcs_denoise_counts *counts);
+
 /** mcs_denoise_ref_tile over the whole frame. */
 mcs_result mcs_denoise_ref_frame(struct mcs_denoise_packed *pk, float *rgb, float *var,
                                  struct mcs_denoise_counts *counts);

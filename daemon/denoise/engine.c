@@ -439,9 +439,7 @@ static mcs_result run_tiles(struct mcs_denoise_engine *e, struct mcs_denoise_pac
 static mcs_result store_outputs(const struct mcs_denoise_packed *pk, struct cl_rect r, float *rgb,
                                 float *var, struct mcs_denoise_counts *cn)
 {
-    struct mcs_denoise_packed done = *pk; /* shallow: same planes, nothing freed */
-    done.plan.npasses = 0;
-    return mcs_denoise_ref_tile(&done, r.x0, r.y0, r.x1, r.y1, rgb, var, cn);
+    return mcs_denoise_ref_store(pk, r.x0, r.y0, r.x1, r.y1, rgb, var, cn);
 }
 
 /* The kernels loop over pack's window tables with their length built in: check it. */
