@@ -11,6 +11,7 @@ PACKAGES="
   ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
   libcmocka-dev libinih-dev libjansson-dev libzstd-dev libsodium-dev
   libmicrohttpd-dev libstb-dev
+  libuv1-dev libxxhash-dev libblosc-dev
   clang-14 libclang-rt-14-dev libomp-14-dev
   gnuplot-nox
 "

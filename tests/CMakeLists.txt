@@ -37,12 +37,16 @@ function(mcs_add_test_group dir label)
 endfunction()
 
 mcs_add_test_group(unit unit)
+mcs_add_test_group(proto proto)
 if(TARGET mcsworker)
   mcs_add_test_group(worker worker mcsworker)
 endif()
 if(TARGET mcsdenoise)
   mcs_add_test_group(kernels kernels mcsdenoise)
 endif()
+# e2e/: whole programs (mcstat, mcstat-render, mcstat-denoise, mcstatd, mcstat-worker) run as
+# processes from MCSTAT_BIN_DIR on loopback and temporary Unix sockets.
+mcs_add_test_group(e2e e2e)
 
 # Generated scene assets are rebuilt by their generators and must equal the committed files.
 add_executable(make_sky scenes/envsphere/make_sky.c)
