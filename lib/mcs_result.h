@@ -32,6 +32,12 @@ typedef int32_t mcs_result;
     X(MCS_ERR_PROTO_TRUNCATED, 202, "truncated message")                                           \
     X(MCS_ERR_PROTO_MALFORMED, 203, "malformed message")                                           \
     X(MCS_ERR_PROTO_TYPE, 204, "unknown message type")                                             \
+    X(MCS_ERR_PROTO_CHECKSUM, 205, "payload checksum mismatch")                                    \
+    X(MCS_ERR_PROTO_OVERSIZE, 206, "length or count beyond its protocol limit")                    \
+    X(MCS_ERR_PROTO_STATE, 207, "message not allowed in this connection state")                    \
+    X(MCS_ERR_PROTO_CODEC, 208, "compressed block does not decode")                                \
+    X(MCS_ERR_PROTO_AUTH, 209, "authentication failed or method unsupported")                      \
+    X(MCS_ERR_PROTO_BUSY, 210, "server at its connection or job limit")                            \
     X(MCS_ERR_CL_PLATFORM, 300, "no usable OpenCL platform or device")                             \
     X(MCS_ERR_CL_BUILD, 301, "OpenCL program build failed")                                        \
     X(MCS_ERR_CL_RUNTIME, 302, "OpenCL runtime error")                                             \
