@@ -14,28 +14,34 @@
 
 #define MCS_VARIANT_MAX_LAMBDAS 8 /* transforms a variant may test with */
 
+/*
+ * Variant numbers travel on the wire (JOB_SUBMIT, STATUS) and are stored in checkpoints, so
+ * every value is written out and the list is append-only: a number, once given, is never
+ * reused or renumbered. A new variant takes the next number before MCS_VARIANT_COUNT, which is
+ * one past the highest number (the table in mcs_variant.c is indexed by it).
+ */
 enum mcs_variant {
     MCS_VARIANT_NOISY = 0,
-    MCS_VARIANT_MOON,
-    MCS_VARIANT_STATMC,
-    MCS_VARIANT_M,
-    MCS_VARIANT_MC,
-    MCS_VARIANT_MCL,
-    MCS_VARIANT_ASM_M,
-    MCS_VARIANT_ASM_MC,
-    MCS_VARIANT_ASM_MCL,
-    MCS_VARIANT_ASN_MCL,
-    MCS_VARIANT_MT1,
-    MCS_VARIANT_MT2,
-    MCS_VARIANT_MT3,
-    MCS_VARIANT_MT4,
-    MCS_VARIANT_MT5,
-    MCS_VARIANT_MT1_JB,
-    MCS_VARIANT_MT2_JB,
-    MCS_VARIANT_MT3_JB,
-    MCS_VARIANT_MT4_JB,
-    MCS_VARIANT_MT5_JB,
-    MCS_VARIANT_COUNT
+    MCS_VARIANT_MOON = 1,
+    MCS_VARIANT_STATMC = 2,
+    MCS_VARIANT_M = 3,
+    MCS_VARIANT_MC = 4,
+    MCS_VARIANT_MCL = 5,
+    MCS_VARIANT_ASM_M = 6,
+    MCS_VARIANT_ASM_MC = 7,
+    MCS_VARIANT_ASM_MCL = 8,
+    MCS_VARIANT_ASN_MCL = 9,
+    MCS_VARIANT_MT1 = 10,
+    MCS_VARIANT_MT2 = 11,
+    MCS_VARIANT_MT3 = 12,
+    MCS_VARIANT_MT4 = 13,
+    MCS_VARIANT_MT5 = 14,
+    MCS_VARIANT_MT1_JB = 15,
+    MCS_VARIANT_MT2_JB = 16,
+    MCS_VARIANT_MT3_JB = 17,
+    MCS_VARIANT_MT4_JB = 18,
+    MCS_VARIANT_MT5_JB = 19,
+    MCS_VARIANT_COUNT = 20 /* not a variant: one past the last number */
 };
 
 /** How the mean filter decides whether a neighbour may be averaged (ALGORITHM.md §5, §6). */
