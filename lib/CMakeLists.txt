@@ -4,5 +4,6 @@
 file(GLOB MCSTAT_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 add_library(mcstat STATIC ${MCSTAT_LIB_SOURCES})
 target_include_directories(mcstat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/proto)
-target_link_libraries(mcstat PUBLIC m PRIVATE OpenEXR::OpenEXRCore OpenMP::OpenMP_C)
+target_link_libraries(mcstat PUBLIC m PRIVATE OpenEXR::OpenEXRCore OpenMP::OpenMP_C
+                      PkgConfig::XXHASH PkgConfig::ZSTD)
 target_compile_definitions(mcstat PUBLIC MCSTAT_VERSION="${PROJECT_VERSION}")
