@@ -2,8 +2,9 @@
  * render: the tile renderer and the frame's thread pool (see render.h for the guarantees).
  *
  * Divisions: one pixel's samples (camera ray, integrator, film scale, batched statistics
- * updates so their cost can be measured); a tile; the pool (atomic tile counter, one mutex
- * held only for a tile's merge and the progress callback).
+ * updates so their cost can be measured); a tile; the pool over a rectangle (atomic sub-tile
+ * counter, one mutex held only for a sub-tile's merge and the progress callback); the frame is
+ * the rectangle of the whole film.
  */
 #include "render.h"
 
@@ -70,6 +71,27 @@ static void render_pixel(const struct render_job *job, uint32_t x, uint32_t y, u
     cnt->samples += count;
 }
 
+mcs_result render_range_check(const struct render_range *range, uint32_t w, uint32_t h)
+{
+    if (!range)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (range->stride != 0 && range->stride < w)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (!range->first_px && !range->count_px)
+        return range->count > UINT32_MAX - range->first ? MCS_ERR_INVALID_ARGUMENT : MCS_OK;
+    size_t stride = range->stride ? range->stride : w;
+    for (uint32_t y = 0; y < h; y++) {
+        for (uint32_t x = 0; x < w; x++) {
+            size_t i = (size_t)y * stride + x;
+            uint32_t first = range->first_px ? range->first_px[i] : range->first;
+            uint32_t count = range->count_px ? range->count_px[i] : range->count;
+            if (count > UINT32_MAX - first)
+                return MCS_ERR_INVALID_ARGUMENT;
+        }
+    }
+    return MCS_OK;
+}
+
 mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
                        const struct render_range *range, struct mcs_stats *tile,
                        struct render_counters *cnt)
@@ -81,15 +103,17 @@ mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
         h > job->camera.height - y0 || !mcs_layout_contains(&tile->layout, &job->layout) ||
         !mcs_layout_contains(&job->layout, &tile->layout))
         return MCS_ERR_INVALID_ARGUMENT;
+    /* The whole range first: a refused tile must not be left half rendered. */
+    if (render_range_check(range, w, h) != MCS_OK)
+        return MCS_ERR_INVALID_ARGUMENT;
+    size_t stride = range->stride ? range->stride : w;
     struct render_counters local = {0};
     struct integrator_counters ic = {0};
     for (uint32_t ty = 0; ty < h; ty++) {
         for (uint32_t tx = 0; tx < w; tx++) {
-            size_t i = (size_t)ty * w + tx;
+            size_t i = (size_t)ty * stride + tx;
             uint32_t first = range->first_px ? range->first_px[i] : range->first;
             uint32_t count = range->count_px ? range->count_px[i] : range->count;
-            if (count > UINT32_MAX - first)
-                return MCS_ERR_INVALID_ARGUMENT;
             render_pixel(job, x0 + tx, y0 + ty, first, count, tile, tx, ty, &local, &ic);
         }
     }
@@ -109,14 +133,15 @@ mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
 struct render_pool {
     const struct render_job *job;
     const struct render_options *opt;
-    struct mcs_stats *frame;
-    uint32_t first, count; /* sample range of every pixel */
-    uint32_t tile;         /* tile side */
+    struct mcs_stats *out;              /* the rectangle's accumulators */
+    uint32_t x0, y0;                    /* the rectangle's top-left frame pixel */
+    const struct render_range *ranges;  /* over the rectangle */
+    uint32_t tile;                      /* sub-tile side */
     uint32_t tiles_x, tiles_total;
-    atomic_uint next;     /* next tile to hand out */
+    atomic_uint next;     /* next sub-tile to hand out */
     atomic_int error;     /* first error (MCS_OK while none) */
-    pthread_mutex_t lock; /* guards frame merges, `done` and the progress callback */
-    uint64_t done;        /* tiles merged */
+    pthread_mutex_t lock; /* guards merges into `out`, `done` and the progress callback */
+    uint64_t done;        /* sub-tiles merged */
 };
 
 struct render_thread {
@@ -125,18 +150,33 @@ struct render_thread {
     pthread_t id;
 };
 
+/* The ranges of the sub-tile at rectangle offset (sx, sy): the rectangle's, seen from there. */
+static struct render_range render_sub_range(const struct render_pool *p, uint32_t sx,
+                                            uint32_t sy)
+{
+    struct render_range r = *p->ranges;
+    size_t stride = r.stride ? r.stride : p->out->width;
+    size_t off = (size_t)sy * stride + sx;
+    r.stride = (uint32_t)stride;
+    if (r.first_px)
+        r.first_px += off;
+    if (r.count_px)
+        r.count_px += off;
+    return r;
+}
+
 /*
- * Render tile t of the pool. Full-size tiles reuse the thread's accumulators `full` (cleared, not
- * reallocated: fresh pages for every tile cost more in page faults than the clearing);
- * the smaller tiles at the right and bottom edges get their own.
+ * Render sub-tile t of the pool. Full-size sub-tiles reuse the thread's accumulators `full`
+ * (cleared, not reallocated: fresh pages for every tile cost more in page faults than the
+ * clearing); the smaller ones at the right and bottom edges get their own.
  */
 static mcs_result render_one_tile(struct render_pool *p, uint32_t t, struct mcs_stats *full,
                                   struct render_counters *cnt)
 {
     const struct render_job *job = p->job;
-    uint32_t x0 = (t % p->tiles_x) * p->tile, y0 = (t / p->tiles_x) * p->tile;
-    uint32_t w = job->camera.width - x0 < p->tile ? job->camera.width - x0 : p->tile;
-    uint32_t h = job->camera.height - y0 < p->tile ? job->camera.height - y0 : p->tile;
+    uint32_t sx = (t % p->tiles_x) * p->tile, sy = (t / p->tiles_x) * p->tile;
+    uint32_t w = p->out->width - sx < p->tile ? p->out->width - sx : p->tile;
+    uint32_t h = p->out->height - sy < p->tile ? p->out->height - sy : p->tile;
     struct mcs_stats edge = {0}, *st = full;
     mcs_result r = MCS_OK;
     if (w == p->tile && h == p->tile && full->acc) {
@@ -147,11 +187,11 @@ static mcs_result render_one_tile(struct render_pool *p, uint32_t t, struct mcs_
     }
     if (r != MCS_OK)
         return r;
-    struct render_range range = {.first = p->first, .count = p->count};
-    r = render_tile(job, x0, y0, &range, st, cnt);
+    struct render_range range = render_sub_range(p, sx, sy);
+    r = render_tile(job, p->x0 + sx, p->y0 + sy, &range, st, cnt);
     if (r == MCS_OK) {
         pthread_mutex_lock(&p->lock);
-        r = mcs_stats_merge(p->frame, x0, y0, st);
+        r = mcs_stats_merge(p->out, sx, sy, st);
         p->done++;
         if (p->opt && p->opt->progress)
             p->opt->progress(p->opt->progress_user, p->done, p->tiles_total);
@@ -188,58 +228,50 @@ static void *render_worker(void *arg)
     return NULL;
 }
 
-static mcs_result render_check(const struct render_job *job, uint32_t first, uint32_t count,
-                               const struct render_options *opt, const struct mcs_stats *frame)
+/* Everything render_rect refuses, checked before anything is rendered. */
+static mcs_result render_check(const struct render_job *job, uint32_t x0, uint32_t y0,
+                               uint32_t w, uint32_t h, const struct render_range *ranges,
+                               const struct render_options *opt, const struct mcs_stats *out)
 {
-    if (!job || !frame)
+    if (!job || !ranges || !out)
         return MCS_ERR_INVALID_ARGUMENT;
-    if (frame->width != job->camera.width || frame->height != job->camera.height)
+    if (x0 > job->camera.width || y0 > job->camera.height || w > job->camera.width - x0 ||
+        h > job->camera.height - y0 || out->width != w || out->height != h)
         return MCS_ERR_INVALID_ARGUMENT;
-    if (count > UINT32_MAX - first)
+    if (!mcs_layout_equal(&out->layout, &job->layout))
         return MCS_ERR_INVALID_ARGUMENT;
     if (opt && (opt->threads > RENDER_THREADS_MAX || opt->tile_size > RENDER_TILE_MAX))
         return MCS_ERR_INVALID_ARGUMENT;
-    return MCS_OK;
+    return render_range_check(ranges, w, h);
 }
 
-mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t count,
-                        const struct render_options *opt, struct mcs_stats *frame,
-                        struct render_counters *cnt)
+/* Sub-tiles of side `tile` over w × h, in 64 bits: UINT64_MAX when the atomic counter can not
+   hand them out (more than UINT32_MAX - threads, so the counter can not wrap either). */
+static uint64_t render_tile_count(uint32_t w, uint32_t h, uint32_t tile)
 {
-    mcs_result r = render_check(job, first, count, opt, frame);
-    if (r != MCS_OK)
-        return r;
-    struct render_pool p = {.job = job, .opt = opt, .frame = frame, .first = first, .count = count};
-    p.tile = opt && opt->tile_size ? opt->tile_size : RENDER_TILE_DEFAULT;
-    p.tiles_x = (job->camera.width + p.tile - 1) / p.tile;
-    uint32_t tiles_y = (job->camera.height + p.tile - 1) / p.tile;
-    p.tiles_total = p.tiles_x * tiles_y;
-    atomic_init(&p.next, 0u);
-    atomic_init(&p.error, MCS_OK);
-    if (pthread_mutex_init(&p.lock, NULL) != 0)
-        return MCS_ERR_INTERNAL;
+    uint64_t n = (((uint64_t)w + tile - 1) / tile) * (((uint64_t)h + tile - 1) / tile);
+    return n > (uint64_t)UINT32_MAX - RENDER_THREADS_MAX ? UINT64_MAX : n;
+}
 
-    uint32_t nthreads = opt && opt->threads ? opt->threads : render_online_cores();
-    if (nthreads > p.tiles_total)
-        nthreads = p.tiles_total ? p.tiles_total : 1;
+/* Start the pool's threads (the caller is thread 0), run, join; counters summed into *cnt. */
+static mcs_result render_pool_run(struct render_pool *p, uint32_t nthreads,
+                                  struct render_counters *cnt)
+{
     struct render_thread *th = calloc(nthreads, sizeof *th);
-    if (!th) {
-        pthread_mutex_destroy(&p.lock);
+    if (!th)
         return MCS_ERR_OUT_OF_MEMORY;
-    }
-    /* Thread 0 is the caller; the others are started here and joined below. */
     uint32_t started = 1;
     for (uint32_t i = 0; i < nthreads; i++)
-        th[i].pool = &p;
+        th[i].pool = p;
     for (; started < nthreads; started++)
         if (pthread_create(&th[started].id, NULL, render_worker, &th[started]) != 0)
             break;
     render_worker(&th[0]);
     for (uint32_t i = 1; i < started; i++)
         pthread_join(th[i].id, NULL);
-    if (started < nthreads && atomic_load(&p.error) == MCS_OK && p.done < p.tiles_total) {
+    if (started < nthreads && atomic_load(&p->error) == MCS_OK && p->done < p->tiles_total) {
         int expected = MCS_OK;
-        atomic_compare_exchange_strong(&p.error, &expected, MCS_ERR_INTERNAL);
+        atomic_compare_exchange_strong(&p->error, &expected, MCS_ERR_INTERNAL);
     }
     for (uint32_t i = 0; cnt && i < nthreads; i++) {
         cnt->samples += th[i].cnt.samples;
@@ -250,8 +282,48 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
         cnt->tiles += th[i].cnt.tiles;
     }
     free(th);
+    return atomic_load(&p->error);
+}
+
+mcs_result render_rect(const struct render_job *job, uint32_t x0, uint32_t y0, uint32_t w,
+                       uint32_t h, const struct render_range *ranges,
+                       const struct render_options *opt, struct mcs_stats *out,
+                       struct render_counters *cnt)
+{
+    mcs_result r = render_check(job, x0, y0, w, h, ranges, opt, out);
+    if (r != MCS_OK)
+        return r;
+    struct render_pool p = {.job = job, .opt = opt, .out = out, .x0 = x0, .y0 = y0,
+                            .ranges = ranges};
+    p.tile = opt && opt->tile_size ? opt->tile_size : RENDER_TILE_DEFAULT;
+    uint64_t tiles = render_tile_count(w, h, p.tile);
+    if (tiles == UINT64_MAX)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (tiles == 0)
+        return MCS_OK; /* an empty rectangle */
+    p.tiles_x = (uint32_t)(((uint64_t)w + p.tile - 1) / p.tile);
+    p.tiles_total = (uint32_t)tiles;
+    atomic_init(&p.next, 0u);
+    atomic_init(&p.error, MCS_OK);
+    if (pthread_mutex_init(&p.lock, NULL) != 0)
+        return MCS_ERR_INTERNAL;
+    uint32_t nthreads = opt && opt->threads ? opt->threads : render_online_cores();
+    if (nthreads > p.tiles_total)
+        nthreads = p.tiles_total;
+    r = render_pool_run(&p, nthreads, cnt);
     pthread_mutex_destroy(&p.lock);
-    return atomic_load(&p.error);
+    return r;
+}
+
+mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t count,
+                        const struct render_options *opt, struct mcs_stats *frame,
+                        struct render_counters *cnt)
+{
+    if (!job || !frame)
+        return MCS_ERR_INVALID_ARGUMENT;
+    struct render_range range = {.first = first, .count = count};
+    return render_rect(job, 0, 0, job->camera.width, job->camera.height, &range, opt, frame,
+                       cnt);
 }
 
 /* ---- job set-up ------------------------------------------------------------------------------ */

@@ -54,20 +54,32 @@ struct render_counters {
     uint64_t stats_batches; /* timed batches (each interval also holds one clock read's cost) */
 };
 
-/** Per-pixel sample ranges of a tile: uniform [first, first + count), or per-pixel arrays. */
+/**
+ * Per-pixel sample ranges of a tile or rectangle: uniform [first, first + count), or per-pixel
+ * arrays. The arrays are row-major with `stride` elements between rows (0: the tile's width), so
+ * a sub-tile can point into the arrays of the rectangle around it.
+ */
 struct render_range {
     uint32_t first;           /* first sample index (when first_px is NULL) */
     uint32_t count;           /* samples per pixel (when count_px is NULL) */
-    const uint32_t *first_px; /* NULL, or [w·h] first index of each tile pixel, row-major */
-    const uint32_t *count_px; /* NULL, or [w·h] sample count of each tile pixel */
+    const uint32_t *first_px; /* NULL, or first index of each pixel, row-major */
+    const uint32_t *count_px; /* NULL, or sample count of each pixel, row-major */
+    uint32_t stride;          /* elements between rows of the arrays; 0 = the width */
 };
+
+/**
+ * Check that no pixel of a w × h range would index a sample beyond 32 bits (first + count ≤
+ * 2³²) and that a stride, when given, is at least w. MCS_OK or MCS_ERR_INVALID_ARGUMENT.
+ */
+mcs_result render_range_check(const struct render_range *range, uint32_t w, uint32_t h);
 
 /**
  * Render the samples of `range` for the tile whose top-left frame pixel is (x0, y0) and whose
  * size is tile->width × tile->height, adding them to `tile` (initialised by the caller with the
  * job's layout; not cleared here). Counters are added to *cnt (may be NULL). The calling thread
  * should have run embree_thread_init. MCS_ERR_INVALID_ARGUMENT when the tile leaves the frame,
- * the layouts differ, or a sample index would overflow 32 bits.
+ * the layouts differ, or a sample index would overflow 32 bits (render_range_check: the whole
+ * range is checked before any sample is rendered, so a refused tile is left unchanged).
  */
 mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
                        const struct render_range *range, struct mcs_stats *tile,
@@ -84,11 +96,29 @@ struct render_options {
 };
 
 /**
+ * Render the samples of `ranges` (over the w × h rectangle: arrays indexed by rectangle pixel,
+ * row-major with ranges->stride, 0 = w) for the frame rectangle whose top-left pixel is
+ * (x0, y0), and merge them into `out` (w × h, initialised with the job's layout; merged into,
+ * not cleared). The rectangle is split into sub-tiles of opt->tile_size² pixels handed to
+ * opt->threads threads; each sub-tile renders into private accumulators merged into `out`
+ * once, so every pixel of `out` gets exactly one merge and the bits do not depend on the thread
+ * count, the sub-tile size or the timing. Counters are added to *cnt (may be NULL); `ranges` and
+ * its arrays are borrowed for the call. Everything is checked before anything is rendered.
+ * Errors: MCS_ERR_INVALID_ARGUMENT (the rectangle leaves the frame, `out` is not w × h or has
+ * another layout, a sample index would overflow 32 bits, options out of range, more than
+ * UINT32_MAX sub-tiles), MCS_ERR_OUT_OF_MEMORY, MCS_ERR_INTERNAL (a thread could not start:
+ * `out` then holds only the sub-tiles merged before).
+ */
+mcs_result render_rect(const struct render_job *job, uint32_t x0, uint32_t y0, uint32_t w,
+                       uint32_t h, const struct render_range *ranges,
+                       const struct render_options *opt, struct mcs_stats *out,
+                       struct render_counters *cnt);
+
+/**
  * Render samples [first, first + count) of every pixel of the frame and merge them into
- * `frame` (initialised with the job's layout and the camera's size; merged into, not cleared).
- * Counters are added to *cnt (may be NULL). Errors: MCS_ERR_INVALID_ARGUMENT (bad sizes,
- * options out of range), MCS_ERR_OUT_OF_MEMORY, MCS_ERR_INTERNAL (a thread could not start:
- * the frame is then unchanged only where no tile was merged).
+ * `frame` (initialised with the job's layout and the camera's size; merged into, not cleared):
+ * render_rect over the whole frame with one uniform range. Counters are added to *cnt (may be
+ * NULL). Errors: those of render_rect.
  */
 mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t count,
                         const struct render_options *opt, struct mcs_stats *frame,
