@@ -150,8 +150,9 @@ mcs_result mcs_exr_image_get_double(const struct mcs_exr_image *img, const char 
 
 /**
  * Write img to path as a single-part EXR (opts NULL: scanline, ZIP). Every channel must have
- * data. The file appears atomically: it is written to "<path>.tmp" and renamed, and removed on
- * failure (an existing file at path is then left untouched). img and its planes are only read.
+ * data. The file appears atomically through mcs_outfile (a unique temporary file in path's
+ * directory, fsynced and renamed over path; removed on failure, when an existing file at path
+ * is left untouched). img and its planes are only read.
  * Errors: MCS_ERR_INVALID_ARGUMENT (no channels, a channel without data, bad options),
  * MCS_ERR_IO, MCS_ERR_OUT_OF_MEMORY.
  */

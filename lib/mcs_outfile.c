@@ -19,9 +19,9 @@
 #include <time.h>
 #include <unistd.h>
 
-#define OUTFILE_TRIES      64     /* fresh names drawn before giving up on EEXIST */
-#define OUTFILE_TMP_SUFFIX ".tmp" /* after the random part: "<path>.<16 hex>.tmp" */
-#define OUTFILE_HEX_DIGITS 16     /* 64 random bits */
+#define OUTFILE_TRIES      64                    /* fresh names drawn before giving up on EEXIST */
+#define OUTFILE_TMP_SUFFIX ".tmp"                /* after the random part: "<path>.<16 hex>.tmp" */
+#define OUTFILE_HEX_DIGITS 16                    /* 64 random bits */
 #define OUTFILE_MIX        0x9e3779b97f4a7c15ull /* golden-ratio odd constant: fallback mixing */
 
 /* The directory part of path ("." when it has none, "/" for a top-level file). */
@@ -103,9 +103,9 @@ mcs_result mcs_outfile_open(struct mcs_outfile *f, const char *out_path, char er
     snprintf(f->path, sizeof f->path, "%s", out_path);
     int e = EEXIST;
     for (int t = 0; t < OUTFILE_TRIES && f->fd < 0 && e == EEXIST; t++) {
-        const int n = snprintf(f->tmp_path, sizeof f->tmp_path, "%s.%0*llx%s", out_path,
-                               OUTFILE_HEX_DIGITS, (unsigned long long)random_bits(),
-                               OUTFILE_TMP_SUFFIX);
+        const int n =
+            snprintf(f->tmp_path, sizeof f->tmp_path, "%s.%0*llx%s", out_path, OUTFILE_HEX_DIGITS,
+                     (unsigned long long)random_bits(), OUTFILE_TMP_SUFFIX);
         if (n < 0 || (size_t)n >= sizeof f->tmp_path)
             return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: path too long", out_path);
         f->fd = open(f->tmp_path, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC,

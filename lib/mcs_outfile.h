@@ -31,10 +31,10 @@
 
 /** A file being written. fd is -1 when nothing is open. */
 struct mcs_outfile {
-    int fd;                               /* temporary file, open for writing; -1 when closed */
-    bool pending;                         /* tmp_path exists and is ours to commit or unlink */
-    char tmp_path[MCS_OUTFILE_PATH_MAX];  /* "<path>.<random>.tmp" in the output's directory */
-    char path[MCS_OUTFILE_PATH_MAX];      /* the output */
+    int fd;                              /* temporary file, open for writing; -1 when closed */
+    bool pending;                        /* tmp_path exists and is ours to commit or unlink */
+    char tmp_path[MCS_OUTFILE_PATH_MAX]; /* "<path>.<random>.tmp" in the output's directory */
+    char path[MCS_OUTFILE_PATH_MAX];     /* the output */
 };
 
 /**
