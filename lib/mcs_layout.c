@@ -214,6 +214,77 @@ size_t mcs_layout_bytes_f32(const struct mcs_layout *l)
     return MCS_LAYOUT_COUNT_BYTES + sizeof(float) * (size_t)l->nplanes;
 }
 
+size_t mcs_layout_bytes_f64(const struct mcs_layout *l)
+{
+    return MCS_LAYOUT_WIRE_COUNT_BYTES + sizeof(double) * (size_t)l->nplanes;
+}
+
+void mcs_layout_encode(const struct mcs_layout *l, struct mcs_layout_wire *w)
+{
+    memset(w, 0, sizeof *w);
+    w->ntransforms = l->ntransforms;
+    for (uint32_t k = 0; k < l->ntransforms && k < MCS_LAYOUT_MAX_TRANSFORMS; k++) {
+        w->lambda[k] = l->lambda[k];
+        w->stats[k] = l->stats[k];
+    }
+    w->features = l->features;
+    w->channels = MCS_LAYOUT_CHANNELS_RGB;
+}
+
+/* Entries past ntransforms must be zero: a second encoding of one layout would break dedup. */
+static mcs_result check_wire_unused(const struct mcs_layout_wire *w, char *err)
+{
+    for (uint32_t k = w->ntransforms; k < MCS_LAYOUT_MAX_TRANSFORMS; k++)
+        if (w->stats[k] != 0 || w->lambda[k] != 0.0 || signbit(w->lambda[k]))
+            return mcs_fail(err, MCS_ERR_LAYOUT,
+                            "invalid layout: unused transform slot %u is not zero", k);
+    return MCS_OK;
+}
+
+/* The lowest-numbered variant whose layout is l, so decoded layouts get a familiar name. */
+static void name_decoded(struct mcs_layout *l)
+{
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+        struct mcs_layout cand;
+        if (mcs_layout_for_variant((enum mcs_variant)v, l->features, &cand) == MCS_OK &&
+            mcs_layout_equal(&cand, l)) {
+            snprintf(l->name, sizeof l->name, "%s", cand.name);
+            return;
+        }
+    }
+    snprintf(l->name, sizeof l->name, "custom");
+}
+
+mcs_result mcs_layout_decode(const struct mcs_layout_wire *w, struct mcs_layout *l,
+                             char err[MCS_ERR_LEN])
+{
+    if (!w || !l)
+        return MCS_ERR_MISSING_CONTEXT;
+    memset(l, 0, sizeof *l);
+    if (w->ntransforms < 1 || w->ntransforms > MCS_LAYOUT_MAX_TRANSFORMS)
+        return layout_fail(err, "transform count out of range", w->ntransforms);
+    if (w->channels != MCS_LAYOUT_CHANNELS_RGB)
+        return mcs_fail(err, MCS_ERR_UNSUPPORTED,
+                        "layout channel mask 0x%x: only 0x%x (R, G, B) is supported", w->channels,
+                        MCS_LAYOUT_CHANNELS_RGB);
+    mcs_result r = check_wire_unused(w, err);
+    if (r != MCS_OK)
+        return r;
+    l->ntransforms = w->ntransforms;
+    for (uint32_t k = 0; k < w->ntransforms; k++) {
+        l->lambda[k] = w->lambda[k];
+        l->stats[k] = w->stats[k];
+    }
+    l->features = w->features;
+    r = mcs_layout_finish(l, err);
+    if (r != MCS_OK) {
+        memset(l, 0, sizeof *l);
+        return r;
+    }
+    name_decoded(l);
+    return MCS_OK;
+}
+
 /* Shortest %g form of x that reads back as the same double. */
 static int format_shortest(char *buf, size_t size, const char *sep, double x)
 {

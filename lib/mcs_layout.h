@@ -6,11 +6,21 @@
  * M1}, each of them three planes (R, G, B). When any transform carries Cx or Cy, the layout also
  * carries the position sums S_u = Σ(u − ½) and S_v (one plane each, shared by all transforms;
  * ALGORITHM.md §12.1). G-buffer features (albedo RGB, shading normal XYZ, depth) are optional.
- * Every layout carries the sample count n (a uint64 in accumulators, 4 bytes on the wire).
+ * Every layout carries the sample count n: a uint64 in accumulators, a uint32 in the statistics
+ * EXR and in tile results on the wire (a tile result holds the samples of one lease, whose
+ * per-pixel counts are uint32; the merge checks the uint64 sum).
  *
- * Plane order inside one pixel record (the order of accumulator records, wire tiles and the
- * float32 byte count): S_u, S_v (if any); for each transform k, for each stat in enum order,
- * R, G, B; then albedo R, G, B; normal X, Y, Z; depth. mcs_layout_finish() computes the offsets.
+ * Plane order inside one pixel record (the order of accumulator records, of tile results on the
+ * wire and of the byte counts below): S_u, S_v (if any); for each transform k, for each stat in
+ * enum order, R, G, B; then albedo R, G, B; normal X, Y, Z; depth. mcs_layout_finish() computes
+ * the offsets.
+ *
+ * Two element types, two sizes: float32 planes are the statistics EXR's and the kernels' size
+ * (mcs_layout_bytes_f32); double planes are the accumulators', and what a tile result carries on
+ * the wire, because the merge is exact only in double (mcs_layout_bytes_f64).
+ *
+ * The wire describes a layout with struct mcs_layout_wire (mcs_layout_encode/decode): fixed-size
+ * integers and doubles only, which the protocol codec serialises field by field.
  *
  * Layouts are plain values (no allocation); copy them freely.
  */
@@ -27,18 +37,23 @@
 #define MCS_LAYOUT_MAX_TRANSFORMS 8   /* Box-Cox transforms per layout */
 #define MCS_CHANNELS 3                /* radiance channels R, G, B */
 #define MCS_LAYOUT_NO_PLANE UINT32_MAX /* plane index of a statistic the layout does not carry */
-#define MCS_LAYOUT_COUNT_BYTES 4       /* the count n as uint32 on the wire and in EXR */
+#define MCS_LAYOUT_COUNT_BYTES 4       /* the count n as uint32 in the statistics EXR */
+#define MCS_LAYOUT_WIRE_COUNT_BYTES 4  /* the count n as uint32 in a tile result on the wire */
 #define MCS_LAYOUT_NAME_MAX 32         /* bytes of a layout name, NUL included */
 
+/*
+ * Statistic numbers are bit positions of the per-transform masks on the wire and fix the plane
+ * order: append-only, never renumbered. (Feature bits below likewise.)
+ */
 enum mcs_stat {
     MCS_STAT_MEAN = 0, /* μ */
-    MCS_STAT_M2,       /* Σ (x − μ)² */
-    MCS_STAT_M3,       /* Σ (x − μ)³ */
-    MCS_STAT_M4,       /* Σ (x − μ)⁴ */
-    MCS_STAT_CX,       /* Σ (x − μ)(u − ½), exact co-moment */
-    MCS_STAT_CY,       /* Σ (x − μ)(v − ½) */
-    MCS_STAT_M1,       /* Σ |x − μ| (online approximation) */
-    MCS_STAT_COUNT
+    MCS_STAT_M2 = 1,   /* Σ (x − μ)² */
+    MCS_STAT_M3 = 2,   /* Σ (x − μ)³ */
+    MCS_STAT_M4 = 3,   /* Σ (x − μ)⁴ */
+    MCS_STAT_CX = 4,   /* Σ (x − μ)(u − ½), exact co-moment */
+    MCS_STAT_CY = 5,   /* Σ (x − μ)(v − ½) */
+    MCS_STAT_M1 = 6,   /* Σ |x − μ| (online approximation) */
+    MCS_STAT_COUNT = 7 /* not a statistic: one past the last number */
 };
 
 #define MCS_STAT_BIT(s) (1u << (s))
@@ -114,8 +129,44 @@ uint32_t mcs_layout_served_variants(const struct mcs_layout *l);
 /** True when the layout carries Cx or Cy for any transform (and so S_u, S_v). */
 bool mcs_layout_has_covariance(const struct mcs_layout *l);
 
-/** Bytes per pixel with float32 planes plus the 4-byte count (wire and EXR size). */
+/** Bytes per pixel with float32 planes plus the 4-byte count (statistics EXR and kernel size). */
 size_t mcs_layout_bytes_f32(const struct mcs_layout *l);
+
+/**
+ * Bytes per pixel of an accumulator record on the wire: nplanes doubles plus the uint32 count
+ * (MCS_LAYOUT_WIRE_COUNT_BYTES). The record in memory keeps its count as uint64.
+ */
+size_t mcs_layout_bytes_f64(const struct mcs_layout *l);
+
+#define MCS_LAYOUT_CHANNELS_RGB 0x7u /* channel mask bit c = radiance channel c (R, G, B) */
+
+/**
+ * A layout as the wire carries it: only what mcs_layout_finish needs, in fixed-size fields.
+ * Entries of lambda[] and stats[] at and beyond ntransforms are 0 (one layout, one encoding, so
+ * frames compare byte for byte). `channels` is reserved for layouts that carry fewer radiance
+ * channels (one for grey scenes); today it is always MCS_LAYOUT_CHANNELS_RGB. The layout's name
+ * is not carried.
+ */
+struct mcs_layout_wire {
+    uint32_t ntransforms;                      /* 1..MCS_LAYOUT_MAX_TRANSFORMS */
+    double lambda[MCS_LAYOUT_MAX_TRANSFORMS];  /* λ_k, IEEE-754 binary64 */
+    uint32_t stats[MCS_LAYOUT_MAX_TRANSFORMS]; /* MCS_STAT_BIT mask per transform */
+    uint32_t features;                         /* enum mcs_feature mask */
+    uint32_t channels;                         /* MCS_LAYOUT_CHANNELS_RGB */
+};
+
+/** Fill *w from a finished layout (unused entries zeroed). */
+void mcs_layout_encode(const struct mcs_layout *l, struct mcs_layout_wire *w);
+
+/**
+ * Build and finish a layout from its wire form, validating everything: ntransforms in range,
+ * unused entries zero, channels == MCS_LAYOUT_CHANNELS_RGB (MCS_ERR_UNSUPPORTED otherwise),
+ * then every rule of mcs_layout_finish (MCS_ERR_LAYOUT). The name becomes that of the first
+ * variant (lowest number) whose layout with these features is equal, else "custom".
+ * On error *l is zeroed and err (when not NULL) says why.
+ */
+mcs_result mcs_layout_decode(const struct mcs_layout_wire *w, struct mcs_layout *l,
+                             char err[MCS_ERR_LEN]);
 
 /** Write "1,0.25"-style λ list (shortest round-trip form) into buf; returns MCS_ERR_TOO_BIG. */
 mcs_result mcs_layout_lambdas_string(const struct mcs_layout *l, char *buf, size_t size);

@@ -1,7 +1,8 @@
 /*
  * test_layout: statistics layouts of lib/mcs_layout: bytes per pixel of every variant against
- * ALGORITHM.md §8.2, plane order, containment (which variants a layout serves), validation of
- * hand-made layouts, and the λ list string.
+ * ALGORITHM.md §8.2 (float32 EXR size, double wire size), plane order, containment (which
+ * variants a layout serves), validation of hand-made layouts, the λ list string, and the wire
+ * form of a layout (round trip, canonical encoding, every bad field refused).
  */
 #include "mcs_test.h"
 
@@ -273,13 +274,151 @@ static void test_lambdas_string(void **state)
     assert_int_equal(mcs_layout_lambdas_string(&mcl, buf, 0), MCS_ERR_TOO_BIG);
 }
 
+/* Wire records: nplanes doubles + uint32 n, i.e. twice the float32 planes plus the count. */
+static void test_bytes_f64(void **state)
+{
+    (void)state;
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+        struct mcs_layout l;
+        assert_int_equal(mcs_layout_for_variant((enum mcs_variant)v, MCS_FEATURES_DEFAULT, &l),
+                         MCS_OK);
+        const size_t planes32 = mcs_layout_bytes_f32(&l) - MCS_LAYOUT_COUNT_BYTES;
+        assert_int_equal(mcs_layout_bytes_f64(&l), 2 * planes32 + MCS_LAYOUT_WIRE_COUNT_BYTES);
+    }
+    assert_int_equal(mcs_layout_bytes_f64(&(struct mcs_layout){.nplanes = 50}), 404);
+    assert_int_equal(MCS_LAYOUT_WIRE_COUNT_BYTES, sizeof(uint32_t));
+}
+
+/* Statistic numbers are bit positions on the wire: pinned. */
+static void test_stat_numbers_pinned(void **state)
+{
+    (void)state;
+    assert_int_equal(MCS_STAT_MEAN, 0);
+    assert_int_equal(MCS_STAT_M2, 1);
+    assert_int_equal(MCS_STAT_M3, 2);
+    assert_int_equal(MCS_STAT_M4, 3);
+    assert_int_equal(MCS_STAT_CX, 4);
+    assert_int_equal(MCS_STAT_CY, 5);
+    assert_int_equal(MCS_STAT_M1, 6);
+    assert_int_equal(MCS_STAT_COUNT, 7);
+    assert_int_equal(MCS_FEATURE_ALBEDO, 1);
+    assert_int_equal(MCS_FEATURE_NORMAL, 2);
+    assert_int_equal(MCS_FEATURE_DEPTH, 4);
+    assert_int_equal(MCS_LAYOUT_CHANNELS_RGB, 7);
+}
+
+static void test_wire_round_trip(void **state)
+{
+    (void)state;
+    const uint32_t feature_sets[] = {0, MCS_FEATURES_DEFAULT, MCS_FEATURE_DEPTH};
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++)
+        for (size_t f = 0; f < sizeof feature_sets / sizeof feature_sets[0]; f++) {
+            struct mcs_layout l, back;
+            struct mcs_layout_wire w;
+            assert_int_equal(mcs_layout_for_variant((enum mcs_variant)v, feature_sets[f], &l),
+                             MCS_OK);
+            memset(&w, 0xA5, sizeof w); /* encode must overwrite every field */
+            mcs_layout_encode(&l, &w);
+            assert_int_equal(w.channels, MCS_LAYOUT_CHANNELS_RGB);
+            for (uint32_t k = l.ntransforms; k < MCS_LAYOUT_MAX_TRANSFORMS; k++)
+                assert_true(w.stats[k] == 0 && w.lambda[k] == 0.0);
+            char err[MCS_ERR_LEN] = "";
+            assert_int_equal(mcs_layout_decode(&w, &back, err), MCS_OK);
+            assert_true(mcs_layout_equal(&l, &back));
+            assert_int_equal(back.nplanes, l.nplanes);
+            assert_memory_equal(back.plane, l.plane, sizeof l.plane);
+            assert_int_equal(back.plane_albedo, l.plane_albedo);
+            assert_int_equal(back.plane_depth, l.plane_depth);
+        }
+    /* the name is the lowest-numbered variant with that layout (mt3 and asm+mcl are mcl's) */
+    struct mcs_layout_wire w;
+    struct mcs_layout back;
+    const struct mcs_layout mt3 = named("mt3"), mt5 = named("mt5");
+    mcs_layout_encode(&mt3, &w);
+    assert_int_equal(mcs_layout_decode(&w, &back, NULL), MCS_OK);
+    assert_string_equal(back.name, "mcl");
+    mcs_layout_encode(&mt5, &w);
+    assert_int_equal(mcs_layout_decode(&w, &back, NULL), MCS_OK);
+    assert_string_equal(back.name, "mt5");
+    struct mcs_layout l = custom_valid();
+    assert_int_equal(mcs_layout_finish(&l, NULL), MCS_OK);
+    mcs_layout_encode(&l, &w);
+    assert_int_equal(mcs_layout_decode(&w, &back, NULL), MCS_OK);
+    assert_string_equal(back.name, "custom");
+    assert_true(mcs_layout_equal(&l, &back));
+}
+
+static void expect_bad_wire(const struct mcs_layout_wire *w, mcs_result want, const char *why)
+{
+    char err[MCS_ERR_LEN] = "";
+    struct mcs_layout l;
+    memset(&l, 0x5A, sizeof l);
+    const mcs_result r = mcs_layout_decode(w, &l, err);
+    if (r != want)
+        print_error("%s: got %s, want %s\n", why, mcs_errname(r), mcs_errname(want));
+    assert_int_equal(r, want);
+    assert_true(strlen(err) > 0);
+    assert_int_equal(l.nplanes, 0); /* zeroed on error */
+    assert_int_equal(l.ntransforms, 0);
+}
+
+static void test_wire_bad(void **state)
+{
+    (void)state;
+    struct mcs_layout_wire good, w;
+    const struct mcs_layout mcl = named("mcl");
+    mcs_layout_encode(&mcl, &good);
+    w = good;
+    w.ntransforms = 0;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "no transform");
+    w.ntransforms = MCS_LAYOUT_MAX_TRANSFORMS + 1;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "too many transforms");
+    w.ntransforms = UINT32_MAX;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "huge transform count");
+    w = good;
+    w.channels = 0x1;
+    expect_bad_wire(&w, MCS_ERR_UNSUPPORTED, "grey channel mask (reserved)");
+    w.channels = 0;
+    expect_bad_wire(&w, MCS_ERR_UNSUPPORTED, "no channel");
+    w = good;
+    w.stats[2] = MCS_STATS_MEAN_M2;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "stats in an unused slot");
+    w = good;
+    w.lambda[MCS_LAYOUT_MAX_TRANSFORMS - 1] = 0.5;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "lambda in an unused slot");
+    w = good;
+    w.lambda[2] = -0.0;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "negative zero in an unused slot");
+    w = good;
+    w.lambda[1] = NAN;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "NaN lambda");
+    w = good;
+    w.lambda[1] = 1.0;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "duplicate lambda");
+    w = good;
+    w.lambda[0] = 0.25;
+    w.lambda[1] = 1.0;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "transform 0 not the identity");
+    w = good;
+    w.stats[1] = MCS_STAT_BIT(MCS_STAT_COUNT);
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "unknown statistic bit");
+    w = good;
+    w.features = 1u << 31;
+    expect_bad_wire(&w, MCS_ERR_LAYOUT, "unknown feature bit");
+    struct mcs_layout l;
+    assert_int_equal(mcs_layout_decode(NULL, &l, NULL), MCS_ERR_MISSING_CONTEXT);
+    assert_int_equal(mcs_layout_decode(&good, NULL, NULL), MCS_ERR_MISSING_CONTEXT);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_bytes_per_variant), cmocka_unit_test(test_plane_order_mcl),
         cmocka_unit_test(test_transform_order),   cmocka_unit_test(test_containment),
         cmocka_unit_test(test_invalid_layouts),   cmocka_unit_test(test_names),
-        cmocka_unit_test(test_lambdas_string),
+        cmocka_unit_test(test_lambdas_string),    cmocka_unit_test(test_bytes_f64),
+        cmocka_unit_test(test_stat_numbers_pinned), cmocka_unit_test(test_wire_round_trip),
+        cmocka_unit_test(test_wire_bad),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
