@@ -300,6 +300,18 @@ mcs_result mcs_denoise_plan_init(enum mcs_variant v, const struct mcs_layout *la
                                  const struct mcs_denoise_opts *opts, struct mcs_denoise_plan *out);
 
 /**
+ * Cut plan p down to the variance passes an adaptive budget needs (ALGORITHM.md §7.2): pass U
+ * alone, for the λ = 1 denoised variance of P_VARD1, with margin 0 (no later pass reads it
+ * beyond a tile). Call it on a packed frame's plan after mcs_denoise_pack: the planes stay
+ * those of the whole pipeline, because pack's flags depend on every plane it packs, so pass U
+ * computes exactly the bits it computes in the full pipeline. MCS_ERR_UNSUPPORTED when the
+ * variant's adaptive rule uses no denoised variance (a non-adaptive variant, or ASN's noisy
+ * rule); MCS_ERR_LAYOUT when the layout lacks the untransformed M2 (plan.var_denoised false);
+ * MCS_ERR_INVALID_ARGUMENT for NULL. On error p is unchanged.
+ */
+mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p);
+
+/**
  * Pack frame f for variant v: allocate *out (mcs_denoise_packed_fini is then mandatory; on
  * failure nothing stays allocated and *out is zeroed), compute the per-pixel terms in double,
  * divide by f->scale (already applied to the frame's planes), round to float32, flag and zero

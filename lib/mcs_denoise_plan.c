@@ -273,3 +273,22 @@ mcs_result mcs_denoise_plan_init(enum mcs_variant v, const struct mcs_layout *la
     plan_passes(out, &nd);
     return MCS_OK;
 }
+
+mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p)
+{
+    if (!p || !p->info)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (p->info->adaptive != MCS_ADAPTIVE_DENOISED)
+        return MCS_ERR_UNSUPPORTED;
+    if (!p->var_denoised || p->npasses == 0 || p->pass[0].kind != MCS_DENOISE_PASS_VAR_U)
+        return MCS_ERR_LAYOUT;
+    /* Pass U is the plan's first pass whenever it runs (plan_passes). */
+    for (uint32_t q = 1; q < p->npasses; q++) {
+        memset(&p->pass[q], 0, sizeof p->pass[q]);
+        p->margin[q] = 0;
+    }
+    p->npasses = 1;
+    p->margin[0] = 0;
+    p->halo = MCS_DENOISE_RADIUS;
+    return MCS_OK;
+}

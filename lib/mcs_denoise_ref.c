@@ -31,9 +31,10 @@ static struct rect rect_grow(struct rect r, uint32_t m, const struct mcs_denoise
                          grow_hi(r.y1, m, g->height)};
 }
 
-/* The tile's results, unscaled: image × s, variance × s² (λ = 1 statistics, DESIGN.md). */
+/* The tile's results: image × s (when rgb is given), variance × var_factor (s² to unscale
+ * the λ = 1 statistics, DESIGN.md; 1 to keep the frame's variance scale); flagged pixels 0. */
 static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float *rgb, float *var,
-                       struct mcs_denoise_counts *counts)
+                       double var_factor, struct mcs_denoise_counts *counts)
 {
     const struct mcs_denoise_plan *p = &pk->plan;
     const struct mcs_denoise_geom *g = &pk->geom;
@@ -41,7 +42,7 @@ static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float
     const int32_t img =
         p->plane[p->plane[MCS_DENOISE_P_OUT][0] >= 0 ? MCS_DENOISE_P_OUT : MCS_DENOISE_P_MU][0];
     const int32_t vsrc = p->plane[p->var_denoised ? MCS_DENOISE_P_VARD1 : MCS_DENOISE_P_VAR1][0];
-    const double s = pk->scale, s2 = pk->scale * pk->scale;
+    const double s = pk->scale;
     struct mcs_denoise_counts cn = {0, 0};
     for (uint32_t y = r.y0; y < r.y1; y++) {
         for (uint32_t x = r.x0; x < r.x1; x++) {
@@ -52,12 +53,14 @@ static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float
             cn.nonfinite += bad;
             cn.unfiltered += !bad && (fl & MCS_DENOISE_FLAG_NO_MEAN);
             for (int32_t c = 0; c < RGB; c++) {
-                const float vi = mcs_denoise_plane(pk, img + c)[at];
-                rgb[(size_t)c * npix + i] = bad ? 0.0f : (float)(vi * s);
-                if (!var)
-                    continue;
-                const float vv = mcs_denoise_plane(pk, vsrc + c)[at];
-                var[(size_t)c * npix + i] = bad ? 0.0f : (float)(vv * s2);
+                if (rgb) {
+                    const float vi = mcs_denoise_plane(pk, img + c)[at];
+                    rgb[(size_t)c * npix + i] = bad ? 0.0f : (float)(vi * s);
+                }
+                if (var) {
+                    const float vv = mcs_denoise_plane(pk, vsrc + c)[at];
+                    var[(size_t)c * npix + i] = bad ? 0.0f : (float)(vv * var_factor);
+                }
             }
         }
     }
@@ -65,11 +68,16 @@ static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float
         *counts = cn;
 }
 
+static bool rect_valid(const struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0, uint32_t x1,
+                       uint32_t y1)
+{
+    return pk && pk->data && x0 < x1 && y0 < y1 && x1 <= pk->geom.width && y1 <= pk->geom.height;
+}
+
 static bool tile_valid(const struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0, uint32_t x1,
                        uint32_t y1, const float *rgb)
 {
-    return pk && pk->data && rgb && x0 < x1 && y0 < y1 && x1 <= pk->geom.width &&
-           y1 <= pk->geom.height;
+    return rgb && rect_valid(pk, x0, y0, x1, y1);
 }
 
 mcs_result mcs_denoise_ref_store(const struct mcs_denoise_packed *pk, uint32_t x0, uint32_t y0,
@@ -78,7 +86,17 @@ mcs_result mcs_denoise_ref_store(const struct mcs_denoise_packed *pk, uint32_t x
 {
     if (!tile_valid(pk, x0, y0, x1, y1, rgb))
         return MCS_ERR_INVALID_ARGUMENT;
-    tile_store(pk, (struct rect){x0, y0, x1, y1}, rgb, var, counts);
+    tile_store(pk, (struct rect){x0, y0, x1, y1}, rgb, var, pk->scale * pk->scale, counts);
+    return MCS_OK;
+}
+
+mcs_result mcs_denoise_ref_store_variance(const struct mcs_denoise_packed *pk, uint32_t x0,
+                                          uint32_t y0, uint32_t x1, uint32_t y1, float *var,
+                                          struct mcs_denoise_counts *counts)
+{
+    if (!var || !rect_valid(pk, x0, y0, x1, y1))
+        return MCS_ERR_INVALID_ARGUMENT;
+    tile_store(pk, (struct rect){x0, y0, x1, y1}, NULL, var, 1.0, counts);
     return MCS_OK;
 }
 
@@ -96,7 +114,7 @@ mcs_result mcs_denoise_ref_tile(struct mcs_denoise_packed *pk, uint32_t x0, uint
         if (rc != MCS_OK)
             return rc;
     }
-    tile_store(pk, tile, rgb, var, counts);
+    tile_store(pk, tile, rgb, var, pk->scale * pk->scale, counts);
     return MCS_OK;
 }
 

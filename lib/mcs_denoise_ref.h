@@ -70,6 +70,18 @@ mcs_result mcs_denoise_ref_store(const struct mcs_denoise_packed *pk, uint32_t x
                                  uint32_t x1, uint32_t y1, float *rgb, float *var,
                                  struct mcs_denoise_counts *counts);
 
+/**
+ * The variance of the store step alone, left on the frame's variance scale (÷ s², as
+ * struct mcs_frame's λ = 1 M2 plane holds the noisy s²): var [3·w·h, planar, frame-sized,
+ * caller-owned] gets the tile's λ = 1 variance, denoised (P_VARD1) when plan.var_denoised,
+ * else the noisy s²; flagged non-finite pixels as 0. Multiplying a value by s² in double and
+ * rounding to float gives mcs_denoise_ref_store's bits. pk is not changed. counts as there.
+ * MCS_ERR_INVALID_ARGUMENT for an empty or out-of-image rectangle or NULL pk/var.
+ */
+mcs_result mcs_denoise_ref_store_variance(const struct mcs_denoise_packed *pk, uint32_t x0,
+                                          uint32_t y0, uint32_t x1, uint32_t y1, float *var,
+                                          struct mcs_denoise_counts *counts);
+
 /** mcs_denoise_ref_tile over the whole frame. */
 mcs_result mcs_denoise_ref_frame(struct mcs_denoise_packed *pk, float *rgb, float *var,
                                  struct mcs_denoise_counts *counts);

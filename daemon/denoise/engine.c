@@ -98,10 +98,10 @@ bad:
     return MCS_ERR_INVALID_ARGUMENT;
 }
 
-static bool opencl_required(void)
+bool mcs_denoise_opencl_required(void)
 {
     const char *v = getenv(MCS_DENOISE_REQUIRE_ENV);
-    return v && *v && strcmp(v, "0") != 0;
+    return v && strcmp(v, "1") == 0;
 }
 
 /* Create and destroy */
@@ -141,7 +141,7 @@ static mcs_result open_opencl(struct mcs_denoise_engine *e, const struct device_
     if (!e->cl)
         return MCS_ERR_OUT_OF_MEMORY;
     mcs_result rc = cl_runtime_open(e->cl, d->platform, d->device, why);
-    if (rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO && !opencl_required()) {
+    if (rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO && !mcs_denoise_opencl_required()) {
         mcs_log_warn("no OpenCL device (%s): denoising with the C reference", why);
         free(e->cl);
         e->cl = NULL;
@@ -153,7 +153,7 @@ static mcs_result open_opencl(struct mcs_denoise_engine *e, const struct device_
     if (rc != MCS_OK) {
         cl_runtime_errf(err, "%s%s", why,
                         rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO
-                            ? " (" MCS_DENOISE_REQUIRE_ENV " is set)"
+                            ? " (" MCS_DENOISE_REQUIRE_ENV "=1)"
                             : "");
         cl_runtime_close(e->cl);
         free(e->cl);
@@ -428,20 +428,6 @@ static mcs_result run_tiles(struct mcs_denoise_engine *e, struct mcs_denoise_pac
     return MCS_OK;
 }
 
-/* Outputs */
-
-/*
- * The area's results, unscaled (image × s, variance × s²), flagged pixels as 0: the
- * reference's tile store, reached through mcs_denoise_ref_tile on a view of the packed frame
- * whose plan has no passes left (they ran on the device), so both backends write the same
- * bits by the same code.
- */
-static mcs_result store_outputs(const struct mcs_denoise_packed *pk, struct cl_rect r, float *rgb,
-                                float *var, struct mcs_denoise_counts *cn)
-{
-    return mcs_denoise_ref_store(pk, r.x0, r.y0, r.x1, r.y1, rgb, var, cn);
-}
-
 /* The kernels loop over pack's window tables with their length built in: check it. */
 static mcs_result check_window(const struct mcs_denoise_packed *pk)
 {
@@ -450,9 +436,10 @@ static mcs_result check_window(const struct mcs_denoise_packed *pk)
 
 /* Run */
 
-static mcs_result run_packed_on(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
-                                struct cl_rect area, float *rgb, float *var,
-                                struct mcs_denoise_counts *cn, struct mcs_denoise_timings *t)
+/* Run pk's plan over area on the engine's backend and leave the results in pk's work planes
+ * (mapped back from the device); t->store_ms gets the read-back. */
+static mcs_result compute_packed(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
+                                 struct cl_rect area, struct mcs_denoise_timings *t)
 {
     struct cl_run run;
     memset(&run, 0, sizeof run);
@@ -471,10 +458,29 @@ static mcs_result run_packed_on(struct mcs_denoise_engine *e, struct mcs_denoise
     if (rc == MCS_OK && run.f.data)
         rc = cl_run_sync(e->cl, pk, &run);
     cl_run_release(&run);
-    if (rc == MCS_OK)
-        rc = store_outputs(pk, area, rgb, var, cn);
     t->store_ms += cl_runtime_now_ms() - t0;
     return rc;
+}
+
+/* Timings of a run of pk's plan, before any pass ran. */
+static void timings_start(const struct mcs_denoise_packed *pk, struct mcs_denoise_timings *t)
+{
+    memset(t, 0, sizeof *t);
+    t->npasses = pk->plan.npasses;
+    for (uint32_t p = 0; p < pk->plan.npasses; p++)
+        t->pass_kind[p] = pk->plan.pass[p].kind;
+}
+
+/* err for a failed run of pk's plan. */
+static void run_error(const struct mcs_denoise_packed *pk, mcs_result rc, char err[MCS_ERR_LEN])
+{
+    if (rc == MCS_ERR_UNSUPPORTED)
+        cl_runtime_errf(err,
+                        "variant %s was not among the engine's variants (or needs a kernel"
+                        " the table lacks)",
+                        mcs_variant_name(pk->plan.variant));
+    else if (rc != MCS_OK)
+        cl_runtime_errf(err, "denoising failed: %s", mcs_strerror(rc));
 }
 
 mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
@@ -489,26 +495,59 @@ mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
         y1 > pk->geom.height)
         return MCS_ERR_INVALID_ARGUMENT;
     struct mcs_denoise_timings tt;
-    memset(&tt, 0, sizeof tt);
-    tt.npasses = pk->plan.npasses;
-    for (uint32_t p = 0; p < pk->plan.npasses; p++)
-        tt.pass_kind[p] = pk->plan.pass[p].kind;
+    timings_start(pk, &tt);
     struct mcs_denoise_counts cn = {0, 0};
     const double t0 = cl_runtime_now_ms();
     const struct cl_rect area = {x0, y0, x1, y1};
-    mcs_result rc = run_packed_on(e, pk, area, rgb, var, &cn, &tt);
-    if (rc == MCS_ERR_UNSUPPORTED)
-        cl_runtime_errf(err,
-                        "variant %s was not among the engine's variants (or needs a kernel"
-                        " the table lacks)",
-                        mcs_variant_name(pk->plan.variant));
-    else if (rc != MCS_OK)
-        cl_runtime_errf(err, "denoising failed: %s", mcs_strerror(rc));
+    mcs_result rc = compute_packed(e, pk, area, &tt);
+    const double t1 = cl_runtime_now_ms();
+    /* The results leave the packed domain through the reference's store: both backends
+     * write the same bits by the same code. */
+    if (rc == MCS_OK)
+        rc = mcs_denoise_ref_store(pk, x0, y0, x1, y1, rgb, var, &cn);
+    tt.store_ms += cl_runtime_now_ms() - t1;
+    run_error(pk, rc, err);
     tt.total_ms = cl_runtime_now_ms() - t0;
     if (counts)
         *counts = cn;
     if (t)
         *t = tt;
+    return rc;
+}
+
+/* Whether engine e can denoise frame f with variant v (err says why not). */
+static mcs_result check_request(const struct mcs_denoise_engine *e, const struct mcs_frame *f,
+                                enum mcs_variant v, char err[MCS_ERR_LEN])
+{
+    if (!mcs_variant_info(v)) {
+        cl_runtime_errf(err, "unknown variant %d", (int)v);
+        return MCS_ERR_INVALID_ARGUMENT;
+    }
+    if (!mcs_layout_serves(&f->layout, v)) {
+        cl_runtime_errf(err, "statistics layout \"%s\" cannot serve variant %s", f->layout.name,
+                        mcs_variant_name(v));
+        return MCS_ERR_LAYOUT;
+    }
+    if (v != MCS_VARIANT_NOISY && !(e->variants & (1u << v))) {
+        cl_runtime_errf(err, "variant %s was not among the engine's variants", mcs_variant_name(v));
+        return MCS_ERR_UNSUPPORTED;
+    }
+    return MCS_OK;
+}
+
+/* Check the request, then pack f for v; *pack_ms receives the time packing took. */
+static mcs_result pack_request(const struct mcs_denoise_engine *e, const struct mcs_frame *f,
+                               enum mcs_variant v, struct mcs_denoise_packed *pk, double *pack_ms,
+                               char err[MCS_ERR_LEN])
+{
+    mcs_result rc = check_request(e, f, v, err);
+    if (rc != MCS_OK)
+        return rc;
+    const double t0 = cl_runtime_now_ms();
+    rc = mcs_denoise_pack(f, v, &e->dopts, pk);
+    if (rc != MCS_OK)
+        cl_runtime_errf(err, "packing the frame failed: %s", mcs_strerror(rc));
+    *pack_ms = cl_runtime_now_ms() - t0;
     return rc;
 }
 
@@ -524,23 +563,12 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
         cl_runtime_errf(err, "result image size differs from the frame's");
         return MCS_ERR_MISMATCH;
     }
-    if (!mcs_layout_serves(&f->layout, v)) {
-        cl_runtime_errf(err, "statistics layout \"%s\" cannot serve variant %s", f->layout.name,
-                        mcs_variant_name(v));
-        return MCS_ERR_LAYOUT;
-    }
-    if (v != MCS_VARIANT_NOISY && !(e->variants & (1u << v))) {
-        cl_runtime_errf(err, "variant %s was not among the engine's variants", mcs_variant_name(v));
-        return MCS_ERR_UNSUPPORTED;
-    }
     const double t0 = cl_runtime_now_ms();
     struct mcs_denoise_packed pk;
-    mcs_result rc = mcs_denoise_pack(f, v, &e->dopts, &pk);
-    if (rc != MCS_OK) {
-        cl_runtime_errf(err, "packing the frame failed: %s", mcs_strerror(rc));
+    double pack_ms = 0.0;
+    mcs_result rc = pack_request(e, f, v, &pk, &pack_ms, err);
+    if (rc != MCS_OK)
         return rc;
-    }
-    const double pack_ms = cl_runtime_now_ms() - t0;
     struct mcs_denoise_counts cn;
     rc = mcs_denoise_engine_run_packed(e, &pk, 0, 0, f->width, f->height, out->rgb,
                                        out->denoised_variance, &cn, t, err);
@@ -557,4 +585,50 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
     snprintf(out->variant, sizeof out->variant, "%s", mcs_variant_name(v));
     str_copy(out->device, sizeof out->device, e->info.device);
     return MCS_OK;
+}
+
+/* Cut pk's plan to the budget's variance passes; err says why a variant or layout has none. */
+static mcs_result variance_plan(struct mcs_denoise_packed *pk, char err[MCS_ERR_LEN])
+{
+    const mcs_result rc = mcs_denoise_plan_variance_only(&pk->plan);
+    const char *v = mcs_variant_name(pk->plan.variant);
+    if (rc == MCS_ERR_UNSUPPORTED)
+        cl_runtime_errf(err, "variant %s does not sample by the denoised variance", v);
+    else if (rc == MCS_ERR_LAYOUT)
+        cl_runtime_errf(err, "variant %s: the layout lacks the untransformed variance", v);
+    return rc;
+}
+
+mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struct mcs_frame *f,
+                                       enum mcs_variant v, float *var_denoised,
+                                       struct mcs_denoise_timings *t, char err[MCS_ERR_LEN])
+{
+    if (!e)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!f || !var_denoised)
+        return MCS_ERR_INVALID_ARGUMENT;
+    const double t0 = cl_runtime_now_ms();
+    struct mcs_denoise_packed pk;
+    double pack_ms = 0.0;
+    mcs_result rc = pack_request(e, f, v, &pk, &pack_ms, err);
+    if (rc != MCS_OK)
+        return rc;
+    rc = variance_plan(&pk, err);
+    struct mcs_denoise_timings tt;
+    timings_start(&pk, &tt);
+    const struct cl_rect whole = {0, 0, f->width, f->height};
+    if (rc == MCS_OK) {
+        rc = compute_packed(e, &pk, whole, &tt);
+        run_error(&pk, rc, err);
+    }
+    const double t1 = cl_runtime_now_ms();
+    if (rc == MCS_OK)
+        rc = mcs_denoise_ref_store_variance(&pk, 0, 0, f->width, f->height, var_denoised, NULL);
+    tt.store_ms += cl_runtime_now_ms() - t1;
+    mcs_denoise_packed_fini(&pk);
+    tt.pack_ms = pack_ms;
+    tt.total_ms = cl_runtime_now_ms() - t0;
+    if (t)
+        *t = tt;
+    return rc;
 }

@@ -31,7 +31,7 @@
 #define MCS_DENOISE_ENGINE_ALL_VARIANTS ((1u << MCS_VARIANT_COUNT) - 1u)
 #define MCS_DENOISE_ENGINE_DESC_MAX     256 /* bytes of a device description, NUL included */
 #define MCS_DENOISE_ENGINE_HASH_MAX     96  /* bytes of the kernels' hash string, NUL included */
-#define MCS_DENOISE_REQUIRE_ENV         "MCSTAT_REQUIRE_OPENCL" /* "1": no OpenCL device is an error */
+#define MCS_DENOISE_REQUIRE_ENV         "MCSTAT_REQUIRE_OPENCL" /* see mcs_denoise_opencl_required */
 
 struct mcs_denoise_engine; /* opaque */
 
@@ -67,6 +67,14 @@ struct mcs_denoise_engine_info {
 };
 
 /**
+ * True when $MCSTAT_REQUIRE_OPENCL is exactly "1" (what .ci/run exports): then "auto" without
+ * an OpenCL device is an error instead of the reference, and the OpenCL tests fail instead of
+ * skipping. Any other value, or none, leaves it off. The one reader of the variable: tests
+ * call it too, so engine and tests cannot disagree.
+ */
+bool mcs_denoise_opencl_required(void);
+
+/**
  * Create an engine. err (may be NULL) receives the reason of a failure. Errors:
  * MCS_ERR_INVALID_ARGUMENT (bad device string), MCS_ERR_CL_PLATFORM (no device where one is
  * required), MCS_ERR_CL_BUILD (build log printed), other MCS_ERR_CL_*, MCS_ERR_OUT_OF_MEMORY.
@@ -93,6 +101,29 @@ const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_d
 mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs_frame *f,
                                   enum mcs_variant v, struct mcs_result_image *out,
                                   struct mcs_denoise_timings *t, char err[MCS_ERR_LEN]);
+
+/**
+ * The budget's half of a run (ALGORITHM.md §7.2; the daemon calls it at the end of every
+ * iteration): pack frame f (borrowed) for variant v and run only the variance passes its
+ * adaptive rule needs, i.e. pass U alone (no discriminator, no pass L, no mean pass), then
+ * write var_denoised [3·w·h, planar, caller-owned]: the λ = 1 per-sample variance denoised
+ * by pass U, flagged non-finite pixels as 0.
+ *
+ * Scale: var_denoised is on the frame's scale, divided by s² = f->scale² exactly like the
+ * noisy variance f->plane[0][MCS_STAT_M2] (struct mcs_frame), so the two go to
+ * mcs_budget_sigma side by side. (float)(var_denoised[i] · s²), the product in double, is
+ * bit for bit the out->denoised_variance of mcs_denoise_engine_run for the same frame.
+ * t (may be NULL) lists only the passes that ran (npasses 1, pass_kind[0] VAR_U).
+ *
+ * Errors: MCS_ERR_UNSUPPORTED (v does not sample by the denoised variance: a non-adaptive
+ * variant or ASN, whose rule needs the noisy variance only; or v was not among the engine's
+ * variants), MCS_ERR_LAYOUT (f's layout cannot serve v, or lacks the untransformed M2),
+ * MCS_ERR_INVALID_ARGUMENT (NULL f or var_denoised, unknown variant), others as
+ * mcs_denoise_engine_run.
+ */
+mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struct mcs_frame *f,
+                                       enum mcs_variant v, float *var_denoised,
+                                       struct mcs_denoise_timings *t, char err[MCS_ERR_LEN]);
 
 /**
  * Run pk's plan over the rectangle [x0, x1) × [y0, y1), tile by tile with the engine's tile
