@@ -1,0 +1,337 @@
+/*
+ * checkpoint: serialisation of a job, written and read with explicit little-endian stores
+ * (doubles by their bit patterns, so a resumed job holds exactly the bits it had).
+ */
+#include "checkpoint.h"
+
+#include <dirent.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include "mcs_log.h"
+#include "mcs_outfile.h"
+#include "mcs_wire.h"
+
+#define CKPT_MAGIC      "MCSDCKP1"
+#define CKPT_MAGIC_LEN  8
+#define CKPT_VERSION    1u
+#define CKPT_HASH_BYTES 8
+#define CKPT_MAX_FILES  4096 /* checkpoints listed in one job directory */
+#define CKPT_ROW_F64S   11   /* doubles in one convergence row */
+
+/* A cursor over a byte array: writes when w is set, reads otherwise; `bad` once past end. */
+struct cur {
+    uint8_t *p;
+    size_t len, pos;
+    bool bad;
+};
+
+static uint8_t *take(struct cur *c, size_t n)
+{
+    if (c->bad || n > c->len - c->pos) {
+        c->bad = true;
+        return NULL;
+    }
+    uint8_t *at = c->p + c->pos;
+    c->pos += n;
+    return at;
+}
+
+static void put64(struct cur *c, uint64_t v)
+{
+    uint8_t *at = take(c, 8);
+    if (at)
+        mcs_store_le64(at, v);
+}
+static void put32(struct cur *c, uint32_t v)
+{
+    uint8_t *at = take(c, 4);
+    if (at)
+        mcs_store_le32(at, v);
+}
+static void putf(struct cur *c, double v)
+{
+    uint64_t u;
+    memcpy(&u, &v, sizeof u);
+    put64(c, u);
+}
+static void putbytes(struct cur *c, const void *src, size_t n)
+{
+    uint8_t *at = take(c, n);
+    if (at)
+        memcpy(at, src, n);
+}
+static uint64_t get64(struct cur *c)
+{
+    uint8_t *at = take(c, 8);
+    return at ? mcs_load_le64(at) : 0;
+}
+static uint32_t get32(struct cur *c)
+{
+    uint8_t *at = take(c, 4);
+    return at ? mcs_load_le32(at) : 0;
+}
+static double getf(struct cur *c)
+{
+    uint64_t u = get64(c);
+    double v;
+    memcpy(&v, &u, sizeof v);
+    return v;
+}
+static void getbytes(struct cur *c, void *dst, size_t n)
+{
+    uint8_t *at = take(c, n);
+    if (at)
+        memcpy(dst, at, n);
+}
+
+/* Spec, state and rows: one function for both directions keeps the two in step. */
+#define XFER_U64(c, w, field) ((w) ? put64((c), (uint64_t)(field)) : (void)((field) = get64(c)))
+#define XFER_U32(c, w, field) ((w) ? put32((c), (uint32_t)(field)) : (void)((field) = get32(c)))
+#define XFER_F64(c, w, field) ((w) ? putf((c), (field)) : (void)((field) = getf(c)))
+#define XFER_STR(c, w, field)                                                                      \
+    ((w) ? putbytes((c), (field), sizeof(field)) : getbytes((c), (field), sizeof(field)))
+
+static void xfer_spec(struct cur *c, bool w, struct job_spec *s)
+{
+    XFER_STR(c, w, s->scene);
+    XFER_STR(c, w, s->scene_hash);
+    XFER_STR(c, w, s->reference);
+    uint32_t variant = (uint32_t)s->variant;
+    XFER_U32(c, w, variant);
+    s->variant = (enum mcs_variant)variant;
+    XFER_U32(c, w, s->width);
+    XFER_U32(c, w, s->height);
+    XFER_U32(c, w, s->maxdepth);
+    XFER_F64(c, w, s->film_scale);
+    XFER_U64(c, w, s->seed);
+    XFER_U64(c, w, s->stop_spp);
+    XFER_F64(c, w, s->stop_seconds);
+    XFER_F64(c, w, s->stop_threshold);
+    XFER_U32(c, w, s->fixed_spp);
+    s->scene[sizeof s->scene - 1] = '\0';
+    s->scene_hash[sizeof s->scene_hash - 1] = '\0';
+    s->reference[sizeof s->reference - 1] = '\0';
+}
+
+static void xfer_row(struct cur *c, bool w, struct job_iter_row *r)
+{
+    XFER_U32(c, w, r->iteration);
+    XFER_F64(c, w, r->wall_s);
+    XFER_F64(c, w, r->render_s);
+    XFER_F64(c, w, r->transfer_s);
+    XFER_F64(c, w, r->merge_s);
+    XFER_F64(c, w, r->denoise_s);
+    XFER_F64(c, w, r->budget_s);
+    XFER_F64(c, w, r->checkpoint_s);
+    XFER_F64(c, w, r->mean_spp);
+    XFER_F64(c, w, r->relmse_est);
+    XFER_F64(c, w, r->relmse_noisy);
+    XFER_F64(c, w, r->relmse_denoised);
+}
+
+static size_t ckpt_size(const struct job *j)
+{
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    size_t row = 4 + CKPT_ROW_F64S * 8;
+    return CKPT_MAGIC_LEN + 2 * 4 + sizeof(struct job_spec) + 256 + (size_t)j->nrows * row +
+           npix * (8 + 4 + (size_t)j->layout.nplanes * 8) + CKPT_HASH_BYTES;
+}
+
+static void xfer_body(struct cur *c, bool w, struct job *j, uint32_t *iteration, uint32_t *state)
+{
+    xfer_spec(c, w, &j->spec);
+    XFER_U64(c, w, j->id);
+    XFER_U32(c, w, *iteration);
+    XFER_U32(c, w, *state);
+    XFER_F64(c, w, j->wall_before_s);
+    XFER_U64(c, w, j->next_image_spp);
+    XFER_U64(c, w, j->duplicates);
+    for (int r = 0; r < MCS_REJECT_COUNT; r++)
+        XFER_U64(c, w, j->acc.rejected[r]);
+}
+
+static void file_name(char *buf, size_t size, const char *dir, uint32_t iteration)
+{
+    snprintf(buf, size, "%s/" CHECKPOINT_PREFIX "%08u" CHECKPOINT_SUFFIX, dir, iteration);
+}
+
+/* Iterations of the checkpoints in dir, ascending; returns how many (≤ max). */
+static uint32_t list_checkpoints(const char *dir, uint32_t *its, uint32_t max)
+{
+    DIR *dp = opendir(dir);
+    if (!dp)
+        return 0;
+    uint32_t n = 0;
+    struct dirent *e;
+    while ((e = readdir(dp)) != NULL && n < max) {
+        unsigned it;
+        char tail[8];
+        if (sscanf(e->d_name, CHECKPOINT_PREFIX "%8u%7s", &it, tail) == 2 &&
+            strcmp(tail, CHECKPOINT_SUFFIX) == 0)
+            its[n++] = it;
+    }
+    closedir(dp);
+    for (uint32_t a = 1; a < n; a++) /* insertion sort: a handful of files */
+        for (uint32_t b = a; b > 0 && its[b - 1] > its[b]; b--) {
+            uint32_t t = its[b];
+            its[b] = its[b - 1];
+            its[b - 1] = t;
+        }
+    return n;
+}
+
+static void prune(const char *dir, uint32_t keep)
+{
+    uint32_t *its = malloc(CKPT_MAX_FILES * sizeof *its);
+    if (!its)
+        return;
+    uint32_t n = list_checkpoints(dir, its, CKPT_MAX_FILES);
+    for (uint32_t i = 0; i + keep < n; i++) {
+        char path[MCS_OUTFILE_PATH_MAX];
+        file_name(path, sizeof path, dir, its[i]);
+        unlink(path);
+    }
+    free(its);
+}
+
+mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const uint32_t *budget,
+                            enum job_state state, uint32_t keep, char err[MCS_ERR_LEN])
+{
+    size_t cap = ckpt_size(j);
+    struct cur c = {malloc(cap), cap, 0, false};
+    if (!c.p)
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    struct job copy = *j; /* xfer_body takes a mutable job; writing does not change it */
+    uint32_t it = next_iteration, st = (uint32_t)state;
+    putbytes(&c, CKPT_MAGIC, CKPT_MAGIC_LEN);
+    put32(&c, CKPT_VERSION);
+    put32(&c, j->layout.nplanes);
+    xfer_body(&c, true, &copy, &it, &st);
+    put32(&c, j->nrows);
+    for (uint32_t r = 0; r < j->nrows; r++)
+        xfer_row(&c, true, &j->rows[r]);
+    for (size_t p = 0; p < npix; p++)
+        put64(&c, j->acc.count[p]);
+    for (size_t i = 0; i < npix * j->layout.nplanes; i++)
+        putf(&c, j->acc.acc[i]);
+    for (size_t p = 0; p < npix; p++)
+        put32(&c, budget[p]);
+    put64(&c, XXH3_64bits(c.p, c.pos));
+    mcs_result rc = MCS_ERR_INTERNAL;
+    char path[MCS_OUTFILE_PATH_MAX];
+    file_name(path, sizeof path, j->dir, next_iteration);
+    if (!c.bad)
+        rc = mcs_outfile_write_all(path, c.p, c.pos, err);
+    free(c.p);
+    if (rc == MCS_OK)
+        prune(j->dir, keep);
+    return rc;
+}
+
+static mcs_result read_file(const char *path, uint8_t **data, size_t *len)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return MCS_ERR_NOT_FOUND;
+    mcs_result rc = MCS_ERR_IO;
+    long size = -1;
+    if (fseek(f, 0, SEEK_END) == 0)
+        size = ftell(f);
+    if (size > 0 && fseek(f, 0, SEEK_SET) == 0) {
+        *data = malloc((size_t)size);
+        if (*data && fread(*data, 1, (size_t)size, f) == (size_t)size) {
+            *len = (size_t)size;
+            rc = MCS_OK;
+        } else {
+            free(*data);
+            *data = NULL;
+        }
+    }
+    fclose(f);
+    return rc;
+}
+
+static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t tile_size,
+                        struct job **out, char err[MCS_ERR_LEN])
+{
+    if (len < CKPT_MAGIC_LEN + CKPT_HASH_BYTES || memcmp(data, CKPT_MAGIC, CKPT_MAGIC_LEN) != 0)
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "not a checkpoint or truncated");
+    if (mcs_load_le64(data + len - CKPT_HASH_BYTES) != XXH3_64bits(data, len - CKPT_HASH_BYTES))
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "checksum mismatch (truncated or corrupt)");
+    struct cur c = {data, len - CKPT_HASH_BYTES, CKPT_MAGIC_LEN, false};
+    struct job hdr;
+    memset(&hdr, 0, sizeof hdr);
+    uint32_t it = 0, st = 0;
+    if (get32(&c) != CKPT_VERSION)
+        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "checkpoint format version");
+    uint32_t nplanes = get32(&c);
+    xfer_body(&c, false, &hdr, &it, &st);
+    if (c.bad || job_spec_validate(&hdr.spec, UINT64_MAX, err) != MCS_OK)
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "bad job description");
+    struct job *j = NULL;
+    mcs_result rc = job_create(hdr.id, &hdr.spec, tile_size, dir, &j, err);
+    if (rc != MCS_OK)
+        return rc;
+    j->iteration = it;
+    j->state = (enum job_state)st;
+    j->wall_before_s = hdr.wall_before_s;
+    j->next_image_spp = hdr.next_image_spp;
+    j->duplicates = hdr.duplicates;
+    memcpy(j->acc.rejected, hdr.acc.rejected, sizeof j->acc.rejected);
+    uint32_t nrows = get32(&c);
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    for (uint32_t r = 0; r < nrows && !c.bad; r++) {
+        struct job_iter_row row;
+        xfer_row(&c, false, &row);
+        if (job_add_row(j, &row) != MCS_OK)
+            c.bad = true;
+    }
+    if (nplanes != j->layout.nplanes)
+        c.bad = true;
+    for (size_t p = 0; p < npix && !c.bad; p++)
+        j->acc.count[p] = get64(&c);
+    for (size_t i = 0; i < npix * nplanes && !c.bad; i++)
+        j->acc.acc[i] = getf(&c);
+    for (size_t p = 0; p < npix && !c.bad; p++)
+        j->budget[p] = get32(&c);
+    if (c.bad || c.pos != c.len) {
+        job_destroy(&j);
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "inconsistent sizes");
+    }
+    *out = j;
+    return MCS_OK;
+}
+
+mcs_result checkpoint_load(const char *dir, uint32_t tile_size, struct job **out, uint32_t *used,
+                           char err[MCS_ERR_LEN])
+{
+    *out = NULL;
+    uint32_t *its = malloc(CKPT_MAX_FILES * sizeof *its);
+    if (!its)
+        return MCS_ERR_OUT_OF_MEMORY;
+    uint32_t n = list_checkpoints(dir, its, CKPT_MAX_FILES);
+    for (uint32_t i = n; i-- > 0;) {
+        char path[MCS_OUTFILE_PATH_MAX], why[MCS_ERR_LEN] = "";
+        file_name(path, sizeof path, dir, its[i]);
+        uint8_t *data = NULL;
+        size_t len = 0;
+        mcs_result rc = read_file(path, &data, &len);
+        if (rc == MCS_OK)
+            rc = parse(dir, data, len, tile_size, out, why);
+        free(data);
+        if (rc == MCS_OK) {
+            if (used)
+                *used = its[i];
+            free(its);
+            return MCS_OK;
+        }
+        mcs_log_warn("%s: skipped: %s", path, why[0] ? why : mcs_strerror(rc));
+    }
+    free(its);
+    return mcs_fail(err, MCS_ERR_NOT_FOUND, "%s: no good checkpoint", dir);
+}

@@ -1,0 +1,278 @@
+/*
+ * iteration: end-of-iteration work on the thread pool, and its hand-back to the loop.
+ *
+ * The pool owns the job's accumulators and budgets while this runs (the job is
+ * JOB_ITERATING; no lease of it is granted and no result of it is merged). The new budgets
+ * go into a fresh array that the loop swaps in, so nothing is shared in between.
+ */
+#include "iteration.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "checkpoint.h"
+#include "engine.h"
+#include "mcs_budget.h"
+#include "mcs_clock.h"
+#include "mcs_exr.h"
+#include "mcs_frame.h"
+#include "mcs_log.h"
+#include "mcs_metrics.h"
+#include "mcs_outfile.h"
+#include "outputs.h"
+
+#define MS_PER_S          1000.0
+#define RELMSE_EPS        0.01 /* the μ² + 0.01 of the noise estimate (DESIGN.md Metrics) */
+#define RESULT_LAYERS_ALL MCS_RESULT_LAYERS_ALL
+
+struct iter_work {
+    uv_work_t req;
+    struct mcstatd *d;
+    struct job *j;
+    uint32_t *budget_next;    /* [P] new budgets (owned until handed to the job) */
+    struct job_iter_row row;
+    bool finished;
+    mcs_result rc;
+    char err[MCS_ERR_LEN];
+};
+
+static double thread_now_ms(void)
+{
+    return mcs_clock_now_ms();
+}
+
+double iter_relmse_estimate(const struct mcs_stats *acc)
+{
+    long double sum = 0;
+    for (uint32_t y = 0; y < acc->height; y++)
+        for (uint32_t x = 0; x < acc->width; x++) {
+            uint64_t n = acc->count[(size_t)y * acc->width + x];
+            for (uint32_t c = 0; c < MCS_CHANNELS && n > 0; c++) {
+                struct mcs_moments m;
+                mcs_stats_moments(acc, x, y, 0, c, &m);
+                sum += m.var / ((double)n * (m.mean * m.mean + RELMSE_EPS));
+            }
+        }
+    return (double)(sum / ((long double)acc->width * acc->height * MCS_CHANNELS));
+}
+
+static bool stop_reached(const struct job *j, double mean_spp, double wall_s, double est)
+{
+    const struct job_spec *s = &j->spec;
+    return (s->stop_spp && mean_spp >= (double)s->stop_spp) ||
+           (s->stop_seconds > 0 && wall_s >= s->stop_seconds) ||
+           (s->stop_threshold > 0 && est < s->stop_threshold);
+}
+
+/* Run the engine for the job's variant under the daemon's engine lock. */
+static mcs_result run_engine(struct iter_work *w, const struct mcs_frame *f,
+                             struct mcs_result_image *img)
+{
+    uv_mutex_lock(&w->d->engine_lock);
+    mcs_result rc = mcs_denoise_engine_run(w->d->engine, f, w->j->spec.variant, img, NULL, w->err);
+    uv_mutex_unlock(&w->d->engine_lock);
+    return rc;
+}
+
+static void measure_reference(struct iter_work *w, const struct mcs_result_image *img)
+{
+    float *ref = NULL;
+    uint32_t rw = 0, rh = 0;
+    struct mcs_metrics mn, md;
+    char why[MCS_ERR_LEN];
+    const struct job *j = w->j;
+    if (mcs_exr_read_rgb(j->spec.reference, NULL, MCS_EXR_RGB_PLANAR, &ref, &rw, &rh, why) !=
+        MCS_OK) {
+        mcs_log_warn("job %llu: reference: %s", (unsigned long long)j->id, why);
+        return;
+    }
+    if (mcs_metrics_compare(img->noisy, img->width, img->height, ref, rw, rh, &mn) == MCS_OK &&
+        mcs_metrics_compare(img->rgb, img->width, img->height, ref, rw, rh, &md) == MCS_OK) {
+        w->row.relmse_noisy = mn.relmse;
+        w->row.relmse_denoised = md.relmse;
+    }
+    free(ref);
+}
+
+static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
+                              const struct mcs_result_image *img)
+{
+    char path[MCS_OUTFILE_PATH_MAX];
+    mcs_result rc = outputs_path(w->j, OUTPUTS_RESULT, path, sizeof path);
+    if (rc == MCS_OK)
+        rc = mcs_exr_schema_write_result(path, img, NULL, w->err);
+    if (rc == MCS_OK && w->finished) {
+        rc = outputs_path(w->j, OUTPUTS_STATS, path, sizeof path);
+        if (rc == MCS_OK)
+            rc = mcs_exr_schema_write_frame(path, f, NULL, w->err);
+    }
+    return rc;
+}
+
+/* The budget's variances on one scale: the frame's noisy plane and the engine's variance
+ * passes both come divided by s² (only ratios matter to mcs_budget). ASN uses the noisy
+ * variance alone; ASM runs the variance passes only (no mean pass). */
+static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
+{
+    const struct job *j = w->j;
+    size_t npix = (size_t)f->width * f->height;
+    if (!job_is_adaptive(j)) {
+        struct job tmp = *j; /* job_uniform_spp reads the counts and the spec only */
+        uint32_t spp = job_uniform_spp(&tmp, j->iteration + 1);
+        for (size_t p = 0; p < npix; p++)
+            w->budget_next[p] = spp;
+        return MCS_OK;
+    }
+    float *den = NULL;
+    mcs_result rc = MCS_OK;
+    double t0 = thread_now_ms();
+    if (mcs_variant_info(j->spec.variant)->adaptive == MCS_ADAPTIVE_DENOISED) {
+        den = malloc((size_t)MCS_CHANNELS * npix * sizeof *den);
+        if (!den)
+            return MCS_ERR_OUT_OF_MEMORY;
+        uv_mutex_lock(&w->d->engine_lock);
+        rc = mcs_denoise_engine_variance(w->d->engine, f, j->spec.variant, den, NULL, w->err);
+        uv_mutex_unlock(&w->d->engine_lock);
+    }
+    double t1 = thread_now_ms();
+    w->row.denoise_s += (t1 - t0) / MS_PER_S;
+    struct mcs_budget_report rep;
+    if (rc == MCS_OK)
+        rc = mcs_budget_compute(NULL, j->acc.count, f->plane[0][MCS_STAT_M2], den, npix, npix,
+                                w->budget_next, &rep);
+    w->row.budget_s = (thread_now_ms() - t1) / MS_PER_S;
+    free(den);
+    return rc;
+}
+
+static mcs_result end_iteration(struct iter_work *w)
+{
+    struct job *j = w->j;
+    struct mcs_frame f;
+    struct mcs_result_image img;
+    memset(&img, 0, sizeof img);
+    mcs_result rc = mcs_frame_init(&f, &j->layout, j->spec.width, j->spec.height);
+    if (rc != MCS_OK)
+        return rc;
+    rc = mcs_frame_from_stats(&j->acc, mcs_frame_choose_scale(&j->acc), &f);
+    double mean_spp = job_mean_spp(j);
+    w->row.iteration = j->iteration;
+    w->row.mean_spp = mean_spp;
+    w->row.relmse_est = iter_relmse_estimate(&j->acc);
+    w->row.relmse_noisy = w->row.relmse_denoised = -1;
+    w->finished = stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
+    bool image = w->finished || mean_spp >= (double)j->next_image_spp;
+    if (rc == MCS_OK)
+        rc = mcs_result_image_init(&img, f.width, f.height, RESULT_LAYERS_ALL);
+    double t0 = thread_now_ms();
+    if (rc == MCS_OK && image)
+        rc = run_engine(w, &f, &img);
+    w->row.denoise_s = (thread_now_ms() - t0) / MS_PER_S;
+    if (rc == MCS_OK && image) {
+        outputs_fill_layers(&f, &img);
+        img.spp = (uint64_t)mean_spp;
+        if (j->spec.reference[0])
+            measure_reference(w, &img);
+        rc = write_image(w, &f, &img);
+    }
+    if (rc == MCS_OK && !w->finished)
+        rc = next_budget(w, &f);
+    mcs_result_image_fini(&img);
+    mcs_frame_fini(&f);
+    return rc;
+}
+
+static void work_cb(uv_work_t *req)
+{
+    struct iter_work *w = req->data;
+    struct job *j = w->j;
+    w->rc = end_iteration(w);
+    if (w->rc != MCS_OK)
+        return;
+    double t0 = thread_now_ms();
+    struct job snapshot = *j; /* the checkpoint holds the rows including this iteration's */
+    struct job_iter_row *rows = malloc(((size_t)j->nrows + 1) * sizeof *rows);
+    if (!rows) {
+        w->rc = MCS_ERR_OUT_OF_MEMORY;
+        return;
+    }
+    if (j->nrows)
+        memcpy(rows, j->rows, (size_t)j->nrows * sizeof *rows);
+    rows[j->nrows] = w->row;
+    snapshot.rows = rows;
+    snapshot.nrows = j->nrows + 1;
+    snapshot.wall_before_s = w->row.wall_s;
+    if (w->finished)
+        w->rc = outputs_write_convergence(j, rows, snapshot.nrows, w->err);
+    if (w->rc == MCS_OK)
+        w->rc = checkpoint_write(&snapshot, j->iteration + 1, w->budget_next,
+                                 w->finished ? JOB_DONE : JOB_RUNNING,
+                                 (uint32_t)w->d->cfg.checkpoint_keep, w->err);
+    free(rows);
+    w->row.checkpoint_s = (thread_now_ms() - t0) / MS_PER_S;
+}
+
+static void after_cb(uv_work_t *req, int status)
+{
+    struct iter_work *w = req->data;
+    struct job *j = w->j;
+    struct mcstatd *d = w->d;
+    double now = mcstatd_now_ms(d);
+    d->iterations_running--;
+    if (status != 0 && w->rc == MCS_OK)
+        w->rc = MCS_ERR_INTERNAL;
+    if (w->rc != MCS_OK || job_add_row(j, &w->row) != MCS_OK) {
+        j->state = JOB_FAILED;
+        mcs_fail(j->error, w->rc, "iteration %u: %s", j->iteration,
+                 w->err[0] ? w->err : mcs_strerror(w->rc));
+        mcs_log_error("job %llu failed: %s", (unsigned long long)j->id, j->error);
+        free(w->budget_next);
+    } else {
+        d->count.iterations_done++;
+        while (j->next_image_spp <= (uint64_t)w->row.mean_spp)
+            j->next_image_spp *= 2;
+        uint32_t *old = j->budget;
+        j->budget = w->budget_next;
+        free(old);
+        j->iteration++;
+        j->state = w->finished ? JOB_DONE : JOB_RUNNING;
+        if (!w->finished)
+            job_reset_tiles(j, now);
+        mcs_log_info("job %llu: iteration %u done, %.1f mean spp, relMSE estimate %.3g%s",
+                     (unsigned long long)j->id, w->row.iteration, w->row.mean_spp,
+                     w->row.relmse_est, w->finished ? " (finished)" : "");
+    }
+    free(w);
+    mcstatd_maybe_exit(d);
+}
+
+mcs_result iter_start(struct mcstatd *d, struct job *j)
+{
+    struct iter_work *w = calloc(1, sizeof *w);
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    if (w)
+        w->budget_next = calloc(npix, sizeof *w->budget_next);
+    if (!w || !w->budget_next) {
+        free(w);
+        return MCS_ERR_OUT_OF_MEMORY;
+    }
+    double now = mcstatd_now_ms(d);
+    w->req.data = w;
+    w->d = d;
+    w->j = j;
+    w->row.wall_s = job_wall_s(j, now);
+    w->row.render_s = (j->last_tile_ms - j->iter_open_ms) / MS_PER_S;
+    w->row.transfer_s = j->transfer_ms / MS_PER_S;
+    w->row.merge_s = j->merge_ms / MS_PER_S;
+    j->state = JOB_ITERATING;
+    int uvrc = uv_queue_work(d->loop, &w->req, work_cb, after_cb);
+    if (uvrc != 0) {
+        j->state = JOB_RUNNING;
+        free(w->budget_next);
+        free(w);
+        return MCS_ERR_INTERNAL;
+    }
+    d->iterations_running++;
+    return MCS_OK;
+}

@@ -1,0 +1,200 @@
+/*
+ * job: creation, tiling and the uniform schedules of one frame.
+ *
+ * Tiles are laid out row-major from the top-left, tile_size × tile_size, the last row and
+ * column cut at the frame edge. Their order is the lease order and never changes for a job.
+ */
+#include "job.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define JOB_ROWS_INITIAL 16 /* convergence rows allocated at first */
+
+static const char *const job_state_names[] = {"running", "iterating", "done", "failed",
+                                              "cancelled"};
+
+const char *job_state_name(enum job_state s)
+{
+    if ((unsigned)s >= sizeof job_state_names / sizeof job_state_names[0])
+        return "?";
+    return job_state_names[s];
+}
+
+bool job_is_adaptive(const struct job *j)
+{
+    const struct mcs_variant_info *vi = mcs_variant_info(j->spec.variant);
+    return vi && vi->adaptive != MCS_ADAPTIVE_NONE;
+}
+
+mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN])
+{
+    if (!mcs_variant_info(s->variant))
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "unknown variant %d", (int)s->variant);
+    if (s->width == 0 || s->height == 0 || (uint64_t)s->width * s->height > max_pixels)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "frame %ux%u outside 1..%llu pixels",
+                        s->width, s->height, (unsigned long long)max_pixels);
+    if (s->scene[0] == '\0' || memchr(s->scene, '\0', sizeof s->scene) == NULL)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "empty or unterminated scene path");
+    if (!isfinite(s->film_scale) || s->film_scale <= 0)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "film scale %g is not positive",
+                        s->film_scale);
+    if (!isfinite(s->stop_seconds) || s->stop_seconds < 0 || !isfinite(s->stop_threshold) ||
+        s->stop_threshold < 0)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "negative or non-finite stop condition");
+    if (s->stop_spp == 0 && s->stop_seconds == 0 && s->stop_threshold == 0)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "no stop condition (spp, time or threshold)");
+    return MCS_OK;
+}
+
+double job_mean_spp(const struct job *j)
+{
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    long double sum = 0;
+    for (size_t p = 0; p < npix; p++)
+        sum += (long double)j->acc.count[p];
+    return (double)(sum / (long double)npix);
+}
+
+uint32_t job_uniform_spp(const struct job *j, uint32_t iteration)
+{
+    uint64_t spp;
+    if (job_is_adaptive(j))
+        spp = JOB_ADAPTIVE_SPP;
+    else if (j->spec.fixed_spp)
+        spp = j->spec.fixed_spp;
+    else if (iteration <= 1)
+        spp = JOB_EXP_FIRST_SPP;
+    else /* the total after iteration i is 4·2^(i−1): iteration i ≥ 2 adds 4·2^(i−2) */
+        spp = iteration - 2 < 32 ? (uint64_t)JOB_EXP_FIRST_SPP << (iteration - 2) : UINT32_MAX;
+    if (j->spec.stop_spp) {
+        uint64_t have = j->acc.count[0]; /* uniform: every pixel has the same n */
+        uint64_t left = j->spec.stop_spp > have ? j->spec.stop_spp - have : 1;
+        if (spp > left)
+            spp = left;
+    }
+    return spp > UINT32_MAX ? UINT32_MAX : (uint32_t)spp;
+}
+
+uint64_t job_tile_samples(const struct job *j, uint32_t t)
+{
+    const struct tile *tl = &j->tiles[t];
+    uint64_t sum = 0;
+    for (uint32_t y = tl->y0; y < tl->y0 + tl->h; y++)
+        for (uint32_t x = tl->x0; x < tl->x0 + tl->w; x++)
+            sum += j->budget[(size_t)y * j->spec.width + x];
+    return sum;
+}
+
+void job_reset_tiles(struct job *j, double now_ms)
+{
+    for (uint32_t t = 0; t < j->ntiles; t++) {
+        j->tiles[t].state = TILE_PENDING;
+        j->tiles[t].holders = 0;
+        j->tiles[t].leased_at_ms = 0;
+    }
+    j->tiles_done = 0;
+    j->leases_out = 0;
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    j->iter_samples = 0;
+    for (size_t p = 0; p < npix; p++)
+        j->iter_samples += j->budget[p];
+    j->iter_open_ms = now_ms;
+    j->last_tile_ms = now_ms;
+    j->transfer_ms = 0;
+    j->merge_ms = 0;
+}
+
+void job_open_iteration(struct job *j, double now_ms)
+{
+    uint32_t spp = job_uniform_spp(j, j->iteration);
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    for (size_t p = 0; p < npix; p++)
+        j->budget[p] = spp;
+    job_reset_tiles(j, now_ms);
+}
+
+double job_wall_s(const struct job *j, double now_ms)
+{
+    return j->wall_before_s + (now_ms - j->resumed_at_ms) / 1000.0;
+}
+
+mcs_result job_add_row(struct job *j, const struct job_iter_row *row)
+{
+    if (j->nrows == j->rows_cap) {
+        uint32_t cap = j->rows_cap ? 2 * j->rows_cap : JOB_ROWS_INITIAL;
+        struct job_iter_row *r = realloc(j->rows, (size_t)cap * sizeof *r);
+        if (!r)
+            return MCS_ERR_OUT_OF_MEMORY;
+        j->rows = r;
+        j->rows_cap = cap;
+    }
+    j->rows[j->nrows++] = *row;
+    return MCS_OK;
+}
+
+static mcs_result make_tiles(struct job *j, uint32_t tile_size)
+{
+    uint32_t tx = (j->spec.width + tile_size - 1) / tile_size;
+    uint32_t ty = (j->spec.height + tile_size - 1) / tile_size;
+    j->tiles = calloc((size_t)tx * ty, sizeof *j->tiles);
+    if (!j->tiles)
+        return MCS_ERR_OUT_OF_MEMORY;
+    j->ntiles = tx * ty;
+    j->tiles_x = tx;
+    j->tile_size = tile_size;
+    for (uint32_t t = 0; t < j->ntiles; t++) {
+        struct tile *tl = &j->tiles[t];
+        tl->x0 = (t % tx) * tile_size;
+        tl->y0 = (t / tx) * tile_size;
+        tl->w = j->spec.width - tl->x0 < tile_size ? j->spec.width - tl->x0 : tile_size;
+        tl->h = j->spec.height - tl->y0 < tile_size ? j->spec.height - tl->y0 : tile_size;
+    }
+    return MCS_OK;
+}
+
+mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_size,
+                      const char *dir, struct job **out, char err[MCS_ERR_LEN])
+{
+    *out = NULL;
+    struct job *j = calloc(1, sizeof *j);
+    if (!j)
+        return MCS_ERR_OUT_OF_MEMORY;
+    j->id = id;
+    j->spec = *spec;
+    j->iteration = 1;
+    j->next_image_spp = JOB_IMAGE_FIRST_SPP;
+    if (strlen(dir) >= sizeof j->dir) {
+        free(j);
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
+    }
+    memcpy(j->dir, dir, strlen(dir) + 1);
+    mcs_result rc = mcs_layout_for_variant(spec->variant, MCS_FEATURES_DEFAULT, &j->layout);
+    if (rc == MCS_OK)
+        rc = mcs_stats_init(&j->acc, &j->layout, spec->width, spec->height);
+    if (rc == MCS_OK) {
+        j->budget = calloc((size_t)spec->width * spec->height, sizeof *j->budget);
+        rc = j->budget ? make_tiles(j, tile_size) : MCS_ERR_OUT_OF_MEMORY;
+    }
+    if (rc != MCS_OK) {
+        job_destroy(&j);
+        return mcs_fail(err, rc, "cannot create job %llu: %s", (unsigned long long)id,
+                        mcs_strerror(rc));
+    }
+    *out = j;
+    return MCS_OK;
+}
+
+void job_destroy(struct job **jp)
+{
+    if (!jp || !*jp)
+        return;
+    struct job *j = *jp;
+    mcs_stats_fini(&j->acc);
+    free(j->budget);
+    free(j->tiles);
+    free(j->rows);
+    free(j);
+    *jp = NULL;
+}

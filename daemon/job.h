@@ -1,0 +1,156 @@
+/*
+ * job: one frame being rendered by the farm — its specification, layout, accumulators,
+ * per-pixel budgets, tiles and iteration state.
+ *
+ * Invariants:
+ *   - acc holds the merged statistics of every finished iteration plus, during iteration k,
+ *     the tiles of k already accepted. Tiles are disjoint rectangles, and a tile is merged
+ *     at most once per iteration (the first valid result wins), so every pixel receives
+ *     exactly one merge per iteration: dst ← dst ⊕ (that tile's partial). The bits of a pixel
+ *     therefore depend only on the sequence of its own partials, never on the order in which
+ *     tiles arrive or on how many workers rendered them.
+ *   - budget[p] is the number of new samples pixel p renders in the current iteration; its
+ *     sample range is [acc.count[p], acc.count[p] + budget[p]).
+ *   - While state is JOB_ITERATING the end-of-iteration work owns acc and budget (it runs on
+ *     libuv's thread pool); the loop reads only the scalar fields.
+ * The loop thread owns everything else.
+ */
+#ifndef JOB_H
+#define JOB_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "mcs_layout.h"
+#include "mcs_proto.h"
+#include "mcs_result.h"
+#include "mcs_stats.h"
+#include "mcs_variant.h"
+
+#define JOB_PATH_MAX        1024 /* bytes of a path in a job spec, NUL included */
+#define JOB_HASH_MAX        MCS_PROTO_HASH_SIZE /* bytes of a scene content hash, NUL included */
+#define JOB_ADAPTIVE_SPP    32   /* spp of the uniform first iteration and mean per later one */
+#define JOB_EXP_FIRST_SPP   4    /* first iteration of the exponential schedule (§7.1) */
+#define JOB_IMAGE_FIRST_SPP 32   /* images are written at 32·2^k mean spp (§7.1) */
+
+enum job_state {
+    JOB_RUNNING = 0, /* tiles of the current iteration are leased */
+    JOB_ITERATING,   /* every tile is in; the end of the iteration runs off the loop */
+    JOB_DONE,        /* outputs written */
+    JOB_FAILED,      /* the end of an iteration failed; reason in job.error */
+    JOB_CANCELLED,
+};
+
+/** What a submit asks for; stored verbatim in every checkpoint. */
+struct job_spec {
+    char scene[JOB_PATH_MAX];      /* scene path as workers open it */
+    char scene_hash[JOB_HASH_MAX]; /* content hash workers verify */
+    char reference[JOB_PATH_MAX];  /* reference EXR for convergence.csv; "" none */
+    enum mcs_variant variant;
+    uint32_t width, height;        /* pixels */
+    uint32_t maxdepth;
+    double film_scale;
+    uint64_t seed;
+    uint64_t stop_spp;             /* stop at this mean spp; 0: no limit */
+    double stop_seconds;           /* stop after this wall time; 0: no limit */
+    double stop_threshold;         /* stop when the estimated relMSE falls below; 0: none */
+    uint32_t fixed_spp;            /* non-adaptive: spp per iteration; 0: exponential */
+};
+
+enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
+
+struct tile {
+    uint32_t x0, y0, w, h;  /* rectangle in pixels */
+    enum tile_state state;
+    uint32_t holders;       /* live leases on it */
+    uint64_t leased_at_ms;  /* when its oldest live lease was granted */
+};
+
+/** Figures of one finished iteration (one convergence.csv row). */
+struct job_iter_row {
+    uint32_t iteration;
+    double wall_s;          /* job wall time at the end of the iteration */
+    double render_s;        /* iteration opened → last tile in */
+    double transfer_s;      /* receiving and decoding its tile results, summed */
+    double merge_s;         /* validating and merging them, summed */
+    double denoise_s;       /* variance (and, at image points, mean) passes */
+    double budget_s;        /* mcs_budget */
+    double checkpoint_s;
+    double mean_spp;
+    double relmse_est;      /* estimated relMSE of the noisy mean (the threshold's measure) */
+    double relmse_noisy;    /* against the reference; < 0 when not measured */
+    double relmse_denoised;
+};
+
+struct job {
+    uint64_t id;
+    struct job_spec spec;
+    struct mcs_layout layout;
+    enum job_state state;
+    char error[MCS_ERR_LEN];
+    char dir[JOB_PATH_MAX];         /* job directory under the state directory */
+    uint32_t iteration;             /* current iteration, 1-based */
+    struct mcs_stats acc;           /* frame accumulators */
+    uint32_t *budget;               /* [w·h] new samples this iteration */
+    uint64_t iter_samples;          /* Σ budget */
+    struct tile *tiles;
+    uint32_t ntiles, tiles_done, tile_size, tiles_x;
+    uint32_t leases_out;            /* live leases of this job (current iteration) */
+    uint64_t sched_seq;             /* when the scheduler last served it (fair share) */
+    uint64_t next_image_spp;        /* write an image when the mean spp reaches this */
+    double wall_before_s;           /* wall time spent before this daemon process resumed it */
+    double resumed_at_ms;           /* mcs clock when this process started or resumed it */
+    double iter_open_ms, last_tile_ms;
+    double transfer_ms, merge_ms;   /* current iteration, summed */
+    uint64_t duplicates;            /* results dropped as duplicates */
+    struct job_iter_row *rows;      /* finished iterations (owned) */
+    uint32_t nrows, rows_cap;
+    struct job *next;               /* in struct mcstatd's job list */
+};
+
+/**
+ * Create a job from a validated spec: layout for the variant, zeroed accumulators, the
+ * tiling and the first iteration's budgets. dir is the job directory (borrowed, copied).
+ * Errors: MCS_ERR_INVALID_ARGUMENT (err says which field), MCS_ERR_OUT_OF_MEMORY, MCS_ERR_TOO_BIG.
+ * On success job_destroy is mandatory.
+ */
+mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_size,
+                      const char *dir, struct job **out, char err[MCS_ERR_LEN]);
+
+/** Free a job and set *j to NULL; NULL is a no-op. */
+void job_destroy(struct job **j);
+
+/** Check a spec's fields against the limits (max_pixels); MCS_ERR_INVALID_ARGUMENT with why. */
+mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN]);
+
+/** True for asm+* and asn+* variants (ALGORITHM.md §7.1 adaptive schedule). */
+bool job_is_adaptive(const struct job *j);
+
+/** Mean spp of the accumulated samples (Σ n / P). */
+double job_mean_spp(const struct job *j);
+
+/**
+ * The uniform spp of iteration `iteration` for a non-adaptive job, or of the first one for an
+ * adaptive job, capped so the total does not pass stop_spp. Pure.
+ */
+uint32_t job_uniform_spp(const struct job *j, uint32_t iteration);
+
+/** Fill budget[] with a uniform count and reset the tiles for a new iteration. */
+void job_open_iteration(struct job *j, double now_ms);
+
+/** Reset every tile to pending (no lease) and recompute iter_samples from budget. */
+void job_reset_tiles(struct job *j, double now_ms);
+
+/** Samples of tile t this iteration (Σ budget over its pixels). */
+uint64_t job_tile_samples(const struct job *j, uint32_t t);
+
+/** Wall time of the job so far, seconds. */
+double job_wall_s(const struct job *j, double now_ms);
+
+/** Append a convergence row (MCS_ERR_OUT_OF_MEMORY). */
+mcs_result job_add_row(struct job *j, const struct job_iter_row *row);
+
+/** Name of a state for STATUS ("running", ...). */
+const char *job_state_name(enum job_state s);
+
+#endif

@@ -1,0 +1,264 @@
+/*
+ * mcstatd: the mcstat render-denoise daemon.
+ *
+ *   mcstatd [--config FILE] [--set KEY=VALUE]... [--listen HOST:PORT] [--unix PATH]
+ *           [--state-dir DIR] [--port-file FILE] [--device DEV]
+ *
+ * Start-up order: configuration, descriptor limit, denoise engine (programs built once,
+ * before listen), jobs resumed from their checkpoints, listeners, then the loop. SIGTERM or
+ * SIGINT: stop leasing, tell every peer BYE, let running iteration ends finish (each writes
+ * its checkpoint), exit 0. Exit codes: 0 clean stop, 1 runtime failure, 2 usage or config.
+ */
+#include <dirent.h>
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+
+#include "checkpoint.h"
+#include "engine.h"
+#include "mcs_clock.h"
+#include "mcs_log.h"
+#include "mcstatd.h"
+#include "scheduler.h"
+#include "server.h"
+
+#define EXIT_USAGE   2
+#define PROGRAM_NAME "mcstatd"
+
+double mcstatd_now_ms(struct mcstatd *d)
+{
+    (void)d;
+    return mcs_clock_now_ms();
+}
+
+struct job *mcstatd_find_job(struct mcstatd *d, uint64_t id)
+{
+    for (struct job *j = d->jobs; j; j = j->next)
+        if (j->id == id)
+            return j;
+    return NULL;
+}
+
+static void close_handle(uv_handle_t *h, void *arg)
+{
+    (void)arg;
+    if (!uv_is_closing(h))
+        uv_close(h, NULL);
+}
+
+void mcstatd_maybe_exit(struct mcstatd *d)
+{
+    if (!d->stopping || d->iterations_running > 0)
+        return;
+    struct conn *c = d->conns;
+    while (c) {
+        struct conn *next = c->next;
+        server_close(c);
+        c = next;
+    }
+    server_stop_listening(d);
+    uv_walk(d->loop, close_handle, NULL);
+}
+
+static void on_signal(uv_signal_t *s, int signum)
+{
+    struct mcstatd *d = s->data;
+    if (d->stopping)
+        return;
+    mcs_log_info("signal %d: stopping (no new leases; running iterations finish)", signum);
+    d->stopping = true;
+    server_stop_listening(d);
+    struct mcs_msg m;
+    memset(&m, 0, sizeof m);
+    m.type = MCS_MSG_BYE;
+    m.u.error.code = MCS_OK;
+    snprintf(m.u.error.text, sizeof m.u.error.text, "daemon shutting down");
+    for (struct conn *c = d->conns; c; c = c->next)
+        if (c->state == CONN_READY)
+            server_send(c, 0, 0, &m);
+    mcstatd_maybe_exit(d);
+}
+
+static void on_sweep(uv_timer_t *t)
+{
+    struct mcstatd *d = t->data;
+    double now = mcstatd_now_ms(d);
+    sched_sweep(d, now);
+    server_sweep(d, now);
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: " PROGRAM_NAME " [--config FILE] [--set KEY=VALUE]... [--listen HOST:PORT]\n"
+               "               [--unix PATH] [--state-dir DIR] [--port-file FILE] [--device DEV]\n"
+               "Keys are those of config/mcstatd.conf; the options are shorthands for them.\n");
+}
+
+static int parse_args(int argc, char **argv, struct config *cfg)
+{
+    static const struct option opts[] = {
+        {"config", required_argument, NULL, 'c'},  {"set", required_argument, NULL, 's'},
+        {"listen", required_argument, NULL, 'l'},  {"unix", required_argument, NULL, 'u'},
+        {"state-dir", required_argument, NULL, 'd'}, {"port-file", required_argument, NULL, 'p'},
+        {"device", required_argument, NULL, 'D'},  {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
+    static const char *const keys[] = {['l'] = "listen", ['u'] = "unix_socket",
+                                       ['d'] = "state_dir", ['p'] = "port_file",
+                                       ['D'] = "device"};
+    char err[MCS_ERR_LEN];
+    int o;
+    while ((o = getopt_long(argc, argv, "c:s:h", opts, NULL)) != -1) {
+        mcs_result rc = MCS_OK;
+        if (o == 'h') {
+            usage(stdout);
+            exit(0);
+        } else if (o == 'c') {
+            rc = config_load_file(cfg, optarg, err);
+        } else if (o == 's') {
+            rc = config_set_pair(cfg, optarg, err);
+        } else if (o == 'l' || o == 'u' || o == 'd' || o == 'p' || o == 'D') {
+            rc = config_set(cfg, keys[o], optarg, err);
+        } else {
+            usage(stderr);
+            return EXIT_USAGE;
+        }
+        if (rc != MCS_OK) {
+            mcs_log_error("%s", err);
+            return EXIT_USAGE;
+        }
+    }
+    if (optind < argc) {
+        mcs_log_error("unexpected argument '%s'", argv[optind]);
+        return EXIT_USAGE;
+    }
+    int level = mcs_log_level_parse(cfg->log_level);
+    if (level < 0) {
+        mcs_log_error("log_level: unknown level '%s'", cfg->log_level);
+        return EXIT_USAGE;
+    }
+    mcs_log_set_level((enum mcs_log_level)level);
+    return 0;
+}
+
+static void raise_nofile(const struct config *cfg)
+{
+    struct rlimit rl;
+    if (getrlimit(RLIMIT_NOFILE, &rl) != 0 || rl.rlim_cur >= (rlim_t)cfg->nofile_limit)
+        return;
+    rlim_t want = (rlim_t)cfg->nofile_limit;
+    rl.rlim_cur = rl.rlim_max != RLIM_INFINITY && want > rl.rlim_max ? rl.rlim_max : want;
+    if (setrlimit(RLIMIT_NOFILE, &rl) != 0)
+        mcs_log_warn("cannot raise the descriptor limit to %lld", (long long)cfg->nofile_limit);
+}
+
+/* Every job directory under state_dir/jobs with a good checkpoint comes back. */
+static void resume_jobs(struct mcstatd *d)
+{
+    char jobs[JOB_PATH_MAX];
+    snprintf(jobs, sizeof jobs, "%s/jobs", d->cfg.state_dir);
+    DIR *dp = opendir(jobs);
+    if (!dp)
+        return;
+    struct dirent *e;
+    struct job **tail = &d->jobs;
+    double now = mcstatd_now_ms(d);
+    while ((e = readdir(dp)) != NULL) {
+        char dir[JOB_PATH_MAX], err[MCS_ERR_LEN];
+        if (e->d_name[0] == '.' ||
+            (size_t)snprintf(dir, sizeof dir, "%s/%s", jobs, e->d_name) >= sizeof dir)
+            continue;
+        struct job *j = NULL;
+        uint32_t used = 0;
+        if (checkpoint_load(dir, (uint32_t)d->cfg.tile_size, &j, &used, err) != MCS_OK) {
+            mcs_log_warn("%s", err);
+            continue;
+        }
+        j->resumed_at_ms = now;
+        if (j->state == JOB_RUNNING || j->state == JOB_ITERATING) {
+            j->state = JOB_RUNNING;
+            job_reset_tiles(j, now);
+        }
+        mcs_log_info("job %llu resumed at iteration %u (%s)", (unsigned long long)j->id, used,
+                     job_state_name(j->state));
+        if (j->id > d->next_job_id)
+            d->next_job_id = j->id;
+        *tail = j;
+        tail = &j->next;
+        d->njobs++;
+    }
+    closedir(dp);
+}
+
+static int write_port_file(const struct mcstatd *d)
+{
+    if (!d->cfg.port_file[0])
+        return 0;
+    FILE *f = fopen(d->cfg.port_file, "w");
+    if (!f || fprintf(f, "%d\n", d->bound_port) < 0 || fclose(f) != 0) {
+        mcs_log_error("%s: cannot write the port file", d->cfg.port_file);
+        return 1;
+    }
+    return 0;
+}
+
+static int start(struct mcstatd *d)
+{
+    char err[MCS_ERR_LEN] = "";
+    struct mcs_denoise_engine_options eo = {.device = d->cfg.device, .variance_out = true};
+    if (mcs_denoise_engine_create(&eo, &d->engine, err) != MCS_OK) {
+        mcs_log_error("denoise engine: %s", err);
+        return 1;
+    }
+    resume_jobs(d);
+    if (server_listen(d, err) != MCS_OK) {
+        mcs_log_error("%s", err);
+        return EXIT_USAGE;
+    }
+    uv_timer_init(d->loop, &d->sweep);
+    d->sweep.data = d;
+    uv_timer_start(&d->sweep, on_sweep, (uint64_t)d->cfg.sweep_interval_ms,
+                   (uint64_t)d->cfg.sweep_interval_ms);
+    uv_signal_init(d->loop, &d->sigterm);
+    uv_signal_init(d->loop, &d->sigint);
+    d->sigterm.data = d->sigint.data = d;
+    uv_signal_start(&d->sigterm, on_signal, SIGTERM);
+    uv_signal_start(&d->sigint, on_signal, SIGINT);
+    mcs_log_info("listening on %s%s%s (port %d), state in %s", d->cfg.listen,
+                 d->cfg.unix_socket[0] ? " and " : "", d->cfg.unix_socket, d->bound_port,
+                 d->cfg.state_dir);
+    return write_port_file(d);
+}
+
+int main(int argc, char **argv)
+{
+    mcs_log_set_prefix(PROGRAM_NAME);
+    static struct mcstatd d; /* large (message scratch); one per process */
+    if (config_init(&d.cfg) != MCS_OK)
+        return 1;
+    int rc = parse_args(argc, argv, &d.cfg);
+    if (rc == 0) {
+        raise_nofile(&d.cfg);
+        d.loop = uv_default_loop();
+        d.started_ms = mcstatd_now_ms(&d);
+        uv_mutex_init(&d.engine_lock);
+        rc = start(&d);
+        if (rc == 0)
+            uv_run(d.loop, UV_RUN_DEFAULT);
+        else
+            uv_walk(d.loop, close_handle, NULL), uv_run(d.loop, UV_RUN_DEFAULT);
+        uv_loop_close(d.loop);
+        uv_mutex_destroy(&d.engine_lock);
+    }
+    while (d.lease_head)
+        sched_release(&d, d.lease_head);
+    while (d.jobs) {
+        struct job *j = d.jobs;
+        d.jobs = j->next;
+        job_destroy(&j);
+    }
+    mcs_denoise_engine_destroy(&d.engine);
+    config_fini(&d.cfg);
+    return rc;
+}

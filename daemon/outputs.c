@@ -1,0 +1,75 @@
+/*
+ * outputs: result layers, paths and convergence.csv of a job.
+ */
+#include "outputs.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mcs_outfile.h"
+
+#define CSV_LINE_MAX 512 /* bytes of one convergence.csv line */
+
+static const char csv_header[] = "iteration,wall_s,render_s,transfer_s,merge_s,denoise_s,"
+                                 "budget_s,checkpoint_s,mean_spp,relmse_estimate,"
+                                 "relmse_noisy,relmse_denoised\n";
+
+void outputs_fill_layers(const struct mcs_frame *f, struct mcs_result_image *img)
+{
+    size_t npix = (size_t)f->width * f->height;
+    size_t nval = (size_t)MCS_CHANNELS * npix;
+    double s2 = f->scale * f->scale; /* the frame's var plane is s²/scale² */
+    if (img->noisy)
+        memcpy(img->noisy, f->rgb, nval * sizeof(float));
+    if (img->variance)
+        for (size_t i = 0; i < nval; i++)
+            img->variance[i] = (float)(f->plane[0][MCS_STAT_M2][i] * s2);
+    if (img->n)
+        memcpy(img->n, f->n, npix * sizeof(uint32_t));
+    if (img->albedo && f->albedo)
+        memcpy(img->albedo, f->albedo, nval * sizeof(float));
+    if (img->normal && f->normal)
+        memcpy(img->normal, f->normal, nval * sizeof(float));
+}
+
+mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t size)
+{
+    int n = snprintf(buf, size, "%s/%s", j->dir, name);
+    return n < 0 || (size_t)n >= size ? MCS_ERR_TOO_BIG : MCS_OK;
+}
+
+static void fmt_metric(char *buf, size_t size, double v)
+{
+    if (v < 0)
+        buf[0] = '\0';
+    else
+        snprintf(buf, size, "%.9g", v);
+}
+
+mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_row *rows,
+                                     uint32_t nrows, char err[MCS_ERR_LEN])
+{
+    char path[MCS_OUTFILE_PATH_MAX];
+    if (outputs_path(j, OUTPUTS_CONVERGENCE, path, sizeof path) != MCS_OK)
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
+    size_t cap = sizeof csv_header + (size_t)nrows * CSV_LINE_MAX;
+    char *text = malloc(cap);
+    if (!text)
+        return MCS_ERR_OUT_OF_MEMORY;
+    size_t len = (size_t)snprintf(text, cap, "%s", csv_header);
+    for (uint32_t i = 0; i < nrows; i++) {
+        const struct job_iter_row *r = &rows[i];
+        char noisy[32], den[32];
+        fmt_metric(noisy, sizeof noisy, r->relmse_noisy);
+        fmt_metric(den, sizeof den, r->relmse_denoised);
+        len += (size_t)snprintf(text + len, cap - len,
+                                "%u,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.9g,%s,%s\n",
+                                r->iteration, r->wall_s, r->render_s, r->transfer_s, r->merge_s,
+                                r->denoise_s, r->budget_s, r->checkpoint_s, r->mean_spp,
+                                r->relmse_est, noisy, den);
+    }
+    mcs_result rc = mcs_outfile_write_all(path, text, len, err);
+    free(text);
+    return rc;
+}
