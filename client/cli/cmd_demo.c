@@ -7,6 +7,8 @@
  * runs the same executables a user would; the demo only chains them and measures.
  */
 #include <errno.h>
+#include <getopt.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -19,13 +21,14 @@
 #include "mcs_metrics.h"
 #include "mcs_variant.h"
 
-#define DEMO_SCENE_REL     "cornell-box/scene.pbrt"    /* under MCSTAT_SCENES_DIR */
-#define DEMO_REFERENCE_REL "cornell-box/reference.exr" /* rendered by make_reference.sh */
-#define DEMO_DEFAULT_OUT   "out/demo"
-#define DEMO_DEFAULT_SPP   "64"
-#define DEMO_DEFAULT_VAR   "mcl"
-#define DEMO_PATH_MAX      4096
-#define DEMO_MAX_ARGS      16
+#define DEMO_SCENE_REL       "cornell-box/scene.pbrt"    /* under MCSTAT_SCENES_DIR */
+#define DEMO_REFERENCE_REL   "cornell-box/reference.exr" /* rendered by make_reference.sh */
+#define DEMO_DEFAULT_OUT     "out/demo"
+#define DEMO_DEFAULT_SPP     "64"
+#define DEMO_DEFAULT_VAR     "mcl"
+#define DEMO_PATH_MAX        4096
+#define DEMO_MAX_ARGS        16
+#define DEMO_ROUNDING_MARGIN 1e-5 /* relative relMSE change that float32 rounding can cause */
 
 struct demo_opts {
     const char *scene, *reference, *out, *spp, *variant, *device;
@@ -33,55 +36,80 @@ struct demo_opts {
 
 static void demo_usage(FILE *f)
 {
-    fprintf(f, "usage: mcstat demo [options]\n\n"
-               "Render the repository's Cornell box into statistics, denoise them and print the\n"
-               "error of the noisy and the denoised image against the shipped reference.\n\n"
-               "options:\n"
-               "  --out DIR         output directory (default " DEMO_DEFAULT_OUT ")\n"
-               "  --spp N           samples per pixel (default " DEMO_DEFAULT_SPP ")\n"
-               "  --variant NAME    denoising variant (default " DEMO_DEFAULT_VAR ")\n"
-               "  --device DEV      auto (default), cpu, opencl[:PLATFORM:DEVICE]\n"
-               "  --scene FILE      another pbrt-v3 scene (default: the Cornell box)\n"
-               "  --reference FILE  reference EXR to measure against ('none' to skip)\n"
-               "  -h, --help        this help\n");
+    fprintf(f,
+            "usage: mcstat demo [options]\n\n"
+            "Render the repository's Cornell box into statistics, denoise them and print the\n"
+            "error of the noisy and the denoised image against the shipped reference.\n\n"
+            "options:\n"
+            "  --out DIR         output directory (default " DEMO_DEFAULT_OUT ")\n"
+            "  --spp N           samples per pixel (default " DEMO_DEFAULT_SPP ")\n"
+            "  --variant NAME    denoising variant (default " DEMO_DEFAULT_VAR ")\n"
+            "  --device DEV      auto (default), cpu, opencl[:PLATFORM:DEVICE]\n"
+            "  --scene FILE      another pbrt-v3 scene (default: the Cornell box)\n"
+            "  --reference FILE  reference EXR to measure against ('none' to skip)\n"
+            "  -h, --help        this help\n\n"
+            "The demo fails when the denoised image's relMSE is not below the noisy one's\n"
+            "(by more than float rounding).\n"
+            "It stops, and stops its running step, on SIGTERM, SIGINT or SIGHUP.\n\n" CLI_EXIT_HELP(
+                "failure (a step failed, or denoising did not reduce the error)"));
 }
 
+/* Long-only options (vals above UCHAR_MAX, cli.h), in the order of demo_slot's table. */
+enum demo_opt {
+    OPT_OUT = UCHAR_MAX + 1,
+    OPT_SPP,
+    OPT_VARIANT,
+    OPT_DEVICE,
+    OPT_SCENE,
+    OPT_REFERENCE,
+    OPT_END
+};
+
+/* Where the value of option `ch` goes (NULL: not a valued option). */
+static const char **demo_slot(struct demo_opts *o, int ch)
+{
+    const char **slots[] = {&o->out, &o->spp, &o->variant, &o->device, &o->scene, &o->reference};
+    _Static_assert(sizeof slots / sizeof slots[0] == OPT_END - OPT_OUT, "one slot per option");
+    return ch >= OPT_OUT && ch < OPT_END ? slots[ch - OPT_OUT] : NULL;
+}
+
+/* 1: help printed; 0: parsed; -1: usage error (reported). */
 static int parse_args(int argc, char **argv, struct demo_opts *o)
 {
+    static const struct option longopts[] = {{"out", required_argument, NULL, OPT_OUT},
+                                             {"spp", required_argument, NULL, OPT_SPP},
+                                             {"variant", required_argument, NULL, OPT_VARIANT},
+                                             {"device", required_argument, NULL, OPT_DEVICE},
+                                             {"scene", required_argument, NULL, OPT_SCENE},
+                                             {"reference", required_argument, NULL, OPT_REFERENCE},
+                                             {"help", no_argument, NULL, 'h'},
+                                             {NULL, 0, NULL, 0}};
     static char scene[DEMO_PATH_MAX], reference[DEMO_PATH_MAX];
     snprintf(scene, sizeof scene, "%s/%s", MCSTAT_SCENES_DIR, DEMO_SCENE_REL);
     snprintf(reference, sizeof reference, "%s/%s", MCSTAT_SCENES_DIR, DEMO_REFERENCE_REL);
     *o = (struct demo_opts){scene, reference, DEMO_DEFAULT_OUT, DEMO_DEFAULT_SPP, DEMO_DEFAULT_VAR,
                             "auto"};
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        const char **slot = NULL;
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+    opterr = 0;
+    optind = 1;
+    for (int ch; (ch = getopt_long(argc, argv, ":h", longopts, NULL)) != -1;) {
+        const char **slot = demo_slot(o, ch);
+        if (ch == 'h') {
             demo_usage(stdout);
-            return CLI_EXIT_OK + 1; /* "stop, success" */
+            return 1;
         }
-        if (strcmp(a, "--out") == 0)
-            slot = &o->out;
-        else if (strcmp(a, "--spp") == 0)
-            slot = &o->spp;
-        else if (strcmp(a, "--variant") == 0)
-            slot = &o->variant;
-        else if (strcmp(a, "--device") == 0)
-            slot = &o->device;
-        else if (strcmp(a, "--scene") == 0)
-            slot = &o->scene;
-        else if (strcmp(a, "--reference") == 0)
-            slot = &o->reference;
-        if (!slot || i + 1 >= argc) {
-            mcs_log_error("demo: %s '%s' (see 'mcstat demo --help')",
-                          slot ? "missing value for" : "unknown option", a);
+        if (!slot) {
+            cli_option_error("demo", ch, argv, longopts);
             return -1;
         }
-        *slot = argv[++i];
+        *slot = optarg;
+    }
+    if (optind < argc) {
+        mcs_log_error("unexpected argument '%s' (see 'mcstat demo --help')", argv[optind]);
+        return -1;
     }
     enum mcs_variant v;
     if (!mcs_variant_parse(o->variant, &v)) {
-        mcs_log_error("demo: unknown variant '%s'", o->variant);
+        mcs_log_error("unknown variant '%s' (see 'mcstat demo --help')", o->variant);
         return -1;
     }
     return 0;
@@ -125,7 +153,7 @@ static int run_step(const char *title, const char *program, const char *const *a
     const double t0 = now_s();
     const int rc = cli_run_sibling(program, argc, argv);
     if (rc != 0) {
-        mcs_log_error("demo: %s failed (exit %d)", program, rc);
+        mcs_log_error("%s failed (exit %d)", program, rc);
         return rc;
     }
     printf("   %.1f s\n", now_s() - t0);
@@ -140,14 +168,14 @@ static int measure(const char *label, const char *path, const float *ref, uint32
     uint32_t w, h;
     mcs_result r = mcs_exr_read_rgb(path, NULL, MCS_EXR_RGB_PLANAR, &rgb, &w, &h, err);
     if (r != MCS_OK) {
-        mcs_log_error("demo: %s", err);
+        mcs_log_error("%s", err);
         return CLI_EXIT_FAILURE;
     }
     struct mcs_metrics m;
     r = mcs_metrics_compare(rgb, w, h, ref, rw, rh, &m);
     free(rgb);
     if (r != MCS_OK) {
-        mcs_log_error("demo: cannot compare %s with the reference: %s", path, mcs_strerror(r));
+        mcs_log_error("cannot compare %s with the reference: %s", path, mcs_strerror(r));
         return CLI_EXIT_FAILURE;
     }
     *relmse = m.relmse;
@@ -163,27 +191,37 @@ static int report(const struct demo_opts *o, const char *stats, const char *resu
     float *ref = NULL;
     uint32_t rw, rh;
     if (mcs_exr_read_rgb(o->reference, NULL, MCS_EXR_RGB_PLANAR, &ref, &rw, &rh, err) != MCS_OK) {
-        mcs_log_error("demo: %s", err);
+        mcs_log_error("%s", err);
         return CLI_EXIT_FAILURE;
     }
     double noisy = 0.0, denoised = 0.0;
     int rc = measure("noisy", stats, ref, rw, rh, &noisy);
     if (rc == 0)
         rc = measure("denoised", result, ref, rw, rh, &denoised);
-    if (rc == 0 && denoised > 0.0)
-        printf("   relMSE reduced %.1fx by %s\n", noisy / denoised, o->variant);
     free(ref);
-    return rc;
+    if (rc != 0)
+        return rc;
+    /* The images are stored as float32: a relMSE within their rounding is no reduction (the
+     * noisy variant's result differs from its input by 4e-11 relative). */
+    if (!(denoised < noisy * (1.0 - DEMO_ROUNDING_MARGIN))) { /* also catches a NaN */
+        mcs_log_error("%s did not reduce the error: denoised relMSE %.5f, noisy %.5f", o->variant,
+                      denoised, noisy);
+        return CLI_EXIT_FAILURE;
+    }
+    if (denoised > 0.0)
+        printf("   relMSE reduced %.1fx by %s\n", noisy / denoised, o->variant);
+    return CLI_EXIT_OK;
 }
 
 int cmd_demo(int argc, char **argv)
 {
+    mcs_log_set_prefix("mcstat demo");
     struct demo_opts o;
     int rc = parse_args(argc, argv, &o);
     if (rc != 0)
         return rc > 0 ? CLI_EXIT_OK : CLI_EXIT_USAGE;
     if (make_dirs(o.out) != 0) {
-        mcs_log_error("demo: cannot create %s: %s", o.out, strerror(errno));
+        mcs_log_error("cannot create %s: %s", o.out, strerror(errno));
         return CLI_EXIT_FAILURE;
     }
     char stats[DEMO_PATH_MAX], result[DEMO_PATH_MAX];

@@ -7,6 +7,8 @@
  * `name value` per line (or one JSON object with --json), for scripts and plots. Exit status:
  * 0 success, 1 an unreadable file or unrelated sizes, 2 a usage error.
  */
+#include <getopt.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -17,6 +19,7 @@
 #include "mcs_metrics.h"
 
 #define METRICS_NUM_FMT "%.17g" /* round-trips every double */
+#define METRICS_NPOS    2       /* positional arguments: test and reference */
 
 struct metrics_opts {
     const char *test, *ref;
@@ -41,42 +44,39 @@ static void metrics_usage(FILE *f)
                "Inf channel count as 0 and are reported (nonfinite_test, nonfinite_ref).\n\n"
                "options:\n"
                "  --json      print one JSON object instead\n"
-               "  -h, --help  this help\n\n"
-               "exit status: 0 success, 1 unreadable file or unrelated sizes, 2 usage error\n");
+               "  -h, --help  this help\n\n" CLI_EXIT_HELP("unreadable file or unrelated sizes"));
 }
+
+enum { OPT_JSON = UCHAR_MAX + 1 };
 
 /* 1: help printed; 0: parsed; -1: usage error (reported). */
 static int parse_args(int argc, char **argv, struct metrics_opts *o)
 {
-    const char *pos[2] = {NULL, NULL};
-    int npos = 0, options_done = 0;
+    static const struct option longopts[] = {{"json", no_argument, NULL, OPT_JSON},
+                                             {"help", no_argument, NULL, 'h'},
+                                             {NULL, 0, NULL, 0}};
     *o = (struct metrics_opts){NULL, NULL, 0};
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!options_done && (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0)) {
+    opterr = 0;
+    optind = 1;
+    for (int ch; (ch = getopt_long(argc, argv, ":h", longopts, NULL)) != -1;) {
+        if (ch == 'h') {
             metrics_usage(stdout);
             return 1;
         }
-        if (!options_done && strcmp(a, "--json") == 0) {
-            o->json = 1;
-        } else if (!options_done && strcmp(a, "--") == 0) {
-            options_done = 1;
-        } else if (!options_done && a[0] == '-' && a[1] != '\0') {
-            mcs_log_error("metrics: unknown option '%s' (see 'mcstat metrics --help')", a);
-            return -1;
-        } else if (npos < 2) {
-            pos[npos++] = a;
-        } else {
-            mcs_log_error("metrics: too many arguments (see 'mcstat metrics --help')");
+        if (ch != OPT_JSON) {
+            cli_option_error("metrics", ch, argv, longopts);
             return -1;
         }
+        o->json = 1;
     }
-    if (npos != 2) {
-        mcs_log_error("metrics: need a test and a reference image (see 'mcstat metrics --help')");
+    if (argc - optind != METRICS_NPOS) {
+        mcs_log_error("%s (see 'mcstat metrics --help')", argc - optind < METRICS_NPOS
+                                                              ? "need a test and a reference image"
+                                                              : "too many arguments");
         return -1;
     }
-    o->test = pos[0];
-    o->ref = pos[1];
+    o->test = argv[optind];
+    o->ref = argv[optind + 1];
     return 0;
 }
 
@@ -87,9 +87,9 @@ static int read_image(const char *path, struct metrics_image *img)
         mcs_exr_read_rgb(path, NULL, MCS_EXR_RGB_PLANAR, &img->rgb, &img->w, &img->h, err);
     if (r != MCS_OK) {
         if (err[0]) /* mcs_exr's reasons name the file */
-            mcs_log_error("metrics: %s", err);
+            mcs_log_error("%s", err);
         else
-            mcs_log_error("metrics: cannot read %s: %s", path, mcs_strerror(r));
+            mcs_log_error("cannot read %s: %s", path, mcs_strerror(r));
         return -1;
     }
     return 0;
@@ -127,13 +127,13 @@ static int compare(const struct metrics_opts *o, const struct metrics_image *t,
     struct mcs_metrics m;
     mcs_result rc = mcs_metrics_compare(t->rgb, t->w, t->h, r->rgb, r->w, r->h, &m);
     if (rc == MCS_ERR_MISMATCH) {
-        mcs_log_error("metrics: sizes %ux%u (%s) and %ux%u (%s) are neither equal nor whole "
+        mcs_log_error("sizes %ux%u (%s) and %ux%u (%s) are neither equal nor whole "
                       "multiples of each other",
                       t->w, t->h, o->test, r->w, r->h, o->ref);
         return CLI_EXIT_FAILURE;
     }
     if (rc != MCS_OK) {
-        mcs_log_error("metrics: %s", mcs_strerror(rc));
+        mcs_log_error("%s", mcs_strerror(rc));
         return CLI_EXIT_FAILURE;
     }
     const int small_is_ref = t->w >= r->w && t->h >= r->h;
@@ -143,6 +143,7 @@ static int compare(const struct metrics_opts *o, const struct metrics_image *t,
 
 int cmd_metrics(int argc, char **argv)
 {
+    mcs_log_set_prefix("mcstat metrics");
     struct metrics_opts o;
     const int parsed = parse_args(argc, argv, &o);
     if (parsed != 0)

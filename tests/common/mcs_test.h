@@ -12,6 +12,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <sys/types.h>
 
 #include <cmocka.h>
 
@@ -48,6 +49,11 @@ double mcs_test_rng_uniform(struct mcs_test_rng *r);
  */
 int mcs_test_tmpdir_create(const char *tag);
 int mcs_test_tmpdir_remove(void);
+/**
+ * Run `tests` (count entries) as one cmocka group inside a fresh mcs_test_tmpdir named after
+ * `tag`, removed afterwards; returns cmocka's result (1 when the directory cannot be made).
+ */
+int mcs_test_run_in_tmpdir(const char *tag, const struct CMUnitTest *tests, size_t count);
 /** The directory made by mcs_test_tmpdir_create. */
 const char *mcs_test_tmpdir(void);
 /** "<tmpdir>/<name>" in one of a few rotating static buffers (two may be live at once). */
@@ -59,5 +65,49 @@ const char *mcs_test_tmp_path(const char *name);
                           __FILE__, __LINE__)
 void mcs_assert_close_impl(double a, double b, double tol, double scale, const char *what,
                            const char *file, int line);
+
+/* ---- processes (tests that run the built programs) -------------------------------------- */
+
+/**
+ * "<MCSTAT_BIN_DIR>/<name>" in one of a few rotating static buffers; fails the test (not a
+ * skip: every program is part of the build) when it is not an executable file.
+ */
+const char *mcs_test_bin(const char *name);
+
+/**
+ * Start argv[0] (a path) with the NULL-terminated argv in its own process group, in directory
+ * `cwd` (NULL: the test's own), its stdout and stderr sent to the files out_path and err_path
+ * (NULL: /dev/null). Returns its PID; fails the test when it cannot be started.
+ */
+pid_t mcs_test_spawn(const char *const *argv, const char *cwd, const char *out_path,
+                     const char *err_path);
+
+/**
+ * Wait for the child `pid` at most timeout_s seconds. Returns its exit status, or 128 plus
+ * the signal number when a signal ended it (the shell's convention). On timeout its whole
+ * process group is killed and the test fails.
+ */
+int mcs_test_wait(pid_t pid, double timeout_s);
+
+/** mcs_test_spawn then mcs_test_wait: the exit status of one run. */
+int mcs_test_run(const char *const *argv, const char *cwd, const char *out_path,
+                 const char *err_path, double timeout_s);
+
+/**
+ * mcs_test_run of the built program `name` (mcs_test_bin) with the NULL-terminated `args`
+ * (argv without argv[0], at most MCS_TEST_MAX_ARGS of them).
+ */
+#define MCS_TEST_MAX_ARGS 32
+int mcs_test_run_bin(const char *name, const char *const *args, const char *cwd,
+                     const char *out_path, const char *err_path, double timeout_s);
+
+/** Fail unless status == expected, naming `what` and printing the file err_path (NULL: none). */
+void mcs_test_assert_status(int status, int expected, const char *what, const char *err_path);
+
+/** The whole file as a malloc'ed NUL-terminated string; fails the test when unreadable. */
+char *mcs_test_read_file(const char *path);
+
+/** 1 when `path` exists (any type), else 0. */
+int mcs_test_exists(const char *path);
 
 #endif

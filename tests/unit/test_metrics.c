@@ -10,7 +10,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include "mcs_exr.h"
 #include "mcs_metrics.h"
@@ -288,11 +287,9 @@ static void test_errors(void **state)
 /* Run `mcstat metrics ARGS` (stderr discarded); its stdout into out; returns the exit status. */
 static int run_cli(const char *args, char *out, size_t cap)
 {
-    char exe[CLI_CMD_BYTES], cmd[2 * CLI_CMD_BYTES];
-    snprintf(exe, sizeof exe, "%s/mcstat", mcs_test_bin_dir());
-    if (access(exe, X_OK) != 0)
-        skip(); /* the CLI target was not built (e.g. a test-only build) */
-    snprintf(cmd, sizeof cmd, "'%s' metrics %s 2>/dev/null", exe, args);
+    char cmd[2 * CLI_CMD_BYTES];
+    /* the CLI is part of every build with tests: its absence fails, never skips */
+    snprintf(cmd, sizeof cmd, "'%s' metrics %s 2>/dev/null", mcs_test_bin("mcstat"), args);
     FILE *p = popen(cmd, "r");
     assert_non_null(p);
     const size_t n = fread(out, 1, cap - 1, p);
