@@ -5,7 +5,7 @@ file(GLOB MCSWORKER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 list(FILTER MCSWORKER_SOURCES EXCLUDE REGEX "_main\\.c$")
 add_library(mcsworker STATIC ${MCSWORKER_SOURCES})
 target_include_directories(mcsworker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(mcsworker PUBLIC mcstat embree PkgConfig::STB Threads::Threads
+target_link_libraries(mcsworker PUBLIC mcstat embree PkgConfig::STB PkgConfig::XXHASH Threads::Threads
                       OpenMP::OpenMP_C m)
 
 # mcstat-render: `mcstat render` runs it git-style (DESIGN.md).

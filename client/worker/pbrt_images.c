@@ -9,20 +9,22 @@
  */
 #include "pbrt_parser.h"
 
-#include <errno.h>
+#include "fileio.h"
+
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 mcs_result pbrt_image_defer(struct pbrt_parser *p, uint32_t texture, const char *path, bool srgb)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return pbrt_error(p, errno == ENOENT ? MCS_ERR_NOT_FOUND : MCS_ERR_IO,
-                          "Texture \"%s\": %s: cannot open: %s", p->scene->textures[texture].name,
-                          path, strerror(errno));
-    fclose(f);
-    mcs_result r = pbrt_reserve(p, (void **)&p->pending, &p->pending_cap, p->num_pending,
+    char msg[SCENE_ERR_LEN] = "";
+    mcs_result r = fileio_check_regular(path, msg, sizeof msg);
+    if (r != MCS_OK)
+        return pbrt_error(p, r, "Texture \"%s\": %s", p->scene->textures[texture].name, msg);
+    r = pbrt_record_file(p, path);
+    if (r != MCS_OK)
+        return r;
+    r = pbrt_reserve(p, (void **)&p->pending, &p->pending_cap, p->num_pending,
                                 sizeof(*p->pending), PBRT_MAX_TEXTURES, "image maps");
     if (r != MCS_OK)
         return r;

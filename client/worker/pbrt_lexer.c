@@ -3,7 +3,8 @@
  *
  * One pass over an owned, NUL-terminated buffer. A bare token runs until whitespace, a quote,
  * a bracket or '#'; it is a word when it starts with a letter, otherwise it must be a complete
- * decimal number (strtod must consume all of it, and hex/inf/nan forms are refused).
+ * decimal number (strtod must consume all of it, and hex/inf/nan forms are refused) whose
+ * magnitude fits a finite float (the renderer's type for every value).
  */
 #include "pbrt_lexer.h"
 
@@ -11,6 +12,7 @@
 #include "mcs_log.h"
 
 #include <ctype.h>
+#include <float.h>
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
@@ -213,11 +215,15 @@ static mcs_result lexer_number(struct pbrt_lexer *lx, struct pbrt_token *tok, ch
         tok->number = strtod(tmp, &end);
         ok = end == tmp + tok->len && tok->len > 0 && isfinite(tok->number);
     }
+    int shown = (int)(tok->len > PBRT_NUMBER_MAX_LEN ? PBRT_NUMBER_MAX_LEN : tok->len);
     if (!ok)
         return lexer_error(lx, tok->line, tok->column, MCS_ERR_SCENE_SYNTAX, err, err_len,
-                           "malformed number '%.*s'",
-                           (int)(tok->len > PBRT_NUMBER_MAX_LEN ? PBRT_NUMBER_MAX_LEN : tok->len),
-                           tok->text);
+                           "malformed number '%.*s'", shown, tok->text);
+    /* Every number ends up a float: beyond FLT_MAX it would become Inf there, silently. */
+    if (fabs(tok->number) > FLT_MAX)
+        return lexer_error(lx, tok->line, tok->column, MCS_ERR_SCENE_SYNTAX, err, err_len,
+                           "number '%.*s' is outside the float range (magnitude at most %g)",
+                           shown, tok->text, (double)FLT_MAX);
     tok->type = PBRT_TOK_NUMBER;
     return MCS_OK;
 }

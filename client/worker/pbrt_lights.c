@@ -3,10 +3,12 @@
  *
  * Lights are placed with the CTM at their directive, as pbrt-v3 does: positions and directions
  * are stored in world space, the infinite light keeps its light-to-world matrix for the map
- * lookup. Every radiometric value is the given one times "scale".
+ * lookup. Every radiometric value is the given one times "scale"; a negative or non-finite
+ * product is an error at the directive (negative light is not physical, pbrt-v3 has none).
  */
 #include "pbrt_parser.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -37,9 +39,19 @@ static mcs_result lights_power(struct pbrt_parser *p, struct pbrt_params *ps, co
     mcs_result r = pbrt_param_rgb(ps, name, &v, &p->scene->num_warnings, p->err, p->err_len);
     if (r == MCS_OK)
         r = lights_scale(p, ps, &sc);
-    if (r == MCS_OK)
-        *out = v3_mul(v, sc);
-    return r;
+    if (r != MCS_OK)
+        return r;
+    *out = v3_mul(v, sc);
+    /* Refused, not clamped: a negative or infinite emitter is a scene error, and every sample
+       of it would otherwise be rejected (or the image black) without a word at its line. */
+    const float c[3] = {out->x, out->y, out->z};
+    for (int i = 0; i < 3; i++)
+        if (!(c[i] >= 0.0f && c[i] <= FLT_MAX))
+            return pbrt_error(p, MCS_ERR_SCENE_SEMANTIC,
+                              "\"%s\" times \"scale\" is (%g %g %g): a light's power must be "
+                              "finite and non-negative",
+                              name, (double)c[0], (double)c[1], (double)c[2]);
+    return MCS_OK;
 }
 
 static mcs_result lights_from_to(struct pbrt_parser *p, struct pbrt_params *ps, struct vec3 *from,
@@ -125,7 +137,7 @@ static mcs_result lights_infinite(struct pbrt_parser *p, struct pbrt_params *ps,
     if (r != MCS_OK)
         return pbrt_error(p, r, "infinite light map: %s", msg[0] ? msg : mcs_strerror(r));
     p->scene->flags |= SCENE_HAS_ENV_MAP;
-    return MCS_OK;
+    return pbrt_record_file(p, path);
 }
 
 static const struct {

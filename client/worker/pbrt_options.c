@@ -16,6 +16,8 @@
 #define OPTIONS_MAX_MAXDEPTH      100000 /* path vertices; more is a typo */
 #define OPTIONS_MIN_FOV_DEG       1e-3f  /* degrees; tan(fov/2) must stay finite and non-zero */
 #define OPTIONS_MAX_FOV_DEG       179.0f
+#define OPTIONS_INTEGRATOR_PATH    "path"    /* the integrators rendered as what they are */
+#define OPTIONS_INTEGRATOR_VOLPATH "volpath" /* (no media: the path tracer is volpath) */
 
 static mcs_result options_set_name(struct pbrt_parser *p, char **dst, const char *s)
 {
@@ -130,6 +132,10 @@ mcs_result pbrt_dir_integrator(struct pbrt_parser *p)
                        in->maxdepth, OPTIONS_MAX_MAXDEPTH);
     if (r == MCS_OK)
         r = options_set_name(p, &in->name, type);
+    /* Said once, at the directive: the image is a path tracer's, not the named method's. */
+    if (r == MCS_OK && strcmp(type, OPTIONS_INTEGRATOR_PATH) != 0 &&
+        strcmp(type, OPTIONS_INTEGRATOR_VOLPATH) != 0)
+        pbrt_warn(p, "integrator \"%s\" rendered by the path tracer", type);
     pbrt_params_fini(&ps);
     return r;
 }

@@ -127,6 +127,20 @@ mcs_result pbrt_resolve_path(struct pbrt_parser *p, const char *rel, char *out)
     return MCS_OK;
 }
 
+mcs_result pbrt_record_file(struct pbrt_parser *p, const char *path)
+{
+    struct scene *s = p->scene;
+    mcs_result r = pbrt_reserve(p, (void **)&s->files, &p->files_cap, s->num_files,
+                                sizeof(*s->files), PBRT_MAX_FILES, "files");
+    if (r != MCS_OK)
+        return r;
+    s->files[s->num_files].path = strdup(path);
+    if (!s->files[s->num_files].path)
+        return MCS_ERR_OUT_OF_MEMORY;
+    s->num_files++;
+    return MCS_OK;
+}
+
 mcs_result pbrt_expect_string(struct pbrt_parser *p, char *out, size_t cap)
 {
     struct pbrt_token t;
@@ -258,7 +272,9 @@ static mcs_result parser_push_file(struct pbrt_parser *p, const char *path)
     }
     p->dirs[p->depth] = parser_dirname(path);
     p->depth++;
-    return p->dirs[p->depth - 1] ? MCS_OK : MCS_ERR_OUT_OF_MEMORY;
+    if (!p->dirs[p->depth - 1])
+        return MCS_ERR_OUT_OF_MEMORY;
+    return pbrt_record_file(p, path);
 }
 
 static void parser_pop(struct pbrt_parser *p)

@@ -31,6 +31,7 @@
 #define PBRT_MAX_MATERIALS      (1u << 20) /* materials (each Material directive makes one) */
 #define PBRT_MAX_TEXTURES       (1u << 16) /* Texture directives */
 #define PBRT_MAX_LIGHTS         (1u << 16) /* LightSource directives */
+#define PBRT_MAX_FILES          (1u << 16) /* files one scene opens */
 #define PBRT_MAX_NAMES          (1u << 20) /* named material/texture/coordinate-system entries */
 #define PBRT_MAX_PATH           4096       /* bytes of a resolved file path */
 #define PBRT_MAX_MESH_VERTICES  (1u << 27) /* per inline or PLY mesh */
@@ -127,7 +128,7 @@ struct pbrt_parser {
                        the first reference */
 
     /* capacities of the scene arrays */
-    uint32_t meshes_cap, spheres_cap, materials_cap, textures_cap, lights_cap;
+    uint32_t meshes_cap, spheres_cap, materials_cap, textures_cap, lights_cap, files_cap;
 
     /* position of the directive being processed (for warnings and errors) */
     int dir_line, dir_column;
@@ -153,6 +154,10 @@ void pbrt_warn_unused(struct pbrt_parser *p, const struct pbrt_params *ps, const
 
 /** Resolve `rel` against the current file's directory into out (PBRT_MAX_PATH bytes). */
 mcs_result pbrt_resolve_path(struct pbrt_parser *p, const char *rel, char *out);
+
+/** Append `path` (a file the loader opens: scene text, PLY, image) to the scene's files, in
+ *  open order (scene_content_hash hashes them). */
+mcs_result pbrt_record_file(struct pbrt_parser *p, const char *path);
 
 /** Read the directive's string argument (a copy into out, cap bytes). */
 mcs_result pbrt_expect_string(struct pbrt_parser *p, char *out, size_t cap);

@@ -188,6 +188,11 @@ static mcs_result shapes_plymesh(struct pbrt_parser *p, struct pbrt_params *ps)
     r = ply_read_file(path, &m, msg, sizeof(msg));
     if (r != MCS_OK)
         return pbrt_error(p, r, "plymesh: %s", msg[0] ? msg : mcs_strerror(r));
+    r = pbrt_record_file(p, path);
+    if (r != MCS_OK) {
+        ply_mesh_fini(&m);
+        return r;
+    }
     if (m.num_dropped_faces > 0)
         pbrt_warn(p, "plymesh \"%s\": %u faces with fewer than 3 vertices dropped", file,
                   m.num_dropped_faces);

@@ -8,6 +8,7 @@
  */
 #include "pbrt_parser.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,9 +16,25 @@
 #define TRANSFORM_NUM_ELEMS 16 /* numbers of a 4×4 matrix */
 #define LOOKAT_NUM_ELEMS    9  /* eye, look, up */
 
-static void transform_post(struct pbrt_parser *p, const struct mat4 *m)
+/* A CTM entry beyond FLT_MAX becomes Inf in the float geometry: refuse it at its directive
+   (numbers are each finite floats, but a product of transforms can still overflow). */
+static mcs_result transform_set(struct pbrt_parser *p, const struct mat4 *m)
 {
-    p->gs.ctm = m4_mul(&p->gs.ctm, m);
+    for (int row = 0; row < 4; row++)
+        for (int col = 0; col < 4; col++)
+            if (!(fabs(m->m[row][col]) <= FLT_MAX))
+                return pbrt_error(p, MCS_ERR_SCENE_SEMANTIC,
+                                  "the transformation matrix leaves the float range "
+                                  "(element [%d][%d] = %g)",
+                                  row, col, m->m[row][col]);
+    p->gs.ctm = *m;
+    return MCS_OK;
+}
+
+static mcs_result transform_post(struct pbrt_parser *p, const struct mat4 *m)
+{
+    struct mat4 product = m4_mul(&p->gs.ctm, m);
+    return transform_set(p, &product);
 }
 
 mcs_result pbrt_dir_identity(struct pbrt_parser *p)
@@ -35,8 +52,7 @@ static mcs_result transform_vec3_op(struct pbrt_parser *p,
     if (r != MCS_OK)
         return r;
     struct mat4 m = make(v[0], v[1], v[2]);
-    transform_post(p, &m);
-    return MCS_OK;
+    return transform_post(p, &m);
 }
 
 mcs_result pbrt_dir_translate(struct pbrt_parser *p)
@@ -56,8 +72,7 @@ mcs_result pbrt_dir_rotate(struct pbrt_parser *p)
     if (r != MCS_OK)
         return r;
     struct mat4 m = m4_rotate(v[0], v[1], v[2], v[3]);
-    transform_post(p, &m);
-    return MCS_OK;
+    return transform_post(p, &m);
 }
 
 /* pbrt-v3 LookAt: a camera at `eye` looking at `look`, +y towards `up`; the matrix is the
@@ -88,8 +103,7 @@ mcs_result pbrt_dir_look_at(struct pbrt_parser *p)
     }
     if (!m4_inverse(&cam_to_world, &world_to_cam))
         return pbrt_error(p, MCS_ERR_SCENE_SEMANTIC, "LookAt gives a singular matrix");
-    transform_post(p, &world_to_cam);
-    return MCS_OK;
+    return transform_post(p, &world_to_cam);
 }
 
 /* 16 column-major numbers (pbrt-v3 transposes the list it reads). */
@@ -109,18 +123,14 @@ mcs_result pbrt_dir_transform(struct pbrt_parser *p)
 {
     struct mat4 m;
     mcs_result r = transform_read(p, &m);
-    if (r == MCS_OK)
-        p->gs.ctm = m;
-    return r;
+    return r == MCS_OK ? transform_set(p, &m) : r;
 }
 
 mcs_result pbrt_dir_concat_transform(struct pbrt_parser *p)
 {
     struct mat4 m;
     mcs_result r = transform_read(p, &m);
-    if (r == MCS_OK)
-        transform_post(p, &m);
-    return r;
+    return r == MCS_OK ? transform_post(p, &m) : r;
 }
 
 mcs_result pbrt_coordsys_set(struct pbrt_parser *p, const char *name, const struct mat4 *m)

@@ -42,6 +42,9 @@ void scene_destroy(struct scene **s)
     free(sc->lights);
     free(sc->film.filename);
     free(sc->integrator.name);
+    for (uint32_t i = 0; i < sc->num_files; i++)
+        free(sc->files[i].path);
+    free(sc->files);
     free(sc->path);
     free(sc);
     *s = NULL;

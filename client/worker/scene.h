@@ -243,8 +243,15 @@ enum scene_flag {
     SCENE_HAS_TWO_SIDED_EMITTERS = 1u << 7,
 };
 
+/** A file the loader opened: the entry file, Includes, PLY meshes, images (open order). */
+struct scene_file {
+    char *path; /* as opened (the naming file's directory + the name written in the scene), owned */
+};
+
 struct scene {
     char *path; /* the entry file as given to scene_load, owned */
+    struct scene_file *files; /* num_files, in the order the loader opened them, owned */
+    uint32_t num_files;
     struct scene_camera camera;
     struct scene_film film;
     struct scene_integrator integrator;
@@ -293,5 +300,24 @@ mcs_result scene_load_memory(const char *text, size_t len, const char *name, con
 
 /** Free the scene and everything it owns; sets *s to NULL. NULL and *s == NULL are no-ops. */
 void scene_destroy(struct scene **s);
+
+#define SCENE_HASH_PREFIX  "xxh3:"
+#define SCENE_HASH_STR_LEN 22 /* "xxh3:" + 16 hex digits + NUL */
+
+/**
+ * The content hash of a loaded scene: XXH3-64 over, for every file in sc->files in open order,
+ * its name (little-endian u64 length, then the bytes) and its content (little-endian u64
+ * length, then the little-endian u64 XXH3-64 of the bytes). The name is the path relative to the
+ * entry file's directory (the entry file itself by its base name; a path outside that directory
+ * as opened), so a scene directory hashes the same wherever it is mounted. Scene text loaded
+ * from memory is not a file: only the files it opens count. The files are read again here
+ * (fileio_hash), so a file changed after the load changes the hash. *out gets the hash.
+ * Errors: those of fileio_hash (err, SCENE_ERR_LEN bytes, may be NULL, says which file);
+ * MCS_ERR_INVALID_ARGUMENT (NULL arguments); MCS_ERR_OUT_OF_MEMORY.
+ */
+mcs_result scene_content_hash(const struct scene *sc, uint64_t *out, char *err);
+
+/** Format a content hash as "xxh3:" and 16 lower-case hex digits. */
+void scene_hash_format(uint64_t hash, char out[SCENE_HASH_STR_LEN]);
 
 #endif

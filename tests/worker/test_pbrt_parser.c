@@ -5,7 +5,10 @@
  * warnings are captured from mcs_log into a memory stream and asserted by file:line. Positive
  * cases pin pbrt-v3's semantics: column-major Transform that replaces the CTM, post-multiplied
  * Translate/Rotate, LookAt, the camera's screen window, named-material scoping, bracket-less
- * values, Include relative to the including file, and pbrt-v3's defaults.
+ * values, Include relative to the including file, and pbrt-v3's defaults. Numbers that do not
+ * fit a finite float, negative or infinite light power and non-regular files (FIFO, directory,
+ * device) are refused at their file:line; non-path integrators warn once; the content hash
+ * follows the files' bytes and names.
  */
 #include <math.h>
 #include <stdio.h>
@@ -90,6 +93,12 @@ static struct scene *test_load_ok(const char *text)
 }
 
 #define WORLD(body) "WorldBegin\n" body "WorldEnd\n"
+
+static void scene_destroy_ok(struct scene *s)
+{
+    assert_non_null(s);
+    scene_destroy(&s);
+}
 
 /* ---- malformed inputs ---------------------------------------------------------------------- */
 
@@ -643,6 +652,147 @@ static void test_imagemap_files(void **state)
                       MCS_ERR_FILE_FORMAT, "2:1:");
 }
 
+/* Numbers beyond FLT_MAX (finite as double, Inf as float) and products that overflow float. */
+static void test_numbers_beyond_float(void **state)
+{
+    (void)state;
+    test_expect_error(WORLD("Translate 1e39 0 0\n"), MCS_ERR_SCENE_SYNTAX, "2:11:");
+    assert_non_null(strstr(test_err, "'1e39' is outside the float range"));
+    test_expect_error(WORLD("Scale 1 -1e300 1\n"), MCS_ERR_SCENE_SYNTAX, "2:9:");
+    test_expect_error(WORLD("LightSource \"point\" \"rgb I\" [1e39 1 1]\n"), MCS_ERR_SCENE_SYNTAX,
+                      "2:30:");
+    test_expect_error(WORLD("ConcatTransform [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 4e38]\n"),
+                      MCS_ERR_SCENE_SYNTAX, "2:48:");
+    test_expect_error(
+        WORLD("AreaLightSource \"diffuse\" \"rgb L\" [1 1 1] \"float scale\" 1e40\n"),
+        MCS_ERR_SCENE_SYNTAX, "2:57:");
+    /* each number fits, their product does not: refused at the directive */
+    test_expect_error(WORLD("Scale 1e30 1 1\nScale 1e30 1 1\n"), MCS_ERR_SCENE_SEMANTIC, "3:1:");
+    assert_non_null(strstr(test_err, "leaves the float range"));
+    test_expect_error(WORLD("Transform [1e38 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1]\n"
+                            "ConcatTransform [10 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1]\n"),
+                      MCS_ERR_SCENE_SEMANTIC, "3:1:");
+    test_expect_error(WORLD("LightSource \"point\" \"rgb I\" [1e30 1 1] \"float scale\" 1e30\n"),
+                      MCS_ERR_SCENE_SEMANTIC, "2:1:");
+    assert_non_null(strstr(test_err, "finite and non-negative"));
+    /* the largest float is still a number */
+    scene_destroy_ok(test_load_ok(WORLD("Translate 3.4e38 0 0\n")));
+}
+
+/* Negative light power is an error at the light's directive (it is not physical). */
+static void test_negative_lights(void **state)
+{
+    (void)state;
+    test_expect_error(WORLD("LightSource \"point\" \"rgb I\" [1 -1 1]\n"), MCS_ERR_SCENE_SEMANTIC,
+                      "2:1:");
+    assert_non_null(strstr(test_err, "\"I\" times \"scale\" is (1 -1 1)"));
+    test_expect_error(WORLD("LightSource \"distant\" \"rgb L\" [1 1 1] \"float scale\" -2\n"),
+                      MCS_ERR_SCENE_SEMANTIC, "2:1:");
+    test_expect_error(WORLD("AttributeBegin\nAreaLightSource \"diffuse\" \"rgb L\" [-1 0 0]\n"
+                            "AttributeEnd\n"),
+                      MCS_ERR_SCENE_SEMANTIC, "3:1:");
+    test_expect_error(WORLD("LightSource \"infinite\" \"rgb L\" [0.5 0.5 0.5] "
+                            "\"rgb scale\" [1 1 -1]\n"),
+                      MCS_ERR_SCENE_SEMANTIC, "2:1:");
+}
+
+/* A named pipe, a directory or a device as Include, PLY or image: refused, never waited on. */
+static void test_non_regular_files(void **state)
+{
+    (void)state;
+    char fifo[TEST_PATH_MAX];
+    snprintf(fifo, sizeof fifo, "%s/pipe.pbrt", test_dir);
+    assert_int_equal(mkfifo(fifo, 0600), 0);
+    test_expect_error(WORLD("Include \"pipe.pbrt\"\n"), MCS_ERR_IO, "2:1:");
+    assert_non_null(strstr(test_err, "not a regular file"));
+    test_expect_error(WORLD("Shape \"plymesh\" \"string filename\" \"pipe.pbrt\"\n"), MCS_ERR_IO,
+                      "2:1:");
+    test_expect_error(WORLD("Texture \"p\" \"spectrum\" \"imagemap\" \"string filename\" "
+                            "\"pipe.pbrt\"\n"),
+                      MCS_ERR_IO, "2:1:");
+    test_write("sub/x.pbrt", "\n");
+    test_expect_error(WORLD("Include \"sub\"\n"), MCS_ERR_IO, "2:1:");
+    test_expect_error(WORLD("Include \"/dev/zero\"\n"), MCS_ERR_IO, "2:1:");
+    /* the entry file itself */
+    struct scene *s = NULL;
+    assert_int_equal(scene_load(fifo, &s, test_err), MCS_ERR_IO);
+    assert_null(s);
+    unlink(fifo);
+}
+
+/* Integrators other than path/volpath are rendered by the path tracer: said once, at the line. */
+static void test_integrator_warns(void **state)
+{
+    (void)state;
+    static const char *const others[] = {"bdpt", "sppm", "directlighting", "mlt"};
+    for (size_t i = 0; i < sizeof others / sizeof *others; i++) {
+        char text[TEST_PATH_MAX];
+        snprintf(text, sizeof text, "Camera \"perspective\"\nIntegrator \"%s\"\n" WORLD(""),
+                 others[i]);
+        struct scene *s = test_load_ok(text);
+        char want[TEST_PATH_MAX];
+        snprintf(want, sizeof want, "t.pbrt:2: integrator \"%s\" rendered by the path tracer",
+                 others[i]);
+        if (!test_log || !strstr(test_log, want))
+            fail_msg("want \"%s\" in the log, got: %s", want, test_log ? test_log : "");
+        assert_int_equal(s->num_warnings, 1);
+        scene_destroy(&s);
+    }
+    static const char *const own[] = {"path", "volpath"};
+    for (size_t i = 0; i < sizeof own / sizeof *own; i++) {
+        char text[TEST_PATH_MAX];
+        snprintf(text, sizeof text, "Camera \"perspective\"\nIntegrator \"%s\"\n" WORLD(""),
+                 own[i]);
+        struct scene *s = test_load_ok(text);
+        assert_int_equal(s->num_warnings, 0);
+        scene_destroy(&s);
+    }
+}
+
+/* The content hash covers every opened file in order, by name relative to the scene's
+   directory: the same directory copied elsewhere hashes alike; any byte or name change shows. */
+static void test_content_hash(void **state)
+{
+    (void)state;
+    static const char *const main_text = WORLD("Include \"inc/geo.pbrt\"\n");
+    char p1[TEST_PATH_MAX], p2[TEST_PATH_MAX];
+    snprintf(p1, sizeof p1, "%s", test_write("h1/s.pbrt", main_text)); /* creates h1/ */
+    snprintf(p2, sizeof p2, "%s", test_write("h2/s.pbrt", main_text));
+    test_write("h1/inc/geo.pbrt", "Shape \"sphere\"\n");
+    test_write("h2/inc/geo.pbrt", "Shape \"sphere\"\n");
+    struct scene *s1 = NULL, *s2 = NULL;
+    assert_int_equal(scene_load(p1, &s1, test_err), MCS_OK);
+    assert_int_equal(scene_load(p2, &s2, test_err), MCS_OK);
+    assert_int_equal(s1->num_files, 2);
+    assert_non_null(strstr(s1->files[1].path, "inc/geo.pbrt"));
+    uint64_t h1 = 0, h2 = 0, h3 = 0;
+    assert_int_equal(scene_content_hash(s1, &h1, test_err), MCS_OK);
+    assert_int_equal(scene_content_hash(s2, &h2, test_err), MCS_OK);
+    assert_true(h1 == h2);
+    char str[SCENE_HASH_STR_LEN];
+    scene_hash_format(h1, str);
+    assert_int_equal(strlen(str), SCENE_HASH_STR_LEN - 1);
+    assert_int_equal(strncmp(str, SCENE_HASH_PREFIX, strlen(SCENE_HASH_PREFIX)), 0);
+    /* one byte of the included file changes the hash */
+    test_write("h2/inc/geo.pbrt", "Shape \"sphere\" \n");
+    assert_int_equal(scene_content_hash(s2, &h3, test_err), MCS_OK);
+    assert_true(h3 != h1);
+    scene_destroy(&s2);
+    /* the same bytes under another name change it too (the entry file renamed, same length) */
+    test_write("h2/inc/geo.pbrt", "Shape \"sphere\"\n");
+    snprintf(p2, sizeof p2, "%s", test_write("h2/r.pbrt", main_text));
+    assert_int_equal(scene_load(p2, &s2, test_err), MCS_OK);
+    assert_int_equal(scene_content_hash(s2, &h3, test_err), MCS_OK);
+    assert_true(h3 != h1);
+    scene_destroy(&s2);
+    /* a file gone since the load is an error naming it */
+    snprintf(p2, sizeof p2, "%s/h1/inc/geo.pbrt", test_dir);
+    assert_int_equal(unlink(p2), 0);
+    assert_int_equal(scene_content_hash(s1, &h3, test_err), MCS_ERR_NOT_FOUND);
+    assert_non_null(strstr(test_err, "geo.pbrt"));
+    scene_destroy(&s1);
+}
+
 static int test_setup(void **state)
 {
     (void)state;
@@ -689,6 +839,11 @@ int main(void)
         cmocka_unit_test(test_unused_parameter_warns),
         cmocka_unit_test(test_srgb_and_image_lookup),
         cmocka_unit_test(test_imagemap_files),
+        cmocka_unit_test(test_numbers_beyond_float),
+        cmocka_unit_test(test_negative_lights),
+        cmocka_unit_test(test_non_regular_files),
+        cmocka_unit_test(test_integrator_warns),
+        cmocka_unit_test(test_content_hash),
     };
     return cmocka_run_group_tests(tests, test_setup, test_teardown);
 }
