@@ -18,7 +18,9 @@
  */
 #include "mcs_stats.h"
 
+#include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -555,6 +557,274 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
     for (int r = 0; r < MCS_REJECT_COUNT; r++)
         dst->rejected[r] += src->rejected[r];
     return MCS_OK;
+}
+
+/* ---------------------------------------------------------------- validation */
+
+/*
+ * Untrusted partials (tiles from the network) are checked plane by plane against the bounds of
+ * mcs_stats.h before anything merges. Each plane of a record gets a kind once per call (the
+ * plan), so the per-pixel loop is a table lookup and two comparisons per value.
+ */
+#define MAX_RECORD_PLANES                                                                          \
+    (2 + MCS_LAYOUT_MAX_TRANSFORMS * MCS_STAT_COUNT * MCS_CHANNELS + ALBEDO_N + NORMAL_N + 1)
+#define POS_SUM_PER_SAMPLE 0.5 /* |u − ½| ≤ ½ per sample */
+#define CO_MOMENT_FACTOR   0.5 /* |(x − μ)(u − ½)| ≤ V/2 per sample */
+#define PLANE_NAME_LEN     32
+
+enum plane_kind { K_MEAN, K_M2, K_M3, K_M4, K_CO, K_M1, K_POS, K_FEATURE };
+
+struct check_plan {
+    uint32_t nplanes;
+    uint8_t kind[MAX_RECORD_PLANES];
+};
+
+/* Bounds of one pixel's record for n samples (mcs_stats.h). */
+struct pixel_bounds {
+    double pow_bound[MCS_STAT_COUNT]; /* s·n·V^k for the k-th power statistics, k = 1..4 */
+    double co, pos;
+};
+
+enum value_verdict { V_OK, V_NEGATIVE, V_TOO_BIG, V_POSITION };
+
+static void plan_fill(uint32_t first, uint32_t count, enum plane_kind kind, struct check_plan *cp)
+{
+    for (uint32_t i = 0; i < count; i++)
+        cp->kind[first + i] = (uint8_t)kind;
+}
+
+static void plan_build(const struct mcs_layout *l, struct check_plan *cp)
+{
+    static const enum plane_kind stat_kind[MCS_STAT_COUNT] = {K_MEAN, K_M2, K_M3, K_M4,
+                                                              K_CO,   K_CO, K_M1};
+    cp->nplanes = l->nplanes;
+    if (l->plane_su != MCS_LAYOUT_NO_PLANE) {
+        plan_fill(l->plane_su, 1, K_POS, cp);
+        plan_fill(l->plane_sv, 1, K_POS, cp);
+    }
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        for (int st = 0; st < MCS_STAT_COUNT; st++)
+            if (l->plane[k][st] != MCS_LAYOUT_NO_PLANE)
+                plan_fill(l->plane[k][st], MCS_CHANNELS, stat_kind[st], cp);
+    if (l->plane_albedo != MCS_LAYOUT_NO_PLANE)
+        plan_fill(l->plane_albedo, ALBEDO_N, K_FEATURE, cp);
+    if (l->plane_normal != MCS_LAYOUT_NO_PLANE)
+        plan_fill(l->plane_normal, NORMAL_N, K_FEATURE, cp);
+    if (l->plane_depth != MCS_LAYOUT_NO_PLANE)
+        plan_fill(l->plane_depth, 1, K_FEATURE, cp);
+}
+
+static void bounds_for(uint64_t n, struct pixel_bounds *b)
+{
+    const double dn = (double)n;
+    double vk = MCS_STATS_BOUND_SLACK * dn;
+    for (int k = 0; k < MCS_STAT_COUNT; k++) {
+        b->pow_bound[k] = vk; /* s·n·V^k */
+        vk *= MCS_STATS_VALUE_MAX;
+    }
+    b->co = CO_MOMENT_FACTOR * b->pow_bound[1];
+    b->pos = POS_SUM_PER_SAMPLE * dn;
+}
+
+static enum value_verdict check_value(enum plane_kind kind, double v, const struct pixel_bounds *b)
+{
+    switch (kind) {
+    case K_MEAN:
+        return fabs(v) <= MCS_STATS_VALUE_MAX ? V_OK : V_TOO_BIG;
+    case K_M2:
+    case K_M4:
+    case K_M1: {
+        const int power = kind == K_M2 ? 2 : kind == K_M4 ? 4 : 1;
+        if (v < 0.0)
+            return V_NEGATIVE;
+        return v <= b->pow_bound[power] ? V_OK : V_TOO_BIG;
+    }
+    case K_M3:
+        return fabs(v) <= b->pow_bound[3] ? V_OK : V_TOO_BIG;
+    case K_CO:
+        return fabs(v) <= b->co ? V_OK : V_TOO_BIG;
+    case K_POS:
+        return fabs(v) <= b->pos ? V_OK : V_POSITION;
+    case K_FEATURE:
+        return fabs(v) <= FLT_MAX ? V_OK : V_TOO_BIG;
+    }
+    return V_OK;
+}
+
+/* "t1.M2.G", "S_u", "albedo.R": the plane as the error message names it. */
+static void plane_name(const struct mcs_layout *l, uint32_t p, char out[PLANE_NAME_LEN])
+{
+    static const char *const stat_names[MCS_STAT_COUNT] = {"mean", "M2", "M3", "M4",
+                                                           "Cx",   "Cy", "M1"};
+    static const char rgb[] = "RGB", xyz[] = "XYZ";
+    if (p == l->plane_su || p == l->plane_sv) {
+        snprintf(out, PLANE_NAME_LEN, "%s", p == l->plane_su ? "S_u" : "S_v");
+        return;
+    }
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        for (int st = 0; st < MCS_STAT_COUNT; st++) {
+            const uint32_t first = l->plane[k][st];
+            if (first != MCS_LAYOUT_NO_PLANE && p >= first && p < first + MCS_CHANNELS) {
+                snprintf(out, PLANE_NAME_LEN, "t%u.%s.%c", k, stat_names[st], rgb[p - first]);
+                return;
+            }
+        }
+    if (l->plane_albedo != MCS_LAYOUT_NO_PLANE && p >= l->plane_albedo &&
+        p < l->plane_albedo + ALBEDO_N)
+        snprintf(out, PLANE_NAME_LEN, "albedo.%c", rgb[p - l->plane_albedo]);
+    else if (l->plane_normal != MCS_LAYOUT_NO_PLANE && p >= l->plane_normal &&
+             p < l->plane_normal + NORMAL_N)
+        snprintf(out, PLANE_NAME_LEN, "normal.%c", xyz[p - l->plane_normal]);
+    else
+        snprintf(out, PLANE_NAME_LEN, "depth");
+}
+
+static mcs_result value_fail(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t p,
+                             mcs_result code, const char *why, char *err)
+{
+    char name[PLANE_NAME_LEN];
+    plane_name(&st->layout, p, name);
+    const double v = mcs_stats_record(st, x, y)[p];
+    return mcs_fail(err, code, "tile pixel (%u, %u), plane %u (%s) = %.17g: %s", x, y, p, name,
+                    v, why);
+}
+
+static mcs_result check_record(const struct mcs_stats *st, const struct check_plan *cp,
+                               uint32_t x, uint32_t y, uint64_t n, char *err)
+{
+    const double *rec = mcs_stats_record(st, x, y);
+    struct pixel_bounds b;
+    bounds_for(n, &b);
+    for (uint32_t p = 0; p < cp->nplanes; p++) {
+        const double v = rec[p];
+        if (!isfinite(v))
+            return value_fail(st, x, y, p, MCS_ERR_NONFINITE, "not finite", err);
+        if (n == 0) {
+            if (v != 0.0)
+                return value_fail(st, x, y, p, MCS_ERR_INVALID_ARGUMENT,
+                                  "a pixel with no samples has a non-zero record", err);
+            continue;
+        }
+        switch (check_value((enum plane_kind)cp->kind[p], v, &b)) {
+        case V_OK:
+            break;
+        case V_NEGATIVE:
+            return value_fail(st, x, y, p, MCS_ERR_INVALID_ARGUMENT, "negative", err);
+        case V_TOO_BIG:
+            return value_fail(st, x, y, p, MCS_ERR_TOO_BIG,
+                              "beyond what samples up to MCS_STATS_VALUE_MAX can give", err);
+        case V_POSITION:
+            return value_fail(st, x, y, p, MCS_ERR_INVALID_ARGUMENT,
+                              "position sum beyond n/2", err);
+        }
+    }
+    return MCS_OK;
+}
+
+/* The derived fields must be the ones mcs_layout_finish computes: they index the records. */
+static int layout_is_finished(const struct mcs_layout *l)
+{
+    struct mcs_layout f = *l;
+    if (mcs_layout_finish(&f, NULL) != MCS_OK)
+        return 0;
+    return f.nplanes == l->nplanes && f.plane_su == l->plane_su && f.plane_sv == l->plane_sv &&
+           f.plane_albedo == l->plane_albedo && f.plane_normal == l->plane_normal &&
+           f.plane_depth == l->plane_depth && memcmp(f.plane, l->plane, sizeof f.plane) == 0;
+}
+
+static mcs_result check_count(const struct mcs_stats *st, uint32_t x, uint32_t y, uint64_t n,
+                              const uint32_t *expected, char *err)
+{
+    if (n > MCS_STATS_COUNT_MAX)
+        return mcs_fail(err, MCS_ERR_TOO_BIG,
+                        "tile pixel (%u, %u): count %llu exceeds MCS_STATS_COUNT_MAX (2^53)", x,
+                        y, (unsigned long long)n);
+    const size_t px = (size_t)y * st->width + x;
+    if (expected && n != expected[px])
+        return mcs_fail(err, MCS_ERR_MISMATCH,
+                        "tile pixel (%u, %u): count %llu, the lease asked for %u", x, y,
+                        (unsigned long long)n, expected[px]);
+    return MCS_OK;
+}
+
+static mcs_result check_rejected(const struct mcs_stats *src, uint64_t samples, char *err)
+{
+    const uint64_t r0 = src->rejected[MCS_REJECT_NONFINITE];
+    const uint64_t r1 = src->rejected[MCS_REJECT_NEGATIVE];
+    if (r0 > samples || r1 > samples - r0)
+        return mcs_fail(err, MCS_ERR_MISMATCH,
+                        "rejected-sample counters (%llu non-finite, %llu negative) exceed the "
+                        "tile's %llu samples",
+                        (unsigned long long)r0, (unsigned long long)r1,
+                        (unsigned long long)samples);
+    return MCS_OK;
+}
+
+mcs_result mcs_stats_validate(const struct mcs_stats *src, const uint32_t *expected_count,
+                              char err[MCS_ERR_LEN])
+{
+    if (!src)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!src->count || !src->acc || src->width == 0 || src->height == 0 ||
+        !layout_is_finished(&src->layout))
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "statistics struct not initialised by mcs_stats_init");
+    struct check_plan cp;
+    plan_build(&src->layout, &cp);
+    uint64_t samples = 0; /* Σ n ≤ pixels·2^53 may exceed 2^64: saturate, it only bounds */
+    for (uint32_t y = 0; y < src->height; y++)
+        for (uint32_t x = 0; x < src->width; x++) {
+            const uint64_t n = src->count[(size_t)y * src->width + x];
+            mcs_result r = check_count(src, x, y, n, expected_count, err);
+            if (r == MCS_OK)
+                r = check_record(src, &cp, x, y, n, err);
+            if (r != MCS_OK)
+                return r;
+            samples = n > UINT64_MAX - samples ? UINT64_MAX : samples + n;
+        }
+    return check_rejected(src, samples, err);
+}
+
+static mcs_result check_merge_sums(const struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                   const struct mcs_stats *src, char *err)
+{
+    for (uint32_t y = 0; y < src->height; y++)
+        for (uint32_t x = 0; x < src->width; x++) {
+            const uint64_t na = dst->count[(size_t)(y0 + y) * dst->width + x0 + x];
+            const uint64_t nb = src->count[(size_t)y * src->width + x];
+            if (na > MCS_STATS_COUNT_MAX - nb) /* nb ≤ MAX: validated */
+                return mcs_fail(err, MCS_ERR_TOO_BIG,
+                                "pixel (%u, %u): %llu + %llu samples exceed MCS_STATS_COUNT_MAX "
+                                "(2^53)",
+                                x0 + x, y0 + y, (unsigned long long)na, (unsigned long long)nb);
+        }
+    for (int r = 0; r < MCS_REJECT_COUNT; r++)
+        if (dst->rejected[r] > UINT64_MAX - src->rejected[r])
+            return mcs_fail(err, MCS_ERR_TOO_BIG, "rejected-sample counter %d would wrap", r);
+    return MCS_OK;
+}
+
+mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                   const struct mcs_stats *src, const uint32_t *expected_count,
+                                   char err[MCS_ERR_LEN])
+{
+    if (!dst || !src)
+        return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "merge: NULL statistics");
+    if (dst == src)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "merge: a tile merged into itself");
+    if (!mcs_layout_equal(&dst->layout, &src->layout))
+        return mcs_fail(err, MCS_ERR_MISMATCH, "merge: tile layout differs from the frame's");
+    if (x0 > dst->width || y0 > dst->height || src->width > dst->width - x0 ||
+        src->height > dst->height - y0)
+        return mcs_fail(err, MCS_ERR_MISMATCH,
+                        "merge: %ux%u tile at (%u, %u) leaves the %ux%u frame", src->width,
+                        src->height, x0, y0, dst->width, dst->height);
+    mcs_result r = mcs_stats_validate(src, expected_count, err);
+    if (r == MCS_OK)
+        r = check_merge_sums(dst, x0, y0, src, err);
+    if (r != MCS_OK)
+        return r;
+    return mcs_stats_merge(dst, x0, y0, src);
 }
 
 /* ---------------------------------------------------------------- finalize */

@@ -125,6 +125,52 @@ void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mc
 mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
                            const struct mcs_stats *src);
 
+/**
+ * Largest sample count of one pixel: counts convert to double exactly up to 2^53, and the merge
+ * weights n_A/n, n_B/n are formed in double. mcs_stats_merge_checked refuses a merge beyond it.
+ */
+#define MCS_STATS_COUNT_MAX (UINT64_C(1) << 53)
+
+/**
+ * Bounds that accumulators of samples inside [0, MCS_STATS_VALUE_MAX] cannot leave, with room
+ * for rounding: for a pixel of n samples and V = MCS_STATS_VALUE_MAX,
+ *   |mean| ≤ V;  0 ≤ M2 ≤ s·n·V²;  |M3| ≤ s·n·V³;  0 ≤ M4 ≤ s·n·V⁴;  |Cx|, |Cy| ≤ s·n·V/2;
+ *   0 ≤ M1 ≤ s·n·V (online terms are ≤ V each; merge cross terms add less than n·V);
+ *   |S_u|, |S_v| ≤ n/2 (each term lies in [−½, ½));  |feature mean| ≤ FLT_MAX;
+ *   a pixel with n = 0 has an all-zero record;
+ * with s = MCS_STATS_BOUND_SLACK. n·V⁴ stays finite for every n ≤ MCS_STATS_COUNT_MAX.
+ */
+#define MCS_STATS_BOUND_SLACK 2.0
+
+/**
+ * Check that src could have come from mcs_stats_add and mcs_stats_merge of real samples:
+ * every value finite and inside the bounds above; counts ≤ MCS_STATS_COUNT_MAX; the rejected
+ * counters sum to at most the samples of src; and, when expected_count is not NULL, the count
+ * of pixel (x, y) equals expected_count[y·width + x] (the lease's samples). Reads only.
+ * Errors, with the first bad pixel, plane and value in err (when not NULL), pixels in row
+ * order and planes in record order:
+ *   MCS_ERR_NONFINITE         a NaN or an Inf
+ *   MCS_ERR_TOO_BIG           a value or count beyond its bound
+ *   MCS_ERR_INVALID_ARGUMENT  a value of impossible sign (M2, M4, M1 < 0), position sum
+ *                             beyond n/2, a non-zero record with n = 0, a malformed struct
+ *   MCS_ERR_MISMATCH          a count not the expected one, more rejected samples than samples
+ *   MCS_ERR_MISSING_CONTEXT   src NULL
+ */
+mcs_result mcs_stats_validate(const struct mcs_stats *src, const uint32_t *expected_count,
+                              char err[MCS_ERR_LEN]);
+
+/**
+ * mcs_stats_merge for untrusted partials (tiles received from the network): all or nothing.
+ * Validates everything first: mcs_stats_validate(src, expected_count); layouts equal (planes
+ * included) and src inside dst at (x0, y0) (MCS_ERR_MISMATCH); for every pixel dst count + src
+ * count ≤ MCS_STATS_COUNT_MAX, and dst's rejected counters plus src's do not wrap
+ * (MCS_ERR_TOO_BIG). On any error dst is unchanged and err says why; on success dst holds
+ * exactly the bits mcs_stats_merge(dst, x0, y0, src) gives. dst itself is trusted.
+ */
+mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                   const struct mcs_stats *src, const uint32_t *expected_count,
+                                   char err[MCS_ERR_LEN]);
+
 /** Finalized statistics of one transform and one channel of one pixel (§2.5), in double. */
 struct mcs_moments {
     double mean;  /* μ (transformed units) */

@@ -34,6 +34,7 @@
 #define MAX_PARTS          64
 #define VECTOR_N           5
 #define POS_SIGMA          0.28867513459481287 /* sqrt(1/12), the s.d. of a uniform position */
+#define POS_MAX_TEST       0x1.fffffffffffffp-1 /* largest position below 1 */
 
 /* ------------------------------------------------------------------ helpers */
 
@@ -967,6 +968,273 @@ static void test_init_errors(void **state)
     mcs_stats_fini(&st); /* twice is safe */
 }
 
+/* ------------------------------------------------------------------ checked merge */
+
+enum { CK_W = 7, CK_H = 6, CK_TW = 3, CK_TH = 3, CK_X0 = 4, CK_Y0 = 2, CK_SPP_MAX = 24 };
+
+/* A private deep copy of an accumulator set (the tile a case corrupts, or a snapshot of dst). */
+static void stats_copy(struct mcs_stats *out, const struct mcs_stats *in)
+{
+    stats_init(out, &in->layout, in->width, in->height);
+    const size_t px = (size_t)in->width * in->height;
+    memcpy(out->count, in->count, px * sizeof *in->count);
+    memcpy(out->acc, in->acc, px * in->layout.nplanes * sizeof *in->acc);
+    memcpy(out->rejected, in->rejected, sizeof in->rejected);
+}
+
+static void assert_stats_equal(const struct mcs_stats *a, const struct mcs_stats *b)
+{
+    const size_t px = (size_t)a->width * a->height;
+    assert_memory_equal(a->count, b->count, px * sizeof *a->count);
+    assert_memory_equal(a->acc, b->acc, px * a->layout.nplanes * sizeof *a->acc);
+    assert_memory_equal(a->rejected, b->rejected, sizeof a->rejected);
+}
+
+/* Random pixels of 0..CK_SPP_MAX samples (pixel (0, 1) of a tile has none); counts returned. */
+static void fill_random(struct mcs_stats *st, unsigned short seed[3], uint32_t *counts)
+{
+    struct mcs_sample s[CK_SPP_MAX];
+    for (uint32_t y = 0; y < st->height; y++)
+        for (uint32_t x = 0; x < st->width; x++) {
+            uint32_t n = 1 + (uint32_t)(uniform(seed) * (CK_SPP_MAX - 1));
+            if (x == 0 && y == 1)
+                n = 0;
+            fill_samples(s, n, 1.0, seed);
+            s[0].rgb[1] = -s[0].rgb[1] - 1.0; /* one negative sample per pixel: counted */
+            add_all(st, x, y, s, n);
+            if (counts)
+                counts[y * st->width + x] = n;
+        }
+}
+
+/* The checked merge gives exactly the bits of mcs_stats_merge, on every layout path. */
+static void test_merge_checked_identical_bits(void **state)
+{
+    (void)state;
+    const struct mcs_layout layouts[] = {layout_named("mcl"), layout_named("mt5"),
+                                         layout_named("noisy"), layout_generic()};
+    for (size_t i = 0; i < sizeof layouts / sizeof layouts[0]; i++) {
+        unsigned short seed[3] = {4, 5, (unsigned short)i};
+        struct mcs_stats a, b, tile;
+        uint32_t counts[CK_TW * CK_TH];
+        char err[MCS_ERR_LEN] = "";
+        stats_init(&a, &layouts[i], CK_W, CK_H);
+        stats_init(&tile, &layouts[i], CK_TW, CK_TH);
+        fill_random(&a, seed, NULL);
+        a.count[(CK_Y0 + 2) * CK_W + CK_X0 + 2] = 0; /* a frame pixel with no samples yet */
+        memset(mcs_stats_record(&a, CK_X0 + 2, CK_Y0 + 2), 0,
+               layouts[i].nplanes * sizeof(double));
+        fill_random(&tile, seed, counts);
+        stats_copy(&b, &a);
+        assert_int_equal(mcs_stats_merge(&a, CK_X0, CK_Y0, &tile), MCS_OK);
+        const mcs_result r = mcs_stats_merge_checked(&b, CK_X0, CK_Y0, &tile, counts, err);
+        if (r != MCS_OK)
+            print_error("%s: %s\n", layouts[i].name, err);
+        assert_int_equal(r, MCS_OK);
+        assert_stats_equal(&a, &b);
+        assert_int_equal(mcs_stats_validate(&b, NULL, err), MCS_OK); /* merged frames pass too */
+        mcs_stats_fini(&a);
+        mcs_stats_fini(&b);
+        mcs_stats_fini(&tile);
+    }
+}
+
+/* Valid extremes pass: samples clamped to MCS_STATS_VALUE_MAX (λ = 3 too), constant pixels
+ * (M2 = 0), tiny values, empty pixels, every sample rejected. */
+static void test_validate_accepts_extremes(void **state)
+{
+    (void)state;
+    struct mcs_layout l = layout_named("mt5");
+    l.features |= MCS_FEATURE_DEPTH;
+    assert_int_equal(mcs_layout_finish(&l, NULL), MCS_OK);
+    struct mcs_stats st;
+    char err[MCS_ERR_LEN] = "";
+    stats_init(&st, &l, 4, 1);
+    const struct mcs_sample huge = {.rgb = {DBL_MAX, 1e300, 0.0}, .u = 0.0, .v = POS_MAX_TEST,
+                                    .albedo = {FLT_MAX, -FLT_MAX, 1.0f}, .depth = FLT_MAX};
+    const struct mcs_sample zero = {.rgb = {0.0, 0.0, 0.0}, .u = 0.0, .v = 0.0};
+    const struct mcs_sample tiny = {.rgb = {DBL_TRUE_MIN, 1e-300, 5e-324}, .u = 0.5, .v = 0.5};
+    const struct mcs_sample nan = {.rgb = {NAN, 1.0, 1.0}, .u = 0.5, .v = 0.5};
+    for (int i = 0; i < 9; i++) {
+        mcs_stats_add(&st, 0, 0, i % 2 ? &huge : &zero); /* maximal spread */
+        mcs_stats_add(&st, 1, 0, &huge);                 /* constant at the clamp: M2 = 0 */
+        mcs_stats_add(&st, 2, 0, &tiny);
+        mcs_stats_add(&st, 3, 0, &nan); /* every sample rejected: a pixel of zeros, n = 9 */
+    }
+    const mcs_result r = mcs_stats_validate(&st, NULL, err);
+    if (r != MCS_OK)
+        print_error("%s\n", err);
+    assert_int_equal(r, MCS_OK);
+    assert_true(mcs_stats_record(&st, 1, 0)[l.plane[0][MCS_STAT_M2]] == 0.0);
+    const uint32_t want[] = {9, 9, 9, 9};
+    assert_int_equal(mcs_stats_validate(&st, want, err), MCS_OK);
+    mcs_stats_clear(&st);
+    assert_int_equal(mcs_stats_validate(&st, NULL, err), MCS_OK); /* all empty */
+    mcs_stats_fini(&st);
+}
+
+/* One corruption of the tile (or of dst's counters) and what it must be refused with. */
+struct bad_case {
+    const char *why;
+    mcs_result code;
+    const char *says; /* a substring of the message: the plane or the counter */
+    void (*corrupt)(struct mcs_stats *dst, struct mcs_stats *tile, uint32_t *expected);
+};
+
+/* Corruptions hit the last tile pixel, so a merge that ran before validating would have
+ * changed the other eight already. */
+#define LAST_X (CK_TW - 1)
+#define LAST_Y (CK_TH - 1)
+#define LAST_PX (LAST_Y * CK_TW + LAST_X)
+
+static double *last_plane(struct mcs_stats *t, uint32_t k, enum mcs_stat st, uint32_t c)
+{
+    return mcs_stats_record(t, LAST_X, LAST_Y) + t->layout.plane[k][st] + c;
+}
+
+static double last_n(const struct mcs_stats *t)
+{
+    return (double)t->count[LAST_PX];
+}
+
+#define CORRUPT(name, body)                                                                        \
+    static void name(struct mcs_stats *dst, struct mcs_stats *t, uint32_t *expected)               \
+    {                                                                                              \
+        (void)dst;                                                                                 \
+        (void)t;                                                                                   \
+        (void)expected;                                                                            \
+        body;                                                                                      \
+    }
+CORRUPT(c_nan_mean, *last_plane(t, 0, MCS_STAT_MEAN, 0) = NAN)
+CORRUPT(c_inf_m4, *last_plane(t, 1, MCS_STAT_M4, 2) = HUGE_VAL)
+CORRUPT(c_neg_m2, *last_plane(t, 0, MCS_STAT_M2, 1) = -1.0)
+CORRUPT(c_neg_m4, *last_plane(t, 1, MCS_STAT_M4, 0) = -1e-300)
+CORRUPT(c_neg_m1, *last_plane(t, 0, MCS_STAT_M1, 0) = -0.5)
+CORRUPT(c_big_mean, *last_plane(t, 0, MCS_STAT_MEAN, 2) = -2.0 * MCS_STATS_VALUE_MAX)
+CORRUPT(c_big_m2, *last_plane(t, 0, MCS_STAT_M2, 0) = 2.1 * last_n(t) * 1e120)
+CORRUPT(c_big_m3, *last_plane(t, 1, MCS_STAT_M3, 1) = -1e250)
+CORRUPT(c_big_cx, *last_plane(t, 0, MCS_STAT_CX, 0) = 1.1 * last_n(t) * MCS_STATS_VALUE_MAX)
+CORRUPT(c_big_m1, *last_plane(t, 1, MCS_STAT_M1, 2) = 2.1 * last_n(t) * MCS_STATS_VALUE_MAX)
+CORRUPT(c_pos_sum,
+        mcs_stats_record(t, LAST_X, LAST_Y)[t->layout.plane_sv] = -0.5 * last_n(t) - 0.25)
+CORRUPT(c_big_albedo, mcs_stats_record(t, LAST_X, LAST_Y)[t->layout.plane_albedo] = 1e39)
+CORRUPT(c_inf_normal, mcs_stats_record(t, LAST_X, LAST_Y)[t->layout.plane_normal + 1] = -HUGE_VAL)
+CORRUPT(c_empty_nonzero, t->count[LAST_PX] = 0; expected[LAST_PX] = 0)
+CORRUPT(c_expected, expected[LAST_PX] += 1)
+CORRUPT(c_count_max, t->count[LAST_PX] = MCS_STATS_COUNT_MAX + 1;
+        expected[LAST_PX] = (uint32_t)t->count[LAST_PX])
+CORRUPT(c_count_sum, dst->count[(CK_Y0 + LAST_Y) * CK_W + CK_X0 + LAST_X] =
+                         MCS_STATS_COUNT_MAX - t->count[LAST_PX] + 1)
+CORRUPT(c_rejected_wrap, dst->rejected[MCS_REJECT_NEGATIVE] = UINT64_MAX)
+CORRUPT(c_rejected_many, t->rejected[MCS_REJECT_NONFINITE] = UINT64_MAX)
+static uint64_t tile_samples(const struct mcs_stats *t)
+{
+    uint64_t n = 0;
+    for (size_t i = 0; i < (size_t)t->width * t->height; i++)
+        n += t->count[i];
+    return n;
+}
+/* each counter alone fits, their sum is one sample too many */
+CORRUPT(c_rejected_sum, t->rejected[MCS_REJECT_NONFINITE] =
+                            tile_samples(t) - t->rejected[MCS_REJECT_NEGATIVE] + 1)
+CORRUPT(c_planes, t->layout.plane_albedo = 0)
+CORRUPT(c_no_counts, free(t->count); t->count = NULL)
+CORRUPT(c_layout, t->layout.stats[1] &= ~MCS_STAT_BIT(MCS_STAT_M1);
+        assert_int_equal(mcs_layout_finish(&t->layout, NULL), MCS_OK))
+
+static const struct bad_case bad_cases[] = {
+    {"NaN mean", MCS_ERR_NONFINITE, "t0.mean.R", c_nan_mean},
+    {"Inf M4", MCS_ERR_NONFINITE, "t1.M4.B", c_inf_m4},
+    {"negative M2", MCS_ERR_INVALID_ARGUMENT, "t0.M2.G", c_neg_m2},
+    {"negative M4", MCS_ERR_INVALID_ARGUMENT, "t1.M4.R", c_neg_m4},
+    {"negative M1", MCS_ERR_INVALID_ARGUMENT, "t0.M1.R", c_neg_m1},
+    {"mean beyond the clamp", MCS_ERR_TOO_BIG, "t0.mean.B", c_big_mean},
+    {"M2 beyond 2nV^2", MCS_ERR_TOO_BIG, "t0.M2.R", c_big_m2},
+    {"M3 beyond 2nV^3", MCS_ERR_TOO_BIG, "t1.M3.G", c_big_m3},
+    {"Cx beyond nV", MCS_ERR_TOO_BIG, "t0.Cx.R", c_big_cx},
+    {"M1 beyond 2nV", MCS_ERR_TOO_BIG, "t1.M1.B", c_big_m1},
+    {"position sum beyond n/2", MCS_ERR_INVALID_ARGUMENT, "S_v", c_pos_sum},
+    {"albedo beyond FLT_MAX", MCS_ERR_TOO_BIG, "albedo.R", c_big_albedo},
+    {"Inf normal", MCS_ERR_NONFINITE, "normal.Y", c_inf_normal},
+    {"record of an empty pixel", MCS_ERR_INVALID_ARGUMENT, "no samples", c_empty_nonzero},
+    {"count not the lease's", MCS_ERR_MISMATCH, "lease", c_expected},
+    {"count beyond 2^53", MCS_ERR_TOO_BIG, "MCS_STATS_COUNT_MAX", c_count_max},
+    {"dst + src count beyond 2^53", MCS_ERR_TOO_BIG, "pixel (6, 4)", c_count_sum},
+    {"rejected counter wraps", MCS_ERR_TOO_BIG, "wrap", c_rejected_wrap},
+    {"more rejected than samples", MCS_ERR_MISMATCH, "rejected", c_rejected_many},
+    {"rejected sum beyond the samples", MCS_ERR_MISMATCH, "rejected", c_rejected_sum},
+    {"plane table not finish()'s", MCS_ERR_INVALID_ARGUMENT, "mcs_stats_init", c_planes},
+    {"no count array", MCS_ERR_INVALID_ARGUMENT, "mcs_stats_init", c_no_counts},
+    {"other layout", MCS_ERR_MISMATCH, "layout", c_layout},
+};
+
+static void run_bad_case(const struct bad_case *bc, const struct mcs_stats *frame,
+                         const struct mcs_stats *tile, const uint32_t *counts)
+{
+    struct mcs_stats dst, t, before;
+    uint32_t expected[CK_TW * CK_TH];
+    char err[MCS_ERR_LEN] = "";
+    stats_copy(&dst, frame);
+    stats_copy(&t, tile);
+    memcpy(expected, counts, sizeof expected);
+    bc->corrupt(&dst, &t, expected);
+    stats_copy(&before, &dst);
+    const mcs_result r = mcs_stats_merge_checked(&dst, CK_X0, CK_Y0, &t, expected, err);
+    if (r != bc->code || !strstr(err, bc->says))
+        print_error("%s: got %s \"%s\", want %s naming \"%s\"\n", bc->why, mcs_errname(r), err,
+                    mcs_errname(bc->code), bc->says);
+    assert_int_equal(r, bc->code);
+    assert_non_null(strstr(err, bc->says));
+    assert_stats_equal(&dst, &before); /* all or nothing */
+    mcs_stats_fini(&dst);
+    mcs_stats_fini(&t);
+    mcs_stats_fini(&before);
+}
+
+static void test_merge_checked_refuses(void **state)
+{
+    (void)state;
+    unsigned short seed[3] = {7, 1, 3};
+    const struct mcs_layout l = layout_named("mt3"); /* λ = 1, 0.25, full sets, G-buffer */
+    struct mcs_stats frame, tile, t;
+    uint32_t counts[CK_TW * CK_TH];
+    char err[MCS_ERR_LEN] = "";
+    stats_init(&frame, &l, CK_W, CK_H);
+    stats_init(&tile, &l, CK_TW, CK_TH);
+    fill_random(&frame, seed, NULL);
+    fill_random(&tile, seed, counts);
+    assert_true(tile.count[LAST_PX] > 0);
+    for (size_t i = 0; i < sizeof bad_cases / sizeof bad_cases[0]; i++)
+        run_bad_case(&bad_cases[i], &frame, &tile, counts);
+
+    /* the arguments themselves, dst unchanged */
+    struct mcs_stats before;
+    stats_copy(&before, &frame);
+    assert_int_equal(mcs_stats_merge_checked(&frame, CK_W - 2, 0, &tile, NULL, err),
+                     MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge_checked(&frame, 0, UINT32_MAX, &tile, NULL, err),
+                     MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge_checked(&frame, 0, 0, &frame, NULL, err),
+                     MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(mcs_stats_merge_checked(NULL, 0, 0, &tile, NULL, err),
+                     MCS_ERR_MISSING_CONTEXT);
+    assert_int_equal(mcs_stats_merge_checked(&frame, 0, 0, NULL, NULL, NULL),
+                     MCS_ERR_MISSING_CONTEXT);
+    assert_int_equal(mcs_stats_validate(NULL, NULL, NULL), MCS_ERR_MISSING_CONTEXT);
+    assert_stats_equal(&frame, &before);
+    /* the empty tile pixel (0, 1) must stay all zero: a stray value there is refused too */
+    stats_copy(&t, &tile);
+    mcs_stats_record(&t, 0, 1)[0] = 1.0;
+    assert_int_equal(mcs_stats_merge_checked(&frame, 0, 0, &t, NULL, err),
+                     MCS_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(err, "(0, 1)"));
+    assert_stats_equal(&frame, &before);
+    mcs_stats_fini(&t);
+    mcs_stats_fini(&before);
+    mcs_stats_fini(&frame);
+    mcs_stats_fini(&tile);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -984,6 +1252,9 @@ int main(void)
         cmocka_unit_test(test_sanitisation),
         cmocka_unit_test(test_derive_guards),
         cmocka_unit_test(test_init_errors),
+        cmocka_unit_test(test_merge_checked_identical_bits),
+        cmocka_unit_test(test_validate_accepts_extremes),
+        cmocka_unit_test(test_merge_checked_refuses),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
