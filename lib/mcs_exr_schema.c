@@ -106,25 +106,28 @@ static mcs_result get_u64(const struct mcs_exr_image *h, const char *name, uint6
     return MCS_OK;
 }
 
-/* mcstat.version (required, ≤ ours) and mcstat.kind (must equal `kind`). */
-static mcs_result check_version(const struct mcs_exr_image *h, const char *kind, char *err)
+/* mcstat.version (required, ≤ max) and mcstat.kind (must equal `kind`); *version gets it. */
+static mcs_result check_version(const struct mcs_exr_image *h, const char *kind, int32_t max,
+                                int32_t *version, char *err)
 {
     int32_t v = 0;
     const char *k = NULL;
     if (mcs_exr_image_get_int(h, ATTR_VERSION, &v) != MCS_OK || v < 1)
         return mcs_fail(err, MCS_ERR_FILE_FORMAT, "not an mcstat file (no int %s)", ATTR_VERSION);
-    if (v > MCS_EXR_SCHEMA_VERSION)
-        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "schema version %d is newer than this build (%d)",
-                        v, MCS_EXR_SCHEMA_VERSION);
+    /* The kind first: each kind has its own version. */
     if (mcs_exr_image_get_string(h, ATTR_KIND, &k) != MCS_OK || strcmp(k, kind) != 0)
         return mcs_fail(err, MCS_ERR_FILE_FORMAT, "not an mcstat %s file (%s is \"%s\")", kind,
                         ATTR_KIND, k ? k : "absent");
+    if (v > max)
+        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "schema version %d is newer than this build (%d)",
+                        v, max);
+    *version = v;
     return MCS_OK;
 }
 
-static mcs_result set_common(struct mcs_exr_image *img, const char *kind)
+static mcs_result set_common(struct mcs_exr_image *img, const char *kind, int32_t version)
 {
-    mcs_result r = mcs_exr_image_set_int(img, ATTR_VERSION, MCS_EXR_SCHEMA_VERSION);
+    mcs_result r = mcs_exr_image_set_int(img, ATTR_VERSION, version);
     return r == MCS_OK ? mcs_exr_image_set_string(img, ATTR_KIND, kind) : r;
 }
 
@@ -201,7 +204,7 @@ static mcs_result frame_attrs(struct mcs_exr_image *img, const struct mcs_frame 
     char lambdas[LAMBDAS_MAX];
     mcs_result r = mcs_layout_lambdas_string(&f->layout, lambdas, sizeof lambdas);
     if (r == MCS_OK)
-        r = set_common(img, KIND_STATISTICS);
+        r = set_common(img, KIND_STATISTICS, MCS_EXR_SCHEMA_VERSION);
     if (r == MCS_OK)
         r = mcs_exr_image_set_string(img, ATTR_LAYOUT, f->layout.name);
     if (r == MCS_OK)
@@ -421,6 +424,15 @@ static mcs_result read_frame_attrs(const struct mcs_exr_image *h, struct mcs_fra
     return r;
 }
 
+/* Z is float depth: a uint32 Z would land as integer bits in the float plane. */
+static mcs_result target_depth(struct mcs_exr_reader *rd, float *depth, char *err)
+{
+    const struct mcs_exr_channel *ch = mcs_exr_image_find(mcs_exr_reader_header(rd), "Z");
+    if (ch && ch->type == MCS_EXR_UINT)
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "integer channel Z (depth must be float)");
+    return mcs_exr_reader_set_target(rd, "Z", depth, 0, 0, err);
+}
+
 static mcs_result frame_targets(struct mcs_exr_reader *rd, struct mcs_frame *f, char *err)
 {
     const struct mcs_layout *l = &f->layout;
@@ -441,7 +453,7 @@ static mcs_result frame_targets(struct mcs_exr_reader *rd, struct mcs_frame *f, 
     if (r == MCS_OK && f->normal)
         r = target_triple(rd, "N", xyz_suffix, f->normal, err);
     if (r == MCS_OK && f->depth)
-        r = mcs_exr_reader_set_target(rd, "Z", f->depth, 0, 0, err);
+        r = target_depth(rd, f->depth, err);
     return r;
 }
 
@@ -455,7 +467,8 @@ mcs_result mcs_exr_schema_frame_from_reader(struct mcs_exr_reader *r, struct mcs
     if (!h)
         return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no reader");
     struct mcs_layout layout;
-    mcs_result res = check_version(h, KIND_STATISTICS, err);
+    int32_t version = 0;
+    mcs_result res = check_version(h, KIND_STATISTICS, MCS_EXR_SCHEMA_VERSION, &version, err);
     if (res == MCS_OK)
         res = read_layout(h, &layout, err);
     if (res == MCS_OK)
@@ -518,87 +531,28 @@ mcs_result mcs_exr_schema_read_frame(const char *path, const struct mcs_exr_limi
 /* ---- result images ----------------------------------------------------------------------- */
 
 struct layer_desc {
-    uint32_t bit;
+    uint32_t bit; /* 0: the denoised image */
     const char *prefix;
     const char *const *suffix;
-    size_t offset; /* of the float * member in struct mcs_result_image */
 };
 
 static const struct layer_desc float_layers[] = {
-    {0, NULL, rgb_suffix, offsetof(struct mcs_result_image, rgb)},
-    {MCS_RESULT_LAYER_NOISY, "noisy", rgb_suffix, offsetof(struct mcs_result_image, noisy)},
-    {MCS_RESULT_LAYER_VARIANCE, "variance", rgb_suffix,
-     offsetof(struct mcs_result_image, variance)},
-    {MCS_RESULT_LAYER_DENOISED_VARIANCE, "denoised_variance", rgb_suffix,
-     offsetof(struct mcs_result_image, denoised_variance)},
-    {MCS_RESULT_LAYER_ALBEDO, "Albedo", rgb_suffix, offsetof(struct mcs_result_image, albedo)},
-    {MCS_RESULT_LAYER_NORMAL, "N", xyz_suffix, offsetof(struct mcs_result_image, normal)},
+    {0, NULL, rgb_suffix},
+    {MCS_RESULT_LAYER_NOISY, "noisy", rgb_suffix},
+    {MCS_RESULT_LAYER_VARIANCE, "variance", rgb_suffix},
+    {MCS_RESULT_LAYER_DENOISED_VARIANCE, "denoised_variance", rgb_suffix},
+    {MCS_RESULT_LAYER_ALBEDO, "Albedo", rgb_suffix},
+    {MCS_RESULT_LAYER_NORMAL, "N", xyz_suffix},
 };
 #define N_FLOAT_LAYERS (sizeof float_layers / sizeof float_layers[0])
 
-static float **layer_plane(struct mcs_result_image *img, const struct layer_desc *d)
-{
-    return (float **)((char *)img + d->offset);
-}
-
 static float *layer_plane_const(const struct mcs_result_image *img, const struct layer_desc *d)
 {
-    return *(float *const *)((const char *)img + d->offset);
+    return mcs_result_image_layer(img, d->bit);
 }
 
-mcs_result mcs_result_image_init(struct mcs_result_image *img, uint32_t width, uint32_t height,
-                                 uint32_t layers)
-{
-    if (!img)
-        return MCS_ERR_MISSING_CONTEXT;
-    memset(img, 0, sizeof *img);
-    if (width == 0 || height == 0 || (layers & ~MCS_RESULT_LAYERS_ALL))
-        return MCS_ERR_INVALID_ARGUMENT;
-    const size_t px = (size_t)width * height;
-    if (width > MCS_EXR_DEFAULT_MAX_DIM || height > MCS_EXR_DEFAULT_MAX_DIM)
-        return MCS_ERR_TOO_BIG;
-    img->width = width;
-    img->height = height;
-    img->denoise_seconds = -1.0;
-    bool failed = false;
-    for (size_t i = 0; i < N_FLOAT_LAYERS; i++) {
-        if (float_layers[i].bit && !(layers & float_layers[i].bit))
-            continue;
-        float **p = layer_plane(img, &float_layers[i]);
-        *p = calloc(px * MCS_CHANNELS, sizeof **p);
-        failed |= !*p;
-    }
-    if (layers & MCS_RESULT_LAYER_COUNT) {
-        img->n = calloc(px, sizeof *img->n);
-        failed |= !img->n;
-    }
-    if (failed) {
-        mcs_result_image_fini(img);
-        return MCS_ERR_OUT_OF_MEMORY;
-    }
-    return MCS_OK;
-}
-
-void mcs_result_image_fini(struct mcs_result_image *img)
-{
-    if (!img)
-        return;
-    for (size_t i = 0; i < N_FLOAT_LAYERS; i++)
-        free(*layer_plane(img, &float_layers[i]));
-    free(img->n);
-    memset(img, 0, sizeof *img);
-}
-
-uint32_t mcs_result_image_layers(const struct mcs_result_image *img)
-{
-    uint32_t m = 0;
-    for (size_t i = 0; img && i < N_FLOAT_LAYERS; i++)
-        m |= layer_plane_const(img, &float_layers[i]) ? float_layers[i].bit : 0;
-    return img && img->n ? m | MCS_RESULT_LAYER_COUNT : m;
-}
-
-/* Finite copy of a plane triple when it holds a non-finite value (else NULL); marks pixels. */
-static float *finite_copy(const float *p, size_t px, uint8_t *marks, bool *oom)
+/* Finite copy of a plane triple when it holds a non-finite value (else NULL). */
+static float *finite_copy(const float *p, size_t px, bool *oom)
 {
     size_t i = 0;
     while (i < px * MCS_CHANNELS && isfinite(p[i]))
@@ -610,22 +564,16 @@ static float *finite_copy(const float *p, size_t px, uint8_t *marks, bool *oom)
         *oom = true;
         return NULL;
     }
-    for (i = 0; i < px * MCS_CHANNELS; i++) {
-        const bool bad = !isfinite(p[i]);
-        q[i] = bad ? 0.0f : p[i];
-        marks[i % px] |= bad;
-    }
+    for (i = 0; i < px * MCS_CHANNELS; i++)
+        q[i] = isfinite(p[i]) ? p[i] : 0.0f;
     return q;
 }
 
 /* Channels of every present layer; sanitised copies are owned by img, the rest borrowed. */
 static mcs_result result_channels(struct mcs_exr_image *img, const struct mcs_result_image *ri,
-                                  uint64_t *nonfinite, char *err)
+                                  char *err)
 {
     const size_t px = (size_t)ri->width * ri->height;
-    uint8_t *marks = calloc(px, 1);
-    if (!marks)
-        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "out of memory");
     mcs_result r = MCS_OK;
     for (size_t i = 0; i < N_FLOAT_LAYERS && r == MCS_OK; i++) {
         const struct layer_desc *d = &float_layers[i];
@@ -633,7 +581,7 @@ static mcs_result result_channels(struct mcs_exr_image *img, const struct mcs_re
         if (!p)
             continue;
         bool oom = false;
-        float *copy = finite_copy(p, px, marks, &oom);
+        float *copy = finite_copy(p, px, &oom);
         r = oom ? mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "out of memory")
                 : add_triple(img, d->prefix, d->suffix, MCS_EXR_FLOAT, copy ? copy : p, err);
         for (uint32_t c = 0; copy && r == MCS_OK && c < MCS_CHANNELS; c++)
@@ -643,16 +591,13 @@ static mcs_result result_channels(struct mcs_exr_image *img, const struct mcs_re
     }
     if (r == MCS_OK && ri->n)
         r = mcs_exr_image_add_channel(img, "n", MCS_EXR_UINT, ri->n, NULL, err);
-    for (size_t i = 0; i < px; i++)
-        *nonfinite += marks[i];
-    free(marks);
     return r;
 }
 
 static mcs_result result_attrs(struct mcs_exr_image *img, const struct mcs_result_image *ri,
-                               uint64_t nonfinite, char *err)
+                               char *err)
 {
-    mcs_result r = set_common(img, KIND_RESULT);
+    mcs_result r = set_common(img, KIND_RESULT, MCS_EXR_RESULT_SCHEMA_VERSION);
     if (r == MCS_OK)
         r = mcs_exr_image_set_string(img, ATTR_VARIANT, ri->variant);
     if (r == MCS_OK && ri->device[0])
@@ -660,7 +605,9 @@ static mcs_result result_attrs(struct mcs_exr_image *img, const struct mcs_resul
     if (r == MCS_OK && ri->denoise_seconds >= 0)
         r = mcs_exr_image_set_double(img, ATTR_SECONDS, ri->denoise_seconds);
     if (r == MCS_OK)
-        r = set_u64(img, ATTR_NONFINITE, nonfinite);
+        r = mcs_exr_image_set_double(img, ATTR_SCALE, ri->scale);
+    if (r == MCS_OK)
+        r = set_u64(img, ATTR_NONFINITE, mcs_result_image_nonfinite_total(ri));
     if (r == MCS_OK)
         r = set_u64(img, ATTR_SPP, ri->spp);
     return r == MCS_OK ? r : mcs_fail(err, r, "result attributes: %s", mcs_strerror(r));
@@ -673,13 +620,15 @@ mcs_result mcs_exr_schema_write_result(const char *path, const struct mcs_result
         return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "no path or result image");
     if (!ri->rgb)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: no denoised image", path);
+    if (!isfinite(ri->scale) || ri->scale <= 0)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "%s: scale %g is not finite and positive",
+                        path, ri->scale);
     struct mcs_exr_image img;
-    uint64_t nonfinite = ri->nonfinite;
     mcs_result r = mcs_exr_image_init(&img, ri->width, ri->height, err);
     if (r == MCS_OK)
-        r = result_channels(&img, ri, &nonfinite, err);
+        r = result_channels(&img, ri, err);
     if (r == MCS_OK)
-        r = result_attrs(&img, ri, nonfinite, err);
+        r = result_attrs(&img, ri, err);
     if (r == MCS_OK)
         r = mcs_exr_write(path, &img, opts, err);
     mcs_exr_image_fini(&img);
@@ -717,8 +666,21 @@ static mcs_result result_census(const struct mcs_exr_image *h, uint32_t *layers,
     return MCS_OK;
 }
 
-static mcs_result result_read_attrs(const struct mcs_exr_image *h, struct mcs_result_image *ri,
-                                    char *err)
+/* mcstat.scale: required from version 2; version 1 stored the variances unscaled (scale 1). */
+static mcs_result result_read_scale(const struct mcs_exr_image *h, int32_t version,
+                                    struct mcs_result_image *ri, char *err)
+{
+    ri->scale = 1.0;
+    if (version < MCS_EXR_RESULT_SCHEMA_VERSION)
+        return MCS_OK;
+    if (mcs_exr_image_get_double(h, ATTR_SCALE, &ri->scale) != MCS_OK || !isfinite(ri->scale) ||
+        ri->scale <= 0)
+        return mcs_fail(err, MCS_ERR_FILE_FORMAT, "missing or non-positive double %s", ATTR_SCALE);
+    return MCS_OK;
+}
+
+static mcs_result result_read_attrs(const struct mcs_exr_image *h, int32_t version,
+                                    struct mcs_result_image *ri, char *err)
 {
     const char *s = NULL;
     if (mcs_exr_image_get_string(h, ATTR_VARIANT, &s) == MCS_OK)
@@ -727,7 +689,9 @@ static mcs_result result_read_attrs(const struct mcs_exr_image *h, struct mcs_re
         snprintf(ri->device, sizeof ri->device, "%s", s);
     if (mcs_exr_image_get_double(h, ATTR_SECONDS, &ri->denoise_seconds) != MCS_OK)
         ri->denoise_seconds = -1.0;
-    mcs_result r = get_u64(h, ATTR_NONFINITE, &ri->nonfinite, err);
+    mcs_result r = result_read_scale(h, version, ri, err);
+    if (r == MCS_OK)
+        r = get_u64(h, ATTR_NONFINITE, &ri->nonfinite, err);
     return r == MCS_OK ? get_u64(h, ATTR_SPP, &ri->spp, err) : r;
 }
 
@@ -747,7 +711,8 @@ static mcs_result result_from_reader(struct mcs_exr_reader *rd, void *dst, char 
     struct mcs_result_image *out = dst;
     const struct mcs_exr_image *h = mcs_exr_reader_header(rd);
     uint32_t layers = 0;
-    mcs_result r = check_version(h, KIND_RESULT, err);
+    int32_t version = 0;
+    mcs_result r = check_version(h, KIND_RESULT, MCS_EXR_RESULT_SCHEMA_VERSION, &version, err);
     if (r == MCS_OK)
         r = result_census(h, &layers, err);
     if (r == MCS_OK)
@@ -758,7 +723,7 @@ static mcs_result result_from_reader(struct mcs_exr_reader *rd, void *dst, char 
             return mcs_fail(err, r, "result of %ux%u: %s", h->width, h->height, mcs_strerror(r));
     }
     if (r == MCS_OK)
-        r = result_read_attrs(h, out, err);
+        r = result_read_attrs(h, version, out, err);
     if (r == MCS_OK)
         r = result_targets(rd, out, err);
     if (r == MCS_OK)

@@ -4,10 +4,13 @@
  *   mcstat denoise in.exr -o out.exr [--variant mcl] [--device auto|cpu|opencl[:P:D]]
  *                  [--tile N] [--kernel-dir DIR] [--no-variance] [--log-level L]
  *
- * Reads the statistics EXR of DESIGN.md into a struct mcs_frame, checks that its layout
- * serves the variant (naming what is missing otherwise), denoises it through the same engine
- * as the daemon, writes the result EXR (denoised R,G,B; noisy.*, variance.*,
- * denoised_variance.*, n, Albedo.*, N.*; mcstat.nonfinite) and prints where the time went.
+ * Checks the output first (its directory exists and is writable, it is not the input), reads
+ * the statistics EXR of DESIGN.md into a struct mcs_frame, checks that its layout serves the
+ * variant (naming what is missing otherwise), denoises it through the same engine as the
+ * daemon, assembles the result image in lib (mcs_result_image_copy_frame), writes the result
+ * EXR and reports: the summary line (non-finite pixels as the file's mcstat.nonfinite) and
+ * the written path on stdout, where the time went on stderr (log level info).
+ * Exit status: 0 success, 1 failure, 2 usage error.
  */
 #include <errno.h>
 #include <getopt.h>
@@ -15,17 +18,22 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cl_runtime.h"
 #include "engine.h"
+#include "mcs_clock.h"
 #include "mcs_exr_schema.h"
 #include "mcs_log.h"
+#include "mcs_outfile.h"
 
-#define EXIT_USAGE       2
-#define DEFAULT_VARIANT  MCS_VARIANT_MCL
-#define MISSING_BYTES    512   /* the "missing channels" list of an error message */
-#define MAX_TILE_PX      65536 /* larger tiles are the whole frame anyway */
+#define EXIT_USAGE      2
+#define DEFAULT_VARIANT MCS_VARIANT_MCL
+#define MISSING_BYTES   512   /* the "missing channels" list of an error message */
+#define MAX_TILE_PX     65536 /* larger tiles are the whole frame anyway */
+/* Smaller tiles spend their time on margins and launches: a 1-px tile took 49 s on 32×32
+ * (0.07 s whole). 0 (the whole frame) stays allowed. */
+#define MIN_TILE_PX      64
 #define PX_PER_MPX       1e6
-#define GROUP_NAME_BYTES 64 /* one "t1.kurt.*" entry of the missing-channels list */
+#define GROUP_NAME_BYTES 64  /* one "t1.kurt.*" entry of the missing-channels list */
+#define TIMINGS_BYTES    512 /* the per-step timing line */
 
 struct cli {
     const char *in, *out;
@@ -44,13 +52,17 @@ static void usage(FILE *f)
             "                         asm+mcl, asn+mcl, mt1..mt5, mt1-jb..mt5-jb\n"
             "  -d, --device DEV       auto (default: OpenCL if a device exists, else the C\n"
             "                         reference), cpu, opencl, opencl:PLATFORM:DEVICE\n"
-            "  -t, --tile N           denoise in tiles of N x N pixels (0: whole frame)\n"
+            "  -t, --tile N           denoise in tiles of N x N pixels, N >= %d (0: whole\n"
+            "                         frame, the default)\n"
             "      --kernel-dir DIR   development: read the OpenCL kernels from DIR\n"
             "      --no-variance      skip denoising the variance layer (one pass less)\n"
             "      --log-level L      error, warn, info (default), debug\n"
+            "  -V, --version          print the version\n"
             "  -h, --help             this help\n\n"
-            "Environment: %s=1 makes a missing OpenCL device an error.\n",
-            MCS_DENOISE_REQUIRE_ENV);
+            "Results go to stdout, timings and messages to stderr.\n"
+            "Environment: %s=1 makes a missing OpenCL device an error.\n\n"
+            "exit status: 0 success, 1 failure (input, device, denoise, output), 2 usage error\n",
+            MIN_TILE_PX, MCS_DENOISE_REQUIRE_ENV);
 }
 
 static int parse_uint(const char *s, unsigned long max, uint32_t *out)
@@ -66,6 +78,43 @@ static int parse_uint(const char *s, unsigned long max, uint32_t *out)
 
 enum { OPT_KERNEL_DIR = 256, OPT_NO_VARIANCE, OPT_LOG_LEVEL };
 
+/* getopt_long's '?' (unknown option) or ':' (missing value), named as the user wrote it. */
+static int option_error(int ch, char **argv)
+{
+    const char *what = ch == ':' ? "missing value for" : "unknown option";
+    const char *word = argv[optind - 1];
+    if (strncmp(word, "--", 2) != 0 && optopt > 0 && optopt < OPT_KERNEL_DIR)
+        mcs_log_error("%s '-%c' (see --help)", what, optopt);
+    else /* a long option: the word just consumed, "--x=1" named without its value */
+        mcs_log_error("%s '%.*s' (see --help)", what, (int)strcspn(word, "="), word);
+    return EXIT_USAGE;
+}
+
+static int parse_tile(const char *arg, uint32_t *tile)
+{
+    if (parse_uint(arg, MAX_TILE_PX, tile) != 0) {
+        mcs_log_error("--tile wants a pixel count, got \"%s\"", arg);
+        return EXIT_USAGE;
+    }
+    if (*tile != 0 && *tile < MIN_TILE_PX) {
+        mcs_log_error("--tile %u is below the minimum %d (0 denoises the whole frame)", *tile,
+                      MIN_TILE_PX);
+        return EXIT_USAGE;
+    }
+    return 0;
+}
+
+static int parse_log_level(const char *arg)
+{
+    const int lvl = mcs_log_level_parse(arg);
+    if (lvl < 0) {
+        mcs_log_error("unknown log level \"%s\"", arg);
+        return EXIT_USAGE;
+    }
+    mcs_log_set_level((enum mcs_log_level)lvl);
+    return 0;
+}
+
 static int parse_args(int argc, char **argv, struct cli *c)
 {
     static const struct option longopts[] = {
@@ -76,16 +125,17 @@ static int parse_args(int argc, char **argv, struct cli *c)
         {"kernel-dir", required_argument, NULL, OPT_KERNEL_DIR},
         {"no-variance", no_argument, NULL, OPT_NO_VARIANCE},
         {"log-level", required_argument, NULL, OPT_LOG_LEVEL},
+        {"version", no_argument, NULL, 'V'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     memset(c, 0, sizeof *c);
     c->variant = DEFAULT_VARIANT;
     c->eng.variance_out = true;
     for (;;) {
-        const int ch = getopt_long(argc, argv, "o:v:d:t:h", longopts, NULL);
+        const int ch = getopt_long(argc, argv, ":o:v:d:t:Vh", longopts, NULL);
         if (ch == -1)
             break;
-        int lvl;
+        int rc = 0;
         switch (ch) {
         case 'o':
             c->out = optarg;
@@ -100,10 +150,7 @@ static int parse_args(int argc, char **argv, struct cli *c)
             c->eng.device = optarg;
             break;
         case 't':
-            if (parse_uint(optarg, MAX_TILE_PX, &c->eng.tile) != 0) {
-                mcs_log_error("--tile wants a pixel count, got \"%s\"", optarg);
-                return EXIT_USAGE;
-            }
+            rc = parse_tile(optarg, &c->eng.tile);
             break;
         case OPT_KERNEL_DIR:
             c->eng.kernel_dir = optarg;
@@ -112,23 +159,23 @@ static int parse_args(int argc, char **argv, struct cli *c)
             c->eng.variance_out = false;
             break;
         case OPT_LOG_LEVEL:
-            lvl = mcs_log_level_parse(optarg);
-            if (lvl < 0) {
-                mcs_log_error("unknown log level \"%s\"", optarg);
-                return EXIT_USAGE;
-            }
-            mcs_log_set_level((enum mcs_log_level)lvl);
+            rc = parse_log_level(optarg);
             break;
+        case 'V':
+            printf("mcstat-denoise %s\n", MCSTAT_VERSION);
+            exit(EXIT_SUCCESS);
         case 'h':
             usage(stdout);
             exit(EXIT_SUCCESS);
         default:
-            usage(stderr);
-            return EXIT_USAGE;
+            return option_error(ch, argv);
         }
+        if (rc != 0)
+            return rc;
     }
     if (optind != argc - 1 || !c->out) {
-        usage(stderr);
+        mcs_log_error(!c->out ? "no output (-o OUT.exr; see --help)"
+                              : "expected one input statistics EXR (see --help)");
         return EXIT_USAGE;
     }
     c->in = argv[optind];
@@ -195,61 +242,41 @@ static int check_layout(const struct mcs_frame *f, enum mcs_variant v, const cha
     return -1;
 }
 
-/* The layers copied from the frame: noisy mean, s² of λ = 1 (× s²), n, features. */
-static uint32_t result_layers(const struct mcs_frame *f, bool variance)
-{
-    uint32_t layers = MCS_RESULT_LAYER_NOISY | MCS_RESULT_LAYER_COUNT;
-    if (f->plane[0][MCS_STAT_M2]) {
-        layers |= MCS_RESULT_LAYER_VARIANCE;
-        if (variance)
-            layers |= MCS_RESULT_LAYER_DENOISED_VARIANCE;
-    }
-    if (f->albedo)
-        layers |= MCS_RESULT_LAYER_ALBEDO;
-    if (f->normal)
-        layers |= MCS_RESULT_LAYER_NORMAL;
-    return layers;
-}
-
-static void copy_frame_layers(const struct mcs_frame *f, struct mcs_result_image *img)
-{
-    const size_t npix = (size_t)f->width * f->height;
-    const size_t nrgb = npix * MCS_CHANNELS;
-    memcpy(img->noisy, f->rgb, nrgb * sizeof *img->noisy);
-    memcpy(img->n, f->n, npix * sizeof *img->n);
-    if (img->variance) {
-        const double s2 = f->scale * f->scale;
-        for (size_t i = 0; i < nrgb; i++)
-            img->variance[i] = (float)(f->plane[0][MCS_STAT_M2][i] * s2);
-    }
-    if (img->albedo)
-        memcpy(img->albedo, f->albedo, nrgb * sizeof *img->albedo);
-    if (img->normal)
-        memcpy(img->normal, f->normal, nrgb * sizeof *img->normal);
-    img->spp = f->spp;
-}
-
 static const char *pass_name(enum mcs_denoise_pass_kind k)
 {
     static const char *const names[] = {"variance U", "variance L", "discriminator", "mean"};
     return (unsigned)k < sizeof names / sizeof names[0] ? names[k] : "?";
 }
 
-static void print_timings(const struct mcs_frame *f, const struct mcs_denoise_engine_info *info,
-                          const struct mcs_denoise_timings *t, double read_ms, double start_ms,
-                          double write_ms, uint64_t nonfinite)
+/* Where the time went: stderr at log level info. */
+static void log_timings(const struct mcs_denoise_engine_info *info,
+                        const struct mcs_denoise_timings *t, double read_ms, double start_ms,
+                        double write_ms)
+{
+    char line[TIMINGS_BYTES];
+    int used = snprintf(line, sizeof line, "read %.0f ms | engine start %.0f ms | pack %.0f ms",
+                        read_ms, start_ms, t->pack_ms);
+    for (uint32_t p = 0; p < t->npasses && used >= 0 && (size_t)used < sizeof line; p++)
+        used += snprintf(line + used, sizeof line - (size_t)used, " | %s %.0f ms",
+                         pass_name(t->pass_kind[p]), t->pass_ms[p]);
+    if (used >= 0 && (size_t)used < sizeof line)
+        snprintf(line + used, sizeof line - (size_t)used, " | store %.0f ms | write %.0f ms",
+                 t->store_ms, write_ms);
+    mcs_log_info("device: %s", info->device);
+    if (info->opencl)
+        mcs_log_info("kernels: %s (open %.0f ms, build %.0f ms)", info->source_hash, info->open_ms,
+                     info->build_ms);
+    mcs_log_info("%s", line);
+}
+
+/* The results: stdout. nonfinite is the count the file's mcstat.nonfinite holds. */
+static void print_summary(const struct cli *c, const struct mcs_frame *f,
+                          const struct mcs_denoise_timings *t, uint64_t nonfinite)
 {
     const double mpx = (double)f->width * f->height / PX_PER_MPX;
-    printf("device: %s\n", info->device);
-    if (info->opencl)
-        printf("kernels: %s (open %.0f ms, build %.0f ms)\n", info->source_hash, info->open_ms,
-               info->build_ms);
-    printf("read %.0f ms | engine start %.0f ms | pack %.0f ms", read_ms, start_ms, t->pack_ms);
-    for (uint32_t p = 0; p < t->npasses; p++)
-        printf(" | %s %.0f ms", pass_name(t->pass_kind[p]), t->pass_ms[p]);
-    printf(" | store %.0f ms | write %.0f ms\n", t->store_ms, write_ms);
     printf("denoise %.0f ms for %ux%u (%.0f ms per megapixel); non-finite pixels: %llu\n",
            t->total_ms, f->width, f->height, t->total_ms / mpx, (unsigned long long)nonfinite);
+    printf("wrote %s (%s)\n", c->out, mcs_variant_name(c->variant));
 }
 
 static int denoise(const struct cli *c)
@@ -261,40 +288,49 @@ static int denoise(const struct cli *c)
     struct mcs_denoise_timings t;
     memset(&img, 0, sizeof img);
     int status = EXIT_FAILURE;
-    double t0 = cl_runtime_now_ms();
-    mcs_result rc = mcs_exr_schema_read_frame(c->in, NULL, &frame, err);
+    const char *const inputs[] = {c->in};
+    mcs_result rc = mcs_outfile_precheck(c->out, inputs, 1, err);
+    if (rc != MCS_OK) {
+        mcs_log_error("cannot write the output: %s (%s)", err, mcs_errname(rc));
+        return EXIT_FAILURE;
+    }
+    double t0 = mcs_clock_now_ms();
+    rc = mcs_exr_schema_read_frame(c->in, NULL, &frame, err);
     if (rc != MCS_OK) {
         mcs_log_error("cannot read %s: %s (%s)", c->in, err, mcs_errname(rc));
         return EXIT_FAILURE;
     }
-    const double read_ms = cl_runtime_now_ms() - t0;
+    const double read_ms = mcs_clock_now_ms() - t0;
     if (check_layout(&frame, c->variant, c->in) != 0)
         goto done;
-    t0 = cl_runtime_now_ms();
+    t0 = mcs_clock_now_ms();
     rc = mcs_denoise_engine_create(&c->eng, &eng, err);
     if (rc != MCS_OK) {
         mcs_log_error("denoise engine: %s (%s)", err, mcs_errname(rc));
         goto done;
     }
-    const double start_ms = cl_runtime_now_ms() - t0;
+    const double start_ms = mcs_clock_now_ms() - t0;
     rc = mcs_result_image_init(&img, frame.width, frame.height,
-                               result_layers(&frame, c->eng.variance_out));
+                               mcs_result_image_layers_for(&frame, c->eng.variance_out));
     if (rc == MCS_OK)
         rc = mcs_denoise_engine_run(eng, &frame, c->variant, &img, &t, err);
     if (rc != MCS_OK) {
         mcs_log_error("denoising %s: %s (%s)", c->in, err, mcs_errname(rc));
         goto done;
     }
-    copy_frame_layers(&frame, &img);
-    t0 = cl_runtime_now_ms();
+    rc = mcs_result_image_copy_frame(&img, &frame);
+    if (rc != MCS_OK) {
+        mcs_log_error("assembling the result of %s: %s", c->in, mcs_errname(rc));
+        goto done;
+    }
+    t0 = mcs_clock_now_ms();
     rc = mcs_exr_schema_write_result(c->out, &img, NULL, err);
     if (rc != MCS_OK) {
         mcs_log_error("cannot write %s: %s (%s)", c->out, err, mcs_errname(rc));
         goto done;
     }
-    print_timings(&frame, mcs_denoise_engine_info(eng), &t, read_ms, start_ms,
-                  cl_runtime_now_ms() - t0, img.nonfinite);
-    printf("wrote %s (%s)\n", c->out, mcs_variant_name(c->variant));
+    log_timings(mcs_denoise_engine_info(eng), &t, read_ms, start_ms, mcs_clock_now_ms() - t0);
+    print_summary(c, &frame, &t, mcs_result_image_nonfinite_total(&img));
     status = EXIT_SUCCESS;
 done:
     mcs_result_image_fini(&img);

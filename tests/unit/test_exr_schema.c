@@ -5,7 +5,9 @@
  * transform) round-trip bit for bit, 64-bit attributes included, and their layout is rebuilt
  * equal to the one written. Files edited to lack a channel or an attribute, or to carry an
  * inconsistent one, give MCS_ERR_FILE_FORMAT naming it. Result images round-trip with any set
- * of layers; non-finite values are written as 0 and counted.
+ * of layers; non-finite values are written as 0 and counted. A uint32 Z is refused. Results of
+ * radiance 1e30 and 1e-30, assembled by mcs_result_image_copy_frame, keep their variances
+ * (stored divided by mcstat.scale²).
  */
 #include "mcs_test.h"
 
@@ -18,12 +20,16 @@
 #include "mcs_exr.h"
 #include "mcs_exr_schema.h"
 
-#define TEST_W     19 /* odd: a short last ZIP chunk */
-#define TEST_H     21
-#define PATH_BYTES 4096
-#define RNG_SEED   0x243f6a8885a308d3ull
-#define BIG_SEED   (UINT64_MAX - 5) /* above 2^63: must survive as a string */
-#define BIG_COUNT  ((uint64_t)1 << 40)
+#define TEST_W       19 /* odd: a short last ZIP chunk */
+#define TEST_H       21
+#define PATH_BYTES   4096
+#define RNG_SEED     0x243f6a8885a308d3ull
+#define BIG_SEED     (UINT64_MAX - 5) /* above 2^63: must survive as a string */
+#define BIG_COUNT    ((uint64_t)1 << 40)
+#define RESULT_SCALE 0.0625 /* mcstat.scale of the result round trips */
+#define HUGE_SCALE   1e30   /* radiance whose s² overflows float32 */
+#define TINY_SCALE   1e-30  /* radiance whose s² underflows float32 */
+#define VAR_REL_TOL  1e-6   /* float32 rounding of a variance, relative */
 
 static struct mcs_test_rng rng = {RNG_SEED};
 
@@ -162,6 +168,7 @@ struct edit {
     const char *name;  /* attribute or channel */
     const char *value; /* string value */
     int32_t ivalue;
+    enum mcs_exr_pixel type; /* of an added channel (FLOAT by default) */
 };
 
 /* Copy src to dst with one edit, through the generic image API. */
@@ -192,7 +199,7 @@ static void rewrite(const char *src, const char *dst, const struct edit *e)
     if (e->kind == EDIT_ATTR_INT)
         assert_int_equal(mcs_exr_image_set_int(&out, e->name, e->ivalue), MCS_OK);
     if (e->kind == EDIT_CHANNEL_ADD)
-        assert_int_equal(mcs_exr_image_add_channel(&out, e->name, MCS_EXR_FLOAT, NULL, NULL, NULL),
+        assert_int_equal(mcs_exr_image_add_channel(&out, e->name, e->type, NULL, NULL, NULL),
                          MCS_OK);
     assert_int_equal(mcs_exr_write(dst, &out, NULL, NULL), MCS_OK);
     mcs_exr_image_fini(&out);
@@ -243,6 +250,9 @@ static void test_frame_damaged(void **state)
         {{.kind = EDIT_CHANNEL_ADD, .name = "t2.var.R"}, MCS_ERR_FILE_FORMAT, "t2.var.R"},
         {{.kind = EDIT_CHANNEL_ADD, .name = "t0.bogus.R"}, MCS_ERR_FILE_FORMAT, "t0.bogus.R"},
         {{.kind = EDIT_CHANNEL_ADD, .name = "t0.var.A"}, MCS_ERR_FILE_FORMAT, "t0.var.A"},
+        {{.drop_channel = "Z", .kind = EDIT_CHANNEL_ADD, .name = "Z", .type = MCS_EXR_UINT},
+         MCS_ERR_FILE_FORMAT,
+         "integer channel Z"},
         {{.kind = EDIT_ATTR_DROP, .name = "mcstat.lambdas"}, MCS_ERR_FILE_FORMAT, "lambdas"},
         {{.kind = EDIT_ATTR_DROP, .name = "mcstat.scale"}, MCS_ERR_FILE_FORMAT, "scale"},
         {{.kind = EDIT_ATTR_DROP, .name = "mcstat.version"}, MCS_ERR_FILE_FORMAT, "version"},
@@ -298,6 +308,7 @@ static void fill_result(struct mcs_result_image *ri)
     snprintf(ri->variant, sizeof ri->variant, "asm+mcl");
     snprintf(ri->device, sizeof ri->device, "opencl:0:0 pthread-skylake-avx512");
     ri->denoise_seconds = 0.731;
+    ri->scale = RESULT_SCALE;
     ri->nonfinite = BIG_COUNT;
     ri->spp = 1024;
 }
@@ -318,6 +329,7 @@ static void assert_result_equal(const struct mcs_result_image *a, const struct m
     assert_string_equal(a->variant, b->variant);
     assert_string_equal(a->device, b->device);
     assert_true(a->denoise_seconds == b->denoise_seconds);
+    assert_true(a->scale == b->scale);
     assert_true(a->nonfinite == b->nonfinite);
     assert_true(a->spp == b->spp);
 }
@@ -371,6 +383,55 @@ static void test_result_nonfinite(void **state)
     mcs_result_image_fini(&ri);
 }
 
+/* A frame of radiance ~scale through the lib's assembly, the writer and the reader: the
+ * variances come back as s² (≈ scale² · frame M2) in double, none zero, none non-finite. */
+static void result_at_scale(double scale)
+{
+    struct mcs_layout l;
+    struct mcs_frame f;
+    struct mcs_result_image ri, back;
+    char err[MCS_ERR_LEN] = "";
+    assert_int_equal(mcs_layout_from_name("mcl", &l), MCS_OK);
+    assert_int_equal(mcs_frame_init(&f, &l, TEST_W, TEST_H), MCS_OK);
+    f.scale = scale;
+    const size_t nrgb = (size_t)TEST_W * TEST_H * MCS_CHANNELS;
+    for (size_t i = 0; i < nrgb; i++) {
+        const double u = 1.0 + mcs_test_rng_uniform(&rng);
+        f.rgb[i] = (float)(u * scale);
+        f.plane[0][MCS_STAT_M2][i] = (float)(u * u); /* s² / scale² */
+    }
+    assert_int_equal(
+        mcs_result_image_init(&ri, f.width, f.height, mcs_result_image_layers_for(&f, true)),
+        MCS_OK);
+    assert_int_equal(mcs_result_image_copy_frame(&ri, &f), MCS_OK);
+    memcpy(ri.rgb, ri.noisy, nrgb * sizeof *ri.rgb);
+    memcpy(ri.denoised_variance, ri.variance, nrgb * sizeof *ri.variance);
+    assert_true(mcs_result_image_nonfinite_total(&ri) == 0);
+    assert_int_equal(mcs_exr_schema_write_result(mcs_test_tmp_path("scale.exr"), &ri, NULL, err),
+                     MCS_OK);
+    assert_int_equal(mcs_exr_schema_read_result(mcs_test_tmp_path("scale.exr"), NULL, &back, err),
+                     MCS_OK);
+    assert_true(back.scale == scale);
+    assert_true(back.nonfinite == 0);
+    for (size_t i = 0; i < nrgb; i++) {
+        const double want = (double)f.plane[0][MCS_STAT_M2][i] * scale * scale;
+        mcs_assert_close(mcs_result_image_variance(&back, back.variance, i), want, VAR_REL_TOL,
+                         want, "variance");
+        mcs_assert_close(mcs_result_image_variance(&back, back.denoised_variance, i), want,
+                         VAR_REL_TOL, want, "denoised variance");
+    }
+    mcs_result_image_fini(&back);
+    mcs_result_image_fini(&ri);
+    mcs_frame_fini(&f);
+}
+
+static void test_result_extreme_scale(void **state)
+{
+    (void)state;
+    result_at_scale(HUGE_SCALE);
+    result_at_scale(TINY_SCALE);
+}
+
 static void test_result_damaged(void **state)
 {
     (void)state;
@@ -413,9 +474,10 @@ static int teardown(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_frame_variants),   cmocka_unit_test(test_frame_custom),
-        cmocka_unit_test(test_frame_damaged),    cmocka_unit_test(test_result_roundtrip),
-        cmocka_unit_test(test_result_nonfinite), cmocka_unit_test(test_result_damaged),
+        cmocka_unit_test(test_frame_variants),       cmocka_unit_test(test_frame_custom),
+        cmocka_unit_test(test_frame_damaged),        cmocka_unit_test(test_result_roundtrip),
+        cmocka_unit_test(test_result_nonfinite),     cmocka_unit_test(test_result_damaged),
+        cmocka_unit_test(test_result_extreme_scale),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
