@@ -198,13 +198,13 @@ static void build_result(const struct mcs_msg_work_lease *l, struct mcs_msg *out
 
 /* ---- daemon ------------------------------------------------------------------------------ */
 
-static void start_daemon(void)
+static void start_daemon_in(const char *state_dir)
 {
     const char *port_file = mcs_test_tmp_path("port");
     unlink(port_file);
     const char *argv[] = {mcs_test_bin("mcstatd"), "--listen", "127.0.0.1:0",
                           "--unix", mcs_test_tmp_path("sock"),
-                          "--state-dir", mcs_test_tmp_path("state"),
+                          "--state-dir", state_dir,
                           "--port-file", port_file, "--device", "cpu",
                           "--set", JOB_TILE, "--set", "log_level=warn", NULL};
     daemon_pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("daemon.err"));
@@ -220,6 +220,11 @@ static void start_daemon(void)
         nanosleep(&nap, NULL);
     }
     fail_msg("mcstatd did not write its port file");
+}
+
+static void start_daemon(void)
+{
+    start_daemon_in(mcs_test_tmp_path("state"));
 }
 
 static void stop_daemon(void)
@@ -247,7 +252,8 @@ static uint64_t submit(struct peer *client)
     peer_send(client, &m);
     struct mcs_proto_header h;
     assert_int_equal(peer_recv(client, &h, &r), 0);
-    assert_int_equal(r.type, MCS_MSG_JOB_ACCEPTED);
+    if (r.type != MCS_MSG_JOB_ACCEPTED)
+        fail_msg("submit: %s", r.type == MCS_MSG_ERROR ? r.u.error.text : "?");
     return r.u.job_ref.job_id;
 }
 
@@ -388,6 +394,79 @@ static void test_malformed_input(void **state)
     stop_daemon();
 }
 
+static uint32_t job_iterations(struct peer *client, uint64_t id)
+{
+    struct mcs_msg m, r;
+    memset(&m, 0, sizeof m);
+    m.type = MCS_MSG_JOB_STATUS;
+    m.u.job_ref.job_id = id;
+    peer_send(client, &m);
+    struct mcs_proto_header h;
+    assert_int_equal(peer_recv(client, &h, &r), 0);
+    assert_int_equal(r.type, MCS_MSG_JOB_INFO);
+    return r.u.job_info.iteration;
+}
+
+/* Drive job id until it has finished `iterations` iterations (0: until done). */
+static void drive(struct peer *client, struct peer *worker, uint64_t id, uint32_t iterations)
+{
+    struct timespec nap = {0, POLL_SLEEP_US * 1000};
+    for (double t = 0; t < JOB_DONE_S; ) {
+        if (iterations ? job_iterations(client, id) >= iterations
+                       : job_state(client, id) == MCS_JOB_DONE)
+            return;
+        if (!work_once(worker, 0, NULL)) {
+            nanosleep(&nap, NULL);
+            t += POLL_SLEEP_US / 1e6;
+        }
+    }
+    fail_msg("job %llu did not get there", (unsigned long long)id);
+}
+
+/* SIGKILL after iteration 1, restart: the job resumes from its checkpoint and its final
+ * statistics EXR equals, byte for byte, that of an uninterrupted run. */
+static void test_kill_and_resume(void **state)
+{
+    (void)state;
+    struct peer client, worker;
+    char dirs[2][512], a[1200], b[1200]; /* mcs_test_tmp_path's buffers rotate: copy */
+    snprintf(dirs[0], sizeof dirs[0], "%s", mcs_test_tmp_path("state-a"));
+    snprintf(dirs[1], sizeof dirs[1], "%s", mcs_test_tmp_path("state-b"));
+    for (int run = 0; run < 2; run++) {
+        start_daemon_in(dirs[run]);
+        peer_open(&client, connect_tcp(daemon_port), MCS_ROLE_CLIENT);
+        peer_open(&worker, connect_unix(mcs_test_tmp_path("sock")), MCS_ROLE_WORKER);
+        uint64_t id = submit(&client);
+        if (run == 1) {
+            drive(&client, &worker, id, 1);
+            peer_close(&worker);
+            peer_close(&client);
+            kill(daemon_pid, SIGKILL);
+            mcs_test_wait(daemon_pid, DAEMON_START_S);
+            start_daemon_in(dirs[run]);
+            peer_open(&client, connect_tcp(daemon_port), MCS_ROLE_CLIENT);
+            peer_open(&worker, connect_unix(mcs_test_tmp_path("sock")), MCS_ROLE_WORKER);
+        }
+        drive(&client, &worker, id, 0);
+        snprintf(run ? b : a, sizeof a, "%s/jobs/%llu/stats.exr", dirs[run],
+                 (unsigned long long)id);
+        peer_close(&worker);
+        peer_close(&client);
+        stop_daemon();
+    }
+    FILE *fa = fopen(a, "rb"), *fb = fopen(b, "rb");
+    assert_non_null(fa);
+    assert_non_null(fb);
+    int ca, cb;
+    do {
+        ca = fgetc(fa);
+        cb = fgetc(fb);
+        assert_int_equal(ca, cb);
+    } while (ca != EOF);
+    fclose(fa);
+    fclose(fb);
+}
+
 static void test_non_loopback_refused(void **state)
 {
     (void)state;
@@ -406,6 +485,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_job_end_to_end),
         cmocka_unit_test(test_malformed_input),
+        cmocka_unit_test(test_kill_and_resume),
         cmocka_unit_test(test_non_loopback_refused),
     };
     return mcs_test_run_in_tmpdir("daemon_loop", tests, sizeof tests / sizeof tests[0]);
