@@ -48,11 +48,12 @@ endif()
 # processes from MCSTAT_BIN_DIR on loopback and temporary Unix sockets.
 mcs_add_test_group(e2e e2e)
 
-# Generated scene assets are rebuilt by their generators and must equal the committed files.
+# Generated scene assets are rebuilt by their generators and must decode to the committed
+# files' pixels (the compressed bytes may differ between zlib builds).
 add_executable(make_sky scenes/envsphere/make_sky.c)
 target_link_libraries(make_sky PRIVATE mcstat)
 add_test(NAME test_asset_sky
-         COMMAND sh -c "$<TARGET_FILE:make_sky> \"$1\" && cmp \"$1\" \"$2\""
+         COMMAND sh -c "$<TARGET_FILE:make_sky> \"$1\" && $<TARGET_FILE:make_sky> --compare \"$1\" \"$2\""
                  sh ${CMAKE_CURRENT_BINARY_DIR}/sky.exr ${CMAKE_CURRENT_SOURCE_DIR}/scenes/envsphere/sky.exr)
 set_tests_properties(test_asset_sky PROPERTIES LABELS unit)
 

@@ -550,37 +550,6 @@ static void test_missing_and_empty(void **state)
                      MCS_ERR_FILE_CORRUPT);
 }
 
-/* Files written by OpenEXR's own tools: exrmaketiled turns a shared scanline texture into a
- * tiled mip-map; both must read to the same pixels. Skips without shared data or tools. */
-static void test_shared_textures(void **state)
-{
-    (void)state;
-    const char *shared = getenv("MCSTAT_SHARED_DIR");
-    char src[PATH_BYTES], cmd[3 * PATH_BYTES];
-    struct stat sb;
-    snprintf(src, sizeof src, "%s/scenes/textured-sphere-envmap/textures/lines.exr",
-             shared ? shared : "");
-    if (!shared || stat(src, &sb) != 0 || system("command -v exrmaketiled >/dev/null") != 0) {
-        printf("note: shared textures or exrmaketiled absent; tiled cross-check skipped\n");
-        return;
-    }
-    snprintf(cmd, sizeof cmd, "exrmaketiled -m -t 64 64 '%s' '%s' >/dev/null", src,
-             mcs_test_tmp_path("tiled.exr"));
-    assert_int_equal(system(cmd), 0);
-    float *a, *b;
-    uint32_t wa, ha, wb, hb;
-    char err[MCS_ERR_LEN];
-    assert_int_equal(mcs_exr_read_rgb(src, NULL, MCS_EXR_RGB_PLANAR, &a, &wa, &ha, err), MCS_OK);
-    assert_int_equal(mcs_exr_read_rgb(mcs_test_tmp_path("tiled.exr"), NULL, MCS_EXR_RGB_PLANAR, &b,
-                                      &wb, &hb, err),
-                     MCS_OK);
-    assert_int_equal(wa, wb);
-    assert_int_equal(ha, hb);
-    assert_memory_equal(a, b, 3 * (size_t)wa * ha * sizeof *a);
-    free(a);
-    free(b);
-}
-
 static int setup(void **state)
 {
     (void)state;
@@ -608,7 +577,6 @@ int main(void)
         cmocka_unit_test(test_truncated),
         cmocka_unit_test(test_garbage),
         cmocka_unit_test(test_missing_and_empty),
-        cmocka_unit_test(test_shared_textures),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

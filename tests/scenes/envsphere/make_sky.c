@@ -2,8 +2,10 @@
  * make_sky: writes sky.exr, the 128 × 64 lat-long environment map of the envsphere scene.
  *
  * The map is committed so the scene needs no build step; the build makes this program as
- * BUILD/bin/make_sky, and the test test_asset_sky checks that it rebuilds sky.exr byte for
- * byte. To change the map: BUILD/bin/make_sky tests/scenes/envsphere/sky.exr
+ * BUILD/bin/make_sky, and the test test_asset_sky checks that it rebuilds sky.exr with the
+ * same decoded pixels (`make_sky --compare A B`: same size and bit-identical float RGB; the
+ * compressed bytes may differ with the zlib build). To change the map:
+ * BUILD/bin/make_sky tests/scenes/envsphere/sky.exr
  *
  * Light space as pbrt-v3's infinite light reads it: column s = φ/2π, row t = θ/π, row 0 is +z
  * (the zenith once the scene rotates +z to world +y). Content, in linear RGB: a sky that darkens
@@ -15,6 +17,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "mcs_exr.h"
 
@@ -26,8 +29,33 @@
 #define SKY_SUN_RADIANCE      400.0f
 #define SKY_PI                3.14159265358979323846
 
+#define SKY_COMPARE_ARGS 4 /* make_sky --compare A B */
+
+/* 0 when a and b decode to the same size and bit-identical RGB, else 1 with a message. */
+static int compare(const char *a, const char *b)
+{
+    float *pa = NULL, *pb = NULL;
+    uint32_t wa = 0, ha = 0, wb = 0, hb = 0;
+    char err[MCS_ERR_LEN] = "";
+    int rc = 1;
+    if (mcs_exr_read_rgb(a, NULL, MCS_EXR_RGB_PLANAR, &pa, &wa, &ha, err) != MCS_OK ||
+        mcs_exr_read_rgb(b, NULL, MCS_EXR_RGB_PLANAR, &pb, &wb, &hb, err) != MCS_OK)
+        fprintf(stderr, "make_sky: %s\n", err);
+    else if (wa != wb || ha != hb)
+        fprintf(stderr, "make_sky: %s is %ux%u, %s is %ux%u\n", a, wa, ha, b, wb, hb);
+    else if (memcmp(pa, pb, 3 * (size_t)wa * ha * sizeof *pa) != 0)
+        fprintf(stderr, "make_sky: %s and %s differ in their pixels\n", a, b);
+    else
+        rc = 0;
+    free(pa);
+    free(pb);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc == SKY_COMPARE_ARGS && strcmp(argv[1], "--compare") == 0)
+        return compare(argv[2], argv[3]);
     const char *path = argc > 1 ? argv[1] : "sky.exr";
     size_t np = (size_t)SKY_W * SKY_H;
     float *rgb = malloc(3 * np * sizeof *rgb);
