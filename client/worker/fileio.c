@@ -100,8 +100,7 @@ fail:
     return r;
 }
 
-mcs_result fileio_hash(const char *path, uint64_t *hash, uint64_t *size, char *err,
-                       size_t err_len)
+mcs_result fileio_hash(const char *path, uint64_t *hash, uint64_t *size, char *err, size_t err_len)
 {
     FILE *f = NULL;
     mcs_result r = fileio_open(path, &f, err, err_len);

@@ -133,10 +133,10 @@ mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
 struct render_pool {
     const struct render_job *job;
     const struct render_options *opt;
-    struct mcs_stats *out;              /* the rectangle's accumulators */
-    uint32_t x0, y0;                    /* the rectangle's top-left frame pixel */
-    const struct render_range *ranges;  /* over the rectangle */
-    uint32_t tile;                      /* sub-tile side */
+    struct mcs_stats *out;             /* the rectangle's accumulators */
+    uint32_t x0, y0;                   /* the rectangle's top-left frame pixel */
+    const struct render_range *ranges; /* over the rectangle */
+    uint32_t tile;                     /* sub-tile side */
     uint32_t tiles_x, tiles_total;
     atomic_uint next;     /* next sub-tile to hand out */
     atomic_int error;     /* first error (MCS_OK while none) */
@@ -151,8 +151,7 @@ struct render_thread {
 };
 
 /* The ranges of the sub-tile at rectangle offset (sx, sy): the rectangle's, seen from there. */
-static struct render_range render_sub_range(const struct render_pool *p, uint32_t sx,
-                                            uint32_t sy)
+static struct render_range render_sub_range(const struct render_pool *p, uint32_t sx, uint32_t sy)
 {
     struct render_range r = *p->ranges;
     size_t stride = r.stride ? r.stride : p->out->width;
@@ -229,8 +228,8 @@ static void *render_worker(void *arg)
 }
 
 /* Everything render_rect refuses, checked before anything is rendered. */
-static mcs_result render_check(const struct render_job *job, uint32_t x0, uint32_t y0,
-                               uint32_t w, uint32_t h, const struct render_range *ranges,
+static mcs_result render_check(const struct render_job *job, uint32_t x0, uint32_t y0, uint32_t w,
+                               uint32_t h, const struct render_range *ranges,
                                const struct render_options *opt, const struct mcs_stats *out)
 {
     if (!job || !ranges || !out)
@@ -293,8 +292,8 @@ mcs_result render_rect(const struct render_job *job, uint32_t x0, uint32_t y0, u
     mcs_result r = render_check(job, x0, y0, w, h, ranges, opt, out);
     if (r != MCS_OK)
         return r;
-    struct render_pool p = {.job = job, .opt = opt, .out = out, .x0 = x0, .y0 = y0,
-                            .ranges = ranges};
+    struct render_pool p = {
+        .job = job, .opt = opt, .out = out, .x0 = x0, .y0 = y0, .ranges = ranges};
     p.tile = opt && opt->tile_size ? opt->tile_size : RENDER_TILE_DEFAULT;
     uint64_t tiles = render_tile_count(w, h, p.tile);
     if (tiles == UINT64_MAX)
@@ -322,8 +321,7 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
     if (!job || !frame)
         return MCS_ERR_INVALID_ARGUMENT;
     struct render_range range = {.first = first, .count = count};
-    return render_rect(job, 0, 0, job->camera.width, job->camera.height, &range, opt, frame,
-                       cnt);
+    return render_rect(job, 0, 0, job->camera.width, job->camera.height, &range, opt, frame, cnt);
 }
 
 /* ---- job set-up ------------------------------------------------------------------------------ */

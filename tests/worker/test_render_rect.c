@@ -17,19 +17,19 @@
 
 #include "render_test.h"
 
-#define RECT_FRAME_W 23 /* film, pixels */
-#define RECT_FRAME_H 17
-#define RECT_X0      5 /* the rectangle inside the film */
-#define RECT_Y0      3
-#define RECT_W       13
-#define RECT_H       11
-#define RECT_NPX     (RECT_W * RECT_H)
-#define RECT_SEED    11
-#define RECT_HEAVY   1500 /* samples of the few heavy pixels */
-#define RECT_HEAVY_EVERY 47 /* every 47th pixel is heavy */
-#define RECT_LIGHT_MOD   7  /* the others get i % 7 samples: 0 … 6 */
-#define RECT_FIRST_MOD   5  /* first index i % 5 */
-#define RECT_STRIDE_PAD  4  /* extra elements per row of the strided arrays */
+#define RECT_FRAME_W     23 /* film, pixels */
+#define RECT_FRAME_H     17
+#define RECT_X0          5 /* the rectangle inside the film */
+#define RECT_Y0          3
+#define RECT_W           13
+#define RECT_H           11
+#define RECT_NPX         (RECT_W * RECT_H)
+#define RECT_SEED        11
+#define RECT_HEAVY       1500       /* samples of the few heavy pixels */
+#define RECT_HEAVY_EVERY 47         /* every 47th pixel is heavy */
+#define RECT_LIGHT_MOD   7          /* the others get i % 7 samples: 0 … 6 */
+#define RECT_FIRST_MOD   5          /* first index i % 5 */
+#define RECT_STRIDE_PAD  4          /* extra elements per row of the strided arrays */
 #define RECT_HUGE_SIDE   (1u << 20) /* film side whose 1-pixel sub-tile count needs 40 bits */
 #define RECT_FRAME_SPP   3
 
@@ -148,17 +148,17 @@ static void test_rect_refuses_before_rendering(void **state)
 
     /* A rectangle leaving the frame, an output of another size, a short stride. */
     rect_ranges();
-    assert_int_equal(render_rect(&j.rs.job, RECT_FRAME_W - RECT_W + 1, RECT_Y0, RECT_W, RECT_H,
-                                 &r, &o, &st, NULL),
+    assert_int_equal(render_rect(&j.rs.job, RECT_FRAME_W - RECT_W + 1, RECT_Y0, RECT_W, RECT_H, &r,
+                                 &o, &st, NULL),
                      MCS_ERR_INVALID_ARGUMENT);
-    assert_int_equal(render_rect(&j.rs.job, RECT_X0, RECT_Y0, RECT_W - 1, RECT_H, &r, &o, &st,
-                                 NULL),
-                     MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(
+        render_rect(&j.rs.job, RECT_X0, RECT_Y0, RECT_W - 1, RECT_H, &r, &o, &st, NULL),
+        MCS_ERR_INVALID_ARGUMENT);
     struct render_range short_stride = r;
     short_stride.stride = RECT_W - 1;
-    assert_int_equal(render_rect(&j.rs.job, RECT_X0, RECT_Y0, RECT_W, RECT_H, &short_stride, &o,
-                                 &st, NULL),
-                     MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(
+        render_rect(&j.rs.job, RECT_X0, RECT_Y0, RECT_W, RECT_H, &short_stride, &o, &st, NULL),
+        MCS_ERR_INVALID_ARGUMENT);
     assert_true(rect_all_zero(&st));
     mcs_stats_fini(&st);
 
@@ -169,8 +169,8 @@ static void test_rect_refuses_before_rendering(void **state)
      */
     struct render_job huge = j.rs.job;
     huge.camera.width = huge.camera.height = RECT_HUGE_SIDE;
-    struct mcs_stats claim = {.layout = j.layout, .width = RECT_HUGE_SIDE,
-                              .height = RECT_HUGE_SIDE};
+    struct mcs_stats claim = {
+        .layout = j.layout, .width = RECT_HUGE_SIDE, .height = RECT_HUGE_SIDE};
     struct render_options one = {.threads = 1, .tile_size = 1};
     assert_int_equal(render_frame(&huge, 0, 1, &one, &claim, NULL), MCS_ERR_INVALID_ARGUMENT);
     render_test_close(&j);
@@ -186,8 +186,8 @@ static void test_frame_is_whole_rect(void **state)
     assert_int_equal(mcs_stats_init(&rect, &j.layout, RECT_FRAME_W, RECT_FRAME_H), MCS_OK);
     struct render_range u = {.first = 0, .count = RECT_FRAME_SPP};
     struct render_options o = {.threads = 3, .tile_size = 7};
-    assert_int_equal(
-        render_rect(&j.rs.job, 0, 0, RECT_FRAME_W, RECT_FRAME_H, &u, &o, &rect, NULL), MCS_OK);
+    assert_int_equal(render_rect(&j.rs.job, 0, 0, RECT_FRAME_W, RECT_FRAME_H, &u, &o, &rect, NULL),
+                     MCS_OK);
     rect_assert_same(&frame, &rect);
     mcs_stats_fini(&frame);
     mcs_stats_fini(&rect);
