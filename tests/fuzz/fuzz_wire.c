@@ -7,7 +7,7 @@
  * inputs need not carry valid checksums to reach the decoders, the bytes after the first two
  * are decoded directly as the payload of the type the first two name (mod the type count).
  * Anything but a typed mcs_result (a crash, a leak, an ASan/UBSan report, a re-encode failure)
- * is a bug. Seeds: tests/proto/golden/*.bin.
+ * is a bug. Seeds: the .bin files of tests/proto/golden.
  */
 #include <stddef.h>
 #include <stdint.h>
