@@ -563,8 +563,11 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
 
 /*
  * Untrusted partials (tiles from the network) are checked plane by plane against the bounds of
- * mcs_stats.h before anything merges. Each plane of a record gets a kind once per call (the
- * plan), so the per-pixel loop is a table lookup and two comparisons per value.
+ * mcs_stats.h before anything merges. Every bound has the form lo ≤ v ≤ hi with
+ * hi = c_n·n + c_0 and lo = −hi (signed statistics) or 0 (M2, M4, M1), so one table per call
+ * (the plan) turns the per-pixel check into a branch-free loop the compiler vectorises; NaN
+ * fails both comparisons and ±Inf exceeds every finite hi. Only a record that fails is walked
+ * again, with the same arithmetic, to name the first bad plane.
  */
 #define MAX_RECORD_PLANES                                                                          \
     (2 + MCS_LAYOUT_MAX_TRANSFORMS * MCS_STAT_COUNT * MCS_CHANNELS + ALBEDO_N + NORMAL_N + 1)
@@ -572,83 +575,89 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
 #define CO_MOMENT_FACTOR   0.5 /* |(x − μ)(u − ½)| ≤ V/2 per sample */
 #define PLANE_NAME_LEN     32
 
-enum plane_kind { K_MEAN, K_M2, K_M3, K_M4, K_CO, K_M1, K_POS, K_FEATURE };
-
 struct check_plan {
     uint32_t nplanes;
-    uint8_t kind[MAX_RECORD_PLANES];
+    double c_n[MAX_RECORD_PLANES];    /* hi grows by c_n per sample */
+    double c_0[MAX_RECORD_PLANES];    /* hi's constant part (0 for an empty pixel) */
+    double signed_[MAX_RECORD_PLANES]; /* 1: lo = −hi; 0: lo = 0 (non-negative statistic) */
+    uint8_t position[MAX_RECORD_PLANES]; /* S_u, S_v: a bad one is impossible, not too big */
 };
 
-/* Bounds of one pixel's record for n samples (mcs_stats.h). */
-struct pixel_bounds {
-    double pow_bound[MCS_STAT_COUNT]; /* s·n·V^k for the k-th power statistics, k = 1..4 */
-    double co, pos;
-};
-
-enum value_verdict { V_OK, V_NEGATIVE, V_TOO_BIG, V_POSITION };
-
-static void plan_fill(uint32_t first, uint32_t count, enum plane_kind kind, struct check_plan *cp)
+static void plan_fill(struct check_plan *cp, uint32_t first, uint32_t count, double c_n,
+                      double c_0, int is_signed)
 {
-    for (uint32_t i = 0; i < count; i++)
-        cp->kind[first + i] = (uint8_t)kind;
+    for (uint32_t i = 0; i < count; i++) {
+        cp->c_n[first + i] = c_n;
+        cp->c_0[first + i] = c_0;
+        cp->signed_[first + i] = is_signed ? 1.0 : 0.0;
+        cp->position[first + i] = 0;
+    }
+}
+
+/* s·V^k, the per-sample bound of a k-th power statistic. */
+static double power_bound(int k)
+{
+    double b = MCS_STATS_BOUND_SLACK;
+    for (int i = 0; i < k; i++)
+        b *= MCS_STATS_VALUE_MAX;
+    return b;
+}
+
+static void plan_transform(struct check_plan *cp, const struct mcs_layout *l, uint32_t k)
+{
+    enum { SIGNED = 1, NON_NEGATIVE = 0, POW1 = 1, POW2, POW3, POW4 };
+    const uint32_t *pl = l->plane[k];
+    const uint32_t none = MCS_LAYOUT_NO_PLANE;
+    if (pl[MCS_STAT_MEAN] != none)
+        plan_fill(cp, pl[MCS_STAT_MEAN], MCS_CHANNELS, 0.0, MCS_STATS_VALUE_MAX, SIGNED);
+    if (pl[MCS_STAT_M2] != none)
+        plan_fill(cp, pl[MCS_STAT_M2], MCS_CHANNELS, power_bound(POW2), 0.0, NON_NEGATIVE);
+    if (pl[MCS_STAT_M3] != none)
+        plan_fill(cp, pl[MCS_STAT_M3], MCS_CHANNELS, power_bound(POW3), 0.0, SIGNED);
+    if (pl[MCS_STAT_M4] != none)
+        plan_fill(cp, pl[MCS_STAT_M4], MCS_CHANNELS, power_bound(POW4), 0.0, NON_NEGATIVE);
+    const enum mcs_stat co[] = {MCS_STAT_CX, MCS_STAT_CY};
+    for (size_t i = 0; i < sizeof co / sizeof co[0]; i++)
+        if (pl[co[i]] != none)
+            plan_fill(cp, pl[co[i]], MCS_CHANNELS, CO_MOMENT_FACTOR * power_bound(POW1), 0.0,
+                      SIGNED);
+    if (pl[MCS_STAT_M1] != none)
+        plan_fill(cp, pl[MCS_STAT_M1], MCS_CHANNELS, power_bound(POW1), 0.0, NON_NEGATIVE);
 }
 
 static void plan_build(const struct mcs_layout *l, struct check_plan *cp)
 {
-    static const enum plane_kind stat_kind[MCS_STAT_COUNT] = {K_MEAN, K_M2, K_M3, K_M4,
-                                                              K_CO,   K_CO, K_M1};
     cp->nplanes = l->nplanes;
     if (l->plane_su != MCS_LAYOUT_NO_PLANE) {
-        plan_fill(l->plane_su, 1, K_POS, cp);
-        plan_fill(l->plane_sv, 1, K_POS, cp);
+        plan_fill(cp, l->plane_su, 1, POS_SUM_PER_SAMPLE, 0.0, 1);
+        plan_fill(cp, l->plane_sv, 1, POS_SUM_PER_SAMPLE, 0.0, 1);
+        cp->position[l->plane_su] = cp->position[l->plane_sv] = 1;
     }
     for (uint32_t k = 0; k < l->ntransforms; k++)
-        for (int st = 0; st < MCS_STAT_COUNT; st++)
-            if (l->plane[k][st] != MCS_LAYOUT_NO_PLANE)
-                plan_fill(l->plane[k][st], MCS_CHANNELS, stat_kind[st], cp);
-    if (l->plane_albedo != MCS_LAYOUT_NO_PLANE)
-        plan_fill(l->plane_albedo, ALBEDO_N, K_FEATURE, cp);
-    if (l->plane_normal != MCS_LAYOUT_NO_PLANE)
-        plan_fill(l->plane_normal, NORMAL_N, K_FEATURE, cp);
-    if (l->plane_depth != MCS_LAYOUT_NO_PLANE)
-        plan_fill(l->plane_depth, 1, K_FEATURE, cp);
+        plan_transform(cp, l, k);
+    const uint32_t feature_first[] = {l->plane_albedo, l->plane_normal, l->plane_depth};
+    const uint32_t feature_count[] = {ALBEDO_N, NORMAL_N, 1};
+    for (size_t i = 0; i < sizeof feature_first / sizeof feature_first[0]; i++)
+        if (feature_first[i] != MCS_LAYOUT_NO_PLANE)
+            plan_fill(cp, feature_first[i], feature_count[i], 0.0, FLT_MAX, 1);
 }
 
-static void bounds_for(uint64_t n, struct pixel_bounds *b)
+/* lo ≤ v ≤ hi for plane p of a pixel of n samples (dn = n, c0_on = n > 0). */
+static inline int plane_ok(const struct check_plan *cp, uint32_t p, double v, double dn,
+                           double c0_on)
 {
-    const double dn = (double)n;
-    double vk = MCS_STATS_BOUND_SLACK * dn;
-    for (int k = 0; k < MCS_STAT_COUNT; k++) {
-        b->pow_bound[k] = vk; /* s·n·V^k */
-        vk *= MCS_STATS_VALUE_MAX;
-    }
-    b->co = CO_MOMENT_FACTOR * b->pow_bound[1];
-    b->pos = POS_SUM_PER_SAMPLE * dn;
+    const double hi = cp->c_n[p] * dn + cp->c_0[p] * c0_on;
+    const double lo = -hi * cp->signed_[p];
+    return (v >= lo) & (v <= hi);
 }
 
-static enum value_verdict check_value(enum plane_kind kind, double v, const struct pixel_bounds *b)
+static int record_ok(const struct check_plan *cp, const double *restrict rec, uint64_t n)
 {
-    switch (kind) {
-    case K_MEAN:
-        return fabs(v) <= MCS_STATS_VALUE_MAX ? V_OK : V_TOO_BIG;
-    case K_M2:
-    case K_M4:
-    case K_M1: {
-        const int power = kind == K_M2 ? 2 : kind == K_M4 ? 4 : 1;
-        if (v < 0.0)
-            return V_NEGATIVE;
-        return v <= b->pow_bound[power] ? V_OK : V_TOO_BIG;
-    }
-    case K_M3:
-        return fabs(v) <= b->pow_bound[3] ? V_OK : V_TOO_BIG;
-    case K_CO:
-        return fabs(v) <= b->co ? V_OK : V_TOO_BIG;
-    case K_POS:
-        return fabs(v) <= b->pos ? V_OK : V_POSITION;
-    case K_FEATURE:
-        return fabs(v) <= FLT_MAX ? V_OK : V_TOO_BIG;
-    }
-    return V_OK;
+    const double dn = (double)n, c0_on = n ? 1.0 : 0.0;
+    int ok = 1;
+    for (uint32_t p = 0; p < cp->nplanes; p++)
+        ok &= plane_ok(cp, p, rec[p], dn, c0_on);
+    return ok;
 }
 
 /* "t1.M2.G", "S_u", "albedo.R": the plane as the error message names it. */
@@ -679,12 +688,33 @@ static void plane_name(const struct mcs_layout *l, uint32_t p, char out[PLANE_NA
         snprintf(out, PLANE_NAME_LEN, "depth");
 }
 
-static mcs_result value_fail(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t p,
-                             mcs_result code, const char *why, char *err)
+/* Name the first plane of a record that record_ok refused, and why. */
+static mcs_result record_diagnose(const struct mcs_stats *st, const struct check_plan *cp,
+                                  uint32_t x, uint32_t y, uint64_t n, char *err)
 {
+    const double *rec = mcs_stats_record(st, x, y);
+    const double dn = (double)n, c0_on = n ? 1.0 : 0.0;
+    uint32_t p = 0;
+    while (p + 1 < cp->nplanes && plane_ok(cp, p, rec[p], dn, c0_on))
+        p++;
+    const double v = rec[p];
+    mcs_result code = MCS_ERR_TOO_BIG;
+    const char *why = "beyond what samples up to MCS_STATS_VALUE_MAX can give";
+    if (!isfinite(v)) {
+        code = MCS_ERR_NONFINITE;
+        why = "not finite";
+    } else if (n == 0) {
+        code = MCS_ERR_INVALID_ARGUMENT;
+        why = "a pixel with no samples has a non-zero record";
+    } else if (v < 0.0 && cp->signed_[p] == 0.0) {
+        code = MCS_ERR_INVALID_ARGUMENT;
+        why = "negative";
+    } else if (cp->position[p]) {
+        code = MCS_ERR_INVALID_ARGUMENT;
+        why = "position sum beyond n/2";
+    }
     char name[PLANE_NAME_LEN];
     plane_name(&st->layout, p, name);
-    const double v = mcs_stats_record(st, x, y)[p];
     return mcs_fail(err, code, "tile pixel (%u, %u), plane %u (%s) = %.17g: %s", x, y, p, name,
                     v, why);
 }
@@ -692,33 +722,9 @@ static mcs_result value_fail(const struct mcs_stats *st, uint32_t x, uint32_t y,
 static mcs_result check_record(const struct mcs_stats *st, const struct check_plan *cp,
                                uint32_t x, uint32_t y, uint64_t n, char *err)
 {
-    const double *rec = mcs_stats_record(st, x, y);
-    struct pixel_bounds b;
-    bounds_for(n, &b);
-    for (uint32_t p = 0; p < cp->nplanes; p++) {
-        const double v = rec[p];
-        if (!isfinite(v))
-            return value_fail(st, x, y, p, MCS_ERR_NONFINITE, "not finite", err);
-        if (n == 0) {
-            if (v != 0.0)
-                return value_fail(st, x, y, p, MCS_ERR_INVALID_ARGUMENT,
-                                  "a pixel with no samples has a non-zero record", err);
-            continue;
-        }
-        switch (check_value((enum plane_kind)cp->kind[p], v, &b)) {
-        case V_OK:
-            break;
-        case V_NEGATIVE:
-            return value_fail(st, x, y, p, MCS_ERR_INVALID_ARGUMENT, "negative", err);
-        case V_TOO_BIG:
-            return value_fail(st, x, y, p, MCS_ERR_TOO_BIG,
-                              "beyond what samples up to MCS_STATS_VALUE_MAX can give", err);
-        case V_POSITION:
-            return value_fail(st, x, y, p, MCS_ERR_INVALID_ARGUMENT,
-                              "position sum beyond n/2", err);
-        }
-    }
-    return MCS_OK;
+    if (record_ok(cp, mcs_stats_record(st, x, y), n))
+        return MCS_OK;
+    return record_diagnose(st, cp, x, y, n, err);
 }
 
 /* The derived fields must be the ones mcs_layout_finish computes: they index the records. */

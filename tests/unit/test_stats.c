@@ -1113,6 +1113,7 @@ CORRUPT(c_neg_m1, *last_plane(t, 0, MCS_STAT_M1, 0) = -0.5)
 CORRUPT(c_big_mean, *last_plane(t, 0, MCS_STAT_MEAN, 2) = -2.0 * MCS_STATS_VALUE_MAX)
 CORRUPT(c_big_m2, *last_plane(t, 0, MCS_STAT_M2, 0) = 2.1 * last_n(t) * 1e120)
 CORRUPT(c_big_m3, *last_plane(t, 1, MCS_STAT_M3, 1) = -1e250)
+CORRUPT(c_big_m4, *last_plane(t, 0, MCS_STAT_M4, 1) = 2.1 * last_n(t) * 1e240)
 CORRUPT(c_big_cx, *last_plane(t, 0, MCS_STAT_CX, 0) = 1.1 * last_n(t) * MCS_STATS_VALUE_MAX)
 CORRUPT(c_big_m1, *last_plane(t, 1, MCS_STAT_M1, 2) = 2.1 * last_n(t) * MCS_STATS_VALUE_MAX)
 CORRUPT(c_pos_sum,
@@ -1151,6 +1152,7 @@ static const struct bad_case bad_cases[] = {
     {"mean beyond the clamp", MCS_ERR_TOO_BIG, "t0.mean.B", c_big_mean},
     {"M2 beyond 2nV^2", MCS_ERR_TOO_BIG, "t0.M2.R", c_big_m2},
     {"M3 beyond 2nV^3", MCS_ERR_TOO_BIG, "t1.M3.G", c_big_m3},
+    {"M4 beyond 2nV^4", MCS_ERR_TOO_BIG, "t0.M4.G", c_big_m4},
     {"Cx beyond nV", MCS_ERR_TOO_BIG, "t0.Cx.R", c_big_cx},
     {"M1 beyond 2nV", MCS_ERR_TOO_BIG, "t1.M1.B", c_big_m1},
     {"position sum beyond n/2", MCS_ERR_INVALID_ARGUMENT, "S_v", c_pos_sum},
@@ -1224,7 +1226,7 @@ static void test_merge_checked_refuses(void **state)
     assert_stats_equal(&frame, &before);
     /* the empty tile pixel (0, 1) must stay all zero: a stray value there is refused too */
     stats_copy(&t, &tile);
-    mcs_stats_record(&t, 0, 1)[0] = 1.0;
+    mcs_stats_record(&t, 0, 1)[l.plane[1][MCS_STAT_MEAN]] = 1.0; /* a mean fine for n > 0 */
     assert_int_equal(mcs_stats_merge_checked(&frame, 0, 0, &t, NULL, err),
                      MCS_ERR_INVALID_ARGUMENT);
     assert_non_null(strstr(err, "(0, 1)"));
