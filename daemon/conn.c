@@ -7,7 +7,6 @@
  * MCS_ERR_PROTO_STATE, an unknown type ERROR MCS_ERR_PROTO_TYPE, a payload that does not
  * decode its typed error; the connection stays usable because framing is intact.
  */
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -289,32 +288,17 @@ static void send_ack(struct conn *c, uint32_t rid, const struct mcs_msg_tile_res
     send_simple(c, rid, &m);
 }
 
-/* Counts equal to the lease's budgets, every accumulator finite, rejections ≤ samples. */
-static mcs_result validate_result(const struct job *j, const struct tile *tl,
-                                  const struct mcs_stats *st, char err[MCS_ERR_LEN])
+/* The lease's budgets of tile tl, tile-local (row-major), for mcs_stats_merge_checked: the
+ * result must carry exactly these counts. NULL when out of memory. */
+static uint32_t *tile_budgets(const struct job *j, const struct tile *tl)
 {
-    if (!mcs_layout_equal(&st->layout, &j->layout))
-        return mcs_fail(err, MCS_ERR_MISMATCH, "layout differs from the lease's");
-    uint64_t samples = 0;
+    uint32_t *want = malloc((size_t)tl->w * tl->h * sizeof *want);
+    if (!want)
+        return NULL;
     for (uint32_t y = 0; y < tl->h; y++)
-        for (uint32_t x = 0; x < tl->w; x++) {
-            uint64_t want = j->budget[(size_t)(tl->y0 + y) * j->spec.width + tl->x0 + x];
-            uint64_t got = st->count[(size_t)y * tl->w + x];
-            if (got != want)
-                return mcs_fail(err, MCS_ERR_MISMATCH,
-                                "pixel (%u, %u): %llu samples, the lease asked for %llu",
-                                tl->x0 + x, tl->y0 + y, (unsigned long long)got,
-                                (unsigned long long)want);
-            samples += got;
-        }
-    size_t nval = (size_t)tl->w * tl->h * st->layout.nplanes;
-    for (size_t i = 0; i < nval; i++)
-        if (!isfinite(st->acc[i]))
-            return mcs_fail(err, MCS_ERR_NONFINITE, "non-finite accumulator at value %zu", i);
-    for (int r = 0; r < MCS_REJECT_COUNT; r++)
-        if (st->rejected[r] > samples)
-            return mcs_fail(err, MCS_ERR_MISMATCH, "more rejected samples than samples");
-    return MCS_OK;
+        memcpy(want + (size_t)y * tl->w, j->budget + (size_t)(tl->y0 + y) * j->spec.width + tl->x0,
+               tl->w * sizeof *want);
+    return want;
 }
 
 static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_tile_result *r,
@@ -345,10 +329,11 @@ static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_ti
         send_ack(c, rid, r, MCS_ACK_DUPLICATE);
         return;
     }
-    char err[MCS_ERR_LEN];
-    mcs_result rc = validate_result(j, tl, &r->stats, err);
-    if (rc == MCS_OK)
-        rc = mcs_stats_merge(&j->acc, tl->x0, tl->y0, &r->stats);
+    char err[MCS_ERR_LEN] = "out of memory";
+    uint32_t *want = tile_budgets(j, tl);
+    mcs_result rc = want ? mcs_stats_merge_checked(&j->acc, tl->x0, tl->y0, &r->stats, want, err)
+                         : MCS_ERR_OUT_OF_MEMORY;
+    free(want);
     if (rc != MCS_OK) {
         d->count.invalid_results++;
         server_send_error(c, rid, rc, "tile result rejected: %s", err);

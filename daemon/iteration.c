@@ -20,11 +20,12 @@
 #include "mcs_log.h"
 #include "mcs_metrics.h"
 #include "mcs_outfile.h"
+#include "mcs_result_image.h"
 #include "outputs.h"
 
 #define MS_PER_S          1000.0
 #define RELMSE_EPS        0.01 /* the μ² + 0.01 of the noise estimate (DESIGN.md Metrics) */
-#define RESULT_LAYERS_ALL MCS_RESULT_LAYERS_ALL
+#define RESULT_DENOISE_VARIANCE true /* the result EXR carries the denoised variance too */
 
 struct iter_work {
     uv_work_t req;
@@ -164,17 +165,19 @@ static mcs_result end_iteration(struct iter_work *w)
     w->finished = stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
     bool image = w->finished || mean_spp >= (double)j->next_image_spp;
     if (rc == MCS_OK)
-        rc = mcs_result_image_init(&img, f.width, f.height, RESULT_LAYERS_ALL);
+        rc = mcs_result_image_init(&img, f.width, f.height,
+                                   mcs_result_image_layers_for(&f, RESULT_DENOISE_VARIANCE));
     double t0 = thread_now_ms();
     if (rc == MCS_OK && image)
         rc = run_engine(w, &f, &img);
     w->row.denoise_s = (thread_now_ms() - t0) / MS_PER_S;
     if (rc == MCS_OK && image) {
-        outputs_fill_layers(&f, &img);
+        rc = mcs_result_image_copy_frame(&img, &f);
         img.spp = (uint64_t)mean_spp;
-        if (j->spec.reference[0])
+        if (rc == MCS_OK && j->spec.reference[0])
             measure_reference(w, &img);
-        rc = write_image(w, &f, &img);
+        if (rc == MCS_OK)
+            rc = write_image(w, &f, &img);
     }
     if (rc == MCS_OK && !w->finished)
         rc = next_budget(w, &f);

@@ -15,24 +15,6 @@ static const char csv_header[] = "iteration,wall_s,render_s,transfer_s,merge_s,d
                                  "budget_s,checkpoint_s,mean_spp,relmse_estimate,"
                                  "relmse_noisy,relmse_denoised\n";
 
-void outputs_fill_layers(const struct mcs_frame *f, struct mcs_result_image *img)
-{
-    size_t npix = (size_t)f->width * f->height;
-    size_t nval = (size_t)MCS_CHANNELS * npix;
-    double s2 = f->scale * f->scale; /* the frame's var plane is s²/scale² */
-    if (img->noisy)
-        memcpy(img->noisy, f->rgb, nval * sizeof(float));
-    if (img->variance)
-        for (size_t i = 0; i < nval; i++)
-            img->variance[i] = (float)(f->plane[0][MCS_STAT_M2][i] * s2);
-    if (img->n)
-        memcpy(img->n, f->n, npix * sizeof(uint32_t));
-    if (img->albedo && f->albedo)
-        memcpy(img->albedo, f->albedo, nval * sizeof(float));
-    if (img->normal && f->normal)
-        memcpy(img->normal, f->normal, nval * sizeof(float));
-}
-
 mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t size)
 {
     int n = snprintf(buf, size, "%s/%s", j->dir, name);

@@ -1,5 +1,6 @@
 /*
- * outputs: the files a job leaves in its directory — result.exr (DESIGN.md "Result EXR"),
+ * outputs: the files a job leaves in its directory — result.exr (DESIGN.md "Result EXR",
+ * assembled by lib's mcs_result_image_copy_frame),
  * stats.exr (the final statistics EXR) and convergence.csv (one row per iteration).
  * Every file is written atomically (lib/mcs_outfile via the EXR writers' temporaries).
  * Runs on the thread pool; touches only its arguments.
@@ -14,9 +15,6 @@
 #define OUTPUTS_RESULT      "result.exr"
 #define OUTPUTS_STATS       "stats.exr"
 #define OUTPUTS_CONVERGENCE "convergence.csv"
-
-/** Fill the noisy, variance, n, albedo and normal layers of img from frame f (same size). */
-void outputs_fill_layers(const struct mcs_frame *f, struct mcs_result_image *img);
 
 /** Path of one output of job j (dir/name) into buf; MCS_ERR_TOO_BIG when it does not fit. */
 mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t size);
