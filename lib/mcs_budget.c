@@ -4,7 +4,8 @@
  * The loop follows ALGORITHM.md §7.2 literally, with the convergent correction
  * N ← N + (Δ·P − Σ n*) (the supplementary's literal line diverges; §7.2 simulated both) and
  * the σ reduction of §12.1. Totals are kept as integers (exact) and N as a double, which is
- * exact up to MCS_BUDGET_MAX_TOTAL; the only floating-point sum (Σσ) is serial, so the output
+ * exact up to MCS_BUDGET_MAX_TOTAL; σ enters divided by a power of two near its maximum (see
+ * struct sigma_scale); the only floating-point sum (Σσ) is serial, so the output
  * does not depend on anything but the inputs. Cost: S + 3 serial passes over the pixels,
  * measured at ~5 ns per pixel and step (≈ 40 ms per megapixel with S = 8) on a 2-core Xeon VM.
  */
@@ -44,17 +45,49 @@ mcs_result mcs_budget_sigma(const float *var_noisy, const float *var_denoised, s
     return MCS_OK;
 }
 
-/* Σσ over usable values, and how many were not usable. */
-static double sigma_sum(const double *sigma, size_t npix, size_t *bad)
+/*
+ * σ is used divided by a power of two near its maximum, σ' = σ·2^−e with e = ilogb(max σ), so
+ * σ' < 2 and Σσ' ≤ 2·P cannot overflow (Σσ of σ ≈ 1e308 is +Inf), nor N/Σσ' (N/Σσ is +Inf for
+ * σ ≈ DBL_TRUE_MIN). Scaling by a power of two is exact (but for σ' below DBL_MIN, 2^1022
+ * times smaller than the largest, whose share rounds to nothing anyway): the allocation is the
+ * same for σ and σ·2^k. 2^−e may not be a double (e = −1074), so it is applied as two factors.
+ */
+struct sigma_scale {
+    double f1, f2; /* σ' = (σ·f1)·f2 */
+};
+
+static struct sigma_scale sigma_scale_for(double sigma_max)
 {
-    double sum = 0.0;
+    const int shift = -ilogb(sigma_max), half = shift / 2;
+    return (struct sigma_scale){ldexp(1.0, half), ldexp(1.0, shift - half)};
+}
+
+/* σ'_j, with unusable values as 0 */
+static inline double sigma_scaled(const double *sigma, size_t j, const struct sigma_scale *sc)
+{
+    return usable(sigma[j]) ? sigma[j] * sc->f1 * sc->f2 : 0.0;
+}
+
+/* Largest usable σ (0 if none), and how many were not usable. */
+static double sigma_max(const double *sigma, size_t npix, size_t *bad)
+{
+    double max = 0.0;
     *bad = 0;
     for (size_t j = 0; j < npix; j++) {
-        if (usable(sigma[j]))
-            sum += sigma[j];
-        else
+        if (!usable(sigma[j]))
             ++*bad;
+        else if (sigma[j] > max)
+            max = sigma[j];
     }
+    return max;
+}
+
+/* Σσ' over usable values (serial: the result depends only on the inputs). */
+static double sigma_sum(const double *sigma, size_t npix, const struct sigma_scale *sc)
+{
+    double sum = 0.0;
+    for (size_t j = 0; j < npix; j++)
+        sum += sigma_scaled(sigma, j, sc);
     return sum;
 }
 
@@ -70,14 +103,15 @@ static uint32_t clamp_round(double g, uint32_t min_new)
     return v + (g - (double)v >= 0.5);
 }
 
-/* One pass of the loop: n*_j = clamp(round(scale·σ_j − n_j), min_new, MAX_NEW); Σ n*_j. */
+/* One pass of the loop: n*_j = clamp(round(scale·σ'_j − n_j), min_new, MAX_NEW); Σ n*_j. */
 static uint64_t allocation_pass(const struct mcs_budget_params *p, const uint64_t *n,
-                                const double *sigma, size_t npix, double scale, uint32_t *nstar)
+                                const double *sigma, const struct sigma_scale *sc, size_t npix,
+                                double scale, uint32_t *nstar)
 {
     uint64_t total = 0;
     for (size_t j = 0; j < npix; j++) {
-        const double s = usable(sigma[j]) ? sigma[j] : 0.0;
-        const uint32_t v = clamp_round(scale * s - (double)n[j], p->min_new);
+        const uint32_t v = clamp_round(scale * sigma_scaled(sigma, j, sc) - (double)n[j],
+                                       p->min_new);
         nstar[j] = v;
         total += v;
     }
@@ -127,11 +161,13 @@ mcs_result mcs_budget_allocate(const struct mcs_budget_params *params, const uin
     if (rc != MCS_OK)
         return rc;
     struct mcs_budget_report r = {.target = target};
-    const double sum_sigma = sigma_sum(sigma, npix, &r.sanitized);
-    if (sum_sigma > 0.0) {
+    const double max_sigma = sigma_max(sigma, npix, &r.sanitized);
+    if (max_sigma > 0.0) {
+        const struct sigma_scale sc = sigma_scale_for(max_sigma);
+        const double sum_sigma = sigma_sum(sigma, npix, &sc);
         double big_n = (double)n0;
         for (uint32_t step = 0; step < p.steps; step++) {
-            r.total = allocation_pass(&p, n, sigma, npix, big_n / sum_sigma, nstar);
+            r.total = allocation_pass(&p, n, sigma, &sc, npix, big_n / sum_sigma, nstar);
             big_n += (double)target - (double)r.total;
         }
     } else {

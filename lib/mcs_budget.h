@@ -13,7 +13,9 @@
  * with round half away from zero. The correction is the convergent form of §7.2: it drives
  * Σ n*_j to Δ·P; because every pixel gets at least min_new, the total can end slightly above it.
  * Variances are absolute (no division by μ²) and may carry any common scale (the denoiser's
- * frame scale): only ratios σ_j/Σσ matter.
+ * frame scale): only ratios σ_j/Σσ matter. σ is divided by a power of two near its maximum
+ * before anything is summed, so every finite σ works, from DBL_TRUE_MIN to DBL_MAX, and σ and
+ * σ·2^k give the same allocation.
  *
  * Non-finite or negative inputs (a variance or σ that is NaN, ±Inf or < 0) count as 0 and are
  * reported: such a pixel gets exactly min_new, and it cannot take the frame's budget (one +Inf

@@ -1,10 +1,11 @@
 /*
  * test_budget: the adaptive sample-budget allocation of ALGORITHM.md §7.2 on synthetic frames:
  * the total, the minimum, proportionality to σ, the σ reduction of §12.1, huge budgets,
- * non-finite inputs, determinism and errors.
+ * non-finite inputs, σ at the ends of double's range, determinism and errors.
  */
 #include "mcs_test.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -321,6 +322,55 @@ static void test_errors(void **state)
                      MCS_ERR_MISSING_CONTEXT);
 }
 
+/* σ = k_j·2^s for every s from DBL_TRUE_MIN (s = −1074) to near DBL_MAX (s = 1023 − 3): the
+ * allocation must be the one of σ = k_j (Σσ of σ ≈ 1e308 overflows to +Inf, N/Σσ of σ ≈ 1e-323
+ * does too; either gave every pixel one extreme of the range), and it must be proportional. */
+static void test_extreme_sigma_scale(void **state)
+{
+    (void)state;
+    enum { NPIX = 600, KMAX = 7, HEADROOM = 3 }; /* k ≤ 7 < 2^3: k·2^(1023−3) is finite */
+    const int shifts[] = {-1074, -1060, -1022, -600, 0, 600, 1000, 1023 - HEADROOM};
+    struct frame ref, f;
+    struct mcs_budget_report rr, r;
+    frame_init(&ref, NPIX, 0);
+    frame_init(&f, NPIX, 0);
+    for (size_t j = 0; j < NPIX; j++)
+        ref.sigma[j] = (double)(1 + j % KMAX);
+    allocate(&ref, NULL, &rr);
+    /* proportional: n* / σ is the same for every pixel (n = 0), within rounding */
+    double sum_sigma = 0.0;
+    for (size_t j = 0; j < NPIX; j++)
+        sum_sigma += ref.sigma[j];
+    const double per_sigma = (double)rr.target / sum_sigma;
+    for (size_t j = 0; j < NPIX; j++)
+        mcs_assert_close((double)ref.nstar[j] / ref.sigma[j], per_sigma, 0.5 + 1e-9,
+                         1.0 / ref.sigma[j], "n*/sigma");
+    for (size_t i = 0; i < sizeof shifts / sizeof shifts[0]; i++) {
+        for (size_t j = 0; j < NPIX; j++)
+            f.sigma[j] = ldexp(ref.sigma[j], shifts[i]);
+        assert_true(isfinite(f.sigma[NPIX - 1]) && f.sigma[0] > 0.0);
+        allocate(&f, NULL, &r);
+        if (memcmp(f.nstar, ref.nstar, NPIX * sizeof *f.nstar) != 0)
+            print_error("sigma scaled by 2^%d: pixel 0 gets %u, %u unscaled\n", shifts[i],
+                        f.nstar[0], ref.nstar[0]);
+        assert_memory_equal(f.nstar, ref.nstar, NPIX * sizeof *f.nstar);
+        assert_int_equal(r.total, rr.total);
+        assert_int_equal(r.sanitized, 0);
+    }
+    /* the ends themselves: DBL_MAX beside DBL_MAX/2, DBL_TRUE_MIN beside 2·DBL_TRUE_MIN */
+    const double pairs[][2] = {{DBL_MAX, DBL_MAX / 2.0}, {2.0 * DBL_TRUE_MIN, DBL_TRUE_MIN}};
+    for (size_t i = 0; i < sizeof pairs / sizeof pairs[0]; i++) {
+        for (size_t j = 0; j < NPIX; j++)
+            f.sigma[j] = pairs[i][j % 2];
+        allocate(&f, NULL, &r);
+        /* N = 32·P split 2:1 → 42.67 and 21.33 per pixel */
+        assert_int_equal(f.nstar[0], 43);
+        assert_int_equal(f.nstar[1], 21);
+    }
+    frame_fini(&ref);
+    frame_fini(&f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -329,7 +379,7 @@ int main(void)
         cmocka_unit_test(test_oversampled),     cmocka_unit_test(test_huge_budget),
         cmocka_unit_test(test_nonfinite_sigma), cmocka_unit_test(test_constant_frame),
         cmocka_unit_test(test_sigma_reduction), cmocka_unit_test(test_deterministic),
-        cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_errors),          cmocka_unit_test(test_extreme_sigma_scale),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
