@@ -110,8 +110,8 @@ static uint64_t allocation_pass(const struct mcs_budget_params *p, const uint64_
 {
     uint64_t total = 0;
     for (size_t j = 0; j < npix; j++) {
-        const uint32_t v = clamp_round(scale * sigma_scaled(sigma, j, sc) - (double)n[j],
-                                       p->min_new);
+        const uint32_t v =
+            clamp_round(scale * sigma_scaled(sigma, j, sc) - (double)n[j], p->min_new);
         nstar[j] = v;
         total += v;
     }

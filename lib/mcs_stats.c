@@ -577,14 +577,14 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
 
 struct check_plan {
     uint32_t nplanes;
-    double c_n[MAX_RECORD_PLANES];    /* hi grows by c_n per sample */
-    double c_0[MAX_RECORD_PLANES];    /* hi's constant part (0 for an empty pixel) */
-    double signed_[MAX_RECORD_PLANES]; /* 1: lo = −hi; 0: lo = 0 (non-negative statistic) */
+    double c_n[MAX_RECORD_PLANES];       /* hi grows by c_n per sample */
+    double c_0[MAX_RECORD_PLANES];       /* hi's constant part (0 for an empty pixel) */
+    double signed_[MAX_RECORD_PLANES];   /* 1: lo = −hi; 0: lo = 0 (non-negative statistic) */
     uint8_t position[MAX_RECORD_PLANES]; /* S_u, S_v: a bad one is impossible, not too big */
 };
 
-static void plan_fill(struct check_plan *cp, uint32_t first, uint32_t count, double c_n,
-                      double c_0, int is_signed)
+static void plan_fill(struct check_plan *cp, uint32_t first, uint32_t count, double c_n, double c_0,
+                      int is_signed)
 {
     for (uint32_t i = 0; i < count; i++) {
         cp->c_n[first + i] = c_n;
@@ -715,12 +715,12 @@ static mcs_result record_diagnose(const struct mcs_stats *st, const struct check
     }
     char name[PLANE_NAME_LEN];
     plane_name(&st->layout, p, name);
-    return mcs_fail(err, code, "tile pixel (%u, %u), plane %u (%s) = %.17g: %s", x, y, p, name,
-                    v, why);
+    return mcs_fail(err, code, "tile pixel (%u, %u), plane %u (%s) = %.17g: %s", x, y, p, name, v,
+                    why);
 }
 
-static mcs_result check_record(const struct mcs_stats *st, const struct check_plan *cp,
-                               uint32_t x, uint32_t y, uint64_t n, char *err)
+static mcs_result check_record(const struct mcs_stats *st, const struct check_plan *cp, uint32_t x,
+                               uint32_t y, uint64_t n, char *err)
 {
     if (record_ok(cp, mcs_stats_record(st, x, y), n))
         return MCS_OK;
@@ -743,8 +743,8 @@ static mcs_result check_count(const struct mcs_stats *st, uint32_t x, uint32_t y
 {
     if (n > MCS_STATS_COUNT_MAX)
         return mcs_fail(err, MCS_ERR_TOO_BIG,
-                        "tile pixel (%u, %u): count %llu exceeds MCS_STATS_COUNT_MAX (2^53)", x,
-                        y, (unsigned long long)n);
+                        "tile pixel (%u, %u): count %llu exceeds MCS_STATS_COUNT_MAX (2^53)", x, y,
+                        (unsigned long long)n);
     const size_t px = (size_t)y * st->width + x;
     if (expected && n != expected[px])
         return mcs_fail(err, MCS_ERR_MISMATCH,

@@ -413,11 +413,16 @@ static void test_wire_bad(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_bytes_per_variant), cmocka_unit_test(test_plane_order_mcl),
-        cmocka_unit_test(test_transform_order),   cmocka_unit_test(test_containment),
-        cmocka_unit_test(test_invalid_layouts),   cmocka_unit_test(test_names),
-        cmocka_unit_test(test_lambdas_string),    cmocka_unit_test(test_bytes_f64),
-        cmocka_unit_test(test_stat_numbers_pinned), cmocka_unit_test(test_wire_round_trip),
+        cmocka_unit_test(test_bytes_per_variant),
+        cmocka_unit_test(test_plane_order_mcl),
+        cmocka_unit_test(test_transform_order),
+        cmocka_unit_test(test_containment),
+        cmocka_unit_test(test_invalid_layouts),
+        cmocka_unit_test(test_names),
+        cmocka_unit_test(test_lambdas_string),
+        cmocka_unit_test(test_bytes_f64),
+        cmocka_unit_test(test_stat_numbers_pinned),
+        cmocka_unit_test(test_wire_round_trip),
         cmocka_unit_test(test_wire_bad),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -33,7 +33,7 @@
 #define HEAVY_POWER        (-1.5) /* U^-1.5: infinite-variance tail, truncated by the sample size */
 #define MAX_PARTS          64
 #define VECTOR_N           5
-#define POS_SIGMA          0.28867513459481287 /* sqrt(1/12), the s.d. of a uniform position */
+#define POS_SIGMA          0.28867513459481287  /* sqrt(1/12), the s.d. of a uniform position */
 #define POS_MAX_TEST       0x1.fffffffffffffp-1 /* largest position below 1 */
 
 /* ------------------------------------------------------------------ helpers */
@@ -1022,8 +1022,7 @@ static void test_merge_checked_identical_bits(void **state)
         stats_init(&tile, &layouts[i], CK_TW, CK_TH);
         fill_random(&a, seed, NULL);
         a.count[(CK_Y0 + 2) * CK_W + CK_X0 + 2] = 0; /* a frame pixel with no samples yet */
-        memset(mcs_stats_record(&a, CK_X0 + 2, CK_Y0 + 2), 0,
-               layouts[i].nplanes * sizeof(double));
+        memset(mcs_stats_record(&a, CK_X0 + 2, CK_Y0 + 2), 0, layouts[i].nplanes * sizeof(double));
         fill_random(&tile, seed, counts);
         stats_copy(&b, &a);
         assert_int_equal(mcs_stats_merge(&a, CK_X0, CK_Y0, &tile), MCS_OK);
@@ -1050,8 +1049,11 @@ static void test_validate_accepts_extremes(void **state)
     struct mcs_stats st;
     char err[MCS_ERR_LEN] = "";
     stats_init(&st, &l, 4, 1);
-    const struct mcs_sample huge = {.rgb = {DBL_MAX, 1e300, 0.0}, .u = 0.0, .v = POS_MAX_TEST,
-                                    .albedo = {FLT_MAX, -FLT_MAX, 1.0f}, .depth = FLT_MAX};
+    const struct mcs_sample huge = {.rgb = {DBL_MAX, 1e300, 0.0},
+                                    .u = 0.0,
+                                    .v = POS_MAX_TEST,
+                                    .albedo = {FLT_MAX, -FLT_MAX, 1.0f},
+                                    .depth = FLT_MAX};
     const struct mcs_sample zero = {.rgb = {0.0, 0.0, 0.0}, .u = 0.0, .v = 0.0};
     const struct mcs_sample tiny = {.rgb = {DBL_TRUE_MIN, 1e-300, 5e-324}, .u = 0.5, .v = 0.5};
     const struct mcs_sample nan = {.rgb = {NAN, 1.0, 1.0}, .u = 0.5, .v = 0.5};
@@ -1083,8 +1085,8 @@ struct bad_case {
 
 /* Corruptions hit the last tile pixel, so a merge that ran before validating would have
  * changed the other eight already. */
-#define LAST_X (CK_TW - 1)
-#define LAST_Y (CK_TH - 1)
+#define LAST_X  (CK_TW - 1)
+#define LAST_Y  (CK_TH - 1)
 #define LAST_PX (LAST_Y * CK_TW + LAST_X)
 
 static double *last_plane(struct mcs_stats *t, uint32_t k, enum mcs_stat st, uint32_t c)
@@ -1124,8 +1126,8 @@ CORRUPT(c_empty_nonzero, t->count[LAST_PX] = 0; expected[LAST_PX] = 0)
 CORRUPT(c_expected, expected[LAST_PX] += 1)
 CORRUPT(c_count_max, t->count[LAST_PX] = MCS_STATS_COUNT_MAX + 1;
         expected[LAST_PX] = (uint32_t)t->count[LAST_PX])
-CORRUPT(c_count_sum, dst->count[(CK_Y0 + LAST_Y) * CK_W + CK_X0 + LAST_X] =
-                         MCS_STATS_COUNT_MAX - t->count[LAST_PX] + 1)
+CORRUPT(c_count_sum, dst->count[(CK_Y0 + LAST_Y) * CK_W + CK_X0 + LAST_X] = MCS_STATS_COUNT_MAX -
+                                                                            t->count[LAST_PX] + 1)
 CORRUPT(c_rejected_wrap, dst->rejected[MCS_REJECT_NEGATIVE] = UINT64_MAX)
 CORRUPT(c_rejected_many, t->rejected[MCS_REJECT_NONFINITE] = UINT64_MAX)
 static uint64_t tile_samples(const struct mcs_stats *t)
@@ -1136,8 +1138,8 @@ static uint64_t tile_samples(const struct mcs_stats *t)
     return n;
 }
 /* each counter alone fits, their sum is one sample too many */
-CORRUPT(c_rejected_sum, t->rejected[MCS_REJECT_NONFINITE] =
-                            tile_samples(t) - t->rejected[MCS_REJECT_NEGATIVE] + 1)
+CORRUPT(c_rejected_sum,
+        t->rejected[MCS_REJECT_NONFINITE] = tile_samples(t) - t->rejected[MCS_REJECT_NEGATIVE] + 1)
 CORRUPT(c_planes, t->layout.plane_albedo = 0)
 CORRUPT(c_no_counts, free(t->count); t->count = NULL)
 CORRUPT(c_layout, t->layout.stats[1] &= ~MCS_STAT_BIT(MCS_STAT_M1);

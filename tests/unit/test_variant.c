@@ -19,16 +19,16 @@ struct pinned {
 };
 
 static const struct pinned pinned[PINNED_COUNT] = {
-    {0, MCS_VARIANT_NOISY, "noisy"},       {1, MCS_VARIANT_MOON, "moon"},
-    {2, MCS_VARIANT_STATMC, "statmc"},     {3, MCS_VARIANT_M, "m"},
-    {4, MCS_VARIANT_MC, "mc"},             {5, MCS_VARIANT_MCL, "mcl"},
-    {6, MCS_VARIANT_ASM_M, "asm+m"},       {7, MCS_VARIANT_ASM_MC, "asm+mc"},
-    {8, MCS_VARIANT_ASM_MCL, "asm+mcl"},   {9, MCS_VARIANT_ASN_MCL, "asn+mcl"},
-    {10, MCS_VARIANT_MT1, "mt1"},          {11, MCS_VARIANT_MT2, "mt2"},
-    {12, MCS_VARIANT_MT3, "mt3"},          {13, MCS_VARIANT_MT4, "mt4"},
-    {14, MCS_VARIANT_MT5, "mt5"},          {15, MCS_VARIANT_MT1_JB, "mt1-jb"},
-    {16, MCS_VARIANT_MT2_JB, "mt2-jb"},    {17, MCS_VARIANT_MT3_JB, "mt3-jb"},
-    {18, MCS_VARIANT_MT4_JB, "mt4-jb"},    {19, MCS_VARIANT_MT5_JB, "mt5-jb"},
+    {0, MCS_VARIANT_NOISY, "noisy"},     {1, MCS_VARIANT_MOON, "moon"},
+    {2, MCS_VARIANT_STATMC, "statmc"},   {3, MCS_VARIANT_M, "m"},
+    {4, MCS_VARIANT_MC, "mc"},           {5, MCS_VARIANT_MCL, "mcl"},
+    {6, MCS_VARIANT_ASM_M, "asm+m"},     {7, MCS_VARIANT_ASM_MC, "asm+mc"},
+    {8, MCS_VARIANT_ASM_MCL, "asm+mcl"}, {9, MCS_VARIANT_ASN_MCL, "asn+mcl"},
+    {10, MCS_VARIANT_MT1, "mt1"},        {11, MCS_VARIANT_MT2, "mt2"},
+    {12, MCS_VARIANT_MT3, "mt3"},        {13, MCS_VARIANT_MT4, "mt4"},
+    {14, MCS_VARIANT_MT5, "mt5"},        {15, MCS_VARIANT_MT1_JB, "mt1-jb"},
+    {16, MCS_VARIANT_MT2_JB, "mt2-jb"},  {17, MCS_VARIANT_MT3_JB, "mt3-jb"},
+    {18, MCS_VARIANT_MT4_JB, "mt4-jb"},  {19, MCS_VARIANT_MT5_JB, "mt5-jb"},
 };
 
 static void upper(const char *in, char out[NAME_BUF])
@@ -77,7 +77,7 @@ static void test_parse_round_trip(void **state)
 static void test_out_of_range(void **state)
 {
     (void)state;
-    const enum mcs_variant bad[] = {MCS_VARIANT_COUNT, (enum mcs_variant)-1,
+    const enum mcs_variant bad[] = {MCS_VARIANT_COUNT, (enum mcs_variant) - 1,
                                     (enum mcs_variant)1000};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         assert_null(mcs_variant_info(bad[i]));
