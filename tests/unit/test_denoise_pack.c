@@ -20,6 +20,15 @@
 #define SEED        777u
 #define TOL_BG      1e-5 /* relative: rounding of a window sum, far below one stray neighbour */
 #define EXP_SAMPLES 200000
+#define OWN_LO      1.0 /* test_own_layouts: region means and per-sample variances */
+#define OWN_HI      4.0
+#define OWN_VAR_LO  (1.0 / 12.0)
+#define OWN_VAR_HI  (64.0 / 12.0)
+#define OWN_JITTER  0.1 /* relative spread of the pixels' means: ±5 %, about ±1 standard error */
+#define OWN_TOL                                                                                    \
+    0.03 /* relative: what a denoised pixel may miss the region's mean by (Moon's centre-only      \
+            interval keeps a far-off centre near its own mean) */
+#define OWN_GAIN 5.0 /* the denoised mean error is this many times below the noisy one */
 
 static void test_expf(void **state)
 {
@@ -441,13 +450,29 @@ static void test_adaptive_twins(void **state)
     free(spp);
 }
 
-/* Every variant on the minimal layout mcs_layout_for_variant gives it (what a render for that
- * variant writes): two regions, means 1 and 4, each kept apart and averaged. */
+/* Mean of |out − truth|/truth over the frame's channel-0 pixels, regions of means lo | hi. */
+static double region_error(const float *a, const struct mcs_frame *f, double lo, double hi)
+{
+    double s = 0.0;
+    for (uint32_t y = 0; y < f->height; y++) {
+        for (uint32_t x = 0; x < f->width; x++) {
+            const double t = x < f->width / 2 ? lo : hi;
+            s += fabs(fx_at(a, f, 0, x, y) - t) / t;
+        }
+    }
+    return s / ((double)f->width * f->height);
+}
+
+/* Every denoising variant on the minimal layout mcs_layout_for_variant gives it (what a render
+ * for that variant writes): two regions, means 1 and 4, each pixel's mean jittered by ±5 %
+ * (within its own confidence interval, so neighbours pass the tests), and the output must
+ * be within 3 % of the region's mean everywhere and 5 times closer to it than the input on
+ * average: a filter that leaves the image as it is fails both. */
 static void test_own_layouts(void **state)
 {
     (void)state;
     const uint32_t w = 32, h = 24;
-    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+    for (int v = MCS_VARIANT_NOISY + 1; v < MCS_VARIANT_COUNT; v++) {
         struct mcs_layout l;
         assert_int_equal(mcs_layout_for_variant((enum mcs_variant)v, MCS_FEATURES_DEFAULT, &l),
                          MCS_OK);
@@ -456,17 +481,24 @@ static void test_own_layouts(void **state)
         struct fx_rng r = {SEED + 3};
         for (uint32_t y = 0; y < h; y++) {
             for (uint32_t x = 0; x < w; x++) {
-                const double m = (x < w / 2 ? 1.0 : 4.0) * (1.0 + 0.01 * (fx_uniform(&r) - 0.5));
-                struct fx_pixel p = fx_pixel_gray(FX_SPP, m, x < w / 2 ? 1.0 / 12 : 64.0 / 12);
+                const double m =
+                    (x < w / 2 ? OWN_LO : OWN_HI) * (1.0 + OWN_JITTER * (fx_uniform(&r) - 0.5));
+                struct fx_pixel p = fx_pixel_gray(FX_SPP, m, x < w / 2 ? OWN_VAR_LO : OWN_VAR_HI);
                 fx_set_pixel(&f, x, y, &p);
             }
         }
         struct fx_out o;
         fx_run(&f, (enum mcs_variant)v, true, &o);
+        const double e_in = region_error(f.rgb, &f, OWN_LO, OWN_HI);
+        const double e_out = region_error(o.rgb, &f, OWN_LO, OWN_HI);
+        printf("  %-8s mean rel. error: noisy %.4f, denoised %.4f\n",
+               mcs_variant_name((enum mcs_variant)v), e_in, e_out);
+        assert_true(e_out * OWN_GAIN < e_in);
         for (uint32_t y = 0; y < h; y++)
             for (uint32_t x = 0; x < w; x++)
-                mcs_assert_close(fx_at(o.rgb, &f, 0, x, y), x < w / 2 ? 1.0 : 4.0, 0.01,
-                                 x < w / 2 ? 1.0 : 4.0, "region mean on the variant's layout");
+                mcs_assert_close(fx_at(o.rgb, &f, 0, x, y), x < w / 2 ? OWN_LO : OWN_HI, OWN_TOL,
+                                 x < w / 2 ? OWN_LO : OWN_HI,
+                                 "region mean on the variant's layout");
         assert_true(fx_all_finite(o.var, (size_t)FX_RGB * w * h));
         fx_out_free(&o);
         mcs_frame_fini(&f);

@@ -10,15 +10,18 @@
 
 #include "denoise_fixture.h"
 
-#define W         64 /* px: small frames keep the sanitizer run fast */
-#define H         48
-#define R         MCS_DENOISE_RADIUS
-#define SIGMA_S2  (2.0 * MCS_DENOISE_SIGMA_SPATIAL * MCS_DENOISE_SIGMA_SPATIAL)
-#define MEAN_A    1.0 /* region A: U(0.5, 1.5) */
-#define VAR_A     (1.0 / 12.0)
-#define MEAN_B    4.0 /* region B: U(0, 8): far apart in every transform of mt5 */
-#define VAR_B     (64.0 / 12.0)
-#define JITTER    0.01 /* relative spread of hand-built means inside a region */
+#define W        64 /* px: small frames keep the sanitizer run fast */
+#define H        48
+#define R        MCS_DENOISE_RADIUS
+#define SIGMA_S2 (2.0 * MCS_DENOISE_SIGMA_SPATIAL * MCS_DENOISE_SIGMA_SPATIAL)
+#define MEAN_A   1.0 /* region A: U(0.5, 1.5) */
+#define VAR_A    (1.0 / 12.0)
+#define MEAN_B   4.0 /* region B: U(0, 8): far apart in every transform of mt5 */
+#define VAR_B    (64.0 / 12.0)
+#define JITTER   0.01 /* relative spread of hand-built means inside a region */
+#define VAR_JITTER                                                                                 \
+    0.2                /* relative spread of their variances: a pass that copies its input         \
+                          is off by up to 10 %, far beyond TOL_EXACT */
 #define TOL_EXACT 2e-5 /* relative: float32 sums over ≤ 1257 taps against double */
 #define SEED      20240917u
 #define ZERO_GAP  1.01 /* a second constant beside the constant 1 */
@@ -62,15 +65,17 @@ static void build_regions(struct mcs_frame *f, uint32_t w, uint32_t h)
         for (uint32_t x = 0; x < w; x++) {
             const bool b = region_b(x, w);
             const double m = (b ? MEAN_B : MEAN_A) * (1.0 + JITTER * (fx_uniform(&r) - 0.5));
-            struct fx_pixel p = fx_pixel_gray(FX_SPP, m, b ? VAR_B : VAR_A);
+            const double v = (b ? VAR_B : VAR_A) * (1.0 + VAR_JITTER * (fx_uniform(&r) - 0.5));
+            struct fx_pixel p = fx_pixel_gray(FX_SPP, m, v);
             fx_set_pixel(f, x, y, &p);
         }
     }
 }
 
-/* Σ e·μ / Σ e over the same-region, clamp-to-edge window of (x, y): what the filter must
- * compute when every same-region pair passes and every cross pair fails (§3.2, §5.4). */
-static double predict(const struct mcs_frame *f, uint32_t x, uint32_t y, int c)
+/* Σ e·a / Σ e over the same-region, clamp-to-edge window of (x, y) for a frame-sized planar
+ * array a: what a filter pass must compute when every same-region pair passes and every cross
+ * pair fails (§3.2, §4.4, §5.4); a = the image for the mean pass, s² for pass U. */
+static double predict(const struct mcs_frame *f, const float *a, uint32_t x, uint32_t y, int c)
 {
     double s = 0.0, wsum = 0.0;
     for (int dy = -R; dy <= R; dy++) {
@@ -82,7 +87,7 @@ static double predict(const struct mcs_frame *f, uint32_t x, uint32_t y, int c)
             if (region_b((uint32_t)cx, f->width) != region_b(x, f->width))
                 continue;
             const double e = exp(-(dx * dx + dy * dy) / SIGMA_S2);
-            s += e * fx_at(f->rgb, f, c, (uint32_t)cx, (uint32_t)cy);
+            s += e * fx_at(a, f, c, (uint32_t)cx, (uint32_t)cy);
             wsum += e;
         }
     }
@@ -95,11 +100,18 @@ static void test_regions_exact(void **state)
     struct mcs_frame f;
     build_regions(&f, W, H);
     double *want = malloc(sizeof *want * FX_RGB * W * H);
+    double *want_var = malloc(sizeof *want_var * FX_RGB * W * H);
     assert_non_null(want);
-    for (int c = 0; c < FX_RGB; c++)
-        for (uint32_t y = 0; y < H; y++)
-            for (uint32_t x = 0; x < W; x++)
-                want[(size_t)c * W * H + y * W + x] = predict(&f, x, y, c);
+    assert_non_null(want_var);
+    for (int c = 0; c < FX_RGB; c++) {
+        for (uint32_t y = 0; y < H; y++) {
+            for (uint32_t x = 0; x < W; x++) {
+                want[(size_t)c * W * H + y * W + x] = predict(&f, f.rgb, x, y, c);
+                want_var[(size_t)c * W * H + y * W + x] =
+                    predict(&f, f.plane[0][MCS_STAT_M2], x, y, c);
+            }
+        }
+    }
     for (int v = MCS_VARIANT_NOISY + 1; v < MCS_VARIANT_COUNT; v++) {
         struct fx_out o;
         fx_run(&f, (enum mcs_variant)v, true, &o);
@@ -110,7 +122,7 @@ static void test_regions_exact(void **state)
                     const double p = want[(size_t)c * W * H + y * W + x];
                     const double e = fabs(fx_at(o.rgb, &f, c, x, y) - p) / p;
                     worst = e > worst ? e : worst;
-                    const double vt = region_b(x, W) ? VAR_B : VAR_A;
+                    const double vt = want_var[(size_t)c * W * H + y * W + x];
                     const double ev = fabs(fx_at(o.var, &f, c, x, y) - vt) / vt;
                     worst_var = ev > worst_var ? ev : worst_var;
                 }
@@ -130,6 +142,7 @@ static void test_regions_exact(void **state)
     assert_memory_equal(o.rgb, f.rgb, sizeof(float) * FX_RGB * W * H);
     fx_out_free(&o);
     free(want);
+    free(want_var);
     mcs_frame_fini(&f);
 }
 
