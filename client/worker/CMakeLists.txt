@@ -11,3 +11,7 @@ target_link_libraries(mcsworker PUBLIC mcstat embree PkgConfig::STB PkgConfig::X
 # mcstat-render: `mcstat render` runs it git-style (DESIGN.md).
 add_executable(mcstat-render ${CMAKE_CURRENT_SOURCE_DIR}/render_main.c)
 target_link_libraries(mcstat-render PRIVATE mcsworker)
+
+# mcstat-worker: the networked render worker; `mcstat worker` runs it git-style.
+add_executable(mcstat-worker ${CMAKE_CURRENT_SOURCE_DIR}/worker_main.c)
+target_link_libraries(mcstat-worker PRIVATE mcsworker)
