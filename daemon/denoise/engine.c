@@ -17,8 +17,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cl_kernels.h"
-#include "cl_runtime.h"
+#include "dn_device.h"
+#include "dn_kernels.h"
 #include "mcs_log.h"
 
 #define SECONDS_PER_MS 1e-3
@@ -34,8 +34,9 @@ struct mcs_denoise_engine {
     struct mcs_denoise_opts dopts; /* options of every plan this engine runs */
     uint32_t variants;             /* what the program was built for */
     uint32_t tile;                 /* px; 0 = whole frame */
-    struct mcs_cl *cl;             /* NULL: the C reference (heap: the notify callback
+    struct dn_device *dev;         /* NULL: the C reference (heap: the notify callback
                                       holds its address) */
+    struct dn_kernels kern;        /* the program on dev (zeroed without one) */
 };
 
 /* Copy src into dst[size], cut short when longer. */
@@ -50,7 +51,7 @@ static void str_copy(char *dst, size_t size, const char *src)
 
 struct device_spec {
     enum engine_kind kind;
-    int platform, device; /* CL_RUNTIME_ANY or an index */
+    int platform, device; /* DN_DEVICE_ANY or an index */
 };
 
 /* A non-negative decimal index ending at `end` (':' or NUL); -1 when malformed. */
@@ -67,7 +68,7 @@ static int parse_index(const char *s, char stop, const char **next)
 
 static mcs_result parse_device(const char *s, struct device_spec *d, char err[MCS_ERR_LEN])
 {
-    d->platform = d->device = CL_RUNTIME_ANY;
+    d->platform = d->device = DN_DEVICE_ANY;
     if (!s || !*s || strcmp(s, "auto") == 0) {
         d->kind = ENGINE_AUTO;
         return MCS_OK;
@@ -93,8 +94,8 @@ static mcs_result parse_device(const char *s, struct device_spec *d, char err[MC
         goto bad;
     return MCS_OK;
 bad:
-    cl_runtime_errf(err, "bad device \"%s\": expected auto, cpu, opencl or opencl:PLATFORM:DEVICE",
-                    s);
+    dn_device_errf(err, "bad device \"%s\": expected auto, cpu, opencl or opencl:PLATFORM:DEVICE",
+                   s);
     return MCS_ERR_INVALID_ARGUMENT;
 }
 
@@ -115,18 +116,18 @@ static void describe_reference(struct mcs_denoise_engine *e)
 
 static void describe_opencl(struct mcs_denoise_engine *e)
 {
-    const struct mcs_cl *cl = e->cl;
+    const struct dn_device *dev = e->dev;
     e->info.opencl = true;
     /* A long driver string is cut short: the description is for people. */
     const int w = snprintf(e->info.device, sizeof e->info.device, "opencl:%d:%d %s (%s, %s)",
-                           cl->platform_index, cl->device_index, cl->device_name, cl->platform_name,
-                           cl->driver_version);
+                           dev->platform_index, dev->device_index, dev->device_name,
+                           dev->platform_name, dev->driver_version);
     if (w < 0)
         e->info.device[0] = '\0';
-    snprintf(e->info.source_hash, sizeof e->info.source_hash, "%s", cl->source_hash);
-    e->info.open_ms = cl->open_ms;
-    e->info.build_ms = cl->build_ms;
-    e->info.warm_ms = cl->warm_ms;
+    snprintf(e->info.source_hash, sizeof e->info.source_hash, "%s", e->kern.source_hash);
+    e->info.open_ms = dev->open_ms;
+    e->info.build_ms = e->kern.build_ms;
+    e->info.warm_ms = e->kern.warm_ms;
 }
 
 /* Open and build the OpenCL device; *fallback when auto may use the reference instead. */
@@ -136,28 +137,30 @@ static mcs_result open_opencl(struct mcs_denoise_engine *e, const struct device_
 {
     char why[MCS_ERR_LEN] = "";
     *fallback = false;
-    cl_runtime_prepare_cache();
-    e->cl = calloc(1, sizeof *e->cl);
-    if (!e->cl)
+    dn_device_prepare_cache();
+    e->dev = calloc(1, sizeof *e->dev);
+    if (!e->dev)
         return MCS_ERR_OUT_OF_MEMORY;
-    mcs_result rc = cl_runtime_open(e->cl, d->platform, d->device, why);
+    mcs_result rc = dn_device_open(e->dev, d->platform, d->device, why);
     if (rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO && !mcs_denoise_opencl_required()) {
         mcs_log_warn("no OpenCL device (%s): denoising with the C reference", why);
-        free(e->cl);
-        e->cl = NULL;
+        free(e->dev);
+        e->dev = NULL;
         *fallback = true;
         return MCS_OK;
     }
     if (rc == MCS_OK)
-        rc = cl_kernels_build(e->cl, e->variants, &e->dopts, o->kernel_dir, o->build_options, why);
+        rc = dn_kernels_build(&e->kern, e->dev, e->variants, &e->dopts, o->kernel_dir,
+                              o->build_options, why);
     if (rc != MCS_OK) {
-        cl_runtime_errf(err, "%s%s", why,
-                        rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO
-                            ? " (" MCS_DENOISE_REQUIRE_ENV "=1)"
-                            : "");
-        cl_runtime_close(e->cl);
-        free(e->cl);
-        e->cl = NULL;
+        dn_device_errf(err, "%s%s", why,
+                       rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO
+                           ? " (" MCS_DENOISE_REQUIRE_ENV "=1)"
+                           : "");
+        dn_kernels_release(&e->kern);
+        dn_device_close(e->dev);
+        free(e->dev);
+        e->dev = NULL;
     }
     return rc;
 }
@@ -200,9 +203,10 @@ void mcs_denoise_engine_destroy(struct mcs_denoise_engine **e)
 {
     if (!e || !*e)
         return;
-    if ((*e)->cl) {
-        cl_runtime_close((*e)->cl);
-        free((*e)->cl);
+    if ((*e)->dev) {
+        dn_kernels_release(&(*e)->kern);
+        dn_device_close((*e)->dev);
+        free((*e)->dev);
     }
     free(*e);
     *e = NULL;
@@ -216,14 +220,14 @@ const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_d
 /* The OpenCL frame */
 
 /* The device-side objects of one run on one packed frame. */
-struct cl_run {
-    struct cl_frame f;
+struct dn_run {
+    struct dn_frame f;
     cl_mem table[MCS_DENOISE_MAX_PASSES];   /* each pass's plane table */
     cl_mem outputs[MCS_DENOISE_MAX_PASSES]; /* planes each pass writes (padding refill) */
     uint32_t noutputs[MCS_DENOISE_MAX_PASSES];
 };
 
-static void cl_run_release(struct cl_run *r)
+static void dn_run_release(struct dn_run *r)
 {
     for (uint32_t p = 0; p < MCS_DENOISE_MAX_PASSES; p++) {
         if (r->table[p])
@@ -252,7 +256,7 @@ static mcs_result buffer_copy(cl_context ctx, const void *src, size_t bytes, cl_
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
     *out = clCreateBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)src, &st);
-    CL_CHECK_ERR(st, "clCreateBuffer");
+    DN_CHECK_ERR(st, "clCreateBuffer");
     return MCS_OK;
 fail:
     *out = NULL;
@@ -260,41 +264,41 @@ fail:
 }
 
 /* The window as the kernels loop over it: spatial exponents and index deltas of this frame's
- * pitch in pack's (the reference's) order, padded to cl_kernels_window_slots(). */
-static mcs_result window_tables(struct mcs_cl *cl, const struct mcs_denoise_packed *pk,
-                                struct cl_frame *f)
+ * pitch in pack's (the reference's) order, padded to dn_kernels_window_slots(). */
+static mcs_result window_tables(struct dn_device *dev, const struct mcs_denoise_packed *pk,
+                                struct dn_frame *f)
 {
-    const uint32_t slots = (uint32_t)cl_kernels_window_slots();
+    const uint32_t slots = (uint32_t)dn_kernels_window_slots();
     cl_int *d = calloc(slots, sizeof *d);
     cl_float *es = malloc(slots * sizeof *es);
     mcs_result rc = d && es ? MCS_OK : MCS_ERR_OUT_OF_MEMORY;
     for (uint32_t o = 0; o < slots && rc == MCS_OK; o++) {
         const bool real = o < pk->noffsets;
         d[o] = real ? (cl_int)(pk->off_dy[o] * (int32_t)pk->geom.pitch + pk->off_dx[o]) : 0;
-        es[o] = real ? pk->es[o] : CL_KERNELS_ES_PAD;
+        es[o] = real ? pk->es[o] : DN_KERNELS_ES_PAD;
     }
     if (rc == MCS_OK)
-        rc = buffer_copy(cl->context, d, slots * sizeof *d, &f->delta);
+        rc = buffer_copy(dev->context, d, slots * sizeof *d, &f->delta);
     if (rc == MCS_OK)
-        rc = buffer_copy(cl->context, es, slots * sizeof *es, &f->es);
+        rc = buffer_copy(dev->context, es, slots * sizeof *es, &f->es);
     free(d);
     free(es);
     return rc;
 }
 
-static mcs_result cl_run_tables(struct mcs_cl *cl, const struct mcs_denoise_packed *pk,
-                                struct cl_run *r)
+static mcs_result dn_run_tables(struct dn_device *dev, const struct mcs_denoise_packed *pk,
+                                struct dn_run *r)
 {
     const struct mcs_denoise_plan *plan = &pk->plan;
     for (uint32_t p = 0; p < plan->npasses; p++) {
-        cl_int t[CL_KERNELS_TABLE_MAX];
-        const uint32_t n = cl_kernels_pass_table(plan, &plan->pass[p], t, CL_KERNELS_TABLE_MAX);
-        const uint32_t m = cl_kernels_pass_outputs(&plan->pass[p], t + n, CL_KERNELS_TABLE_MAX - n);
+        cl_int t[DN_KERNELS_TABLE_MAX];
+        const uint32_t n = dn_kernels_pass_table(plan, &plan->pass[p], t, DN_KERNELS_TABLE_MAX);
+        const uint32_t m = dn_kernels_pass_outputs(&plan->pass[p], t + n, DN_KERNELS_TABLE_MAX - n);
         if (n == 0 || m == 0)
             return MCS_ERR_INTERNAL;
-        mcs_result rc = buffer_copy(cl->context, t, n * sizeof *t, &r->table[p]);
+        mcs_result rc = buffer_copy(dev->context, t, n * sizeof *t, &r->table[p]);
         if (rc == MCS_OK)
-            rc = buffer_copy(cl->context, t + n, m * sizeof *t, &r->outputs[p]);
+            rc = buffer_copy(dev->context, t + n, m * sizeof *t, &r->outputs[p]);
         if (rc != MCS_OK)
             return rc;
         r->noutputs[p] = m;
@@ -302,7 +306,8 @@ static mcs_result cl_run_tables(struct mcs_cl *cl, const struct mcs_denoise_pack
     return MCS_OK;
 }
 
-static mcs_result cl_run_open(struct mcs_cl *cl, struct mcs_denoise_packed *pk, struct cl_run *r)
+static mcs_result dn_run_open(struct dn_device *dev, struct mcs_denoise_packed *pk,
+                              struct dn_run *r)
 {
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
@@ -315,35 +320,36 @@ static mcs_result cl_run_open(struct mcs_cl *cl, struct mcs_denoise_packed *pk, 
     r->f.height = (cl_int)g->height;
     r->f.xoff = (cl_int)g->xoff;
     r->f.pad = (cl_int)g->pad;
-    r->f.data = clCreateBuffer(cl->context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR,
+    r->f.data = clCreateBuffer(dev->context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR,
                                packed_bytes(pk), pk->data, &st);
-    CL_CHECK_ERR(st, "clCreateBuffer(packed planes)");
-    rc = buffer_copy(cl->context, pk->flags, (size_t)g->width * g->height, &r->f.flags);
+    DN_CHECK_ERR(st, "clCreateBuffer(packed planes)");
+    rc = buffer_copy(dev->context, pk->flags, (size_t)g->width * g->height, &r->f.flags);
     if (rc == MCS_OK)
-        rc = window_tables(cl, pk, &r->f);
+        rc = window_tables(dev, pk, &r->f);
     if (rc == MCS_OK)
-        rc = cl_run_tables(cl, pk, r);
+        rc = dn_run_tables(dev, pk, r);
     if (rc != MCS_OK)
         goto fail;
     return MCS_OK;
 fail:
-    cl_run_release(r);
+    dn_run_release(r);
     return rc;
 }
 
 /* Map the planes back so the host sees what the passes wrote (a no-op copy on PoCL). */
-static mcs_result cl_run_sync(struct mcs_cl *cl, struct mcs_denoise_packed *pk, struct cl_run *r)
+static mcs_result dn_run_sync(struct dn_device *dev, struct mcs_denoise_packed *pk,
+                              struct dn_run *r)
 {
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
     const size_t bytes = packed_bytes(pk);
-    void *p = clEnqueueMapBuffer(cl->queue, r->f.data, CL_TRUE, CL_MAP_READ, 0, bytes, 0, NULL,
+    void *p = clEnqueueMapBuffer(dev->queue, r->f.data, CL_TRUE, CL_MAP_READ, 0, bytes, 0, NULL,
                                  NULL, &st);
-    CL_CHECK_ERR(st, "clEnqueueMapBuffer");
+    DN_CHECK_ERR(st, "clEnqueueMapBuffer");
     if (p != pk->data)
         memcpy(pk->data, p, bytes);
-    CL_CHECK(clEnqueueUnmapMemObject(cl->queue, r->f.data, p, 0, NULL, NULL));
-    CL_CHECK(clFinish(cl->queue));
+    DN_CHECK(clEnqueueUnmapMemObject(dev->queue, r->f.data, p, 0, NULL, NULL));
+    DN_CHECK(clFinish(dev->queue));
     return MCS_OK;
 fail:
     return rc;
@@ -359,26 +365,26 @@ static uint32_t widen(uint32_t v, int64_t by, uint32_t limit)
     return w < 0 ? 0 : w > (int64_t)limit ? limit : (uint32_t)w;
 }
 
-static struct cl_rect pass_rect(struct cl_rect t, uint32_t margin, const struct mcs_denoise_geom *g)
+static struct dn_rect pass_rect(struct dn_rect t, uint32_t margin, const struct mcs_denoise_geom *g)
 {
     const int64_t m = margin;
-    return (struct cl_rect){widen(t.x0, -m, g->width), widen(t.y0, -m, g->height),
+    return (struct dn_rect){widen(t.x0, -m, g->width), widen(t.y0, -m, g->height),
                             widen(t.x1, m, g->width), widen(t.y1, m, g->height)};
 }
 
 /* One pass over r on the engine's backend, its padding refilled. */
 static mcs_result pass_run(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
-                           struct cl_run *run, uint32_t p, struct cl_rect r)
+                           struct dn_run *run, uint32_t p, struct dn_rect r)
 {
     const struct mcs_denoise_pass *ps = &pk->plan.pass[p];
-    if (!e->cl)
+    if (!e->dev)
         return mcs_denoise_ref_pass(pk, ps, r.x0, r.y0, r.x1, r.y1);
     mcs_result rc = ps->kind == MCS_DENOISE_PASS_DISC
-                        ? cl_kernels_disc(e->cl, &run->f, ps, run->table[p], r)
-                        : cl_kernels_filter(e->cl, &run->f, ps, run->table[p], r);
+                        ? dn_kernels_disc(&e->kern, &run->f, ps, run->table[p], r)
+                        : dn_kernels_filter(&e->kern, &run->f, ps, run->table[p], r);
     if (rc == MCS_OK)
-        rc = cl_kernels_pad(e->cl, &run->f, run->outputs[p], run->noutputs[p], r);
-    if (rc == MCS_OK && atomic_load(&e->cl->dead))
+        rc = dn_kernels_pad(&e->kern, &run->f, run->outputs[p], run->noutputs[p], r);
+    if (rc == MCS_OK && atomic_load(&e->dev->dead))
         rc = MCS_ERR_CL_RUNTIME;
     return rc;
 }
@@ -387,38 +393,38 @@ static mcs_result pass_run(struct mcs_denoise_engine *e, struct mcs_denoise_pack
 static mcs_result pass_wait(struct mcs_denoise_engine *e)
 {
     mcs_result rc = MCS_OK;
-    if (e->cl)
-        CL_CHECK(clFinish(e->cl->queue));
+    if (e->dev)
+        DN_CHECK(clFinish(e->dev->queue));
     return MCS_OK;
 fail:
     return rc;
 }
 
 static mcs_result run_tile(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
-                           struct cl_run *run, struct cl_rect tile, struct mcs_denoise_timings *t)
+                           struct dn_run *run, struct dn_rect tile, struct mcs_denoise_timings *t)
 {
     const struct mcs_denoise_plan *plan = &pk->plan;
     for (uint32_t p = 0; p < plan->npasses; p++) {
-        const double t0 = cl_runtime_now_ms(), c0 = cl_runtime_cpu_ms();
+        const double t0 = dn_device_now_ms(), c0 = dn_device_cpu_ms();
         mcs_result rc = pass_run(e, pk, run, p, pass_rect(tile, plan->margin[p], &pk->geom));
         if (rc == MCS_OK)
             rc = pass_wait(e);
         if (rc != MCS_OK)
             return rc;
-        t->pass_ms[p] += cl_runtime_now_ms() - t0;
-        t->pass_cpu_ms[p] += cl_runtime_cpu_ms() - c0;
+        t->pass_ms[p] += dn_device_now_ms() - t0;
+        t->pass_cpu_ms[p] += dn_device_cpu_ms() - c0;
     }
     return MCS_OK;
 }
 
 static mcs_result run_tiles(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
-                            struct cl_run *run, struct cl_rect area, struct mcs_denoise_timings *t)
+                            struct dn_run *run, struct dn_rect area, struct mcs_denoise_timings *t)
 {
     const uint32_t step_x = e->tile ? e->tile : area.x1 - area.x0;
     const uint32_t step_y = e->tile ? e->tile : area.y1 - area.y0;
     for (uint32_t y = area.y0; y < area.y1; y += step_y) {
         for (uint32_t x = area.x0; x < area.x1; x += step_x) {
-            const struct cl_rect tile = {x, y, area.x1 - x > step_x ? x + step_x : area.x1,
+            const struct dn_rect tile = {x, y, area.x1 - x > step_x ? x + step_x : area.x1,
                                          area.y1 - y > step_y ? y + step_y : area.y1};
             mcs_result rc = run_tile(e, pk, run, tile, t);
             if (rc != MCS_OK)
@@ -431,7 +437,7 @@ static mcs_result run_tiles(struct mcs_denoise_engine *e, struct mcs_denoise_pac
 /* The kernels loop over pack's window tables with their length built in: check it. */
 static mcs_result check_window(const struct mcs_denoise_packed *pk)
 {
-    return pk->noffsets == (uint32_t)cl_kernels_window_offsets() ? MCS_OK : MCS_ERR_INTERNAL;
+    return pk->noffsets == (uint32_t)dn_kernels_window_offsets() ? MCS_OK : MCS_ERR_INTERNAL;
 }
 
 /* Run */
@@ -439,26 +445,26 @@ static mcs_result check_window(const struct mcs_denoise_packed *pk)
 /* Run pk's plan over area on the engine's backend and leave the results in pk's work planes
  * (mapped back from the device); t->store_ms gets the read-back. */
 static mcs_result compute_packed(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
-                                 struct cl_rect area, struct mcs_denoise_timings *t)
+                                 struct dn_rect area, struct mcs_denoise_timings *t)
 {
-    struct cl_run run;
+    struct dn_run run;
     memset(&run, 0, sizeof run);
     mcs_result rc = MCS_OK;
-    if (e->cl && pk->plan.npasses > 0) {
+    if (e->dev && pk->plan.npasses > 0) {
         rc = check_window(pk);
         if (rc == MCS_OK && pk->plan.nfeat != MCS_DENOISE_MAX_FEATURES)
             rc = MCS_ERR_UNSUPPORTED;
         if (rc == MCS_OK)
-            rc = cl_run_open(e->cl, pk, &run);
+            rc = dn_run_open(e->dev, pk, &run);
         if (rc != MCS_OK)
             return rc;
     }
     rc = run_tiles(e, pk, &run, area, t);
-    const double t0 = cl_runtime_now_ms();
+    const double t0 = dn_device_now_ms();
     if (rc == MCS_OK && run.f.data)
-        rc = cl_run_sync(e->cl, pk, &run);
-    cl_run_release(&run);
-    t->store_ms += cl_runtime_now_ms() - t0;
+        rc = dn_run_sync(e->dev, pk, &run);
+    dn_run_release(&run);
+    t->store_ms += dn_device_now_ms() - t0;
     return rc;
 }
 
@@ -475,12 +481,12 @@ static void timings_start(const struct mcs_denoise_packed *pk, struct mcs_denois
 static void run_error(const struct mcs_denoise_packed *pk, mcs_result rc, char err[MCS_ERR_LEN])
 {
     if (rc == MCS_ERR_UNSUPPORTED)
-        cl_runtime_errf(err,
-                        "variant %s was not among the engine's variants (or needs a kernel"
-                        " the table lacks)",
-                        mcs_variant_name(pk->plan.variant));
+        dn_device_errf(err,
+                       "variant %s was not among the engine's variants (or needs a kernel"
+                       " the table lacks)",
+                       mcs_variant_name(pk->plan.variant));
     else if (rc != MCS_OK)
-        cl_runtime_errf(err, "denoising failed: %s", mcs_strerror(rc));
+        dn_device_errf(err, "denoising failed: %s", mcs_strerror(rc));
 }
 
 mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
@@ -497,17 +503,17 @@ mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
     struct mcs_denoise_timings tt;
     timings_start(pk, &tt);
     struct mcs_denoise_counts cn = {0, 0};
-    const double t0 = cl_runtime_now_ms();
-    const struct cl_rect area = {x0, y0, x1, y1};
+    const double t0 = dn_device_now_ms();
+    const struct dn_rect area = {x0, y0, x1, y1};
     mcs_result rc = compute_packed(e, pk, area, &tt);
-    const double t1 = cl_runtime_now_ms();
+    const double t1 = dn_device_now_ms();
     /* The results leave the packed domain through the reference's store: both backends
      * write the same bits by the same code. */
     if (rc == MCS_OK)
         rc = mcs_denoise_ref_store(pk, x0, y0, x1, y1, rgb, var, &cn);
-    tt.store_ms += cl_runtime_now_ms() - t1;
+    tt.store_ms += dn_device_now_ms() - t1;
     run_error(pk, rc, err);
-    tt.total_ms = cl_runtime_now_ms() - t0;
+    tt.total_ms = dn_device_now_ms() - t0;
     if (counts)
         *counts = cn;
     if (t)
@@ -520,16 +526,16 @@ static mcs_result check_request(const struct mcs_denoise_engine *e, const struct
                                 enum mcs_variant v, char err[MCS_ERR_LEN])
 {
     if (!mcs_variant_info(v)) {
-        cl_runtime_errf(err, "unknown variant %d", (int)v);
+        dn_device_errf(err, "unknown variant %d", (int)v);
         return MCS_ERR_INVALID_ARGUMENT;
     }
     if (!mcs_layout_serves(&f->layout, v)) {
-        cl_runtime_errf(err, "statistics layout \"%s\" cannot serve variant %s", f->layout.name,
-                        mcs_variant_name(v));
+        dn_device_errf(err, "statistics layout \"%s\" cannot serve variant %s", f->layout.name,
+                       mcs_variant_name(v));
         return MCS_ERR_LAYOUT;
     }
     if (v != MCS_VARIANT_NOISY && !(e->variants & (1u << v))) {
-        cl_runtime_errf(err, "variant %s was not among the engine's variants", mcs_variant_name(v));
+        dn_device_errf(err, "variant %s was not among the engine's variants", mcs_variant_name(v));
         return MCS_ERR_UNSUPPORTED;
     }
     return MCS_OK;
@@ -543,11 +549,11 @@ static mcs_result pack_request(const struct mcs_denoise_engine *e, const struct 
     mcs_result rc = check_request(e, f, v, err);
     if (rc != MCS_OK)
         return rc;
-    const double t0 = cl_runtime_now_ms();
+    const double t0 = dn_device_now_ms();
     rc = mcs_denoise_pack(f, v, &e->dopts, pk);
     if (rc != MCS_OK)
-        cl_runtime_errf(err, "packing the frame failed: %s", mcs_strerror(rc));
-    *pack_ms = cl_runtime_now_ms() - t0;
+        dn_device_errf(err, "packing the frame failed: %s", mcs_strerror(rc));
+    *pack_ms = dn_device_now_ms() - t0;
     return rc;
 }
 
@@ -560,10 +566,10 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
     if (!f || !out || !out->rgb)
         return MCS_ERR_INVALID_ARGUMENT;
     if (out->width != f->width || out->height != f->height) {
-        cl_runtime_errf(err, "result image size differs from the frame's");
+        dn_device_errf(err, "result image size differs from the frame's");
         return MCS_ERR_MISMATCH;
     }
-    const double t0 = cl_runtime_now_ms();
+    const double t0 = dn_device_now_ms();
     struct mcs_denoise_packed pk;
     double pack_ms = 0.0;
     mcs_result rc = pack_request(e, f, v, &pk, &pack_ms, err);
@@ -575,7 +581,7 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
     mcs_denoise_packed_fini(&pk);
     if (rc != MCS_OK)
         return rc;
-    const double total_ms = cl_runtime_now_ms() - t0;
+    const double total_ms = dn_device_now_ms() - t0;
     if (t) {
         t->pack_ms = pack_ms;
         t->total_ms = total_ms;
@@ -593,9 +599,9 @@ static mcs_result variance_plan(struct mcs_denoise_packed *pk, char err[MCS_ERR_
     const mcs_result rc = mcs_denoise_plan_variance_only(&pk->plan);
     const char *v = mcs_variant_name(pk->plan.variant);
     if (rc == MCS_ERR_UNSUPPORTED)
-        cl_runtime_errf(err, "variant %s does not sample by the denoised variance", v);
+        dn_device_errf(err, "variant %s does not sample by the denoised variance", v);
     else if (rc == MCS_ERR_LAYOUT)
-        cl_runtime_errf(err, "variant %s: the layout lacks the untransformed variance", v);
+        dn_device_errf(err, "variant %s: the layout lacks the untransformed variance", v);
     return rc;
 }
 
@@ -607,7 +613,7 @@ mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struc
         return MCS_ERR_MISSING_CONTEXT;
     if (!f || !var_denoised)
         return MCS_ERR_INVALID_ARGUMENT;
-    const double t0 = cl_runtime_now_ms();
+    const double t0 = dn_device_now_ms();
     struct mcs_denoise_packed pk;
     double pack_ms = 0.0;
     mcs_result rc = pack_request(e, f, v, &pk, &pack_ms, err);
@@ -616,18 +622,18 @@ mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struc
     rc = variance_plan(&pk, err);
     struct mcs_denoise_timings tt;
     timings_start(&pk, &tt);
-    const struct cl_rect whole = {0, 0, f->width, f->height};
+    const struct dn_rect whole = {0, 0, f->width, f->height};
     if (rc == MCS_OK) {
         rc = compute_packed(e, &pk, whole, &tt);
         run_error(&pk, rc, err);
     }
-    const double t1 = cl_runtime_now_ms();
+    const double t1 = dn_device_now_ms();
     if (rc == MCS_OK)
         rc = mcs_denoise_ref_store_variance(&pk, 0, 0, f->width, f->height, var_denoised, NULL);
-    tt.store_ms += cl_runtime_now_ms() - t1;
+    tt.store_ms += dn_device_now_ms() - t1;
     mcs_denoise_packed_fini(&pk);
     tt.pack_ms = pack_ms;
-    tt.total_ms = cl_runtime_now_ms() - t0;
+    tt.total_ms = dn_device_now_ms() - t0;
     if (t)
         *t = tt;
     return rc;

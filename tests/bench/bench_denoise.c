@@ -30,7 +30,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "cl_kernels.h"
+#include "dn_kernels.h"
 #include "engine.h"
 #include "mcs_bench.h"
 #include "mcs_exr_schema.h"
@@ -237,7 +237,7 @@ static void plan_ops(const struct mcs_frame *f, enum mcs_variant v, struct run_f
     struct mcs_denoise_plan plan;
     if (mcs_denoise_plan_init(v, &f->layout, NULL, &plan) != MCS_OK)
         exit(EXIT_FAILURE);
-    const double pairs = (double)f->width * f->height * cl_kernels_window_offsets();
+    const double pairs = (double)f->width * f->height * dn_kernels_window_offsets();
     for (uint32_t p = 0; p < plan.npasses; p++)
         r->ops[p] = pairs * ops_per_pair(&plan.pass[p]);
 }
@@ -718,7 +718,7 @@ static int parse_args(int argc, char **argv, struct args *a)
     return 0;
 }
 
-static void bench_variant(struct mcs_denoise_engine *cl, struct mcs_denoise_engine *ref,
+static void bench_variant(struct mcs_denoise_engine *dev, struct mcs_denoise_engine *ref,
                           const struct mcs_frame *f, enum mcs_variant v, const struct args *a,
                           const struct peak *pk, int threads)
 {
@@ -729,7 +729,7 @@ static void bench_variant(struct mcs_denoise_engine *cl, struct mcs_denoise_engi
     struct run_figures rc = {0}, rr = {0};
     char label[LINE_BYTES];
     snprintf(label, sizeof label, "%s OpenCL", mcs_variant_name(v));
-    time_runs(cl, f, v, a->runs, out_cl, &rc);
+    time_runs(dev, f, v, a->runs, out_cl, &rc);
     print_run(label, f, &rc, pk, threads);
     if (ref && !a->no_ref) {
         snprintf(label, sizeof label, "%s C reference", mcs_variant_name(v));
@@ -819,15 +819,15 @@ int main(int argc, char **argv)
         printf("\ninput: synthetic %u x %u, %d spp\n", a.size, a.size, SPP);
     }
     const uint32_t want = (1u << MCS_VARIANT_MCL) | (1u << MCS_VARIANT_STATMC);
-    struct mcs_denoise_engine *cl = engine_open("opencl", want, NULL);
+    struct mcs_denoise_engine *dev = engine_open("opencl", want, NULL);
     struct mcs_denoise_engine *ref = engine_open("cpu", want, NULL);
-    if (!cl || !ref)
+    if (!dev || !ref)
         return EXIT_FAILURE;
     printf("\ndevice: %s\n\n| run | pass | wall ms / Mpx | CPU ms / Mpx / %d cores | GFLOP / Mpx "
            "| share of FMA peak (CPU time) |\n|---|---|---|---|---|---|\n",
-           mcs_denoise_engine_info(cl)->device, threads);
-    bench_variant(cl, ref, &f, MCS_VARIANT_MCL, &a, &peak0, threads);
-    bench_variant(cl, ref, &f, MCS_VARIANT_STATMC, &a, &peak0, threads);
+           mcs_denoise_engine_info(dev)->device, threads);
+    bench_variant(dev, ref, &f, MCS_VARIANT_MCL, &a, &peak0, threads);
+    bench_variant(dev, ref, &f, MCS_VARIANT_STATMC, &a, &peak0, threads);
     if (a.sweep)
         sweep(&f, &peak0, threads, &a);
     const struct peak peak1 = fma_peak(threads);
@@ -835,7 +835,7 @@ int main(int argc, char **argv)
            "CPU-second x %d; after %.0f wall, %.0f per CPU-second x %d. Shares use the CPU-time "
            "peak before.\n",
            peak0.isa, threads, peak0.wall, peak0.cpu, threads, peak1.wall, peak1.cpu, threads);
-    mcs_denoise_engine_destroy(&cl);
+    mcs_denoise_engine_destroy(&dev);
     mcs_denoise_engine_destroy(&ref);
     mcs_frame_fini(&f);
     cleanup_cache();

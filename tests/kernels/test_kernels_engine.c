@@ -24,18 +24,18 @@
 #include "engine.h"
 #include "mcs_budget.h"
 
-#define W            40 /* px: not a multiple of 16 */
-#define H            30
-#define SEED         2024u
-#define MAX_SPP      40 /* adaptive-looking counts in [1, MAX_SPP] */
-#define EDGE_X       (W / 2)
-#define DARK         0.25 /* radiance left of the edge */
-#define BRIGHT       3.0  /* right of it */
-#define POW2_SCALE   1048576.0 /* 2^20: scaling radiance by it changes no bit but the exponent */
-#define NDEVICES     2
-#define BAD_PIXELS   3
-#define SMALLER      1 /* px: a result image this much narrower than the frame */
-#define NOT_VARIANT  99
+#define W           40 /* px: not a multiple of 16 */
+#define H           30
+#define SEED        2024u
+#define MAX_SPP     40 /* adaptive-looking counts in [1, MAX_SPP] */
+#define EDGE_X      (W / 2)
+#define DARK        0.25      /* radiance left of the edge */
+#define BRIGHT      3.0       /* right of it */
+#define POW2_SCALE  1048576.0 /* 2^20: scaling radiance by it changes no bit but the exponent */
+#define NDEVICES    2
+#define BAD_PIXELS  3
+#define SMALLER     1 /* px: a result image this much narrower than the frame */
+#define NOT_VARIANT 99
 
 static struct mcs_denoise_engine *engines[NDEVICES]; /* [0] cpu, [1] opencl */
 static const char *const device_names[NDEVICES] = {"cpu", "opencl"};
@@ -123,8 +123,8 @@ static void run_ok(struct mcs_denoise_engine *e, const struct mcs_frame *f, enum
         fail_msg("run %s on %s: %s", mcs_variant_name(v), mcs_denoise_engine_info(e)->device, err);
 }
 
-static void variance_ok(struct mcs_denoise_engine *e, const struct mcs_frame *f,
-                        enum mcs_variant v, float *var, struct mcs_denoise_timings *t)
+static void variance_ok(struct mcs_denoise_engine *e, const struct mcs_frame *f, enum mcs_variant v,
+                        float *var, struct mcs_denoise_timings *t)
 {
     char err[MCS_ERR_LEN] = "";
     const mcs_result rc = mcs_denoise_engine_variance(e, f, v, var, t, err);
@@ -240,9 +240,9 @@ static void test_run_errors(void **state)
         expect_error(mcs_denoise_engine_run(engines[d], &f, MCS_VARIANT_MCL, &narrow, NULL, err),
                      MCS_ERR_MISMATCH, err, "result image 1 px narrower");
         err[0] = '\0';
-        expect_error(mcs_denoise_engine_run(engines[d], &f, (enum mcs_variant)NOT_VARIANT, &img,
-                                            NULL, err),
-                     MCS_ERR_INVALID_ARGUMENT, err, "variant number 99");
+        expect_error(
+            mcs_denoise_engine_run(engines[d], &f, (enum mcs_variant)NOT_VARIANT, &img, NULL, err),
+            MCS_ERR_INVALID_ARGUMENT, err, "variant number 99");
         for (size_t i = 0; i < (size_t)FX_RGB * W * H; i++)
             assert_true(img.rgb[i] == 0.0f);
         image_free(&img);
@@ -290,13 +290,14 @@ static void test_variance_equals_run(void **state)
             const size_t changed = count_differing(vd, f.plane[0][MCS_STAT_M2], n);
             printf("  %-8s %-6s passes %u of %u (%.2f of %.2f ms): %zu of %zu differ from the run, "
                    "%zu differ from the noisy variance\n",
-                   mcs_variant_name(asm_variants[i]), device_names[d], only.npasses,
-                   full.npasses, only.total_ms, full.total_ms, differ, n, changed);
+                   mcs_variant_name(asm_variants[i]), device_names[d], only.npasses, full.npasses,
+                   only.total_ms, full.total_ms, differ, n, changed);
             assert_int_equal(differ, 0);
             assert_true(changed > n / 2);
             assert_int_equal(only.npasses, 1);
             assert_int_equal(only.pass_kind[0], MCS_DENOISE_PASS_VAR_U);
-            assert_true(full.npasses > 1 && full.pass_kind[full.npasses - 1] == MCS_DENOISE_PASS_MEAN);
+            assert_true(full.npasses > 1 &&
+                        full.pass_kind[full.npasses - 1] == MCS_DENOISE_PASS_MEAN);
             free(vd);
             free(back);
             image_free(&img);
@@ -328,8 +329,8 @@ static void test_variance_budget_scale_invariant(void **state)
         assert_non_null(n);
         for (size_t i = 0; i < npix; i++)
             n[i] = f.n[i];
-        assert_int_equal(
-            mcs_budget_sigma(f.plane[0][MCS_STAT_M2], vd, npix, npix, sigma[s], NULL), MCS_OK);
+        assert_int_equal(mcs_budget_sigma(f.plane[0][MCS_STAT_M2], vd, npix, npix, sigma[s], NULL),
+                         MCS_OK);
         assert_int_equal(mcs_budget_allocate(NULL, n, sigma[s], npix, nstar[s], NULL), MCS_OK);
         printf("  radiance x %-9g scale %.6g\n", k[s], f.scale);
         free(n);
@@ -366,9 +367,9 @@ static void test_variance_errors(void **state)
             expect_error(mcs_denoise_engine_variance(engines[d], &f, refused[i], vd, NULL, err),
                          MCS_ERR_UNSUPPORTED, err, mcs_variant_name(refused[i]));
         }
-        assert_int_equal(mcs_denoise_engine_variance(engines[d], &f, MCS_VARIANT_ASM_MCL, NULL,
-                                                     NULL, err),
-                         MCS_ERR_INVALID_ARGUMENT);
+        assert_int_equal(
+            mcs_denoise_engine_variance(engines[d], &f, MCS_VARIANT_ASM_MCL, NULL, NULL, err),
+            MCS_ERR_INVALID_ARGUMENT);
         assert_int_equal(mcs_denoise_engine_variance(NULL, &f, MCS_VARIANT_ASM_MCL, vd, NULL, err),
                          MCS_ERR_MISSING_CONTEXT);
     }

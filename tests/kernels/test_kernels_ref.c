@@ -8,11 +8,11 @@
  * max rel diff = 0" over sampled frames with structure (regions, edge, in-pixel ramp,
  * firefly), adaptive sample counts (n = 1 and 2 included), radiance scaled by 1e-10 and 1e10,
  * constant (zero-variance) pixels and non-finite statistics, and the repo's own scenes rendered
- * by mcstat-render (tests/scenes; that test is skipped when mcstat-render was not built);
+ * by mcstat-render (tests/scenes; that test fails when mcstat-render was not built);
  * tiled runs equal whole-frame runs. Frames stay ≤ 128² so the sanitizer run stays fast.
  *
- * SKIPPED (exit 77) when no OpenCL device exists, unless MCSTAT_REQUIRE_OPENCL=1 (then it
- * fails).
+ * SKIPPED (exit 77, before cmocka starts) when no OpenCL device exists, unless
+ * MCSTAT_REQUIRE_OPENCL is exactly "1" (mcs_denoise_opencl_required: then it fails).
  */
 #include <float.h>
 #include <math.h>
@@ -44,6 +44,7 @@
 
 static struct mcs_denoise_engine *eng_cl[2];  /* OpenCL, variance_out false / true */
 static struct mcs_denoise_engine *eng_ref[2]; /* the C reference through the same driver */
+static const char *bin_dir, *source_dir;      /* set by ctest; looked up before cmocka runs */
 
 /* ---- frames ---- */
 
@@ -178,7 +179,7 @@ static void run_engine(struct mcs_denoise_engine *e, const struct mcs_frame *f, 
         fail_msg("%s on %s: %s", mcs_variant_name(v), mcs_denoise_engine_info(e)->device, err);
 }
 
-/* Variants that together use every kernel configuration of cl_kernels.c's table (with the
+/* Variants that together use every kernel configuration of dn_kernels.c's table (with the
  * result-EXR variance pass): the lighter sweep, so the sanitizer run stays within its time. */
 static const enum mcs_variant every_kernel[] = {
     MCS_VARIANT_MOON, MCS_VARIANT_STATMC,  MCS_VARIANT_M,   MCS_VARIANT_MC,
@@ -401,13 +402,14 @@ static void test_tiled(void **state)
 static void test_rendered_scenes(void **state)
 {
     (void)state;
-    const char *bin = getenv("MCSTAT_BIN_DIR"), *src = getenv("MCSTAT_SOURCE_DIR");
+    const char *bin = bin_dir, *src = source_dir;
     char render[PATH_BYTES], dir[] = "/tmp/mcstat-test-kernels-XXXXXX";
-    if (!bin || !src)
-        skip();
     snprintf(render, sizeof render, "%s/mcstat-render", bin);
-    if (access(render, X_OK) != 0 || !mkdtemp(dir))
-        skip();
+    /* The renderer is built with the tests (client/worker): its absence is a failure. */
+    if (access(render, X_OK) != 0)
+        fail_msg("%s is not an executable: build mcstat-render", render);
+    if (!mkdtemp(dir))
+        fail_msg("cannot create %s", dir);
     static const char *const scenes[] = {"cornell-box", "caustic", "envsphere", "furnace"};
     for (size_t i = 0; i < sizeof scenes / sizeof scenes[0]; i++) {
         char out[PATH_BYTES], cmd[CMD_BYTES], err[MCS_ERR_LEN] = "";
@@ -440,11 +442,10 @@ static void open_engines(void)
 {
     for (int i = 0; i < 2; i++) {
         char err[MCS_ERR_LEN] = "";
-        const struct mcs_denoise_engine_options cl = {.device = "opencl", .variance_out = i};
-        const mcs_result rc = mcs_denoise_engine_create(&cl, &eng_cl[i], err);
+        const struct mcs_denoise_engine_options dev = {.device = "opencl", .variance_out = i};
+        const mcs_result rc = mcs_denoise_engine_create(&dev, &eng_cl[i], err);
         if (rc == MCS_ERR_CL_PLATFORM) {
-            const char *req = getenv(MCS_DENOISE_REQUIRE_ENV);
-            if (req && strcmp(req, "1") == 0) {
+            if (mcs_denoise_opencl_required()) {
                 fprintf(stderr, "no OpenCL device but %s=1: %s\n", MCS_DENOISE_REQUIRE_ENV, err);
                 exit(EXIT_FAILURE);
             }
@@ -466,6 +467,8 @@ static void open_engines(void)
 
 int main(void)
 {
+    bin_dir = mcs_test_bin_dir();
+    source_dir = mcs_test_source_dir();
     open_engines();
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_reference_driver), cmocka_unit_test(test_sampled),

@@ -1,7 +1,7 @@
 /*
  * common.cl: helpers shared by every mcstat denoise kernel (OpenCL C 1.2).
  *
- * The host prepends the build-time constants (cl_kernels.c): MCS_R (window radius, px),
+ * The host prepends the build-time constants (dn_kernels.c): MCS_R (window radius, px),
  * MCS_VEC (centres per work-item, 16), MCS_EXP_FLOOR (weight exponent below which a pair
  * weighs 0). Filter kernels are float16-wide across consecutive centre pixels: one work-item
  * owns MCS_VEC centres of a row and loops over the window offsets (ECOSYSTEM.md §8), reading

@@ -1,14 +1,13 @@
 /*
- * cl_runtime: OpenCL platform, device, context, queue and program build for the denoise engine.
+ * dn_device: OpenCL platform, device, context, queue and program build for the denoise engine.
  *
  * Divisions: error names and mapping; PoCL cache directory; platform/device selection;
- * kernel sources (embedded or --kernel-dir); program build. See cl_runtime.h for contracts.
+ * program build. See dn_device.h for contracts.
  */
-#include "cl_runtime.h"
+#include "dn_device.h"
 
 #include <errno.h>
 #include <stdarg.h>
-#include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,14 +15,11 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "cl_sources.h"
 #include "mcs_log.h"
 
 #define PATH_BYTES          4096       /* bytes of a path we build */
 #define BUILD_LOG_MAX_BYTES (1u << 20) /* cap on a build log we print */
 #define CACHE_DIR_MODE      0700       /* private: the cache holds compiled code */
-#define FNV1A64_OFFSET      0xcbf29ce484222325ull
-#define FNV1A64_PRIME       0x100000001b3ull
 #define MAX_PLATFORMS       16
 #define MAX_DEVICES         64
 #define MS_PER_S            1e3
@@ -32,7 +28,7 @@
 /* Error names and mapping */
 
 /* X(name, value): the OpenCL 1.2 status codes plus the ICD loader's "no platform". */
-#define CL_STATUS_LIST(X)                                                                          \
+#define DN_STATUS_LIST(X)                                                                          \
     X(CL_SUCCESS, 0)                                                                               \
     X(CL_DEVICE_NOT_FOUND, -1)                                                                     \
     X(CL_DEVICE_NOT_AVAILABLE, -2)                                                                 \
@@ -94,22 +90,22 @@
     X(CL_INVALID_DEVICE_PARTITION_COUNT, -68)                                                      \
     X(CL_PLATFORM_NOT_FOUND_KHR, -1001)
 
-#define CL_STATUS_NO_PLATFORM (-1001) /* cl_khr_icd: the loader found no platform */
+#define DN_STATUS_NO_PLATFORM (-1001) /* cl_khr_icd: the loader found no platform */
 
-const char *cl_runtime_errname(cl_int status)
+const char *dn_device_errname(cl_int status)
 {
     switch (status) {
-#define CL_STATUS_CASE(name, value)                                                                \
+#define DN_STATUS_CASE(name, value)                                                                \
     case value:                                                                                    \
         return #name;
-        CL_STATUS_LIST(CL_STATUS_CASE)
-#undef CL_STATUS_CASE
+        DN_STATUS_LIST(DN_STATUS_CASE)
+#undef DN_STATUS_CASE
     default:
         return "CL_UNKNOWN_ERROR";
     }
 }
 
-mcs_result cl_runtime_result(cl_int status)
+mcs_result dn_device_result(cl_int status)
 {
     switch (status) {
     case CL_SUCCESS:
@@ -129,21 +125,21 @@ mcs_result cl_runtime_result(cl_int status)
         return MCS_ERR_CL_BUILD;
     case CL_DEVICE_NOT_FOUND:
     case CL_DEVICE_NOT_AVAILABLE:
-    case CL_STATUS_NO_PLATFORM:
+    case DN_STATUS_NO_PLATFORM:
         return MCS_ERR_CL_PLATFORM;
     default:
         return MCS_ERR_CL_RUNTIME;
     }
 }
 
-mcs_result cl_runtime_fail(cl_int status, const char *what, const char *file, int line)
+mcs_result dn_device_fail(cl_int status, const char *what, const char *file, int line)
 {
-    mcs_log_error("OpenCL: %s failed: %s (%d) at %s:%d", what, cl_runtime_errname(status),
+    mcs_log_error("OpenCL: %s failed: %s (%d) at %s:%d", what, dn_device_errname(status),
                   (int)status, file, line);
-    return cl_runtime_result(status);
+    return dn_device_result(status);
 }
 
-void cl_runtime_errf(char *err, const char *fmt, ...)
+void dn_device_errf(char *err, const char *fmt, ...)
 {
     if (!err)
         return;
@@ -153,14 +149,14 @@ void cl_runtime_errf(char *err, const char *fmt, ...)
     va_end(ap);
 }
 
-double cl_runtime_now_ms(void)
+double dn_device_now_ms(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec * MS_PER_S + (double)ts.tv_nsec / NS_PER_MS;
 }
 
-double cl_runtime_cpu_ms(void)
+double dn_device_cpu_ms(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
@@ -196,7 +192,7 @@ static int owned_by_us(const char *path)
     return lstat(path, &sb) == 0 && S_ISDIR(sb.st_mode) && sb.st_uid == getuid();
 }
 
-mcs_result cl_runtime_prepare_cache(void)
+mcs_result dn_device_prepare_cache(void)
 {
     const char *set = getenv("POCL_CACHE_DIR");
     if (set && *set)
@@ -235,8 +231,8 @@ static void CL_CALLBACK notify_dead(const char *errinfo, const void *private_inf
 {
     (void)private_info;
     (void)cb;
-    struct mcs_cl *cl = user;
-    atomic_store(&cl->dead, 1);
+    struct dn_device *dev = user;
+    atomic_store(&dev->dead, 1);
     mcs_log_error("OpenCL device reported: %s", errinfo ? errinfo : "(no detail)");
 }
 
@@ -261,7 +257,7 @@ static int pick_device(cl_platform_id p, int device_index, cl_device_id *out)
     if (n > MAX_DEVICES)
         n = MAX_DEVICES;
     for (cl_uint i = 0; i < n; i++) {
-        if (device_index != CL_RUNTIME_ANY && (cl_uint)device_index != i)
+        if (device_index != DN_DEVICE_ANY && (cl_uint)device_index != i)
             continue;
         if (device_usable(dev[i])) {
             *out = dev[i];
@@ -271,184 +267,97 @@ static int pick_device(cl_platform_id p, int device_index, cl_device_id *out)
     return -1;
 }
 
-static mcs_result select_device(struct mcs_cl *cl, int platform_index, int device_index,
+static mcs_result select_device(struct dn_device *dev, int platform_index, int device_index,
                                 char err[MCS_ERR_LEN])
 {
     cl_platform_id plat[MAX_PLATFORMS];
     cl_uint np = 0;
     cl_int st = clGetPlatformIDs(MAX_PLATFORMS, plat, &np);
     if (st != CL_SUCCESS || np == 0) {
-        cl_runtime_errf(err, "no OpenCL platform (%s)", cl_runtime_errname(st));
+        dn_device_errf(err, "no OpenCL platform (%s)", dn_device_errname(st));
         return MCS_ERR_CL_PLATFORM;
     }
     if (np > MAX_PLATFORMS)
         np = MAX_PLATFORMS;
-    if (platform_index != CL_RUNTIME_ANY && (cl_uint)platform_index >= np) {
-        cl_runtime_errf(err, "OpenCL platform %d does not exist (%u platforms)", platform_index,
-                        (unsigned)np);
+    if (platform_index != DN_DEVICE_ANY && (cl_uint)platform_index >= np) {
+        dn_device_errf(err, "OpenCL platform %d does not exist (%u platforms)", platform_index,
+                       (unsigned)np);
         return MCS_ERR_CL_PLATFORM;
     }
     for (cl_uint p = 0; p < np; p++) {
-        if (platform_index != CL_RUNTIME_ANY && (cl_uint)platform_index != p)
+        if (platform_index != DN_DEVICE_ANY && (cl_uint)platform_index != p)
             continue;
-        int d = pick_device(plat[p], device_index, &cl->device);
+        int d = pick_device(plat[p], device_index, &dev->device);
         if (d >= 0) {
-            cl->platform = plat[p];
-            cl->platform_index = (int)p;
-            cl->device_index = d;
+            dev->platform = plat[p];
+            dev->platform_index = (int)p;
+            dev->device_index = d;
             return MCS_OK;
         }
     }
     snprintf(err, MCS_ERR_LEN,
              "%u OpenCL platform(s) but no usable device%s (PoCL also reports none when it "
              "cannot create its cache: check POCL_CACHE_DIR)",
-             (unsigned)np, device_index == CL_RUNTIME_ANY ? "" : " at that index");
+             (unsigned)np, device_index == DN_DEVICE_ANY ? "" : " at that index");
     return MCS_ERR_CL_PLATFORM;
 }
 
-static void query_names(struct mcs_cl *cl)
+static void query_names(struct dn_device *dev)
 {
-    clGetPlatformInfo(cl->platform, CL_PLATFORM_NAME, sizeof cl->platform_name, cl->platform_name,
-                      NULL);
-    clGetDeviceInfo(cl->device, CL_DEVICE_NAME, sizeof cl->device_name, cl->device_name, NULL);
-    clGetDeviceInfo(cl->device, CL_DRIVER_VERSION, sizeof cl->driver_version, cl->driver_version,
+    clGetPlatformInfo(dev->platform, CL_PLATFORM_NAME, sizeof dev->platform_name,
+                      dev->platform_name, NULL);
+    clGetDeviceInfo(dev->device, CL_DEVICE_NAME, sizeof dev->device_name, dev->device_name, NULL);
+    clGetDeviceInfo(dev->device, CL_DRIVER_VERSION, sizeof dev->driver_version, dev->driver_version,
                     NULL);
-    cl->platform_name[CL_RUNTIME_NAME_MAX - 1] = '\0';
-    cl->device_name[CL_RUNTIME_NAME_MAX - 1] = '\0';
-    cl->driver_version[CL_RUNTIME_NAME_MAX - 1] = '\0';
+    dev->platform_name[DN_DEVICE_NAME_MAX - 1] = '\0';
+    dev->device_name[DN_DEVICE_NAME_MAX - 1] = '\0';
+    dev->driver_version[DN_DEVICE_NAME_MAX - 1] = '\0';
 }
 
-mcs_result cl_runtime_open(struct mcs_cl *cl, int platform_index, int device_index,
-                           char err[MCS_ERR_LEN])
+mcs_result dn_device_open(struct dn_device *dev, int platform_index, int device_index,
+                          char err[MCS_ERR_LEN])
 {
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
-    memset(cl, 0, sizeof *cl);
-    atomic_init(&cl->dead, 0);
-    const double t0 = cl_runtime_now_ms();
-    rc = select_device(cl, platform_index, device_index, err);
+    memset(dev, 0, sizeof *dev);
+    atomic_init(&dev->dead, 0);
+    const double t0 = dn_device_now_ms();
+    rc = select_device(dev, platform_index, device_index, err);
     if (rc != MCS_OK)
         return rc;
-    query_names(cl);
-    cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)cl->platform, 0};
-    cl->context = clCreateContext(props, 1, &cl->device, notify_dead, cl, &st);
-    CL_CHECK_ERR(st, "clCreateContext");
-    cl->queue = clCreateCommandQueue(cl->context, cl->device, CL_QUEUE_PROFILING_ENABLE, &st);
-    CL_CHECK_ERR(st, "clCreateCommandQueue");
-    cl->open_ms = cl_runtime_now_ms() - t0;
+    query_names(dev);
+    cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)dev->platform, 0};
+    dev->context = clCreateContext(props, 1, &dev->device, notify_dead, dev, &st);
+    DN_CHECK_ERR(st, "clCreateContext");
+    dev->queue = clCreateCommandQueue(dev->context, dev->device, CL_QUEUE_PROFILING_ENABLE, &st);
+    DN_CHECK_ERR(st, "clCreateCommandQueue");
+    dev->open_ms = dn_device_now_ms() - t0;
     return MCS_OK;
 fail:
-    cl_runtime_errf(err, "cannot open OpenCL device %s: %s", cl->device_name,
-                    cl_runtime_errname(st));
-    cl_runtime_close(cl);
+    dn_device_errf(err, "cannot open OpenCL device %s: %s", dev->device_name,
+                   dn_device_errname(st));
+    dn_device_close(dev);
     return rc;
 }
 
-void cl_runtime_close(struct mcs_cl *cl)
+void dn_device_close(struct dn_device *dev)
 {
-    if (!cl)
+    if (!dev)
         return;
-    cl_kernels_release(&cl->k);
-    if (cl->program)
-        clReleaseProgram(cl->program);
-    if (cl->queue)
-        clReleaseCommandQueue(cl->queue);
-    if (cl->context)
-        clReleaseContext(cl->context);
-    memset(cl, 0, sizeof *cl);
-}
-
-/* Kernel sources */
-
-static uint64_t fnv1a64(uint64_t h, const char *p, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        h ^= (unsigned char)p[i];
-        h *= FNV1A64_PRIME;
-    }
-    return h;
-}
-
-/* Read a whole file of at most CL_RUNTIME_MAX_SOURCE_BYTES into a NUL-terminated buffer. */
-static mcs_result read_file(const char *path, char **out, size_t *len, char err[MCS_ERR_LEN])
-{
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        cl_runtime_errf(err, "cannot open %s: %s", path, strerror(errno));
-        return errno == ENOENT ? MCS_ERR_NOT_FOUND : MCS_ERR_IO;
-    }
-    char *buf = malloc(CL_RUNTIME_MAX_SOURCE_BYTES + 1);
-    if (!buf) {
-        fclose(f);
-        return MCS_ERR_OUT_OF_MEMORY;
-    }
-    size_t n = fread(buf, 1, CL_RUNTIME_MAX_SOURCE_BYTES + 1, f);
-    int bad = ferror(f);
-    fclose(f);
-    if (bad || n > CL_RUNTIME_MAX_SOURCE_BYTES) {
-        free(buf);
-        cl_runtime_errf(err, "%s: %s", path, bad ? "read error" : "larger than 1 MiB");
-        return bad ? MCS_ERR_IO : MCS_ERR_TOO_BIG;
-    }
-    buf[n] = '\0';
-    *out = buf;
-    *len = n;
-    return MCS_OK;
-}
-
-mcs_result cl_runtime_sources_load(struct cl_runtime_sources *s, const char *kernel_dir,
-                                   char err[MCS_ERR_LEN])
-{
-    memset(s, 0, sizeof *s);
-    if (cl_sources_count > CL_RUNTIME_MAX_SOURCES)
-        return MCS_ERR_INTERNAL;
-    s->count = cl_sources_count;
-    if (!kernel_dir || !*kernel_dir) {
-        for (unsigned i = 0; i < s->count; i++) {
-            s->name[i] = cl_sources[i].name;
-            s->text[i] = cl_sources[i].text;
-            s->length[i] = cl_sources[i].length;
-        }
-        snprintf(s->hash, sizeof s->hash, "sha256:%s", cl_sources_hash);
-        return MCS_OK;
-    }
-    uint64_t h = FNV1A64_OFFSET;
-    for (unsigned i = 0; i < s->count; i++) {
-        char path[PATH_BYTES];
-        int w = snprintf(path, sizeof path, "%s/%s", kernel_dir, cl_sources[i].name);
-        if (w < 0 || (size_t)w >= sizeof path) {
-            cl_runtime_sources_fini(s);
-            cl_runtime_errf(err, "kernel directory path is too long");
-            return MCS_ERR_TOO_BIG;
-        }
-        mcs_result rc = read_file(path, &s->owned[i], &s->length[i], err);
-        if (rc != MCS_OK) {
-            cl_runtime_sources_fini(s);
-            return rc;
-        }
-        s->name[i] = cl_sources[i].name;
-        s->text[i] = s->owned[i];
-        h = fnv1a64(h, s->text[i], s->length[i]);
-    }
-    snprintf(s->hash, sizeof s->hash, "fnv1a64:%016" PRIx64, h);
-    return MCS_OK;
-}
-
-void cl_runtime_sources_fini(struct cl_runtime_sources *s)
-{
-    if (!s)
-        return;
-    for (unsigned i = 0; i < CL_RUNTIME_MAX_SOURCES; i++)
-        free(s->owned[i]);
-    memset(s, 0, sizeof *s);
+    if (dev->queue)
+        clReleaseCommandQueue(dev->queue);
+    if (dev->context)
+        clReleaseContext(dev->context);
+    memset(dev, 0, sizeof *dev);
 }
 
 /* Program build */
 
-static void print_build_log(const struct mcs_cl *cl, enum mcs_log_level level)
+static void print_build_log(const struct dn_device *dev, cl_program program,
+                            enum mcs_log_level level)
 {
     size_t size = 0;
-    if (clGetProgramBuildInfo(cl->program, cl->device, CL_PROGRAM_BUILD_LOG, 0, NULL, &size) !=
+    if (clGetProgramBuildInfo(program, dev->device, CL_PROGRAM_BUILD_LOG, 0, NULL, &size) !=
             CL_SUCCESS ||
         size <= 1)
         return;
@@ -457,42 +366,42 @@ static void print_build_log(const struct mcs_cl *cl, enum mcs_log_level level)
     char *log = malloc(size + 1);
     if (!log)
         return;
-    if (clGetProgramBuildInfo(cl->program, cl->device, CL_PROGRAM_BUILD_LOG, size, log, NULL) ==
+    if (clGetProgramBuildInfo(program, dev->device, CL_PROGRAM_BUILD_LOG, size, log, NULL) ==
         CL_SUCCESS) {
         log[size] = '\0';
         /* mcs_log caps a line at 1 KiB: announce through it, then print the log whole. */
-        mcs_log(level, "OpenCL build log of %s (%zu bytes):", cl->device_name, strlen(log));
+        mcs_log(level, "OpenCL build log of %s (%zu bytes):", dev->device_name, strlen(log));
         fprintf(stderr, "%s\n", log);
     }
     free(log);
 }
 
-mcs_result cl_runtime_build(struct mcs_cl *cl, unsigned count, const char **text,
-                            const size_t *length, const char *options, char err[MCS_ERR_LEN])
+mcs_result dn_device_build(struct dn_device *dev, unsigned count, const char **text,
+                           const size_t *length, const char *options, cl_program *out,
+                           char err[MCS_ERR_LEN])
 {
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
     err[0] = '\0';
-    const double t0 = cl_runtime_now_ms();
-    cl->program = clCreateProgramWithSource(cl->context, count, text, length, &st);
-    CL_CHECK_ERR(st, "clCreateProgramWithSource");
-    st = clBuildProgram(cl->program, 1, &cl->device, options, NULL, NULL);
+    cl_program program = clCreateProgramWithSource(dev->context, count, text, length, &st);
+    DN_CHECK_ERR(st, "clCreateProgramWithSource");
+    st = clBuildProgram(program, 1, &dev->device, options, NULL, NULL);
     if (st != CL_SUCCESS) {
-        print_build_log(cl, MCS_LOG_ERROR);
-        cl_runtime_errf(err, "building the kernels failed: %s (options: %s)",
-                        cl_runtime_errname(st), options);
-        rc = cl_runtime_result(st);
+        print_build_log(dev, program, MCS_LOG_ERROR);
+        dn_device_errf(err, "building the kernels failed: %s (options: %s)", dn_device_errname(st),
+                       options);
+        rc = dn_device_result(st);
         goto fail;
     }
     if (mcs_log_get_level() >= MCS_LOG_DEBUG)
-        print_build_log(cl, MCS_LOG_DEBUG);
-    cl->build_ms = cl_runtime_now_ms() - t0;
+        print_build_log(dev, program, MCS_LOG_DEBUG);
+    *out = program;
     return MCS_OK;
 fail:
     if (!err[0])
-        cl_runtime_errf(err, "creating the program failed: %s", cl_runtime_errname(st));
-    if (cl->program)
-        clReleaseProgram(cl->program);
-    cl->program = NULL;
+        dn_device_errf(err, "creating the program failed: %s", dn_device_errname(st));
+    if (program)
+        clReleaseProgram(program);
+    *out = NULL;
     return rc;
 }

@@ -1,5 +1,5 @@
 /*
- * cl_kernels: the one table of the engine's OpenCL kernels, the program built from it, and one
+ * dn_kernels: the one table of the engine's OpenCL kernels, the program built from it, and one
  * typed host wrapper per kernel (the only code that knows argument indices and work sizes).
  *
  * Kernels: the filter pass of lib/mcs_denoise.h (kernels/filter.cl, instantiated once per
@@ -7,33 +7,36 @@
  * centre-only limit), the discriminator pass and the padding fill (kernels/pixel.cl). The
  * program holds the configurations the engine's variants need, built once at start-up.
  */
-#ifndef CL_KERNELS_H
-#define CL_KERNELS_H
-
-#ifndef CL_TARGET_OPENCL_VERSION
-#define CL_TARGET_OPENCL_VERSION 120
-#endif
-#include <CL/cl.h>
+#ifndef DN_KERNELS_H
+#define DN_KERNELS_H
 
 #include <stdint.h>
 
+#include "dn_device.h"
+#include "dn_sources.h"
 #include "mcs_denoise.h"
 #include "mcs_result.h"
 
-#define CL_KERNELS_FILTERS   15 /* filter configurations in the table (cl_kernels.c) */
-#define CL_KERNELS_TABLE_MAX 96 /* ints of the longest pass table: ≥ 2 + 3·K + 2·accum */
+#define DN_KERNELS_FILTERS   15 /* filter configurations in the table (dn_kernels.c) */
+#define DN_KERNELS_TABLE_MAX 96 /* ints of the longest pass table: ≥ 2 + 3·K + 2·accum */
 
-struct mcs_cl;
-
-/** The kernels of the engine's program; NULL where a configuration was not built. */
-struct cl_kernels {
-    cl_kernel filter[CL_KERNELS_FILTERS]; /* indexed like cl_kernels.c's filter table */
+/**
+ * The engine's program and its kernels on one device (borrowed: it outlives them); a kernel
+ * is NULL where its configuration was not built.
+ */
+struct dn_kernels {
+    struct dn_device *dev;
+    cl_program program;                   /* every kernel of the engine, built once */
+    cl_kernel filter[DN_KERNELS_FILTERS]; /* indexed like dn_kernels.c's filter table */
     cl_kernel disc;                       /* mcs_disc */
     cl_kernel pad;                        /* mcs_pad */
+    char source_hash[DN_HASH_MAX];        /* the sources' hash (struct dn_sources.hash) */
+    double build_ms;                      /* clBuildProgram, kernels and warm-up launches */
+    double warm_ms;                       /* of which the warm-up (PoCL compiles per kernel) */
 };
 
 /** A packed frame as the device sees it (lib/mcs_denoise.h geometry). */
-struct cl_frame {
+struct dn_frame {
     cl_mem data;     /* every plane: nplanes · plane_stride floats */
     cl_mem flags;    /* [width·height] uint8 enum mcs_denoise_flag */
     cl_mem es;       /* [noffsets] spatial exponents, the window's loop order */
@@ -46,7 +49,7 @@ struct cl_frame {
 };
 
 /** An image rectangle [x0, x1) × [y0, y1). */
-struct cl_rect {
+struct dn_rect {
     uint32_t x0, y0, x1, y1;
 };
 
@@ -57,55 +60,55 @@ struct cl_rect {
  * extra_options are appended to the build options (NULL: none). On failure the build log
  * has been printed; MCS_ERR_UNSUPPORTED when a plan needs a configuration the table lacks.
  */
-mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
+mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, const char *kernel_dir,
                             const char *extra_options, char err[MCS_ERR_LEN]);
 
 /** Offsets of the circular window (1257 for r = 20). */
-int cl_kernels_window_offsets(void);
+int dn_kernels_window_offsets(void);
 
 /** Window slots the filter loops over, two at a time: the offsets rounded up to even (the
- * kernels' MCS_NOFF2); the pad slot has delta 0 and es CL_KERNELS_ES_PAD, which no pair
+ * kernels' MCS_NOFF2); the pad slot has delta 0 and es DN_KERNELS_ES_PAD, which no pair
  * passes. The es and delta buffers hold this many entries. */
-int cl_kernels_window_slots(void);
-#define CL_KERNELS_ES_PAD (-1.0e30f)
+int dn_kernels_window_slots(void);
+#define DN_KERNELS_ES_PAD (-1.0e30f)
 
-/** Release every kernel (safe on a zeroed struct and twice). */
-void cl_kernels_release(struct cl_kernels *k);
+/** Release every kernel and the program, and zero *k (safe on a zeroed struct and twice). */
+void dn_kernels_release(struct dn_kernels *k);
 
 /** Table index of the configuration that runs filter pass ps, or -1 when none does. */
-int cl_kernels_filter_index(const struct mcs_denoise_pass *ps);
+int dn_kernels_filter_index(const struct mcs_denoise_pass *ps);
 
 /** Name of filter configuration i ("?" when out of range). */
-const char *cl_kernels_filter_name(int i);
+const char *dn_kernels_filter_name(int i);
 
 /**
  * Plane table of a pass, as its kernel reads it: filter passes
  * [feat, factor, V_k…, T_k…, JB_k…, X_q…, Y_q…]; the discriminator [tn, (s2t, vden, disc)_k…].
  * Writes at most `cap` ints into out and returns the count (0 when cap is too small).
  */
-uint32_t cl_kernels_pass_table(const struct mcs_denoise_plan *plan,
+uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
                                const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
 
 /** Planes a pass writes (filter: Y_q; discriminator: each disc triple), for the padding. */
-uint32_t cl_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
+uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
 
 /**
  * Enqueue filter pass ps over the centres of r (inside the image). `table` holds
- * cl_kernels_pass_table's ints. MCS_ERR_UNSUPPORTED when its configuration was not built.
+ * dn_kernels_pass_table's ints. MCS_ERR_UNSUPPORTED when its configuration was not built.
  */
-mcs_result cl_kernels_filter(struct mcs_cl *cl, const struct cl_frame *f,
-                             const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r);
+mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame *f,
+                             const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r);
 
 /** Enqueue the discriminator pass (all ps->ntests tests) over r. */
-mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
-                           const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r);
+mcs_result dn_kernels_disc(const struct dn_kernels *kn, const struct dn_frame *f,
+                           const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r);
 
 /**
  * Enqueue the padding fill of `nplanes` planes (indices in `planes`) for the padding cells
  * whose clamp-to-edge source lies in r: mcs_denoise_pad_fill's semantics, on the device.
  */
-mcs_result cl_kernels_pad(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
-                          uint32_t nplanes, struct cl_rect r);
+mcs_result dn_kernels_pad(const struct dn_kernels *kn, const struct dn_frame *f, cl_mem planes,
+                          uint32_t nplanes, struct dn_rect r);
 
 #endif

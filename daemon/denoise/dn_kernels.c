@@ -1,16 +1,16 @@
 /*
- * cl_kernels: the kernel table, the program composed from kernels/ (*.cl), and the typed host
- * wrappers (see cl_kernels.h).
+ * dn_kernels: the kernel table, the program composed from kernels/ (*.cl), and the typed host
+ * wrappers (see dn_kernels.h).
  *
  * Divisions: the table; matching a pass to its configuration; composing and building the
  * program; pass tables; the wrappers (filter, disc, pad).
  */
-#include "cl_kernels.h"
+#include "dn_kernels.h"
 
 #include <stdio.h>
 #include <string.h>
 
-#include "cl_runtime.h"
+#include "dn_device.h"
 #include "mcs_log.h"
 
 #define RGB                 3
@@ -18,7 +18,7 @@
 #define PRELUDE_BYTES       512 /* the build-time constants */
 #define PIXEL_LOCAL         64  /* work-group size of the per-pixel kernels (one JIT variant) */
 #define STRIP_RUNS          8 /* filter runs per strip: 128 px, a window band of ≈0.7 MB (in L2) */
-#define PROGRAM_STRINGS     (4 + 3 * CL_KERNELS_FILTERS)
+#define PROGRAM_STRINGS     (4 + 3 * DN_KERNELS_FILTERS)
 #define BUILD_OPTIONS_BYTES 512
 
 /*
@@ -32,7 +32,7 @@ struct filter_config {
     uint8_t nt, nacc, sel_jb, fac_min, nb;
 };
 
-static const struct filter_config filter_table[CL_KERNELS_FILTERS] = {
+static const struct filter_config filter_table[DN_KERNELS_FILTERS] = {
     {"mcs_filter_var_k1_a3", 1, 3, 0, 0, 1},   {"mcs_filter_var_k2_a3", 2, 3, 1, 0, 1},
     {"mcs_filter_var_k2_a6", 2, 6, 1, 0, 1},   {"mcs_filter_var_k4_a3", 4, 3, 1, 0, 1},
     {"mcs_filter_var_k4_a12", 4, 12, 1, 0, 1}, {"mcs_filter_var_k6_a3", 6, 3, 1, 0, 1},
@@ -45,7 +45,7 @@ static const struct filter_config filter_table[CL_KERNELS_FILTERS] = {
 
 /* Matching a pass to its configuration */
 
-int cl_kernels_filter_index(const struct mcs_denoise_pass *ps)
+int dn_kernels_filter_index(const struct mcs_denoise_pass *ps)
 {
     if (ps->kind == MCS_DENOISE_PASS_DISC)
         return -1;
@@ -54,7 +54,7 @@ int cl_kernels_filter_index(const struct mcs_denoise_pass *ps)
     const int nb = ps->nb != 0.0f;
     if (nb && ps->nb != 1.0f)
         return -1;
-    for (int i = 0; i < CL_KERNELS_FILTERS; i++) {
+    for (int i = 0; i < DN_KERNELS_FILTERS; i++) {
         const struct filter_config *c = &filter_table[i];
         if (c->nt == ps->ntests && c->nacc == ps->naccum && c->sel_jb == sel_jb &&
             c->fac_min == fac_min && c->nb == nb)
@@ -63,31 +63,31 @@ int cl_kernels_filter_index(const struct mcs_denoise_pass *ps)
     return -1;
 }
 
-const char *cl_kernels_filter_name(int i)
+const char *dn_kernels_filter_name(int i)
 {
-    return i >= 0 && i < CL_KERNELS_FILTERS ? filter_table[i].name : "?";
+    return i >= 0 && i < DN_KERNELS_FILTERS ? filter_table[i].name : "?";
 }
 
 /* Mark the configurations of variant v's plan on one layout; MCS_ERR_UNSUPPORTED when the
  * table lacks one. */
 static mcs_result mark_plan(enum mcs_variant v, const struct mcs_layout *layout,
-                            const struct mcs_denoise_opts *opts, uint8_t used[CL_KERNELS_FILTERS],
+                            const struct mcs_denoise_opts *opts, uint8_t used[DN_KERNELS_FILTERS],
                             char err[MCS_ERR_LEN])
 {
     struct mcs_denoise_plan plan;
     mcs_result rc = mcs_denoise_plan_init(v, layout, opts, &plan);
     if (rc != MCS_OK) {
-        cl_runtime_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
+        dn_device_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
         return rc;
     }
     for (uint32_t p = 0; p < plan.npasses; p++) {
         const struct mcs_denoise_pass *ps = &plan.pass[p];
         if (ps->kind == MCS_DENOISE_PASS_DISC)
             continue;
-        const int i = cl_kernels_filter_index(ps);
+        const int i = dn_kernels_filter_index(ps);
         if (i < 0) {
             snprintf(err, MCS_ERR_LEN,
-                     "variant %s: no kernel for a pass with K=%u, %u sums (cl_kernels.c table)",
+                     "variant %s: no kernel for a pass with K=%u, %u sums (dn_kernels.c table)",
                      mcs_variant_name(v), ps->ntests, ps->naccum);
             return MCS_ERR_UNSUPPORTED;
         }
@@ -102,7 +102,7 @@ static mcs_result mark_plan(enum mcs_variant v, const struct mcs_layout *layout,
  * variance, e.g. statmc or mt2 on an mt5 file), so both forms of v's own layout are marked.
  */
 static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts *opts,
-                               uint8_t used[CL_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+                               uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
 {
     struct mcs_layout layout;
     mcs_result rc = mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &layout);
@@ -117,7 +117,7 @@ static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts
 
 /* Composing and building the program */
 
-int cl_kernels_window_offsets(void)
+int dn_kernels_window_offsets(void)
 {
     const int r = MCS_DENOISE_RADIUS;
     int n = 0;
@@ -127,9 +127,9 @@ int cl_kernels_window_offsets(void)
     return n;
 }
 
-int cl_kernels_window_slots(void)
+int dn_kernels_window_slots(void)
 {
-    return (cl_kernels_window_offsets() + 1) / 2 * 2;
+    return (dn_kernels_window_offsets() + 1) / 2 * 2;
 }
 
 /* The build-time constants, from lib/mcs_denoise.h: one source of truth for both sides. */
@@ -138,7 +138,7 @@ static int prelude(char *buf, size_t size)
     return snprintf(buf, size,
                     "#define MCS_R %d\n#define MCS_NOFF2 %d\n#define MCS_VEC %d\n"
                     "#define MCS_NFEAT %d\n#define MCS_EXP_FLOOR (%.9g)\n",
-                    MCS_DENOISE_RADIUS, cl_kernels_window_slots(), MCS_DENOISE_VEC,
+                    MCS_DENOISE_RADIUS, dn_kernels_window_slots(), MCS_DENOISE_VEC,
                     MCS_DENOISE_MAX_FEATURES, (double)MCS_DENOISE_EXP_FLOOR);
 }
 
@@ -153,7 +153,7 @@ static int define_block(const struct filter_config *c, char *buf, size_t size)
                     c->name, c->nt, c->nacc, c->sel_jb, c->fac_min, c->nb);
 }
 
-static int source_index(const struct cl_runtime_sources *s, const char *name)
+static int source_index(const struct dn_sources *s, const char *name)
 {
     for (unsigned i = 0; i < s->count; i++)
         if (strcmp(s->name[i], name) == 0)
@@ -167,7 +167,7 @@ struct program_text {
     size_t length[PROGRAM_STRINGS];
     unsigned count;
     char prelude[PRELUDE_BYTES];
-    char defines[CL_KERNELS_FILTERS][DEFINE_BYTES];
+    char defines[DN_KERNELS_FILTERS][DEFINE_BYTES];
 };
 
 static void program_add(struct program_text *pt, const char *text, size_t length)
@@ -177,14 +177,14 @@ static void program_add(struct program_text *pt, const char *text, size_t length
     pt->count++;
 }
 
-static mcs_result compose(struct program_text *pt, const struct cl_runtime_sources *s,
-                          const uint8_t used[CL_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+static mcs_result compose(struct program_text *pt, const struct dn_sources *s,
+                          const uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
 {
     const int common = source_index(s, "common.cl");
     const int pixel = source_index(s, "pixel.cl");
     const int filter = source_index(s, "filter.cl");
     if (common < 0 || pixel < 0 || filter < 0) {
-        cl_runtime_errf(err, "kernel sources lack common.cl, pixel.cl or filter.cl");
+        dn_device_errf(err, "kernel sources lack common.cl, pixel.cl or filter.cl");
         return MCS_ERR_NOT_FOUND;
     }
     pt->count = 0;
@@ -192,7 +192,7 @@ static mcs_result compose(struct program_text *pt, const struct cl_runtime_sourc
     program_add(pt, pt->prelude, (size_t)n);
     program_add(pt, s->text[common], s->length[common]);
     program_add(pt, s->text[pixel], s->length[pixel]);
-    for (int i = 0; i < CL_KERNELS_FILTERS; i++) {
+    for (int i = 0; i < DN_KERNELS_FILTERS; i++) {
         if (!used[i])
             continue;
         const int d = define_block(&filter_table[i], pt->defines[i], DEFINE_BYTES);
@@ -203,26 +203,26 @@ static mcs_result compose(struct program_text *pt, const struct cl_runtime_sourc
     return MCS_OK;
 }
 
-static mcs_result create_kernel(struct mcs_cl *cl, const char *name, cl_kernel *out)
+static mcs_result create_kernel(struct dn_kernels *kn, const char *name, cl_kernel *out)
 {
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
-    *out = clCreateKernel(cl->program, name, &st);
-    CL_CHECK_ERR(st, name);
+    *out = clCreateKernel(kn->program, name, &st);
+    DN_CHECK_ERR(st, name);
     return MCS_OK;
 fail:
     *out = NULL;
     return rc;
 }
 
-static mcs_result create_kernels(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTERS])
+static mcs_result create_kernels(struct dn_kernels *kn, const uint8_t used[DN_KERNELS_FILTERS])
 {
-    mcs_result rc = create_kernel(cl, "mcs_disc", &cl->k.disc);
+    mcs_result rc = create_kernel(kn, "mcs_disc", &kn->disc);
     if (rc == MCS_OK)
-        rc = create_kernel(cl, "mcs_pad", &cl->k.pad);
-    for (int i = 0; i < CL_KERNELS_FILTERS && rc == MCS_OK; i++)
+        rc = create_kernel(kn, "mcs_pad", &kn->pad);
+    for (int i = 0; i < DN_KERNELS_FILTERS && rc == MCS_OK; i++)
         if (used[i])
-            rc = create_kernel(cl, filter_table[i].name, &cl->k.filter[i]);
+            rc = create_kernel(kn, filter_table[i].name, &kn->filter[i]);
     return rc;
 }
 
@@ -235,30 +235,31 @@ static mcs_result create_kernels(struct mcs_cl *cl, const uint8_t used[CL_KERNEL
 #define WARM_FLOATS  (WARM_ROWS * WARM_PITCH + WARM_PITCH)
 #define WARM_OFFSETS ((2 * MCS_DENOISE_RADIUS + 1) * (2 * MCS_DENOISE_RADIUS + 1))
 
-static mcs_result pad_band(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
+static mcs_result pad_band(const struct dn_kernels *kn, const struct dn_frame *f, cl_mem planes,
                            uint32_t nplanes, cl_int bx0, cl_int by0, cl_int bw, cl_int bh);
 
-static mcs_result warm_buffer(struct mcs_cl *cl, size_t bytes, cl_mem *out)
+static mcs_result warm_buffer(struct dn_kernels *kn, size_t bytes, cl_mem *out)
 {
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
-    *out = clCreateBuffer(cl->context, CL_MEM_READ_WRITE, bytes, NULL, &st);
-    CL_CHECK_ERR(st, "clCreateBuffer(warm-up)");
+    *out = clCreateBuffer(kn->dev->context, CL_MEM_READ_WRITE, bytes, NULL, &st);
+    DN_CHECK_ERR(st, "clCreateBuffer(warm-up)");
     const cl_uchar zero = 0;
-    CL_CHECK(clEnqueueFillBuffer(cl->queue, *out, &zero, sizeof zero, 0, bytes, 0, NULL, NULL));
+    DN_CHECK(
+        clEnqueueFillBuffer(kn->dev->queue, *out, &zero, sizeof zero, 0, bytes, 0, NULL, NULL));
     return MCS_OK;
 fail:
     return rc;
 }
 
-static mcs_result warm_launches(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTERS],
-                                const struct cl_frame *f, cl_mem table)
+static mcs_result warm_launches(struct dn_kernels *kn, const uint8_t used[DN_KERNELS_FILTERS],
+                                const struct dn_frame *f, cl_mem table)
 {
-    const struct cl_rect one = {0, 0, 1, 1};
+    const struct dn_rect one = {0, 0, 1, 1};
     struct mcs_denoise_pass ps;
     memset(&ps, 0, sizeof ps);
     mcs_result rc = MCS_OK;
-    for (int i = 0; i < CL_KERNELS_FILTERS && rc == MCS_OK; i++) {
+    for (int i = 0; i < DN_KERNELS_FILTERS && rc == MCS_OK; i++) {
         if (!used[i])
             continue;
         const struct filter_config *c = &filter_table[i];
@@ -268,20 +269,20 @@ static mcs_result warm_launches(struct mcs_cl *cl, const uint8_t used[CL_KERNELS
         ps.select = c->sel_jb ? MCS_DENOISE_SELECT_JB : MCS_DENOISE_SELECT_ALL;
         ps.factor_mode = c->fac_min ? MCS_DENOISE_FACTOR_MIN : MCS_DENOISE_FACTOR_NEIGHBOUR;
         ps.nb = c->nb;
-        rc = cl_kernels_filter(cl, f, &ps, table, one);
+        rc = dn_kernels_filter(kn, f, &ps, table, one);
     }
     ps.kind = MCS_DENOISE_PASS_DISC;
     ps.ntests = 1;
     if (rc == MCS_OK)
-        rc = cl_kernels_disc(cl, f, &ps, table, one);
+        rc = dn_kernels_disc(kn, f, &ps, table, one);
     if (rc == MCS_OK)
-        rc = pad_band(cl, f, table, 1, -1, 0, 1, 1);
+        rc = pad_band(kn, f, table, 1, -1, 0, 1, 1);
     return rc;
 }
 
-static mcs_result warm_up(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTERS])
+static mcs_result warm_up(struct dn_kernels *kn, const uint8_t used[DN_KERNELS_FILTERS])
 {
-    struct cl_frame f = {.pstride = 0,
+    struct dn_frame f = {.pstride = 0,
                          .pitch = WARM_PITCH,
                          .origin = MCS_DENOISE_RADIUS * WARM_PITCH + MCS_DENOISE_RADIUS,
                          .width = 1,
@@ -289,18 +290,18 @@ static mcs_result warm_up(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTE
                          .xoff = MCS_DENOISE_RADIUS,
                          .pad = MCS_DENOISE_RADIUS};
     cl_mem table = NULL;
-    mcs_result rc = warm_buffer(cl, WARM_FLOATS * sizeof(cl_float), &f.data);
+    mcs_result rc = warm_buffer(kn, WARM_FLOATS * sizeof(cl_float), &f.data);
     if (rc == MCS_OK)
-        rc = warm_buffer(cl, sizeof(cl_uchar), &f.flags);
+        rc = warm_buffer(kn, sizeof(cl_uchar), &f.flags);
     if (rc == MCS_OK)
-        rc = warm_buffer(cl, WARM_OFFSETS * sizeof(cl_float), &f.es);
+        rc = warm_buffer(kn, WARM_OFFSETS * sizeof(cl_float), &f.es);
     if (rc == MCS_OK)
-        rc = warm_buffer(cl, WARM_OFFSETS * sizeof(cl_int), &f.delta);
+        rc = warm_buffer(kn, WARM_OFFSETS * sizeof(cl_int), &f.delta);
     if (rc == MCS_OK)
-        rc = warm_buffer(cl, CL_KERNELS_TABLE_MAX * sizeof(cl_int), &table);
+        rc = warm_buffer(kn, DN_KERNELS_TABLE_MAX * sizeof(cl_int), &table);
     if (rc == MCS_OK)
-        rc = warm_launches(cl, used, &f, table);
-    if (rc == MCS_OK && clFinish(cl->queue) != CL_SUCCESS)
+        rc = warm_launches(kn, used, &f, table);
+    if (rc == MCS_OK && clFinish(kn->dev->queue) != CL_SUCCESS)
         rc = MCS_ERR_CL_RUNTIME;
     const cl_mem all[] = {f.data, f.flags, f.es, f.delta, table};
     for (size_t i = 0; i < sizeof all / sizeof all[0]; i++)
@@ -309,11 +310,13 @@ static mcs_result warm_up(struct mcs_cl *cl, const uint8_t used[CL_KERNELS_FILTE
     return rc;
 }
 
-mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
+mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, const char *kernel_dir,
                             const char *extra_options, char err[MCS_ERR_LEN])
 {
-    uint8_t used[CL_KERNELS_FILTERS] = {0};
+    memset(kn, 0, sizeof *kn);
+    kn->dev = dev;
+    uint8_t used[DN_KERNELS_FILTERS] = {0};
     for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
         if (v == MCS_VARIANT_NOISY || !(variant_mask & (1u << v)))
             continue;
@@ -321,49 +324,51 @@ mcs_result cl_kernels_build(struct mcs_cl *cl, uint32_t variant_mask,
         if (rc != MCS_OK)
             return rc;
     }
-    struct cl_runtime_sources src;
-    mcs_result rc = cl_runtime_sources_load(&src, kernel_dir, err);
+    struct dn_sources src;
+    mcs_result rc = dn_sources_load(&src, kernel_dir, err);
     if (rc != MCS_OK)
         return rc;
-    snprintf(cl->source_hash, sizeof cl->source_hash, "%s", src.hash);
+    snprintf(kn->source_hash, sizeof kn->source_hash, "%s", src.hash);
     static struct program_text pt; /* start-up only, single-threaded: keeps 8 KB off stacks */
     rc = compose(&pt, &src, used, err);
     char options[BUILD_OPTIONS_BYTES];
     snprintf(options, sizeof options, "-cl-std=CL1.2%s%s", extra_options ? " " : "",
              extra_options ? extra_options : "");
-    const double t0 = cl_runtime_now_ms();
+    const double t0 = dn_device_now_ms();
     if (rc == MCS_OK)
-        rc = cl_runtime_build(cl, pt.count, pt.text, pt.length, options, err);
+        rc = dn_device_build(kn->dev, pt.count, pt.text, pt.length, options, &kn->program, err);
     if (rc == MCS_OK)
-        rc = create_kernels(cl, used);
-    const double t1 = cl_runtime_now_ms();
+        rc = create_kernels(kn, used);
+    const double t1 = dn_device_now_ms();
     if (rc == MCS_OK)
-        rc = warm_up(cl, used);
-    cl->warm_ms = cl_runtime_now_ms() - t1;
-    cl->build_ms = cl_runtime_now_ms() - t0;
-    cl_runtime_sources_fini(&src);
+        rc = warm_up(kn, used);
+    kn->warm_ms = dn_device_now_ms() - t1;
+    kn->build_ms = dn_device_now_ms() - t0;
+    dn_sources_fini(&src);
     if (rc != MCS_OK)
         return rc;
     unsigned nbuilt = 0;
-    for (int i = 0; i < CL_KERNELS_FILTERS; i++)
+    for (int i = 0; i < DN_KERNELS_FILTERS; i++)
         nbuilt += used[i];
     mcs_log_debug("OpenCL program %s: %u filter configurations + 2 pixel kernels in %.0f ms "
                   "(%.0f ms of it the warm-up launches)",
-                  cl->source_hash, nbuilt, cl->build_ms, cl->warm_ms);
+                  kn->source_hash, nbuilt, kn->build_ms, kn->warm_ms);
     return MCS_OK;
 }
 
-void cl_kernels_release(struct cl_kernels *k)
+void dn_kernels_release(struct dn_kernels *k)
 {
     if (!k)
         return;
-    for (int i = 0; i < CL_KERNELS_FILTERS; i++)
+    for (int i = 0; i < DN_KERNELS_FILTERS; i++)
         if (k->filter[i])
             clReleaseKernel(k->filter[i]);
     if (k->disc)
         clReleaseKernel(k->disc);
     if (k->pad)
         clReleaseKernel(k->pad);
+    if (k->program)
+        clReleaseProgram(k->program);
     memset(k, 0, sizeof *k);
 }
 
@@ -391,7 +396,7 @@ static uint32_t filter_table_of(const struct mcs_denoise_plan *plan,
     return at;
 }
 
-uint32_t cl_kernels_pass_table(const struct mcs_denoise_plan *plan,
+uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
                                const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
 {
     if (ps->kind != MCS_DENOISE_PASS_DISC)
@@ -409,7 +414,7 @@ uint32_t cl_kernels_pass_table(const struct mcs_denoise_plan *plan,
     return at;
 }
 
-uint32_t cl_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
+uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
 {
     uint32_t at = 0;
     if (ps->kind == MCS_DENOISE_PASS_DISC) {
@@ -436,13 +441,15 @@ struct kernel_arg {
     }
 #define NARGS(a) ((cl_uint)(sizeof(a) / sizeof((a)[0])))
 
-static mcs_result launch(struct mcs_cl *cl, cl_kernel k, const struct kernel_arg *args,
-                         cl_uint nargs, cl_uint dims, const size_t *global, const size_t *local)
+static mcs_result launch(const struct dn_kernels *kn, cl_kernel kernel,
+                         const struct kernel_arg *args, cl_uint nargs, cl_uint dims,
+                         const size_t *global, const size_t *local)
 {
     mcs_result rc = MCS_OK;
     for (cl_uint i = 0; i < nargs; i++)
-        CL_CHECK(clSetKernelArg(k, i, args[i].size, args[i].value));
-    CL_CHECK(clEnqueueNDRangeKernel(cl->queue, k, dims, NULL, global, local, 0, NULL, NULL));
+        DN_CHECK(clSetKernelArg(kernel, i, args[i].size, args[i].value));
+    DN_CHECK(
+        clEnqueueNDRangeKernel(kn->dev->queue, kernel, dims, NULL, global, local, 0, NULL, NULL));
     return MCS_OK;
 fail:
     return rc;
@@ -453,11 +460,11 @@ static size_t round_up(size_t v, size_t m)
     return (v + m - 1) / m * m;
 }
 
-mcs_result cl_kernels_filter(struct mcs_cl *cl, const struct cl_frame *f,
-                             const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r)
+mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame *f,
+                             const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r)
 {
-    const int i = cl_kernels_filter_index(ps);
-    if (i < 0 || !cl->k.filter[i])
+    const int i = dn_kernels_filter_index(ps);
+    if (i < 0 || !kn->filter[i])
         return MCS_ERR_UNSUPPORTED;
     if (r.x1 <= r.x0 || r.y1 <= r.y0)
         return MCS_OK;
@@ -473,11 +480,11 @@ mcs_result cl_kernels_filter(struct mcs_cl *cl, const struct cl_frame *f,
     const size_t runs = (r.x1 - r.x0 + MCS_DENOISE_VEC - 1) / MCS_DENOISE_VEC;
     const size_t global[3] = {STRIP_RUNS, r.y1 - r.y0, (runs + STRIP_RUNS - 1) / STRIP_RUNS};
     const size_t local[3] = {STRIP_RUNS, 1, 1};
-    return launch(cl, cl->k.filter[i], args, NARGS(args), 3, global, local);
+    return launch(kn, kn->filter[i], args, NARGS(args), 3, global, local);
 }
 
-mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
-                           const struct mcs_denoise_pass *ps, cl_mem table, struct cl_rect r)
+mcs_result dn_kernels_disc(const struct dn_kernels *kn, const struct dn_frame *f,
+                           const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r)
 {
     if (r.x1 <= r.x0 || r.y1 <= r.y0 || ps->ntests == 0)
         return MCS_OK;
@@ -488,11 +495,11 @@ mcs_result cl_kernels_disc(struct mcs_cl *cl, const struct cl_frame *f,
                                       ARG(ry0),      ARG(nx),        ARG(count)};
     const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), ps->ntests};
     const size_t local[2] = {PIXEL_LOCAL, 1};
-    return launch(cl, cl->k.disc, args, NARGS(args), 2, global, local);
+    return launch(kn, kn->disc, args, NARGS(args), 2, global, local);
 }
 
 /* One padding band: cells [bx0, bx0 + bw) × [by0, by0 + bh), image coordinates. */
-static mcs_result pad_band(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
+static mcs_result pad_band(const struct dn_kernels *kn, const struct dn_frame *f, cl_mem planes,
                            uint32_t nplanes, cl_int bx0, cl_int by0, cl_int bw, cl_int bh)
 {
     if (bw <= 0 || bh <= 0)
@@ -503,10 +510,10 @@ static mcs_result pad_band(struct mcs_cl *cl, const struct cl_frame *f, cl_mem p
                                       ARG(by0),       ARG(bw),       ARG(count)};
     const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), nplanes};
     const size_t local[2] = {PIXEL_LOCAL, 1};
-    return launch(cl, cl->k.pad, args, NARGS(args), 2, global, local);
+    return launch(kn, kn->pad, args, NARGS(args), 2, global, local);
 }
-mcs_result cl_kernels_pad(struct mcs_cl *cl, const struct cl_frame *f, cl_mem planes,
-                          uint32_t nplanes, struct cl_rect r)
+mcs_result dn_kernels_pad(const struct dn_kernels *kn, const struct dn_frame *f, cl_mem planes,
+                          uint32_t nplanes, struct dn_rect r)
 {
     if (nplanes == 0 || r.x1 <= r.x0 || r.y1 <= r.y0)
         return MCS_OK;
@@ -519,12 +526,12 @@ mcs_result cl_kernels_pad(struct mcs_cl *cl, const struct cl_frame *f, cl_mem pl
     const cl_int ry0 = (cl_int)r.y0, rh = (cl_int)(r.y1 - r.y0);
     mcs_result rc = MCS_OK;
     if (r.y0 == 0)
-        rc = pad_band(cl, f, planes, nplanes, cx0, -f->pad, cx1 - cx0, f->pad);
+        rc = pad_band(kn, f, planes, nplanes, cx0, -f->pad, cx1 - cx0, f->pad);
     if (rc == MCS_OK && r.y1 == (uint32_t)h)
-        rc = pad_band(cl, f, planes, nplanes, cx0, h, cx1 - cx0, f->pad);
+        rc = pad_band(kn, f, planes, nplanes, cx0, h, cx1 - cx0, f->pad);
     if (rc == MCS_OK && r.x0 == 0)
-        rc = pad_band(cl, f, planes, nplanes, -f->xoff, ry0, f->xoff, rh);
+        rc = pad_band(kn, f, planes, nplanes, -f->xoff, ry0, f->xoff, rh);
     if (rc == MCS_OK && r.x1 == (uint32_t)w)
-        rc = pad_band(cl, f, planes, nplanes, w, ry0, right, rh);
+        rc = pad_band(kn, f, planes, nplanes, w, ry0, right, rh);
     return rc;
 }
