@@ -36,6 +36,10 @@
 #define US_PER_S         1e6
 #define READ_CHUNK       65536
 #define MAX_WORKERS      3
+#define RENEW_SIDE       32    /* one tile */
+#define RENEW_SPP        1024  /* last iterations of 256 and 512 spp: longer than the lease */
+#define RENEW_LEASE_SET  "lease_timeout_ms=300"
+#define WRONG_HASH       "xxh3:0123456789abcdef"
 
 static pid_t daemon_pid;
 static int daemon_port;
@@ -117,7 +121,7 @@ static void client_connect(void)
     assert_int_equal(r.type, MCS_MSG_WELCOME);
 }
 
-static uint64_t submit(const char *variant, uint64_t spp)
+static uint64_t submit(const char *variant, uint64_t spp, uint32_t side, const char *hash)
 {
     static struct mcs_msg m; /* large: paths and options */
     memset(&m, 0, sizeof m);
@@ -125,8 +129,8 @@ static uint64_t submit(const char *variant, uint64_t spp)
     struct mcs_msg_job_submit *s = &m.u.job_submit;
     snprintf(s->scene_path, sizeof s->scene_path, "%s/tests/scenes/cornell-box/scene.pbrt",
              mcs_test_source_dir());
-    snprintf(s->scene_hash, sizeof s->scene_hash, "%s", desc.hash);
-    s->width = s->height = FARM_SIDE;
+    snprintf(s->scene_hash, sizeof s->scene_hash, "%s", hash);
+    s->width = s->height = side;
     s->maxdepth = desc.maxdepth;
     s->film_scale = desc.film_scale;
     s->seed = FARM_SEED;
@@ -197,16 +201,17 @@ static void describe_scene(void)
     free(text);
 }
 
-static int farm_setup(void **state)
+/* Start mcstatd with its state in tmp/<state_name> and one more --set (NULL: none). */
+static int start_daemon(const char *state_name, const char *extra_set)
 {
-    (void)state;
-    describe_scene();
     const char *port_file = mcs_test_tmp_path("port");
+    unlink(port_file);
     const char *argv[] = {mcs_test_bin("mcstatd"), "--listen", "127.0.0.1:0",
                           "--unix", mcs_test_tmp_path("sock"),
-                          "--state-dir", mcs_test_tmp_path("state"),
+                          "--state-dir", mcs_test_tmp_path(state_name),
                           "--port-file", port_file, "--device", "cpu",
-                          "--set", FARM_TILE, "--set", "log_level=warn", NULL};
+                          "--set", FARM_TILE, "--set", "log_level=warn",
+                          extra_set ? "--set" : NULL, extra_set, NULL};
     daemon_pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("daemon.err"));
     for (double t = 0; t < START_S; t += NAP_US / US_PER_S) {
         FILE *f = fopen(port_file, "r");
@@ -222,15 +227,13 @@ static int farm_setup(void **state)
     return -1;
 }
 
-static int farm_teardown(void **state)
+static void stop_daemon(void)
 {
-    (void)state;
     close(client_fd);
     mcs_buf_fini(&client_in);
     kill(daemon_pid, SIGTERM);
     mcs_test_assert_status(mcs_test_wait(daemon_pid, STOP_S), 0, "mcstatd after SIGTERM",
                            mcs_test_tmp_path("daemon.err"));
-    return 0;
 }
 
 /* Start a worker on the Unix socket (tcp = 0) or TCP with `threads` render threads. */
@@ -289,7 +292,7 @@ static uint64_t render_with(const char *variant, uint64_t spp, int n)
     pid_t w[MAX_WORKERS];
     for (int i = 0; i < n; i++)
         w[i] = start_worker(i % 2, n == 1 ? "2" : "1", errs[i]);
-    uint64_t id = submit(variant, spp);
+    uint64_t id = submit(variant, spp, FARM_SIDE, desc.hash);
     wait_done(id);
     for (int i = 0; i < n; i++)
         stop_worker(w[i], errs[i]);
@@ -322,7 +325,7 @@ static void test_sigkill_mid_lease(void **state)
     long long granted0 = counter("leases_granted"), dup0 = counter("leases_duplicated");
     long long merged0 = counter("results_accepted");
     pid_t victim = start_worker(0, "1", "victim.err");
-    uint64_t id = submit("asm+mcl", FARM_ADAPT_SPP);
+    uint64_t id = submit("asm+mcl", FARM_ADAPT_SPP, FARM_SIDE, desc.hash);
     double t = 0;
     while (counter("leases_granted") - granted0 < 2 && t < JOB_S) {
         nap();
@@ -340,14 +343,61 @@ static void test_sigkill_mid_lease(void **state)
     assert_same_stats(ref, id);
 }
 
+/* A lease whose tile renders longer than the lease timeout stays alive by LEASE_RENEW. */
+static void test_long_lease_renewed(void **state)
+{
+    (void)state;
+    stop_daemon();
+    assert_int_equal(start_daemon("state-renew", RENEW_LEASE_SET), 0);
+    pid_t w = start_worker(0, "1", "renew.err");
+    uint64_t id = submit("mcl", RENEW_SPP, RENEW_SIDE, desc.hash);
+    wait_done(id);
+    stop_worker(w, "renew.err");
+    assert_int_equal(counter("leases_expired"), 0);
+    assert_int_equal(counter("stale_leases"), 0);
+}
+
+/* A job whose content hash is not the scene's: the worker refuses it (and says so), renders
+ * nothing for it, and goes on serving until SIGTERM. */
+static void test_hash_mismatch_refused(void **state)
+{
+    (void)state;
+    long long merged0 = counter("results_accepted");
+    pid_t w = start_worker(1, "1", "hash.err");
+    uint64_t id = submit("mcl", FARM_UNIFORM_SPP, FARM_SIDE, WRONG_HASH);
+    char *text = NULL;
+    for (double t = 0; t < JOB_S; t += NAP_US / US_PER_S) {
+        text = mcs_test_read_file(mcs_test_tmp_path("hash.err"));
+        if (strstr(text, "differs from the job's"))
+            break;
+        free(text);
+        text = NULL;
+        nap();
+    }
+    assert_non_null(text);
+    free(text);
+    assert_int_equal(counter("results_accepted"), merged0);
+    struct mcs_msg m = {.type = MCS_MSG_JOB_CANCEL}, r;
+    m.u.job_ref.job_id = id;
+    client_send(&m);
+    client_recv(&r, NULL);
+    assert_int_equal(r.type, MCS_MSG_JOB_INFO);
+    stop_worker(w, "hash.err");
+}
+
 static int group_setup(void **state)
 {
-    return mcs_test_tmpdir_create("worker_farm") || farm_setup(state);
+    (void)state;
+    if (mcs_test_tmpdir_create("worker_farm") != 0)
+        return -1;
+    describe_scene();
+    return start_daemon("state", NULL);
 }
 
 static int group_teardown(void **state)
 {
-    farm_teardown(state);
+    (void)state;
+    stop_daemon();
     return mcs_test_tmpdir_remove();
 }
 
@@ -359,6 +409,8 @@ int main(void)
         cmocka_unit_test(test_uniform_one_vs_three),
         cmocka_unit_test(test_adaptive_one_vs_three),
         cmocka_unit_test(test_sigkill_mid_lease),
+        cmocka_unit_test(test_hash_mismatch_refused),
+        cmocka_unit_test(test_long_lease_renewed), /* last: restarts the daemon */
     };
     return cmocka_run_group_tests(tests, group_setup, group_teardown);
 }
