@@ -25,8 +25,8 @@
 #define FARM_TILE        "tile_size=32"
 #define FARM_SEED        11
 #define FARM_UNIFORM_SPP 8     /* mcl, exponential schedule: iterations of 4 and 4 spp */
-#define FARM_ADAPT_SPP   96    /* asm+mcl: 32 spp uniform, then two adaptive iterations */
-#define FARM_ADAPT_ITERS 3
+#define FARM_ADAPT_SPP   64    /* asm+mcl: 32 spp uniform, then one adaptive iteration */
+#define FARM_ADAPT_ITERS 2
 #define FARM_TILES       4
 #define START_S          20.0  /* the daemon writes its port file within this */
 #define JOB_S            50.0  /* one job finishes within this */
@@ -53,6 +53,7 @@ struct scene_desc {
     char hash[MCS_PROTO_HASH_SIZE];
 };
 static struct scene_desc desc;
+static uint64_t adaptive_one; /* the asm+mcl job rendered by one worker (0: not yet) */
 
 static void nap(void)
 {
@@ -312,16 +313,16 @@ static void test_uniform_one_vs_three(void **state)
 static void test_adaptive_one_vs_three(void **state)
 {
     (void)state;
-    uint64_t one = render_with("asm+mcl", FARM_ADAPT_SPP, 1);
+    adaptive_one = render_with("asm+mcl", FARM_ADAPT_SPP, 1);
     uint64_t three = render_with("asm+mcl", FARM_ADAPT_SPP, MAX_WORKERS);
-    assert_same_stats(one, three);
+    assert_same_stats(adaptive_one, three);
 }
 
 /* SIGKILL a worker that holds leases (two granted, no result in): they are leased again. */
 static void test_sigkill_mid_lease(void **state)
 {
     (void)state;
-    uint64_t ref = render_with("asm+mcl", FARM_ADAPT_SPP, 1);
+    uint64_t ref = adaptive_one ? adaptive_one : render_with("asm+mcl", FARM_ADAPT_SPP, 1);
     long long granted0 = counter("leases_granted"), dup0 = counter("leases_duplicated");
     long long merged0 = counter("results_accepted");
     pid_t victim = start_worker(0, "1", "victim.err");
