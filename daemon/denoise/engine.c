@@ -576,8 +576,13 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
     if (rc != MCS_OK)
         return rc;
     struct mcs_denoise_counts cn;
-    rc = mcs_denoise_engine_run_packed(e, &pk, 0, 0, f->width, f->height, out->rgb,
-                                       out->denoised_variance, &cn, t, err);
+    rc = mcs_denoise_engine_run_packed(e, &pk, 0, 0, f->width, f->height, out->rgb, NULL, &cn, t,
+                                       err);
+    /* The result image holds variances ÷ s² (struct mcs_result_image): s² itself leaves
+     * float32 for radiance beyond about 1e±19, so the variance is never multiplied back. */
+    if (rc == MCS_OK && out->denoised_variance)
+        rc = mcs_denoise_ref_store_variance(&pk, 0, 0, f->width, f->height,
+                                            out->denoised_variance, NULL);
     mcs_denoise_packed_fini(&pk);
     if (rc != MCS_OK)
         return rc;

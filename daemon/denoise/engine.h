@@ -92,8 +92,9 @@ const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_d
 /**
  * Denoise frame f (borrowed) with variant v into out, which the caller initialised with
  * mcs_result_image_init for f's size: writes out->rgb (required), out->denoised_variance when
- * non-NULL (the λ = 1 variance, denoised by pass U when the plan runs it, else the noisy s²),
- * out->nonfinite, out->variant, out->device and out->denoise_seconds; other layers untouched.
+ * non-NULL (the λ = 1 variance, denoised by pass U when the plan runs it, else the noisy s²;
+ * divided by s² = f->scale² as struct mcs_result_image holds it, so it survives float32 at
+ * any radiance), out->nonfinite, out->variant, out->device and out->denoise_seconds; other layers untouched.
  * t (may be NULL) receives the timings. Errors: MCS_ERR_LAYOUT (f's layout cannot serve v),
  * MCS_ERR_MISMATCH (out's size), MCS_ERR_UNSUPPORTED (v was not in the engine's variants),
  * MCS_ERR_CL_* (device), MCS_ERR_OUT_OF_MEMORY, errors of mcs_denoise_pack.
@@ -111,8 +112,8 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
  *
  * Scale: var_denoised is on the frame's scale, divided by s² = f->scale² exactly like the
  * noisy variance f->plane[0][MCS_STAT_M2] (struct mcs_frame), so the two go to
- * mcs_budget_sigma side by side. (float)(var_denoised[i] · s²), the product in double, is
- * bit for bit the out->denoised_variance of mcs_denoise_engine_run for the same frame.
+ * mcs_budget_sigma side by side; it is bit for bit the out->denoised_variance of
+ * mcs_denoise_engine_run for the same frame.
  * t (may be NULL) lists only the passes that ran (npasses 1, pass_kind[0] VAR_U).
  *
  * Errors: MCS_ERR_UNSUPPORTED (v does not sample by the denoised variance: a non-adaptive

@@ -156,6 +156,10 @@ static void test_run_equals_reference(void **state)
             image_alloc(&img, W, H);
             run_ok(engines[d], &f, run_variants[i], &img, NULL);
             const size_t drgb = count_differing(want.rgb, img.rgb, n);
+            /* The image's variance is ÷ s²; the reference's is unscaled (× s² in double). */
+            const double s2 = f.scale * f.scale;
+            for (size_t j = 0; j < n; j++)
+                img.denoised_variance[j] = (float)(img.denoised_variance[j] * s2);
             const size_t dvar = count_differing(want.var, img.denoised_variance, n);
             printf("  %-8s %-6s image: %zu of %zu values differ, variance: %zu differ\n",
                    mcs_variant_name(run_variants[i]), device_names[d], drgb, n, dvar);
@@ -266,26 +270,23 @@ static const enum mcs_variant asm_variants[] = {MCS_VARIANT_ASM_M, MCS_VARIANT_A
                                                 MCS_VARIANT_ASM_MCL};
 #define NASM (sizeof asm_variants / sizeof asm_variants[0])
 
-/* The variance entry is a full run's denoised variance on the frame's scale (÷ s²), bit for
- * bit once multiplied back, and it runs pass U alone. */
+/* The variance entry is a full run's denoised variance (both on the frame's scale, ÷ s²), bit
+ * for bit, and it runs pass U alone. */
 static void test_variance_equals_run(void **state)
 {
     (void)state;
     struct mcs_frame f;
     frame_edge(&f, 1.0);
     const size_t n = (size_t)FX_RGB * W * H;
-    const double s2 = f.scale * f.scale;
     for (size_t i = 0; i < NASM; i++) {
         for (int d = 0; d < NDEVICES; d++) {
             struct mcs_result_image img;
             image_alloc(&img, W, H);
             struct mcs_denoise_timings full, only;
             run_ok(engines[d], &f, asm_variants[i], &img, &full);
-            float *vd = planes_alloc(), *back = planes_alloc();
+            float *vd = planes_alloc();
             variance_ok(engines[d], &f, asm_variants[i], vd, &only);
-            for (size_t j = 0; j < n; j++)
-                back[j] = (float)(vd[j] * s2);
-            const size_t differ = count_differing(back, img.denoised_variance, n);
+            const size_t differ = count_differing(vd, img.denoised_variance, n);
             /* The pass did something: the denoised variance is not the noisy one. */
             const size_t changed = count_differing(vd, f.plane[0][MCS_STAT_M2], n);
             printf("  %-8s %-6s passes %u of %u (%.2f of %.2f ms): %zu of %zu differ from the run, "
@@ -299,7 +300,6 @@ static void test_variance_equals_run(void **state)
             assert_true(full.npasses > 1 &&
                         full.pass_kind[full.npasses - 1] == MCS_DENOISE_PASS_MEAN);
             free(vd);
-            free(back);
             image_free(&img);
         }
     }
