@@ -21,6 +21,10 @@
 
 int cmd_demo(int argc, char **argv);
 int cmd_metrics(int argc, char **argv);
+int cmd_submit(int argc, char **argv);
+int cmd_status(int argc, char **argv);
+int cmd_health(int argc, char **argv);
+int cmd_fetch(int argc, char **argv);
 
 struct option;
 

@@ -21,6 +21,8 @@ struct external_cmd {
 static const struct external_cmd external_cmds[] = {
     {"render", "mcstat-render", "render a pbrt-v3 scene into a statistics EXR"},
     {"denoise", "mcstat-denoise", "denoise a statistics EXR into a result EXR"},
+    {"daemon", "mcstatd", "run the mcstatd daemon in the foreground"},
+    {"worker", "mcstat-worker", "render tiles for a daemon (mcstat-worker)"},
 };
 
 struct builtin_cmd {
@@ -32,6 +34,10 @@ struct builtin_cmd {
 static const struct builtin_cmd builtin_cmds[] = {
     {"demo", cmd_demo, "render and denoise the shipped Cornell box; print the error"},
     {"metrics", cmd_metrics, "error of an image against a reference (relMSE, MSE, RMSE, SMAPE)"},
+    {"submit", cmd_submit, "submit a scene to the daemon as a job"},
+    {"status", cmd_status, "the daemon's jobs, or one job"},
+    {"health", cmd_health, "whether the daemon is serving"},
+    {"fetch", cmd_fetch, "download a finished job's outputs"},
 };
 
 static void usage(FILE *out)
