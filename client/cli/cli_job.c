@@ -124,12 +124,20 @@ static int run_describe(const char *path, char *text)
     }
     close(fds[1]);
     size_t len = 0;
-    for (ssize_t k = 1; pid > 0 && k > 0 && len < DESCRIBE_MAX - 1; len += (size_t)(k > 0 ? k : 0))
-        k = read(fds[0], text + len, DESCRIBE_MAX - 1 - len);
+    while (pid > 0 && len < DESCRIBE_MAX - 1) {
+        const ssize_t k = read(fds[0], text + len, DESCRIBE_MAX - 1 - len);
+        if (k > 0)
+            len += (size_t)k;
+        else if (k == 0 || errno != EINTR)
+            break;
+    }
     text[len] = '\0';
     close(fds[0]);
     int status = 0;
-    if (pid < 0 || waitpid(pid, &status, 0) != pid || !WIFEXITED(status) ||
+    pid_t done = pid;
+    while (pid > 0 && (done = waitpid(pid, &status, 0)) < 0 && errno == EINTR)
+        continue; /* a caught signal: the describe ends within milliseconds anyway */
+    if (pid < 0 || done != pid || !WIFEXITED(status) ||
         WEXITSTATUS(status) != 0) {
         mcs_log_error("cannot describe the scene %s (%s failed)", path, DESCRIBE_PROGRAM);
         return CLI_EXIT_FAILURE;

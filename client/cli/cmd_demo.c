@@ -1,21 +1,27 @@
 /*
- * mcstat demo: the main job of the README, offline for now.
+ * mcstat demo: the main job of the README — the service end to end on one machine.
  *
- * Renders the repository's own Cornell box into per-pixel statistics (mcstat-render), denoises
- * them (mcstat-denoise, default variant MCL), and prints where the images are and the error of
- * the noisy and the denoised image against the reference shipped beside the scene. Every step
- * runs the same executables a user would; the demo only chains them and measures.
+ * Starts mcstatd and N mcstat-worker processes on a Unix socket in a fresh temporary
+ * directory, submits the repository's Cornell box (ASM+MCL by default) with the shipped
+ * reference, prints each finished iteration (mean spp, wall time, estimated relMSE), fetches
+ * the outputs into --out, prints the error per iteration against the reference (the daemon's
+ * convergence.csv: noisy and denoised where an image was written) and the final error, and
+ * stops everything it started — also on SIGTERM, SIGINT, SIGHUP and on errors, after which
+ * it dies of the signal. It fails when the denoised error is not below the noisy one.
  */
 #include <errno.h>
+#include <ftw.h>
 #include <getopt.h>
 #include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "cli.h"
+#include "cli_child.h"
+#include "cli_job.h"
 #include "mcs_exr.h"
 #include "mcs_log.h"
 #include "mcs_metrics.h"
@@ -24,53 +30,128 @@
 #define DEMO_SCENE_REL       "cornell-box/scene.pbrt"    /* under MCSTAT_SCENES_DIR */
 #define DEMO_REFERENCE_REL   "cornell-box/reference.exr" /* rendered by make_reference.sh */
 #define DEMO_DEFAULT_OUT     "out/demo"
-#define DEMO_DEFAULT_SPP     "64"
-#define DEMO_DEFAULT_VAR     "mcl"
+#define DEMO_DEFAULT_SPP     "64"      /* 32 uniform + 32 adaptive: well under 2 min on 2 cores */
+#define DEMO_DEFAULT_VAR     "asm+mcl"
+#define DEMO_DEFAULT_WORKERS 2
+#define DEMO_MAX_WORKERS     (CLI_CHILDREN_MAX - 1)
+#define DEMO_MAX_THREADS     1024
 #define DEMO_PATH_MAX        4096
-#define DEMO_MAX_ARGS        16
+#define DEMO_TMP_TEMPLATE    "mcstat-demo.XXXXXX"
+#define DEMO_TMP_MAX         512   /* bytes of the temporary directory's path */
+#define DEMO_SOCK_NAME       "mcstatd.sock"
+#define DEMO_START_S         60.0  /* the daemon listens within this (OpenCL build included) */
+#define DEMO_STOP_S          30.0  /* a process stops within this after SIGTERM */
+#define DEMO_MAX_WAIT_S      900.0 /* the job ends within this, or the demo gives up */
+#define DEMO_POLL_NS         50000000L
+#define DEMO_NODE            "mcstat demo"
 #define DEMO_ROUNDING_MARGIN 1e-5 /* relative relMSE change that float32 rounding can cause */
+#define DEMO_CSV_LINE        1024
+/* Columns of the daemon's convergence.csv (daemon/outputs.c) the demo prints. */
+#define DEMO_CSV_WALL        1
+#define DEMO_CSV_SPP         8
+#define DEMO_CSV_NOISY       10
+#define DEMO_CSV_DENOISED    11
+#define DEMO_WORKER_ARGS     8
+#define DEMO_DAEMON_ARGS     14
+#define NS_PER_S             1e9
 
 struct demo_opts {
-    const char *scene, *reference, *out, *spp, *variant, *device;
+    const char *scene, *reference, *out, *spp, *time, *variant, *device;
+    uint64_t workers, threads; /* threads 0: the online cores shared among the workers */
+    bool keep, spp_given;
+};
+
+/* What the demo started, for the cleanup on every path. */
+struct demo_run {
+    char tmp[DEMO_TMP_MAX], sock[DEMO_TMP_MAX + sizeof DEMO_SOCK_NAME];
+    struct cli_children ch;
+    struct cli_conn conn;
+    double t0;
 };
 
 static void demo_usage(FILE *f)
 {
-    fprintf(f,
-            "usage: mcstat demo [options]\n\n"
-            "Render the repository's Cornell box into statistics, denoise them and print the\n"
-            "error of the noisy and the denoised image against the shipped reference.\n\n"
-            "options:\n"
-            "  --out DIR         output directory (default " DEMO_DEFAULT_OUT ")\n"
-            "  --spp N           samples per pixel (default " DEMO_DEFAULT_SPP ")\n"
-            "  --variant NAME    denoising variant (default " DEMO_DEFAULT_VAR ")\n"
-            "  --device DEV      auto (default), cpu, opencl[:PLATFORM:DEVICE]\n"
-            "  --scene FILE      another pbrt-v3 scene (default: the Cornell box)\n"
-            "  --reference FILE  reference EXR to measure against ('none' to skip)\n"
-            "  -h, --help        this help\n\n"
-            "The demo fails when the denoised image's relMSE is not below the noisy one's\n"
-            "(by more than float rounding).\n"
-            "It stops, and stops its running step, on SIGTERM, SIGINT or SIGHUP.\n\n" CLI_EXIT_HELP(
-                "failure (a step failed, or denoising did not reduce the error)"));
+    fprintf(f, "usage: mcstat demo [options]\n\n"
+               "Run the service on this machine: mcstatd and worker processes on a Unix socket in\n"
+               "a temporary directory render the repository's Cornell box with adaptive\n"
+               "sampling and denoising; print each iteration, the error of the noisy and the\n"
+               "denoised image against the shipped reference, and where the outputs are.\n\n"
+               "options:\n"
+               "  --out DIR         where the outputs are fetched (default " DEMO_DEFAULT_OUT ")\n"
+               "  --spp N           stop at N samples per pixel, mean (default " DEMO_DEFAULT_SPP
+               ")\n"
+               "  --time S          stop after S seconds of wall time instead\n"
+               "  --variant NAME    denoising variant (default " DEMO_DEFAULT_VAR ")\n"
+               "  --workers N       worker processes (default %d)\n"
+               "  --threads N       render threads per worker (default: the cores shared out)\n"
+               "  --device DEV      daemon's denoise device: auto (default), cpu, opencl[:P:D]\n"
+               "  --scene FILE      another pbrt-v3 scene (default: the Cornell box)\n"
+               "  --reference FILE  reference EXR to measure against ('none' to skip)\n"
+               "  --keep            keep the temporary directory (daemon state and logs)\n"
+               "  -h, --help        this help\n\n"
+               "The demo fails when the denoised image's relMSE is not below the noisy one's\n"
+               "(by more than float rounding). On SIGTERM, SIGINT or SIGHUP it stops every\n"
+               "process it started, then dies of that signal.\n\n" CLI_EXIT_HELP(
+                   "failure (a step failed, or denoising did not reduce the error)"),
+            DEMO_DEFAULT_WORKERS);
 }
 
 /* Long-only options (vals above UCHAR_MAX, cli.h), in the order of demo_slot's table. */
 enum demo_opt {
     OPT_OUT = UCHAR_MAX + 1,
     OPT_SPP,
+    OPT_TIME,
     OPT_VARIANT,
     OPT_DEVICE,
     OPT_SCENE,
     OPT_REFERENCE,
-    OPT_END
+    OPT_STR_END, /* the options above take a string; those below are handled one by one */
+    OPT_WORKERS,
+    OPT_THREADS,
+    OPT_KEEP,
 };
 
-/* Where the value of option `ch` goes (NULL: not a valued option). */
+/* Where the string value of option `ch` goes (NULL: not a string option). */
 static const char **demo_slot(struct demo_opts *o, int ch)
 {
-    const char **slots[] = {&o->out, &o->spp, &o->variant, &o->device, &o->scene, &o->reference};
-    _Static_assert(sizeof slots / sizeof slots[0] == OPT_END - OPT_OUT, "one slot per option");
-    return ch >= OPT_OUT && ch < OPT_END ? slots[ch - OPT_OUT] : NULL;
+    const char **slots[] = {&o->out,    &o->spp,   &o->time,     &o->variant,
+                            &o->device, &o->scene, &o->reference};
+    _Static_assert(sizeof slots / sizeof slots[0] == OPT_STR_END - OPT_OUT, "one slot per option");
+    return ch >= OPT_OUT && ch < OPT_STR_END ? slots[ch - OPT_OUT] : NULL;
+}
+
+/* One non-string option; 0 or -1 (reported). */
+static int take_option(struct demo_opts *o, int ch, char **argv, const struct option *longopts)
+{
+    if (ch == OPT_KEEP) {
+        o->keep = true;
+        return 0;
+    }
+    if (ch == OPT_WORKERS)
+        return cli_parse_u64("--workers", optarg, 1, DEMO_MAX_WORKERS, &o->workers);
+    if (ch == OPT_THREADS)
+        return cli_parse_u64("--threads", optarg, 1, DEMO_MAX_THREADS, &o->threads);
+    cli_option_error("demo", ch, argv, longopts);
+    return -1;
+}
+
+/* Checks after every option is read; 0 or -1 (reported). */
+static int check_opts(const struct demo_opts *o)
+{
+    enum mcs_variant v;
+    uint64_t spp;
+    double seconds;
+    if (!mcs_variant_parse(o->variant, &v)) {
+        mcs_log_error("unknown variant '%s' (see 'mcstat demo --help')", o->variant);
+        return -1;
+    }
+    if (o->time && o->spp_given) {
+        mcs_log_error("give --spp or --time, not both (see 'mcstat demo --help')");
+        return -1;
+    }
+    if (o->time)
+        return cli_parse_positive("--time", o->time, &seconds);
+    return cli_parse_u64("--spp", o->spp, 1, UINT32_MAX, &spp);
 }
 
 /* 1: help printed; 0: parsed; -1: usage error (reported). */
@@ -78,17 +159,22 @@ static int parse_args(int argc, char **argv, struct demo_opts *o)
 {
     static const struct option longopts[] = {{"out", required_argument, NULL, OPT_OUT},
                                              {"spp", required_argument, NULL, OPT_SPP},
+                                             {"time", required_argument, NULL, OPT_TIME},
                                              {"variant", required_argument, NULL, OPT_VARIANT},
                                              {"device", required_argument, NULL, OPT_DEVICE},
                                              {"scene", required_argument, NULL, OPT_SCENE},
                                              {"reference", required_argument, NULL, OPT_REFERENCE},
+                                             {"workers", required_argument, NULL, OPT_WORKERS},
+                                             {"threads", required_argument, NULL, OPT_THREADS},
+                                             {"keep", no_argument, NULL, OPT_KEEP},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     static char scene[DEMO_PATH_MAX], reference[DEMO_PATH_MAX];
     snprintf(scene, sizeof scene, "%s/%s", MCSTAT_SCENES_DIR, DEMO_SCENE_REL);
     snprintf(reference, sizeof reference, "%s/%s", MCSTAT_SCENES_DIR, DEMO_REFERENCE_REL);
-    *o = (struct demo_opts){scene, reference, DEMO_DEFAULT_OUT, DEMO_DEFAULT_SPP, DEMO_DEFAULT_VAR,
-                            "auto"};
+    *o = (struct demo_opts){scene,           reference, DEMO_DEFAULT_OUT,     DEMO_DEFAULT_SPP,
+                            NULL,            DEMO_DEFAULT_VAR, "auto", DEMO_DEFAULT_WORKERS,
+                            0,               false,     false};
     opterr = 0;
     optind = 1;
     for (int ch; (ch = getopt_long(argc, argv, ":h", longopts, NULL)) != -1;) {
@@ -97,67 +183,224 @@ static int parse_args(int argc, char **argv, struct demo_opts *o)
             demo_usage(stdout);
             return 1;
         }
-        if (!slot) {
-            cli_option_error("demo", ch, argv, longopts);
+        o->spp_given |= ch == OPT_SPP;
+        if (slot)
+            *slot = optarg;
+        else if (take_option(o, ch, argv, longopts) != 0)
             return -1;
-        }
-        *slot = optarg;
     }
     if (optind < argc) {
         mcs_log_error("unexpected argument '%s' (see 'mcstat demo --help')", argv[optind]);
         return -1;
     }
-    enum mcs_variant v;
-    if (!mcs_variant_parse(o->variant, &v)) {
-        mcs_log_error("unknown variant '%s' (see 'mcstat demo --help')", o->variant);
-        return -1;
-    }
-    return 0;
-}
-
-/* mkdir -p */
-static int make_dirs(const char *path)
-{
-    char buf[DEMO_PATH_MAX];
-    if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf)
-        return -1;
-    for (char *p = buf + 1; *p; p++) {
-        if (*p != '/')
-            continue;
-        *p = '\0';
-        if (mkdir(buf, 0777) != 0 && errno != EEXIST)
-            return -1;
-        *p = '/';
-    }
-    return mkdir(buf, 0777) != 0 && errno != EEXIST ? -1 : 0;
+    return check_opts(o);
 }
 
 static double now_s(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+    return (double)ts.tv_sec + (double)ts.tv_nsec / NS_PER_S;
 }
 
-/* Run a sibling with a NULL-terminated argument list; prints the step and its wall time. */
-static int run_step(const char *title, const char *program, const char *const *args)
+/* ---- the processes --------------------------------------------------------------------- */
+
+static int make_tmp(struct demo_run *r)
 {
-    char *argv[DEMO_MAX_ARGS + 1];
-    int argc = 0;
-    argv[argc++] = (char *)program;
-    for (const char *const *a = args; *a && argc < DEMO_MAX_ARGS; a++)
-        argv[argc++] = (char *)*a;
-    argv[argc] = NULL;
-    printf("== %s\n", title);
-    fflush(stdout);
-    const double t0 = now_s();
-    const int rc = cli_run_sibling(program, argc, argv);
-    if (rc != 0) {
-        mcs_log_error("%s failed (exit %d)", program, rc);
-        return rc;
+    const char *base = getenv("TMPDIR");
+    base = base && base[0] ? base : "/tmp";
+    if (snprintf(r->tmp, sizeof r->tmp, "%s/" DEMO_TMP_TEMPLATE, base) >= (int)sizeof r->tmp) {
+        mcs_log_error("TMPDIR %s is too long", base);
+        r->tmp[0] = '\0';
+        return -1;
     }
-    printf("   %.1f s\n", now_s() - t0);
+    if (!mkdtemp(r->tmp)) {
+        mcs_log_error("cannot create a temporary directory %s: %s", r->tmp, strerror(errno));
+        r->tmp[0] = '\0';
+        return -1;
+    }
+    snprintf(r->sock, sizeof r->sock, "%s/" DEMO_SOCK_NAME, r->tmp);
     return 0;
+}
+
+static const char *tmp_file(const struct demo_run *r, const char *name, char *buf, size_t size)
+{
+    snprintf(buf, size, "%s/%s", r->tmp, name);
+    return buf;
+}
+
+/* mcstatd on the Unix socket only, state and log in the temporary directory. */
+static int start_daemon(struct demo_run *r, const struct demo_opts *o)
+{
+    char state[DEMO_PATH_MAX], log[DEMO_PATH_MAX];
+    char *argv[DEMO_DAEMON_ARGS] = {NULL,
+                                    "--unix",
+                                    r->sock,
+                                    "--listen",
+                                    "",
+                                    "--state-dir",
+                                    (char *)tmp_file(r, "state", state, sizeof state),
+                                    "--device",
+                                    (char *)o->device,
+                                    "--set",
+                                    "log_level=warn",
+                                    NULL};
+    return cli_children_start(&r->ch, "mcstatd", argv, tmp_file(r, "mcstatd.log", log, sizeof log));
+}
+
+/* Connect once the daemon listens; fails when it ends, a signal comes or time runs out. */
+static int await_daemon(struct demo_run *r)
+{
+    char addr[DEMO_PATH_MAX + sizeof "unix:"], err[MCS_ERR_LEN] = "";
+    snprintf(addr, sizeof addr, "unix:%s", r->sock);
+    const struct timespec nap = {0, DEMO_POLL_NS};
+    for (double t0 = now_s(); now_s() - t0 < DEMO_START_S && !cli_signal_caught();) {
+        if (access(r->sock, F_OK) == 0 && cli_conn_open(&r->conn, addr, DEMO_NODE, err) == MCS_OK)
+            return 0;
+        const char *ended = cli_children_ended(&r->ch);
+        if (ended) {
+            mcs_log_error("%s ended at start-up (see %s/mcstatd.log, kept)", ended, r->tmp);
+            return -1;
+        }
+        nanosleep(&nap, NULL);
+    }
+    if (!cli_signal_caught())
+        mcs_log_error("mcstatd did not listen on %s within %.0f s%s%s", r->sock, DEMO_START_S,
+                      err[0] ? ": " : "", err);
+    return -1;
+}
+
+static int start_workers(struct demo_run *r, const struct demo_opts *o)
+{
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    uint64_t threads = o->threads;
+    if (threads == 0)
+        threads = cores > (long)o->workers ? (uint64_t)cores / o->workers : 1;
+    char addr[DEMO_PATH_MAX + sizeof "unix:"], nthreads[sizeof "18446744073709551615"];
+    snprintf(addr, sizeof addr, "unix:%s", r->sock);
+    snprintf(nthreads, sizeof nthreads, "%llu", (unsigned long long)threads);
+    for (uint64_t i = 0; i < o->workers; i++) {
+        char log[DEMO_PATH_MAX], name[sizeof "worker-18446744073709551615.log"];
+        snprintf(name, sizeof name, "worker-%llu.log", (unsigned long long)i + 1);
+        char *argv[DEMO_WORKER_ARGS] = {NULL,     "--connect",   addr,  "--threads",
+                                        nthreads, "--log-level", "warn", NULL};
+        if (cli_children_start(&r->ch, "mcstat-worker", argv, tmp_file(r, name, log, sizeof log)))
+            return -1;
+    }
+    printf("   mcstatd and %llu workers (%llu threads each) on %s\n",
+           (unsigned long long)o->workers, (unsigned long long)threads, r->sock);
+    return 0;
+}
+
+static int remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
+{
+    (void)sb;
+    (void)flag;
+    (void)ftw;
+    return remove(path);
+}
+
+/* Stop every process, close the connection, remove the temporary directory unless kept. */
+static void cleanup(struct demo_run *r, bool keep)
+{
+    cli_conn_close(&r->conn);
+    cli_children_stop(&r->ch, DEMO_STOP_S);
+    if (!r->tmp[0])
+        return;
+    if (keep)
+        printf("   kept %s (daemon state and logs)\n", r->tmp);
+    else
+        nftw(r->tmp, remove_entry, FOPEN_MAX, FTW_DEPTH | FTW_PHYS);
+}
+
+/* ---- the job --------------------------------------------------------------------------- */
+
+/* Each finished iteration while the job runs; stops the wait on a signal or a dead process. */
+static int on_progress(void *user, const struct mcs_msg_job_info *info, bool changed)
+{
+    struct demo_run *r = user;
+    const char *ended = cli_children_ended(&r->ch);
+    if (ended)
+        mcs_log_error("%s ended while the job ran (logs in %s)", ended, r->tmp);
+    if (cli_signal_caught() || ended)
+        return -1;
+    if (now_s() - r->t0 > DEMO_MAX_WAIT_S) {
+        mcs_log_error("the job did not end within %.0f s", DEMO_MAX_WAIT_S);
+        return -1;
+    }
+    if (changed && info->iteration > 0) {
+        printf("   iteration %2u  %7.1f spp  %6.1f s  estimated relMSE %.5f\n", info->iteration,
+               info->mean_spp, info->elapsed_s, info->relmse_estimate);
+        fflush(stdout);
+    }
+    return 0;
+}
+
+static int submit_and_wait(struct demo_run *r, const struct demo_opts *o,
+                           const struct cli_scene *sc, uint64_t *id)
+{
+    struct cli_job_spec spec = {.variant = o->variant, .seed = CLI_JOB_DEFAULT_SEED};
+    if (strcmp(o->reference, "none") != 0)
+        spec.reference = o->reference;
+    if (o->time) {
+        spec.stop_kind = MCS_STOP_WALL;
+        cli_parse_positive("--time", o->time, &spec.stop_value); /* checked by check_opts */
+    } else {
+        spec.stop_kind = MCS_STOP_SPP;
+        cli_parse_u64("--spp", o->spp, 1, UINT32_MAX, &spec.stop_spp);
+    }
+    if (cli_job_submit(&r->conn, sc, &spec, id) != 0)
+        return CLI_EXIT_FAILURE;
+    printf("== Job %llu: %s, %ux%u, %s, stop at %s %s\n", (unsigned long long)*id, sc->path,
+           sc->width, sc->height, o->variant, o->time ? o->time : o->spp, o->time ? "s" : "spp");
+    fflush(stdout);
+    struct mcs_msg_job_info info;
+    return cli_job_wait(&r->conn, *id, on_progress, r, &info);
+}
+
+/* ---- the error ------------------------------------------------------------------------- */
+
+/* Field k of a CSV line as a number; -1 when empty or absent. */
+static double csv_number(const char *line, int k)
+{
+    for (int i = 0; i < k && line; i++) {
+        line = strchr(line, ',');
+        line = line ? line + 1 : NULL;
+    }
+    if (!line || *line == ',' || *line == '\n' || *line == '\0')
+        return -1;
+    return strtod(line, NULL);
+}
+
+static void print_metric(double v)
+{
+    if (v < 0)
+        printf("  %10s", "-");
+    else
+        printf("  %10.5f", v);
+}
+
+/* The daemon's convergence.csv as a table (noisy and denoised error where measured). */
+static void print_convergence(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    char line[DEMO_CSV_LINE];
+    if (!f || !fgets(line, sizeof line, f)) { /* the header */
+        if (f)
+            fclose(f);
+        return;
+    }
+    printf("   %9s  %8s  %7s  %10s  %10s\n", "iteration", "mean spp", "time s", "noisy", "denoised");
+    while (fgets(line, sizeof line, f)) {
+        if (!strchr(line, ','))
+            continue;
+        printf("   %9.0f  %8.1f  %7.1f", csv_number(line, 0), csv_number(line, DEMO_CSV_SPP),
+               csv_number(line, DEMO_CSV_WALL));
+        print_metric(csv_number(line, DEMO_CSV_NOISY));
+        print_metric(csv_number(line, DEMO_CSV_DENOISED));
+        printf("\n");
+    }
+    fclose(f);
 }
 
 static int measure(const char *label, const char *path, const float *ref, uint32_t rw, uint32_t rh,
@@ -186,7 +429,7 @@ static int measure(const char *label, const char *path, const float *ref, uint32
 
 static int report(const struct demo_opts *o, const char *stats, const char *result)
 {
-    printf("== Error against the reference %s\n", o->reference);
+    printf("== Final error against the reference %s\n", o->reference);
     char err[MCS_ERR_LEN];
     float *ref = NULL;
     uint32_t rw, rh;
@@ -213,6 +456,25 @@ static int report(const struct demo_opts *o, const char *stats, const char *resu
     return CLI_EXIT_OK;
 }
 
+/* Fetch the outputs into --out and report the error. */
+static int fetch_and_report(struct demo_run *r, const struct demo_opts *o, uint64_t id)
+{
+    static const struct cli_fetch_names names = {
+        {"denoised.exr", "statistics.exr", "convergence.csv"}};
+    char result[DEMO_PATH_MAX], stats[DEMO_PATH_MAX], csv[DEMO_PATH_MAX];
+    snprintf(result, sizeof result, "%s/%s", o->out, names.name[MCS_FILE_RESULT_EXR]);
+    snprintf(stats, sizeof stats, "%s/%s", o->out, names.name[MCS_FILE_STATS_EXR]);
+    snprintf(csv, sizeof csv, "%s/%s", o->out, names.name[MCS_FILE_CONVERGENCE]);
+    if (cli_job_fetch(&r->conn, id, o->out, &names, true) != 0)
+        return CLI_EXIT_FAILURE;
+    printf("== Error per iteration (relMSE against the reference, where an image was written)\n");
+    print_convergence(csv);
+    int rc = strcmp(o->reference, "none") != 0 ? report(o, stats, result) : 0;
+    printf("== Done in %.1f s\n   denoised:    %s\n   statistics:  %s\n   convergence: %s\n",
+           now_s() - r->t0, result, stats, csv);
+    return rc;
+}
+
 int cmd_demo(int argc, char **argv)
 {
     mcs_log_set_prefix("mcstat demo");
@@ -220,30 +482,27 @@ int cmd_demo(int argc, char **argv)
     int rc = parse_args(argc, argv, &o);
     if (rc != 0)
         return rc > 0 ? CLI_EXIT_OK : CLI_EXIT_USAGE;
-    if (make_dirs(o.out) != 0) {
-        mcs_log_error("cannot create %s: %s", o.out, strerror(errno));
+    static struct cli_scene sc; /* described first: a bad scene fails before anything starts */
+    if (cli_scene_describe(o.scene, &sc) != 0)
         return CLI_EXIT_FAILURE;
-    }
-    char stats[DEMO_PATH_MAX], result[DEMO_PATH_MAX];
-    snprintf(stats, sizeof stats, "%s/statistics.exr", o.out);
-    snprintf(result, sizeof result, "%s/denoised.exr", o.out);
-
-    const double t0 = now_s();
-    const char *render_args[] = {o.scene, "--spp", o.spp, "--layout", o.variant, "-o", stats, NULL};
-    rc = run_step("Render (mcstat render)", "mcstat-render", render_args);
-    if (rc != 0)
-        return rc;
-    const char *denoise_args[] = {stats,     "-o",       result,   "--variant",
-                                  o.variant, "--device", o.device, NULL};
-    rc = run_step("Denoise (mcstat denoise)", "mcstat-denoise", denoise_args);
-    if (rc != 0)
-        return rc;
-    if (strcmp(o.reference, "none") != 0) {
-        rc = report(&o, stats, result);
-        if (rc != 0)
-            return rc;
-    }
-    printf("== Done in %.1f s\n   statistics: %s\n   denoised:   %s\n", now_s() - t0, stats,
-           result);
-    return CLI_EXIT_OK;
+    cli_signals_catch();
+    static struct demo_run r; /* the connection's buffer header and paths */
+    memset(&r, 0, sizeof r);
+    r.conn.fd = -1;
+    r.t0 = now_s();
+    printf("== Service: mcstatd + %llu mcstat-worker\n", (unsigned long long)o.workers);
+    fflush(stdout);
+    uint64_t id = 0;
+    rc = make_tmp(&r) == 0 && start_daemon(&r, &o) == 0 && await_daemon(&r) == 0 &&
+                 start_workers(&r, &o) == 0
+             ? 0
+             : CLI_EXIT_FAILURE;
+    if (rc == 0)
+        rc = submit_and_wait(&r, &o, &sc, &id);
+    if (rc == 0 && !cli_signal_caught())
+        rc = fetch_and_report(&r, &o, id);
+    cleanup(&r, o.keep || (rc != 0 && !cli_signal_caught()));
+    if (cli_signal_caught())
+        cli_die_of_signal(cli_signal_caught());
+    return rc;
 }
