@@ -1,7 +1,7 @@
 /*
  * test_cli: the `mcstat` command lines as a user meets them. Exit status 0 on success and for
  * --help, 1 on a missing input or a failed check, 2 on a usage error; messages on stderr
- * prefixed with the program name; every built-in's --help documents the exit status. And
+ * prefixed with the program name; every command's --help documents the exit status. And
  * `mcstat demo` run in a fresh directory: it writes its images under ./out/demo and exits 0,
  * and exits 1 when denoising does not reduce the error (the `noisy` variant returns its input).
  */
@@ -91,7 +91,7 @@ static void test_denoise(void **state)
     tmp_path_copy(out, "tiny-result.exr");
     tmp_path_copy(missing, "missing.exr");
     const struct cli_case cases[] = {
-        {{"denoise", "--help", NULL}, 0, "usage: mcstat denoise", NULL},
+        {{"denoise", "--help", NULL}, 0, EXIT_HELP_LINE, NULL},
         {{"denoise", NULL}, 2, NULL, NULL},
         {{"denoise", in, NULL}, 2, NULL, NULL}, /* no -o */
         {{"denoise", in, "-o", out, "--bogus", NULL}, 2, NULL, "--bogus"},
@@ -126,7 +126,7 @@ static void test_builtin_usage(void **state)
         {{"metrics", "--json=1", "a", "b", NULL}, 2, NULL, "option '--json' takes no value"},
         {{"metrics", "a.exr", NULL}, 2, NULL, "mcstat metrics: error: need a test"},
         {{"metrics", missing, missing, NULL}, 1, NULL, "mcstat metrics: error:"},
-        {{"render", "--help", NULL}, 0, "usage: mcstat render", NULL},
+        {{"render", "--help", NULL}, 0, EXIT_HELP_LINE, NULL},
     };
     check_cases(cases, sizeof cases / sizeof cases[0]);
 }

@@ -1,9 +1,9 @@
 /*
  * test_pipeline: the offline pipeline end to end, as a user runs it. `mcstat render` renders
- * the shipped Cornell box into statistics, `mcstat denoise` denoises them (OpenCL through
- * --device auto, and the C reference through --device cpu), and `mcstat metrics` measures
- * both images against the reference shipped beside the scene; denoising must cut the relMSE
- * by at least PIPELINE_MIN_REDUCTION.
+ * the shipped Cornell box into statistics, `mcstat denoise` denoises them with the defaults a
+ * user gets (variant mcl, --device auto: OpenCL where a device exists, which CI requires), and
+ * `mcstat metrics` measures both images against the reference shipped beside the scene;
+ * denoising must cut the relMSE by at least PIPELINE_MIN_REDUCTION.
  */
 #include "mcs_test.h"
 
@@ -15,14 +15,14 @@
 #define SCENE_REL     "tests/scenes/cornell-box/scene.pbrt"
 #define REFERENCE_REL "tests/scenes/cornell-box/reference.exr"
 #define PIPELINE_SPP  "4" /* 256² at 4 spp: about 2 s to render on 2 loaded cores */
-/* Measured: relMSE 0.04397 noisy, 0.003952 denoised (11.1x) with mcl on both devices; the
+/* Measured: relMSE 0.04397 noisy, 0.003952 denoised (11.1x) with mcl, the same on OpenCL and
+ * on the C reference (test_kernels_engine compares the two engines, so this runs one); the
  * bound leaves room for other machines' libm and Embree ISA (DESIGN.md "Reproducibility"). */
 #define PIPELINE_MIN_REDUCTION 4.0
 #define STEP_TIMEOUT_S         120.0 /* one render, denoise or metrics run */
 #define PATH_BYTES             4096
 
 static char scene[PATH_BYTES], reference[PATH_BYTES];
-static char stats[PATH_BYTES]; /* the render, in the test directory */
 
 /* Run `mcstat ARGS...` (NULL-terminated), stdout to out_name and stderr to err_name in the
  * test directory (NULL: discarded); fails the test, showing its stderr, unless it exits 0. */
@@ -49,42 +49,19 @@ static double relmse_of(const char *image)
     return v;
 }
 
-static void render_once(void)
+static void test_render_denoise_measure(void **state)
 {
-    static int done;
-    if (done)
-        return;
+    (void)state;
+    char stats[PATH_BYTES], result[PATH_BYTES]; /* mcs_test_tmp_path's buffers rotate */
     snprintf(stats, sizeof stats, "%s", mcs_test_tmp_path("stats.exr"));
-    const char *args[] = {"render", scene, "--spp", PIPELINE_SPP, "--layout",
-                          "mcl",    "-q",  "-o",    stats,        NULL};
-    mcstat_ok("mcstat render", NULL, "render.err", args);
-    done = 1;
-}
-
-static void denoise_on(const char *device, const char *result_name)
-{
-    render_once();
-    char result[PATH_BYTES]; /* mcs_test_tmp_path's buffers rotate */
-    snprintf(result, sizeof result, "%s", mcs_test_tmp_path(result_name));
-    const char *args[] = {"denoise", stats, "--variant", "mcl", "--device",
-                          device,    "-o",  result,      NULL};
-    mcstat_ok("mcstat denoise", NULL, "denoise.err", args);
+    snprintf(result, sizeof result, "%s", mcs_test_tmp_path("result.exr"));
+    const char *render[] = {"render", scene, "--spp", PIPELINE_SPP, "-q", "-o", stats, NULL};
+    mcstat_ok("mcstat render", NULL, "render.err", render);
+    const char *denoise[] = {"denoise", stats, "-o", result, NULL}; /* mcl, --device auto */
+    mcstat_ok("mcstat denoise", NULL, "denoise.err", denoise);
     const double noisy = relmse_of(stats), denoised = relmse_of(result);
-    print_message("device %s: relMSE noisy %.6g, denoised %.6g: %.2fx\n", device, noisy, denoised,
-                  noisy / denoised);
+    print_message("relMSE noisy %.6g, denoised %.6g: %.2fx\n", noisy, denoised, noisy / denoised);
     assert_true(noisy >= PIPELINE_MIN_REDUCTION * denoised);
-}
-
-static void test_denoise_auto(void **state)
-{
-    (void)state;
-    denoise_on("auto", "result-auto.exr");
-}
-
-static void test_denoise_cpu(void **state)
-{
-    (void)state;
-    denoise_on("cpu", "result-cpu.exr");
 }
 
 int main(void)
@@ -93,8 +70,7 @@ int main(void)
     snprintf(scene, sizeof scene, "%s/%s", src, SCENE_REL);
     snprintf(reference, sizeof reference, "%s/%s", src, REFERENCE_REL);
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_denoise_auto),
-        cmocka_unit_test(test_denoise_cpu),
+        cmocka_unit_test(test_render_denoise_measure),
     };
     return mcs_test_run_in_tmpdir("pipeline", tests, sizeof tests / sizeof tests[0]);
 }
