@@ -25,8 +25,7 @@
 #define FARM_TILE        "tile_size=32"
 #define FARM_SEED        11
 #define FARM_UNIFORM_SPP 8     /* mcl, exponential schedule: iterations of 4 and 4 spp */
-#define FARM_ADAPT_SPP   64    /* asm+mcl: 32 spp uniform, then one adaptive iteration */
-#define FARM_ADAPT_ITERS 2
+#define FARM_ADAPT_SPP   64    /* asm+mcl: 32 spp uniform, then adaptive iterations */
 #define FARM_TILES       4
 #define START_S          20.0  /* the daemon writes its port file within this */
 #define JOB_S            50.0  /* one job finishes within this */
@@ -145,24 +144,29 @@ static uint64_t submit(const char *variant, uint64_t spp, uint32_t side, const c
     return r.u.job_ref.job_id;
 }
 
-static uint8_t job_state(uint64_t id)
+/* A job's state; *iterations gets the iterations it has finished. */
+static uint8_t job_state(uint64_t id, uint32_t *iterations)
 {
     struct mcs_msg m = {.type = MCS_MSG_JOB_STATUS}, r;
     m.u.job_ref.job_id = id;
     client_send(&m);
     client_recv(&r, NULL);
     assert_int_equal(r.type, MCS_MSG_JOB_INFO);
+    *iterations = r.u.job_info.iteration;
     return r.u.job_info.state;
 }
 
-static void wait_done(uint64_t id)
+/* Wait for job id to be done; returns the iterations it took. */
+static uint32_t wait_done(uint64_t id)
 {
+    uint32_t iterations = 0;
     for (double t = 0; t < JOB_S; t += NAP_US / US_PER_S) {
-        if (job_state(id) == MCS_JOB_DONE)
-            return;
+        if (job_state(id, &iterations) == MCS_JOB_DONE)
+            return iterations;
         nap();
     }
     fail_msg("job %llu not done within %.0f s", (unsigned long long)id, JOB_S);
+    return 0;
 }
 
 /* A daemon counter from STATUS. */
@@ -336,11 +340,12 @@ static void test_sigkill_mid_lease(void **state)
     kill(victim, SIGKILL);
     mcs_test_wait(victim, STOP_S);
     pid_t rescuer = start_worker(1, "2", "rescuer.err");
-    wait_done(id);
+    long long tiles = (long long)FARM_TILES * wait_done(id);
+    assert_true(tiles > 0);
     stop_worker(rescuer, "rescuer.err");
     long long fresh = counter("leases_granted") - granted0 - (counter("leases_duplicated") - dup0);
-    assert_true(fresh > FARM_TILES * FARM_ADAPT_ITERS);          /* something was re-leased */
-    assert_int_equal(counter("results_accepted") - merged0, FARM_TILES * FARM_ADAPT_ITERS);
+    assert_true(fresh > tiles); /* something was leased again */
+    assert_int_equal(counter("results_accepted") - merged0, tiles);
     assert_same_stats(ref, id);
 }
 
