@@ -46,12 +46,4 @@ const char *cli_self_dir(void);
  */
 int cli_exec_sibling(const char *name, int argc, char **argv);
 
-/**
- * Run the sibling executable `name` with argv (argv[0] replaced) as a child and wait for it;
- * returns its exit status (CLI_EXIT_FAILURE when it died by a signal). SIGTERM, SIGINT and
- * SIGHUP received meanwhile are forwarded to the child; once the child has ended, this process
- * then dies of that signal itself, so that a stopped chain of steps goes no further.
- */
-int cli_run_sibling(const char *name, int argc, char **argv);
-
 #endif

@@ -2,29 +2,20 @@
  * Running the sibling executables (mcstat-render, mcstat-denoise) and reporting bad options.
  *
  * An external subcommand replaces `mcstat` (execv): the PID stays, so `kill -TERM` of the
- * process a user started reaches the program doing the work. A built-in that chains several
- * siblings (the demo) runs them as children and forwards the terminating signals it receives,
- * waiting with sigwaitinfo on a blocked set so that no signal can slip in between a check and
- * the wait.
+ * process a user started reaches the program doing the work. (Siblings run as children, as
+ * the demo runs the service, are cli_child's.)
  */
 #include "cli.h"
 
 #include <errno.h>
 #include <getopt.h>
 #include <limits.h>
-#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include "mcs_log.h"
-
-#define CLI_EXEC_FAILED 127 /* child's exit status when execv fails (shell convention) */
-
-/* Signals a user sends to stop a command; forwarded to a running step. */
-static const int forwarded_signals[] = {SIGTERM, SIGINT, SIGHUP};
 
 /* The long option whose val is `val` (NULL: none). */
 static const struct option *long_option(const struct option *longopts, int val)
@@ -98,77 +89,5 @@ int cli_exec_sibling(const char *name, int argc, char **argv)
     execv(path, args);
     mcs_log_error("cannot run %s: %s", path, strerror(errno));
     free(args);
-    return CLI_EXIT_FAILURE;
-}
-
-static void forwarded_set(sigset_t *set)
-{
-    sigemptyset(set);
-    for (size_t i = 0; i < sizeof forwarded_signals / sizeof forwarded_signals[0]; i++)
-        sigaddset(set, forwarded_signals[i]);
-}
-
-/* Wait for `pid` with `wait_set` blocked; forwards its signals. Returns the last forwarded
- * signal (0: none) and the child's wait status in *status, or -1 when waiting failed. */
-static int wait_forwarding(pid_t pid, const sigset_t *wait_set, int *status)
-{
-    int forwarded = 0;
-    for (;;) {
-        const pid_t done = waitpid(pid, status, WNOHANG);
-        if (done == pid)
-            return forwarded;
-        if (done < 0 && errno != EINTR) {
-            mcs_log_error("waitpid failed: %s", strerror(errno));
-            return -1;
-        }
-        siginfo_t info;
-        const int sig = sigwaitinfo(wait_set, &info);
-        if (sig > 0 && sig != SIGCHLD) {
-            kill(pid, sig);
-            forwarded = sig;
-        }
-    }
-}
-
-/* Die of `sig` as if it had not been caught (the step it stopped has ended). */
-static void die_of(int sig, const sigset_t *old_mask)
-{
-    signal(sig, SIG_DFL);
-    sigprocmask(SIG_SETMASK, old_mask, NULL);
-    raise(sig);
-}
-
-int cli_run_sibling(const char *name, int argc, char **argv)
-{
-    char path[PATH_MAX];
-    char **args = sibling_args(name, argc, argv, path);
-    if (!args)
-        return CLI_EXIT_FAILURE;
-    sigset_t wait_set, old_mask;
-    forwarded_set(&wait_set);
-    sigaddset(&wait_set, SIGCHLD); /* wakes the wait when the child ends */
-    fflush(NULL);
-    sigprocmask(SIG_BLOCK, &wait_set, &old_mask);
-    const pid_t pid = fork();
-    if (pid == 0) {
-        sigprocmask(SIG_SETMASK, &old_mask, NULL); /* execv keeps the mask */
-        execv(path, args);
-        mcs_log_error("cannot run %s: %s", path, strerror(errno));
-        _exit(CLI_EXEC_FAILED);
-    }
-    free(args);
-    int status = 0, forwarded = -1;
-    if (pid < 0)
-        mcs_log_error("fork failed: %s", strerror(errno));
-    else
-        forwarded = wait_forwarding(pid, &wait_set, &status);
-    if (forwarded > 0)
-        die_of(forwarded, &old_mask);
-    sigprocmask(SIG_SETMASK, &old_mask, NULL);
-    if (forwarded < 0)
-        return CLI_EXIT_FAILURE;
-    if (WIFEXITED(status))
-        return WEXITSTATUS(status) == CLI_EXEC_FAILED ? CLI_EXIT_FAILURE : WEXITSTATUS(status);
-    mcs_log_error("%s was killed by signal %d", name, WIFSIGNALED(status) ? WTERMSIG(status) : 0);
     return CLI_EXIT_FAILURE;
 }

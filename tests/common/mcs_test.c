@@ -23,6 +23,7 @@
 #define SIGNAL_STATUS_BASE   128      /* status of a child ended by a signal: 128 + signal */
 #define WAIT_POLL_NS         20000000 /* 20 ms between checks of a running child */
 #define NS_PER_S             1e9
+#define GROUP_GRACE_S        2.0 /* for a finished child's group to empty */
 
 static char tmpdir[TMPDIR_BYTES];
 
@@ -206,14 +207,28 @@ int mcs_test_wait(pid_t pid, double timeout_s)
     return WEXITSTATUS(status);
 }
 
+void mcs_test_assert_group_gone(pid_t pgid, const char *what)
+{
+    const double deadline = monotonic_s() + GROUP_GRACE_S;
+    const struct timespec poll = {0, WAIT_POLL_NS};
+    while (kill(-pgid, 0) == 0) { /* reparented zombies need a moment to be reaped */
+        if (monotonic_s() > deadline) {
+            kill(-pgid, SIGKILL);
+            fail_msg("%s: processes of its group %ld still ran after it ended (killed)", what,
+                     (long)pgid);
+        }
+        nanosleep(&poll, NULL);
+    }
+}
+
 int mcs_test_run(const char *const *argv, const char *cwd, const char *out_path,
                  const char *err_path, double timeout_s)
 {
     return mcs_test_wait(mcs_test_spawn(argv, cwd, out_path, err_path), timeout_s);
 }
 
-int mcs_test_run_bin(const char *name, const char *const *args, const char *cwd,
-                     const char *out_path, const char *err_path, double timeout_s)
+pid_t mcs_test_spawn_bin(const char *name, const char *const *args, const char *cwd,
+                         const char *out_path, const char *err_path)
 {
     const char *argv[MCS_TEST_MAX_ARGS + 2] = {mcs_test_bin(name)};
     size_t n = 0;
@@ -224,7 +239,13 @@ int mcs_test_run_bin(const char *name, const char *const *args, const char *cwd,
         n++;
     }
     argv[n + 1] = NULL;
-    return mcs_test_run(argv, cwd, out_path, err_path, timeout_s);
+    return mcs_test_spawn(argv, cwd, out_path, err_path);
+}
+
+int mcs_test_run_bin(const char *name, const char *const *args, const char *cwd,
+                     const char *out_path, const char *err_path, double timeout_s)
+{
+    return mcs_test_wait(mcs_test_spawn_bin(name, args, cwd, out_path, err_path), timeout_s);
 }
 
 void mcs_test_assert_status(int status, int expected, const char *what, const char *err_path)

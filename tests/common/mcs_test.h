@@ -89,6 +89,13 @@ pid_t mcs_test_spawn(const char *const *argv, const char *cwd, const char *out_p
  */
 int mcs_test_wait(pid_t pid, double timeout_s);
 
+/**
+ * After mcs_test_wait: fail unless every process of the child's group (`pgid`, its PID: the
+ * processes it started and did not move elsewhere) has ended within a short grace time.
+ * Leftovers are killed (SIGKILL) first, so that a failing test leaves nothing running.
+ */
+void mcs_test_assert_group_gone(pid_t pgid, const char *what);
+
 /** mcs_test_spawn then mcs_test_wait: the exit status of one run. */
 int mcs_test_run(const char *const *argv, const char *cwd, const char *out_path,
                  const char *err_path, double timeout_s);
@@ -100,6 +107,9 @@ int mcs_test_run(const char *const *argv, const char *cwd, const char *out_path,
 #define MCS_TEST_MAX_ARGS 32
 int mcs_test_run_bin(const char *name, const char *const *args, const char *cwd,
                      const char *out_path, const char *err_path, double timeout_s);
+/** mcs_test_spawn of the built program `name` with `args`, as mcs_test_run_bin runs it. */
+pid_t mcs_test_spawn_bin(const char *name, const char *const *args, const char *cwd,
+                         const char *out_path, const char *err_path);
 
 /** Fail unless status == expected, naming `what` and printing the file err_path (NULL: none). */
 void mcs_test_assert_status(int status, int expected, const char *what, const char *err_path);

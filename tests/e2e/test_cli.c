@@ -3,7 +3,8 @@
  * --help, 1 on a missing input or a failed check, 2 on a usage error; messages on stderr
  * prefixed with the program name; every command's --help documents the exit status. And
  * `mcstat demo` run in a fresh directory: it writes its images under ./out/demo and exits 0,
- * and exits 1 when denoising does not reduce the error (the `noisy` variant returns its input).
+ * and exits 1 when denoising does not reduce the error (the `noisy` variant returns its input);
+ * either way no process it started outlives it.
  */
 #include "mcs_test.h"
 
@@ -131,6 +132,15 @@ static void test_builtin_usage(void **state)
     check_cases(cases, sizeof cases / sizeof cases[0]);
 }
 
+/* Run `mcstat` ARGS (a demo) and check that nothing it started outlives it; its exit status. */
+static int run_demo(const char *const *args, const char *cwd, const char *out, const char *err)
+{
+    const pid_t pid = mcs_test_spawn_bin("mcstat", args, cwd, out, err);
+    const int status = mcs_test_wait(pid, DEMO_TIMEOUT_S);
+    mcs_test_assert_group_gone(pid, "mcstat demo");
+    return status;
+}
+
 /* `mcstat demo` with its default output directory, relative to a fresh working directory. */
 static void test_demo_in_tmpdir(void **state)
 {
@@ -139,8 +149,7 @@ static void test_demo_in_tmpdir(void **state)
     assert_int_equal(mkdir(cwd, 0700), 0);
     const char *args[] = {"demo", "--spp", DEMO_SPP, NULL};
     const char *out = mcs_test_tmp_path("demo.out"), *err = mcs_test_tmp_path("demo.err");
-    mcs_test_assert_status(mcs_test_run_bin("mcstat", args, cwd, out, err, DEMO_TIMEOUT_S), 0,
-                           "mcstat demo", err);
+    mcs_test_assert_status(run_demo(args, cwd, out, err), 0, "mcstat demo", err);
     char *text = mcs_test_read_file(out);
     print_message("%s", text);
     assert_non_null(strstr(text, "relMSE reduced"));
@@ -156,8 +165,7 @@ static void test_demo_fails_without_reduction(void **state)
         "demo", "--spp", DEMO_SPP, "--variant", "noisy", "--out", mcs_test_tmp_path("demo-noisy"),
         NULL};
     const char *err = mcs_test_tmp_path("demo-noisy.err");
-    mcs_test_assert_status(mcs_test_run_bin("mcstat", args, NULL, NULL, err, DEMO_TIMEOUT_S), 1,
-                           "mcstat demo --variant noisy", err);
+    mcs_test_assert_status(run_demo(args, NULL, NULL, err), 1, "mcstat demo --variant noisy", err);
     char *text = mcs_test_read_file(err);
     assert_non_null(strstr(text, "mcstat demo: error: noisy did not reduce the error"));
     free(text);

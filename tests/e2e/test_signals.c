@@ -46,17 +46,11 @@ static int entries(const char *dir)
  * that `out_dir` stays empty. */
 static void term_and_check(const char *const *args, const char *out_dir)
 {
-    const char *argv[MCS_TEST_MAX_ARGS + 2] = {mcs_test_bin("mcstat")};
-    for (size_t i = 0; args[i]; i++)
-        argv[i + 1] = args[i];
-    const pid_t pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("term.err"));
+    const pid_t pid = mcs_test_spawn_bin("mcstat", args, NULL, NULL, mcs_test_tmp_path("term.err"));
     sleep_ns(STARTUP_NS);
     assert_int_equal(kill(pid, SIGTERM), 0);
     const int status = mcs_test_wait(pid, STOP_TIMEOUT_S);
-    const int group_left = kill(-pid, 0) == 0; /* a process of its group still runs */
-    if (group_left)
-        kill(-pid, SIGKILL);
-    assert_false(group_left);
+    mcs_test_assert_group_gone(pid, args[0]);
     assert_int_equal(status, SIGNAL_EXIT_BASE + SIGTERM);
     sleep_ns(AFTERMATH_NS);
     assert_int_equal(entries(out_dir), 0);
