@@ -1,8 +1,8 @@
 /*
  * test_signals: `kill -TERM` of the `mcstat` process a user started stops the work. For
- * `mcstat render` (which becomes mcstat-render, same PID) and for `mcstat demo` (which runs
- * its steps as children and forwards the signal), SIGTERM of a long render ends the process
- * by that signal, leaves no process of its group running, and no output file appears.
+ * `mcstat render` (which becomes mcstat-render, same PID) and for `mcstat demo` (which starts
+ * mcstatd and workers and must stop them), SIGTERM of a long render ends the process by that
+ * signal, leaves no process of its group running, and no output file appears.
  */
 #include "mcs_test.h"
 
@@ -15,7 +15,7 @@
 
 #define SCENE_REL        "tests/scenes/cornell-box/scene.pbrt"
 #define LONG_SPP         "100000"  /* minutes of rendering: only a signal ends it in time */
-#define STARTUP_NS       700000000 /* 0.7 s: the render step has started (scene loading) */
+#define STARTUP_NS       700000000 /* 0.7 s: rendering (or the demo's start-up) is under way */
 #define AFTERMATH_NS     300000000 /* 0.3 s: time for a stray writer to show itself */
 #define STOP_TIMEOUT_S   30.0      /* from SIGTERM to the end of the process */
 #define SIGNAL_EXIT_BASE 128       /* mcs_test_wait: status of a process ended by a signal */
