@@ -17,8 +17,8 @@
 #define CLI_CHILDREN_MAX 17 /* the daemon and up to 16 workers */
 
 struct cli_children {
-    pid_t pid[CLI_CHILDREN_MAX];          /* 0: ended and reaped */
-    const char *name[CLI_CHILDREN_MAX];   /* program, for messages (static strings) */
+    pid_t pid[CLI_CHILDREN_MAX];        /* 0: ended and reaped */
+    const char *name[CLI_CHILDREN_MAX]; /* program, for messages (static strings) */
     int n;
 };
 

@@ -46,8 +46,10 @@ static mcs_result connect_unix(struct cli_conn *c, const char *path, char err[MC
     a.sun_family = AF_UNIX;
     const size_t n = strlen(path);
     if (n == 0 || n >= sizeof a.sun_path)
-        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "bad Unix socket path in '%s' (1 to %zu "
-                        "bytes)", c->addr, sizeof a.sun_path - 1);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "bad Unix socket path in '%s' (1 to %zu "
+                        "bytes)",
+                        c->addr, sizeof a.sun_path - 1);
     memcpy(a.sun_path, path, n + 1);
     c->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
     if (c->fd < 0 || connect(c->fd, (struct sockaddr *)&a, sizeof a) != 0)
@@ -130,8 +132,8 @@ static mcs_result recv_frame(struct cli_conn *c, struct mcs_proto_header *h, siz
                              char err[MCS_ERR_LEN])
 {
     for (;;) {
-        mcs_result rc = mcs_wire_frame_scan(c->in.data, c->in.len, MCS_PROTO_MAX_PAYLOAD, h,
-                                            flen, err);
+        mcs_result rc =
+            mcs_wire_frame_scan(c->in.data, c->in.len, MCS_PROTO_MAX_PAYLOAD, h, flen, err);
         if (rc != MCS_OK || *flen > 0)
             return rc;
         rc = mcs_buf_reserve(&c->in, CONN_READ_CHUNK);
@@ -142,7 +144,7 @@ static mcs_result recv_frame(struct cli_conn *c, struct mcs_proto_header *h, siz
             return mcs_fail(err, MCS_ERR_IO, "%s closed the connection", c->addr);
         if (k < 0)
             return mcs_fail(err, MCS_ERR_IO, "no reply from %s: %s", c->addr,
-                            errno == EINTR                        ? "interrupted"
+                            errno == EINTR                            ? "interrupted"
                             : errno == EAGAIN || errno == EWOULDBLOCK ? "timed out"
                                                                       : strerror(errno));
         c->in.len += (size_t)k;
@@ -186,8 +188,8 @@ mcs_result cli_conn_request(struct cli_conn *c, const struct mcs_msg *req, uint1
         size_t flen = 0;
         rc = recv_frame(c, &h, &flen, err);
         if (rc == MCS_OK)
-            rc = mcs_wire_decode(h.type, c->in.data + MCS_PROTO_HEADER_SIZE, h.payload_len,
-                                 reply, err);
+            rc = mcs_wire_decode(h.type, c->in.data + MCS_PROTO_HEADER_SIZE, h.payload_len, reply,
+                                 err);
         if (rc != MCS_OK)
             break;
         if (reply->type == MCS_MSG_PING || (reply->type != MCS_MSG_BYE && h.request_id != id)) {
@@ -236,7 +238,7 @@ mcs_result cli_conn_open(struct cli_conn *c, const char *addr, const char *node,
     mcs_buf_init(&c->in, CONN_IN_CAP);
     const size_t ulen = strlen(CONN_UNIX_PREFIX);
     mcs_result rc = strncmp(addr, CONN_UNIX_PREFIX, ulen) == 0 ? connect_unix(c, addr + ulen, err)
-                                                                : connect_tcp(c, err);
+                                                               : connect_tcp(c, err);
     if (rc == MCS_OK) {
         set_timeouts(c->fd);
         rc = hello(c, node, err);

@@ -19,18 +19,19 @@
 
 #include "mcs_wire.h"
 
-#define CLI_CONN_DEFAULT_ADDR "127.0.0.1:7461" /* mcstatd's default listen (config/mcstatd.conf) */
-#define CLI_CONN_ENV          "MCSTAT_CONNECT" /* overrides the default address */
-#define CLI_CONN_ADDR_MAX     4096             /* bytes of an address, NUL included */
-#define CLI_CONN_TIMEOUT_S    30               /* a reply arrives within this */
+#define CLI_CONN_DEFAULT_ADDR "127.0.0.1:7461" /* mcstatd's default listen (config/mcstatd.conf)   \
+                                                */
+#define CLI_CONN_ENV       "MCSTAT_CONNECT"    /* overrides the default address */
+#define CLI_CONN_ADDR_MAX  4096                /* bytes of an address, NUL included */
+#define CLI_CONN_TIMEOUT_S 30                  /* a reply arrives within this */
 
 /** An open, greeted connection. Zero it before cli_conn_open. */
 struct cli_conn {
-    int fd;                         /* -1 when closed */
-    uint32_t next_id;               /* request id of the next request */
-    struct mcs_buf in;              /* bytes received, capped at one maximal frame */
-    size_t pending;                 /* bytes of the last reply still in `in` (consumed next) */
-    char addr[CLI_CONN_ADDR_MAX];   /* as given, for messages */
+    int fd;                       /* -1 when closed */
+    uint32_t next_id;             /* request id of the next request */
+    struct mcs_buf in;            /* bytes received, capped at one maximal frame */
+    size_t pending;               /* bytes of the last reply still in `in` (consumed next) */
+    char addr[CLI_CONN_ADDR_MAX]; /* as given, for messages */
 };
 
 /**

@@ -34,9 +34,11 @@
 const struct cli_fetch_names cli_fetch_default_names = {
     {"result.exr", "stats.exr", "convergence.csv"}};
 
-static const char *const state_names[] = {
-    [MCS_JOB_QUEUED] = "queued",       [MCS_JOB_RUNNING] = "running", [MCS_JOB_DONE] = "done",
-    [MCS_JOB_CANCELLED] = "cancelled", [MCS_JOB_FAILED] = "failed"};
+static const char *const state_names[] = {[MCS_JOB_QUEUED] = "queued",
+                                          [MCS_JOB_RUNNING] = "running",
+                                          [MCS_JOB_DONE] = "done",
+                                          [MCS_JOB_CANCELLED] = "cancelled",
+                                          [MCS_JOB_FAILED] = "failed"};
 
 const char *cli_job_state_name(uint8_t state)
 {
@@ -137,8 +139,7 @@ static int run_describe(const char *path, char *text)
     pid_t done = pid;
     while (pid > 0 && (done = waitpid(pid, &status, 0)) < 0 && errno == EINTR)
         continue; /* a caught signal: the describe ends within milliseconds anyway */
-    if (pid < 0 || done != pid || !WIFEXITED(status) ||
-        WEXITSTATUS(status) != 0) {
+    if (pid < 0 || done != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
         mcs_log_error("cannot describe the scene %s (%s failed)", path, DESCRIBE_PROGRAM);
         return CLI_EXIT_FAILURE;
     }
@@ -345,11 +346,9 @@ static mcs_result fetch_into(struct cli_conn *c, uint64_t job_id, uint8_t file,
             rc = mcs_fail(err, MCS_ERR_MISMATCH, "the file changed while it was fetched");
         total = r.u.result_data.total;
         for (size_t done = 0; rc == MCS_OK && done < r.u.result_data.len;) {
-            const ssize_t k = write(f->fd, r.u.result_data.data + done,
-                                    r.u.result_data.len - done);
+            const ssize_t k = write(f->fd, r.u.result_data.data + done, r.u.result_data.len - done);
             if (k <= 0)
-                rc = mcs_fail(err, MCS_ERR_IO, "cannot write %s: %s", f->tmp_path,
-                              strerror(errno));
+                rc = mcs_fail(err, MCS_ERR_IO, "cannot write %s: %s", f->tmp_path, strerror(errno));
             else
                 done += (size_t)k;
         }
@@ -382,8 +381,8 @@ static int fetch_file(struct cli_conn *c, uint64_t job_id, uint8_t file, const c
     if (rc == MCS_OK)
         rc = mcs_outfile_commit(&f, err);
     mcs_outfile_abort(&f);
-    if (rc == MCS_ERR_NOT_FOUND || (rc == MCS_ERR_IO && file != MCS_FILE_RESULT_EXR &&
-                                    strstr(err, "cannot read")))
+    if (rc == MCS_ERR_NOT_FOUND ||
+        (rc == MCS_ERR_IO && file != MCS_FILE_RESULT_EXR && strstr(err, "cannot read")))
         return FETCH_NOT_SERVED;
     if (rc != MCS_OK) {
         mcs_log_error("job %llu: %s: %s", (unsigned long long)job_id, name, err);

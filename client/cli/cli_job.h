@@ -26,11 +26,11 @@ int cli_connect(const char *addr, const char *node, struct cli_conn *c);
 
 /** What `mcstat-render --describe --json` says of a scene. */
 struct cli_scene {
-    char path[MCS_PROTO_PATH_MAX];   /* absolute path, as workers will open it */
-    uint32_t width, height;          /* film */
+    char path[MCS_PROTO_PATH_MAX]; /* absolute path, as workers will open it */
+    uint32_t width, height;        /* film */
     uint32_t maxdepth;
     double film_scale;
-    char hash[MCS_PROTO_HASH_SIZE];  /* content hash workers verify */
+    char hash[MCS_PROTO_HASH_SIZE]; /* content hash workers verify */
 };
 
 /**
@@ -43,13 +43,13 @@ int cli_scene_describe(const char *path, struct cli_scene *out);
 /** The job a submit asks for (a JOB_SUBMIT without the scene fields). */
 struct cli_job_spec {
     const char *variant;
-    uint8_t stop_kind;        /* enum mcs_proto_stop */
-    uint64_t stop_spp;        /* MCS_STOP_SPP */
-    double stop_value;        /* MCS_STOP_WALL seconds or MCS_STOP_THRESHOLD T */
-    const char *reference;    /* reference EXR (made absolute here) or NULL */
+    uint8_t stop_kind;     /* enum mcs_proto_stop */
+    uint64_t stop_spp;     /* MCS_STOP_SPP */
+    double stop_value;     /* MCS_STOP_WALL seconds or MCS_STOP_THRESHOLD T */
+    const char *reference; /* reference EXR (made absolute here) or NULL */
     uint64_t seed;
-    uint32_t width, height;   /* 0: the scene's film */
-    uint64_t spp_per_iter;    /* option spp_per_iteration; 0: the daemon's schedule */
+    uint32_t width, height; /* 0: the scene's film */
+    uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
 };
 
 /** Send JOB_SUBMIT for scene sc; *job_id on success. 0 or CLI_EXIT_FAILURE (reported). */

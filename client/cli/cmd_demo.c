@@ -30,14 +30,14 @@
 #define DEMO_SCENE_REL       "cornell-box/scene.pbrt"    /* under MCSTAT_SCENES_DIR */
 #define DEMO_REFERENCE_REL   "cornell-box/reference.exr" /* rendered by make_reference.sh */
 #define DEMO_DEFAULT_OUT     "out/demo"
-#define DEMO_DEFAULT_SPP     "64"      /* 32 uniform + 32 adaptive: well under 2 min on 2 cores */
+#define DEMO_DEFAULT_SPP     "64" /* 32 uniform + 32 adaptive: well under 2 min on 2 cores */
 #define DEMO_DEFAULT_VAR     "asm+mcl"
 #define DEMO_DEFAULT_WORKERS 2
 #define DEMO_MAX_WORKERS     (CLI_CHILDREN_MAX - 1)
 #define DEMO_MAX_THREADS     1024
 #define DEMO_PATH_MAX        4096
 #define DEMO_TMP_TEMPLATE    "mcstat-demo.XXXXXX"
-#define DEMO_TMP_MAX         512   /* bytes of the temporary directory's path */
+#define DEMO_TMP_MAX         512 /* bytes of the temporary directory's path */
 #define DEMO_SOCK_NAME       "mcstatd.sock"
 #define DEMO_START_S         60.0  /* the daemon listens within this (OpenCL build included) */
 #define DEMO_STOP_S          30.0  /* a process stops within this after SIGTERM */
@@ -47,13 +47,13 @@
 #define DEMO_ROUNDING_MARGIN 1e-5 /* relative relMSE change that float32 rounding can cause */
 #define DEMO_CSV_LINE        1024
 /* Columns of the daemon's convergence.csv (daemon/outputs.c) the demo prints. */
-#define DEMO_CSV_WALL        1
-#define DEMO_CSV_SPP         8
-#define DEMO_CSV_NOISY       10
-#define DEMO_CSV_DENOISED    11
-#define DEMO_WORKER_ARGS     8
-#define DEMO_DAEMON_ARGS     14
-#define NS_PER_S             1e9
+#define DEMO_CSV_WALL     1
+#define DEMO_CSV_SPP      8
+#define DEMO_CSV_NOISY    10
+#define DEMO_CSV_DENOISED 11
+#define DEMO_WORKER_ARGS  8
+#define DEMO_DAEMON_ARGS  14
+#define NS_PER_S          1e9
 
 struct demo_opts {
     const char *scene, *reference, *out, *spp, *time, *variant, *device;
@@ -71,28 +71,28 @@ struct demo_run {
 
 static void demo_usage(FILE *f)
 {
-    fprintf(f, "usage: mcstat demo [options]\n\n"
-               "Run the service on this machine: mcstatd and worker processes on a Unix socket in\n"
-               "a temporary directory render the repository's Cornell box with adaptive\n"
-               "sampling and denoising; print each iteration, the error of the noisy and the\n"
-               "denoised image against the shipped reference, and where the outputs are.\n\n"
-               "options:\n"
-               "  --out DIR         where the outputs are fetched (default " DEMO_DEFAULT_OUT ")\n"
-               "  --spp N           stop at N samples per pixel, mean (default " DEMO_DEFAULT_SPP
-               ")\n"
-               "  --time S          stop after S seconds of wall time instead\n"
-               "  --variant NAME    denoising variant (default " DEMO_DEFAULT_VAR ")\n"
-               "  --workers N       worker processes (default %d)\n"
-               "  --threads N       render threads per worker (default: the cores shared out)\n"
-               "  --device DEV      daemon's denoise device: auto (default), cpu, opencl[:P:D]\n"
-               "  --scene FILE      another pbrt-v3 scene (default: the Cornell box)\n"
-               "  --reference FILE  reference EXR to measure against ('none' to skip)\n"
-               "  --keep            keep the temporary directory (daemon state and logs)\n"
-               "  -h, --help        this help\n\n"
-               "The demo fails when the denoised image's relMSE is not below the noisy one's\n"
-               "(by more than float rounding). On SIGTERM, SIGINT or SIGHUP it stops every\n"
-               "process it started, then dies of that signal.\n\n" CLI_EXIT_HELP(
-                   "failure (a step failed, or denoising did not reduce the error)"),
+    fprintf(f,
+            "usage: mcstat demo [options]\n\n"
+            "Run the service on this machine: mcstatd and worker processes on a Unix socket in\n"
+            "a temporary directory render the repository's Cornell box with adaptive\n"
+            "sampling and denoising; print each iteration, the error of the noisy and the\n"
+            "denoised image against the shipped reference, and where the outputs are.\n\n"
+            "options:\n"
+            "  --out DIR         where the outputs are fetched (default " DEMO_DEFAULT_OUT ")\n"
+            "  --spp N           stop at N samples per pixel, mean (default " DEMO_DEFAULT_SPP ")\n"
+            "  --time S          stop after S seconds of wall time instead\n"
+            "  --variant NAME    denoising variant (default " DEMO_DEFAULT_VAR ")\n"
+            "  --workers N       worker processes (default %d)\n"
+            "  --threads N       render threads per worker (default: the cores shared out)\n"
+            "  --device DEV      daemon's denoise device: auto (default), cpu, opencl[:P:D]\n"
+            "  --scene FILE      another pbrt-v3 scene (default: the Cornell box)\n"
+            "  --reference FILE  reference EXR to measure against ('none' to skip)\n"
+            "  --keep            keep the temporary directory (daemon state and logs)\n"
+            "  -h, --help        this help\n\n"
+            "The demo fails when the denoised image's relMSE is not below the noisy one's\n"
+            "(by more than float rounding). On SIGTERM, SIGINT or SIGHUP it stops every\n"
+            "process it started, then dies of that signal.\n\n" CLI_EXIT_HELP(
+                "failure (a step failed, or denoising did not reduce the error)"),
             DEMO_DEFAULT_WORKERS);
 }
 
@@ -172,9 +172,17 @@ static int parse_args(int argc, char **argv, struct demo_opts *o)
     static char scene[DEMO_PATH_MAX], reference[DEMO_PATH_MAX];
     snprintf(scene, sizeof scene, "%s/%s", MCSTAT_SCENES_DIR, DEMO_SCENE_REL);
     snprintf(reference, sizeof reference, "%s/%s", MCSTAT_SCENES_DIR, DEMO_REFERENCE_REL);
-    *o = (struct demo_opts){scene,           reference, DEMO_DEFAULT_OUT,     DEMO_DEFAULT_SPP,
-                            NULL,            DEMO_DEFAULT_VAR, "auto", DEMO_DEFAULT_WORKERS,
-                            0,               false,     false};
+    *o = (struct demo_opts){scene,
+                            reference,
+                            DEMO_DEFAULT_OUT,
+                            DEMO_DEFAULT_SPP,
+                            NULL,
+                            DEMO_DEFAULT_VAR,
+                            "auto",
+                            DEMO_DEFAULT_WORKERS,
+                            0,
+                            false,
+                            false};
     opterr = 0;
     optind = 1;
     for (int ch; (ch = getopt_long(argc, argv, ":h", longopts, NULL)) != -1;) {
@@ -282,7 +290,7 @@ static int start_workers(struct demo_run *r, const struct demo_opts *o)
     for (uint64_t i = 0; i < o->workers; i++) {
         char log[DEMO_PATH_MAX], name[sizeof "worker-18446744073709551615.log"];
         snprintf(name, sizeof name, "worker-%llu.log", (unsigned long long)i + 1);
-        char *argv[DEMO_WORKER_ARGS] = {NULL,     "--connect",   addr,  "--threads",
+        char *argv[DEMO_WORKER_ARGS] = {NULL,     "--connect",   addr,   "--threads",
                                         nthreads, "--log-level", "warn", NULL};
         if (cli_children_start(&r->ch, "mcstat-worker", argv, tmp_file(r, name, log, sizeof log)))
             return -1;
@@ -390,7 +398,8 @@ static void print_convergence(const char *path)
             fclose(f);
         return;
     }
-    printf("   %9s  %8s  %7s  %10s  %10s\n", "iteration", "mean spp", "time s", "noisy", "denoised");
+    printf("   %9s  %8s  %7s  %10s  %10s\n", "iteration", "mean spp", "time s", "noisy",
+           "denoised");
     while (fgets(line, sizeof line, f)) {
         if (!strchr(line, ','))
             continue;

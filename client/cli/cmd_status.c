@@ -104,8 +104,8 @@ static void print_row(const struct mcs_msg_job_info *j)
     else
         snprintf(est, sizeof est, "-");
     printf("%-6llu %-9s %-10s %-11s %5u %9.1f %8.1fs %10s\n", (unsigned long long)j->job_id,
-           cli_job_state_name(j->state), j->variant, film, j->iteration, j->mean_spp,
-           j->elapsed_s, est);
+           cli_job_state_name(j->state), j->variant, film, j->iteration, j->mean_spp, j->elapsed_s,
+           est);
 }
 
 static int print_json(struct cli_conn *c, uint16_t type, uint64_t job, uint16_t want)
@@ -181,8 +181,7 @@ static int health_summary(struct cli_conn *c, bool json)
         printf("%.*s\n", (int)r.u.json.len, r.u.json.json);
     else
         printf("%s: %s, up %.1f s, %lld connections, %lld jobs, %lld leases\n", c->addr,
-               st ? st : "unreadable answer",
-               json_number_value(json_object_get(doc, "uptime_s")),
+               st ? st : "unreadable answer", json_number_value(json_object_get(doc, "uptime_s")),
                (long long)json_integer_value(json_object_get(doc, "connections")),
                (long long)json_integer_value(json_object_get(doc, "jobs")),
                (long long)json_integer_value(json_object_get(doc, "leases")));

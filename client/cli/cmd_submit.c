@@ -92,12 +92,22 @@ static int take_option(int ch, const char *v, struct submit_opts *o)
 {
     struct cli_job_spec *s = &o->spec;
     switch (ch) {
-    case OPT_VARIANT: s->variant = v; return 0;
-    case OPT_REFERENCE: s->reference = v; return 0;
-    case OPT_CONNECT: o->addr = v; return 0;
-    case OPT_WAIT: o->wait = true; return 0;
-    case OPT_RES: return parse_res(v, s);
-    case OPT_SEED: return cli_parse_u64("--seed", v, 0, UINT64_MAX, &s->seed);
+    case OPT_VARIANT:
+        s->variant = v;
+        return 0;
+    case OPT_REFERENCE:
+        s->reference = v;
+        return 0;
+    case OPT_CONNECT:
+        o->addr = v;
+        return 0;
+    case OPT_WAIT:
+        o->wait = true;
+        return 0;
+    case OPT_RES:
+        return parse_res(v, s);
+    case OPT_SEED:
+        return cli_parse_u64("--seed", v, 0, UINT64_MAX, &s->seed);
     case OPT_SPP_PER_ITER:
         return cli_parse_u64("--spp-per-iteration", v, 1, UINT32_MAX, &s->spp_per_iter);
     case OPT_SPP:
@@ -188,8 +198,9 @@ static int print_progress(void *user, const struct mcs_msg_job_info *info, bool 
 {
     (void)user;
     if (changed && info->iteration > 0)
-        mcs_log_info("job %llu: iteration %u, %.1f spp (mean), %.1f s", (unsigned long long)info->job_id,
-                     info->iteration, info->mean_spp, info->elapsed_s);
+        mcs_log_info("job %llu: iteration %u, %.1f spp (mean), %.1f s",
+                     (unsigned long long)info->job_id, info->iteration, info->mean_spp,
+                     info->elapsed_s);
     return 0;
 }
 
