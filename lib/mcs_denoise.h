@@ -39,6 +39,7 @@
 #ifndef MCS_DENOISE_H
 #define MCS_DENOISE_H
 
+#include <float.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -95,6 +96,19 @@
  * arithmetic in the inner loop). */
 #define MCS_DENOISE_EXP_FLOOR (-80.0f)
 
+/*
+ * The guard (lib/DENOISE.md "Guard"). A pair's test limit nb·T_i + T_j becomes
+ * nb·min(T_i, C_j) + min(T_j, C_i) with the cap C = c·T of each pixel: a pixel's interval may
+ * widen its partner's limit to at most c times the partner's own. Two pixels that sample one
+ * distribution have intervals within sampling error of each other; an interval c times wider
+ * is a heavy tail (one huge sample inflates s² to ≈ F²/n), exactly the case in which the
+ * symmetric t and Bonett tests accept anything. Without the guard every cap is
+ * MCS_DENOISE_NO_CAP, and min(T, NO_CAP) = T reproduces the unguarded limit bit for bit.
+ */
+#define MCS_DENOISE_GUARD_CAP_MEAN 4.0f    /* c of the mean test (on T = t²/n·σ²) */
+#define MCS_DENOISE_GUARD_CAP_VAR  4.0f    /* c of the Bonett test (on z²·se²) */
+#define MCS_DENOISE_NO_CAP         FLT_MAX /* cap plane value without the guard */
+
 #define MCS_DENOISE_MAX_TESTS    MCS_VARIANT_MAX_LAMBDAS           /* transforms a pass tests */
 #define MCS_DENOISE_MAX_FEATURES 6                                 /* albedo RGB + normal XYZ */
 #define MCS_DENOISE_MAX_ACCUM    (3 * (MCS_DENOISE_MAX_TESTS + 1)) /* scalar planes one pass sums */
@@ -106,6 +120,10 @@ enum mcs_denoise_flag {
                                              pixel is written as 0, counted, no neighbour */
     MCS_DENOISE_FLAG_NO_MEAN = 1u << 1,   /* n < MIN_N_MEAN: no mean neighbour, keeps its mean */
     MCS_DENOISE_FLAG_NO_VAR = 1u << 2,    /* n < MIN_N_VAR: no variance neighbour, keeps its s² */
+    MCS_DENOISE_FLAG_FALLBACK = 1u << 3,  /* a statistic of a test is not representable in the
+                                             packed float32 range but the noisy mean is: the
+                                             pixel keeps its noisy mean (and noisy s²), no
+                                             neighbour, counted in `fallback` */
 };
 
 /**
@@ -136,6 +154,9 @@ enum mcs_denoise_role {
                             Johnson-corrected μ_J */
     MCS_DENOISE_P_S2T,   /* 3: the noisy σ² of the mean test: s² (M, MC, StatMC, Moon)
                             or s²_LEV (MCL family) */
+    MCS_DENOISE_P_QCAP,  /* 3: guard cap of the Bonett test, GUARD_CAP_VAR·z²·se² (guard on);
+                            aliases P_NOCAP without the guard */
+    MCS_DENOISE_P_NOCAP, /* 3, once per frame: MCS_DENOISE_NO_CAP everywhere (guard off) */
     /* work roles, written by the passes */
     MCS_DENOISE_P_VARD,  /* 3 per test: varD^(λ), pass U (cascade without LEV) */
     MCS_DENOISE_P_VARD1, /* 3: varD of λ = 1 (adaptive sampling, denoised_variance);
@@ -143,6 +164,8 @@ enum mcs_denoise_role {
     MCS_DENOISE_P_VARCD, /* 3 per test: varCD^(λ), pass L */
     MCS_DENOISE_P_DISC,  /* 3 per test: T = t²/n · σ², σ² = max(S2T, varD|varCD) when
                             cascaded, else S2T */
+    MCS_DENOISE_P_DCAP,  /* 3 per test: guard cap of the mean test, GUARD_CAP_MEAN·T (guard
+                            on); aliases P_NOCAP without the guard */
     MCS_DENOISE_P_OUT,   /* 3: the denoised image μ̃/s */
     MCS_DENOISE_ROLE_COUNT
 };
@@ -189,7 +212,10 @@ enum mcs_denoise_factor_mode {
  *
  *   g  = 0; for f in 0..nfeat−1: { d = F_f[i] − F_f[j]; g = g + d·d }
  *   w  = exp(es_o − g),  es_o = (float)(−(dx² + dy²)/(2σ_s²)); 0 when es_o − g < EXP_FLOOR
- *   test k, channel c:  ok_kc = (V_kc[i] − V_kc[j])² ≤ nb·T_kc[i] + T_kc[j]
+ *   test k, channel c:  ok_kc = (V_kc[i] − V_kc[j])² ≤ nb·min(T_kc[i], C_kc[j])
+ *                                                     + min(T_kc[j], C_kc[i])
+ *                       (min(a, b) computed as a < b ? a : b; C is the guard's cap plane,
+ *                       MCS_DENOISE_NO_CAP without the guard, so the limit is nb·T_i + T_j)
  *   ok = AND over c of ok_kc, then AND over k (SELECT_ALL) or of k* only (SELECT_JB)
  *   f  = min(A[i], A[j]) (FACTOR_MIN) or A[i] (FACTOR_NEIGHBOUR)
  *   w' = ok ? w·f : 0;   W += w';   S_q += w'·X_q[i] for every accumulated plane q
@@ -199,13 +225,14 @@ enum mcs_denoise_factor_mode {
  * Δ = 0, g = 0, es = 0 and so w = 1 and ok = 1 (the tests are reflexive): the centre is in
  * with base weight 1 (× its own factor) without a special case.
  * The discriminator pass writes, per pixel, T_kc = TN · (vden_k >= 0 ? max(S2T_kc, VDEN_kc)
- * : S2T_kc) into P_DISC.
+ * : S2T_kc) into P_DISC and, when dcap_k ≥ 0, C_kc = cap_factor · T_kc into P_DCAP.
  */
 struct mcs_denoise_pass {
     enum mcs_denoise_pass_kind kind;
     uint32_t ntests;                       /* K */
     int32_t value[MCS_DENOISE_MAX_TESTS];  /* V_k: R plane (G, B follow) */
     int32_t thresh[MCS_DENOISE_MAX_TESTS]; /* T_k: R plane */
+    int32_t cap[MCS_DENOISE_MAX_TESTS];    /* C_k: R plane (guard cap, or the NO_CAP plane) */
     int32_t jb[MCS_DENOISE_MAX_TESTS];     /* JB_k plane (SELECT_JB only), else -1 */
     enum mcs_denoise_select select;
     float nb;       /* 1: Welch/Bonett (symmetric); 0: Moon (centre) */
@@ -220,6 +247,8 @@ struct mcs_denoise_pass {
     int32_t s2t[MCS_DENOISE_MAX_TESTS];  /* R plane of S2T_k */
     int32_t vden[MCS_DENOISE_MAX_TESTS]; /* R plane of VARD_k/VARCD_k, or -1 (no cascade) */
     int32_t disc[MCS_DENOISE_MAX_TESTS]; /* R plane of DISC_k (output) */
+    int32_t dcap[MCS_DENOISE_MAX_TESTS]; /* R plane of DCAP_k (output), or -1 (no guard) */
+    float cap_factor;                    /* the guard's c of DCAP */
 };
 
 /** Options beyond the variant. */
@@ -228,6 +257,8 @@ struct mcs_denoise_opts {
                           when the variant would not; otherwise such variants report the noisy
                           s² as their "denoised" variance. Layouts without the untransformed M2
                           (statmc's, mt1's, mt2's own) have neither: the variance is 0 */
+    bool guard_off;    /* true: no guard (every cap is MCS_DENOISE_NO_CAP), the method without
+                          it bit for bit; false (the default, also with opts NULL): guarded */
 };
 
 /**
@@ -259,6 +290,7 @@ struct mcs_denoise_plan {
     bool pass_u, pass_l;                       /* which variance passes run */
     bool adaptive;                             /* sample-count factors from n */
     bool var_denoised;                         /* P_VARD1 holds a denoised variance */
+    bool guard;                                /* the guard's caps are packed and computed */
     uint32_t halo;                             /* px of packed input a tile reads beyond it:
                                                   r, or 2r when a variance pass feeds the mean */
     uint32_t npasses;
@@ -283,6 +315,7 @@ struct mcs_denoise_packed {
     uint32_t noffsets;        /* 1257 for r = 20 */
     uint64_t nonfinite;       /* pixels flagged MCS_DENOISE_FLAG_NONFINITE */
     uint64_t unfiltered;      /* pixels flagged NO_MEAN (and not NONFINITE) */
+    uint64_t fallback;        /* pixels flagged FALLBACK (and not NONFINITE) */
 };
 
 /** Plane p of a packed frame (p < nplanes). */

@@ -85,6 +85,7 @@ struct filter {
     const float *feat[MCS_DENOISE_MAX_FEATURES];
     const float *val[MCS_DENOISE_MAX_TESTS][RGB];
     const float *thr[MCS_DENOISE_MAX_TESTS][RGB];
+    const float *cap[MCS_DENOISE_MAX_TESTS][RGB]; /* the guard's caps C (or NO_CAP) */
     const float *jb[MCS_DENOISE_MAX_TESTS];
     const float *fac;
     const float *src[MCS_DENOISE_MAX_ACCUM];
@@ -98,7 +99,8 @@ struct scratch {
     float sum[MCS_DENOISE_MAX_ACCUM][BLOCK];
 };
 
-/* (V_i − V_j)² ≤ nb·T_i + T_j for R, G and B of test k, centre t, neighbour t + d. */
+/* (V_i − V_j)² ≤ nb·min(T_i, C_j) + min(T_j, C_i) for R, G and B of test k, centre t,
+ * neighbour t + d (without the guard C = NO_CAP and the limit is nb·T_i + T_j). */
 static inline __attribute__((always_inline)) bool pair_test(const struct filter *f, uint32_t k,
                                                             int t, ptrdiff_t d, float nb)
 {
@@ -106,8 +108,11 @@ static inline __attribute__((always_inline)) bool pair_test(const struct filter 
     UNROLL(RGB)
     for (uint32_t c = 0; c < RGB; c++) {
         const float *restrict v = f->val[k][c], *restrict th = f->thr[k][c];
+        const float *restrict cp = f->cap[k][c];
         const float dv = v[t + d] - v[t];
-        pass = pass & (dv * dv <= nb * th[t + d] + th[t]); /* &, not &&: no branch */
+        const float ti = th[t + d], tj = th[t], ci = cp[t + d], cj = cp[t];
+        const float lim = nb * (ti < cj ? ti : cj) + (tj < ci ? tj : ci);
+        pass = pass & (dv * dv <= lim); /* &, not &&: no branch */
     }
     return pass;
 }
@@ -242,6 +247,7 @@ static struct filter filter_at(const struct filter *f, ptrdiff_t j0)
         for (uint32_t c = 0; c < RGB; c++) {
             b.val[k][c] += j0;
             b.thr[k][c] += j0;
+            b.cap[k][c] += j0;
         }
         if (b.jb[k])
             b.jb[k] += j0;
@@ -289,6 +295,7 @@ static void filter_bind(struct filter *f, const struct mcs_denoise_packed *pk,
         for (uint32_t c = 0; c < RGB; c++) {
             f->val[k][c] = mcs_denoise_plane(pk, ps->value[k] + (int32_t)c);
             f->thr[k][c] = mcs_denoise_plane(pk, ps->thresh[k] + (int32_t)c);
+            f->cap[k][c] = mcs_denoise_plane(pk, ps->cap[k] + (int32_t)c);
         }
         f->jb[k] = ps->jb[k] >= 0 ? mcs_denoise_plane(pk, ps->jb[k]) : NULL;
     }
@@ -332,7 +339,8 @@ static mcs_result filter_run(const struct mcs_denoise_packed *pk, const struct m
     return rc;
 }
 
-/* T_kc = TN·max(S2T_kc, VDEN_kc) (cascade) or TN·S2T_kc, per pixel (§5.1, §5.3). */
+/* T_kc = TN·max(S2T_kc, VDEN_kc) (cascade) or TN·S2T_kc, per pixel (§5.1, §5.3), and the
+ * guard's cap C_kc = cap_factor·T_kc. */
 static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoise_pass *ps,
                      uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1)
 {
@@ -352,6 +360,13 @@ static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoi
                     const float v = s2[t] > vd[t] ? s2[t] : vd[t];
                     out[t] = tn[t] * v;
                 }
+                if (ps->dcap[k] < 0)
+                    continue;
+                float *restrict cap = mcs_denoise_plane(pk, ps->dcap[k] + c) + j0;
+                const float cf = ps->cap_factor;
+#pragma omp simd
+                for (int t = 0; t < len; t++)
+                    cap[t] = cf * out[t];
             }
         }
     }
@@ -367,8 +382,11 @@ mcs_result mcs_denoise_ref_pass(struct mcs_denoise_packed *pk, const struct mcs_
     if (ps->kind == MCS_DENOISE_PASS_DISC) {
         disc_run(pk, ps, x0, y0, x1, y1);
         for (uint32_t k = 0; k < ps->ntests; k++)
-            for (int32_t c = 0; c < RGB; c++)
+            for (int32_t c = 0; c < RGB; c++) {
                 mcs_denoise_pad_fill(pk, ps->disc[k] + c, x0, y0, x1, y1);
+                if (ps->dcap[k] >= 0)
+                    mcs_denoise_pad_fill(pk, ps->dcap[k] + c, x0, y0, x1, y1);
+            }
         return MCS_OK;
     }
     const mcs_result rc = filter_run(pk, ps, x0, y0, x1, y1);

@@ -4,16 +4,19 @@
  * Per pixel, in double: the frame's moments of every tested transform and channel go through
  * mcs_moments_derive (the project's one finalize), and the terms the passes need are formed
  * (JB summed over RGB, Bonett lnS2 and z²·se², s²_LEV, Johnson's mean, t²/n with the exact
- * quantile for the pixel's ν), checked, and rounded to float32 once. A pixel with any
- * non-finite or out-of-range value is flagged and every one of its planes written as 0, so no
- * NaN reaches a pass (kernels may run with fast-math). Then the sample-count factors, which
- * need the frame-global maximum of n, and the clamp-to-edge borders.
+ * quantile for the pixel's ν), checked, and rounded to float32 once. A pixel whose noisy mean
+ * is not finite is flagged NONFINITE and every one of its planes written as 0; a pixel with any
+ * other non-finite or out-of-range value is flagged FALLBACK and keeps only its noisy mean and
+ * s² (no neighbour: factors 0), so no NaN reaches a pass. Then the sample-count factors, which
+ * need the frame-global maximum of n, the guard's NO_CAP plane, and the clamp-to-edge
+ * borders.
  *
  * Workload: one pass over the frame, ~K·3 derives per pixel; OpenMP over rows. The result does
  * not depend on the thread count (every pixel is computed independently).
  */
 #include "mcs_denoise.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -79,8 +82,9 @@ struct pack_ctx {
 
 /* One pixel's packed values, indexed by plane (aliased planes share a slot). */
 struct pixel_vals {
-    bool bad; /* non-finite or out of range somewhere */
-    float *v; /* [ninput] */
+    bool bad;      /* a statistic is non-finite or out of range: FALLBACK */
+    bool mean_bad; /* the noisy mean itself is not finite: NONFINITE */
+    float *v;      /* [ninput] */
 };
 
 static void put(struct pixel_vals *pv, int32_t plane, double x, double bound)
@@ -149,6 +153,9 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, struct p
         put(pv, plane_of(p, MCS_DENOISE_P_LNS2, k, ch), lns2_or_zero(d.ln_s2), HUGE_VAL);
         put(pv, plane_of(p, MCS_DENOISE_P_LNS2L, k, ch), lns2_or_zero(d.ln_s2_lev), HUGE_VAL);
         put(pv, plane_of(p, MCS_DENOISE_P_Q, k, ch), z2 * d.se2, MCS_DENOISE_MAX_VAR);
+        if (p->guard)
+            put(pv, plane_of(p, MCS_DENOISE_P_QCAP, k, ch),
+                (double)MCS_DENOISE_GUARD_CAP_VAR * z2 * d.se2, HUGE_VAL);
         put(pv, plane_of(p, MCS_DENOISE_P_VAR, k, ch), m.var, MCS_DENOISE_MAX_VAR);
         put(pv, plane_of(p, MCS_DENOISE_P_VARL, k, ch), d.var_lev, MCS_DENOISE_MAX_VAR);
         const bool johnson = p->info->mean_test == MCS_MEAN_TEST_STATMC;
@@ -167,7 +174,11 @@ static void pack_common(const struct pack_ctx *c, uint32_t i, struct tn_cache *t
     for (uint32_t ch = 0; ch < RGB; ch++) {
         struct mcs_moments m;
         mcs_frame_moments(f, i, 0, ch, &m);
-        if (!isfinite(m.mean) || !isfinite(m.var) || !isfinite(f->rgb[ch * c->npix + i]))
+        /* A finite float32 noisy mean is always kept (as the pixel's own output at least);
+         * beyond MAX_MEAN it cannot be a neighbour. */
+        if (!isfinite(m.mean) || fabs(m.mean) > FLT_MAX || !isfinite(f->rgb[ch * c->npix + i]))
+            pv->mean_bad = true;
+        if (!isfinite(m.var))
             pv->bad = true;
         put(pv, p->plane[MCS_DENOISE_P_MU][0] + (int32_t)ch, m.mean, MCS_DENOISE_MAX_MEAN);
         put(pv, p->plane[MCS_DENOISE_P_VAR1][0] + (int32_t)ch, m.var, MCS_DENOISE_MAX_VAR);
@@ -199,6 +210,31 @@ static uint8_t count_flags(uint32_t n)
     return fl;
 }
 
+/* A FALLBACK pixel's planes: all 0 but its noisy mean and s² (each channel's s² kept only
+ * where it is a finite float; the mean was checked by pack_common). */
+static void keep_noisy(const struct mcs_denoise_plan *p, float *scratch)
+{
+    const int32_t mu = p->plane[MCS_DENOISE_P_MU][0], var = p->plane[MCS_DENOISE_P_VAR1][0];
+    float keep[2 * RGB];
+    for (int32_t c = 0; c < RGB; c++) {
+        keep[c] = scratch[mu + c];
+        keep[RGB + c] = isfinite(scratch[var + c]) ? scratch[var + c] : 0.0f;
+    }
+    memset(scratch, 0, p->ninput * sizeof *scratch);
+    for (int32_t c = 0; c < RGB; c++) {
+        scratch[mu + c] = keep[c];
+        scratch[var + c] = keep[RGB + c];
+    }
+}
+
+/* The NO_CAP plane holds MCS_DENOISE_NO_CAP at every pixel, flagged ones included. */
+static void fill_nocap(const struct mcs_denoise_plan *p, float *scratch)
+{
+    const int32_t nocap = p->plane[MCS_DENOISE_P_NOCAP][0];
+    for (int32_t c = 0; c < RGB && nocap >= 0; c++)
+        scratch[nocap + c] = MCS_DENOISE_NO_CAP;
+}
+
 /* Fill every input plane except the factors for pixel i. */
 static void pack_pixel(const struct pack_ctx *c, uint32_t x, uint32_t y, struct tn_cache *tc,
                        float *scratch)
@@ -213,10 +249,14 @@ static void pack_pixel(const struct pack_ctx *c, uint32_t x, uint32_t y, struct 
         pack_test(c, i, k, &pv);
     /* Factor planes are filled later; 0 here keeps them finite. */
     uint8_t fl = count_flags(c->f->n[i]);
-    if (pv.bad) {
+    if (pv.mean_bad) {
         fl |= MCS_DENOISE_FLAG_NONFINITE;
         memset(scratch, 0, p->ninput * sizeof *scratch);
+    } else if (pv.bad) {
+        fl |= MCS_DENOISE_FLAG_FALLBACK;
+        keep_noisy(p, scratch);
     }
+    fill_nocap(p, scratch);
     pk->flags[i] = fl;
     const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
     for (uint32_t q = 0; q < p->ninput; q++)
@@ -255,16 +295,17 @@ static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
     const struct mcs_denoise_plan *p = &pk->plan;
     const size_t npix = (size_t)pk->geom.width * pk->geom.height;
     uint32_t nmax_mean = MCS_DENOISE_MIN_N_MEAN, nmax_var = MCS_DENOISE_MIN_N_VAR;
+    const uint8_t unusable = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_FALLBACK;
     for (size_t i = 0; i < npix; i++) {
-        if (pk->flags[i] & MCS_DENOISE_FLAG_NONFINITE)
+        if (pk->flags[i] & unusable)
             continue;
         nmax_mean = n[i] > nmax_mean ? n[i] : nmax_mean;
         nmax_var = n[i] > nmax_var ? n[i] : nmax_var;
     }
     const int32_t am = p->plane[MCS_DENOISE_P_FACTOR_MEAN][0];
     const int32_t av = p->plane[MCS_DENOISE_P_FACTOR_VAR][0];
-    const uint8_t no_mean = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_MEAN;
-    const uint8_t no_var = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_VAR;
+    const uint8_t no_mean = unusable | MCS_DENOISE_FLAG_NO_MEAN;
+    const uint8_t no_var = unusable | MCS_DENOISE_FLAG_NO_VAR;
 #pragma omp parallel for schedule(static)
     for (uint32_t y = 0; y < pk->geom.height; y++) {
         for (uint32_t x = 0; x < pk->geom.width; x++) {
@@ -287,10 +328,12 @@ static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
 static void pack_counts(struct mcs_denoise_packed *pk)
 {
     const size_t npix = (size_t)pk->geom.width * pk->geom.height;
-    pk->nonfinite = pk->unfiltered = 0;
+    pk->nonfinite = pk->unfiltered = pk->fallback = 0;
     for (size_t i = 0; i < npix; i++) {
         if (pk->flags[i] & MCS_DENOISE_FLAG_NONFINITE)
             pk->nonfinite++;
+        else if (pk->flags[i] & MCS_DENOISE_FLAG_FALLBACK)
+            pk->fallback++;
         else if (pk->flags[i] & MCS_DENOISE_FLAG_NO_MEAN)
             pk->unfiltered++;
     }

@@ -54,6 +54,7 @@ static void plan_flags(struct mcs_denoise_plan *p, const struct mcs_layout *l,
     nd->lev = nd->mean && info->lev;
     nd->var_accum = nd->cascade && !nd->lev;
     p->adaptive = info->adaptive != MCS_ADAPTIVE_NONE;
+    p->guard = nd->mean && !(o && o->guard_off);
     p->pass_l = nd->cascade && nd->lev;
     /* Pass U: for MC's cascade; for ASM's budget (§7.2 uses varD of λ = 1); or on request
      * for the result EXR. Without an untransformed M2 there is nothing it could output. */
@@ -75,6 +76,10 @@ static void plan_test_inputs(struct mcs_denoise_plan *p, const struct needs *nd,
         plane_new(p, MCS_DENOISE_P_LNS2L, k, RGB);
     if (p->pass_u || p->pass_l)
         plane_new(p, MCS_DENOISE_P_Q, k, RGB);
+    if ((p->pass_u || p->pass_l) && p->guard)
+        plane_new(p, MCS_DENOISE_P_QCAP, k, RGB);
+    else
+        plane_alias(p, MCS_DENOISE_P_QCAP, k, p->plane[MCS_DENOISE_P_NOCAP][0]);
     if (nd->var_accum || (nd->mean && !nd->lev))
         plane_new(p, MCS_DENOISE_P_VAR, k, RGB);
     if (p->pass_l || nd->lev)
@@ -105,6 +110,9 @@ static void plan_inputs(struct mcs_denoise_plan *p, const struct mcs_layout *l,
     if (p->pass_u || p->pass_l)
         plane_new(p, MCS_DENOISE_P_FACTOR_VAR, 0, 1);
     plane_new(p, MCS_DENOISE_P_MU, 0, RGB);
+    /* Without the guard every cap role aliases one plane of NO_CAP. */
+    if (nd->mean && !p->guard)
+        plane_new(p, MCS_DENOISE_P_NOCAP, 0, RGB);
     for (uint32_t k = 0; k < p->ntests; k++)
         plan_test_inputs(p, nd, k);
     const int32_t k1 = p->test_identity;
@@ -124,6 +132,10 @@ static void plan_work(struct mcs_denoise_plan *p, const struct needs *nd)
             plane_new(p, MCS_DENOISE_P_VARCD, k, RGB);
         if (nd->mean)
             plane_new(p, MCS_DENOISE_P_DISC, k, RGB);
+        if (nd->mean && p->guard)
+            plane_new(p, MCS_DENOISE_P_DCAP, k, RGB);
+        else
+            plane_alias(p, MCS_DENOISE_P_DCAP, k, p->plane[MCS_DENOISE_P_NOCAP][0]);
     }
     const int32_t k1 = p->test_identity;
     if (p->pass_u && k1 >= 0 && p->plane[MCS_DENOISE_P_VARD][k1] >= 0)
@@ -152,25 +164,27 @@ static struct mcs_denoise_pass *pass_new(struct mcs_denoise_plan *p,
     ps->nb = 1.0f;
     ps->tn = -1;
     for (uint32_t k = 0; k < MCS_DENOISE_MAX_TESTS; k++) {
-        ps->value[k] = ps->thresh[k] = ps->jb[k] = -1;
-        ps->s2t[k] = ps->vden[k] = ps->disc[k] = -1;
+        ps->value[k] = ps->thresh[k] = ps->cap[k] = ps->jb[k] = -1;
+        ps->s2t[k] = ps->vden[k] = ps->disc[k] = ps->dcap[k] = -1;
     }
     p->margin[p->npasses] = margin;
     p->npasses++;
     return ps;
 }
 
-/* Tests of a filter pass: value role against threshold role, one per transform, combined by
- * `select` (a JB choice needs JB planes; with K = 1 it is the same as SELECT_ALL). */
+/* Tests of a filter pass: value role against threshold role capped by the cap role (the
+ * guard), one per transform, combined by `select` (a JB choice needs JB planes; with K = 1 it
+ * is the same as SELECT_ALL). */
 static void pass_tests(const struct mcs_denoise_plan *p, struct mcs_denoise_pass *ps,
                        enum mcs_denoise_role value, enum mcs_denoise_role thresh,
-                       enum mcs_denoise_select select)
+                       enum mcs_denoise_role cap, enum mcs_denoise_select select)
 {
     ps->ntests = p->ntests;
     ps->select = p->ntests > 1 ? select : MCS_DENOISE_SELECT_ALL;
     for (uint32_t k = 0; k < p->ntests; k++) {
         ps->value[k] = p->plane[value][k];
         ps->thresh[k] = p->plane[thresh][k];
+        ps->cap[k] = p->plane[cap][k];
         if (ps->select == MCS_DENOISE_SELECT_JB)
             ps->jb[k] = p->plane[MCS_DENOISE_P_JB][k];
     }
@@ -183,10 +197,11 @@ static struct mcs_denoise_pass *plan_var_pass(struct mcs_denoise_plan *p,
                                               enum mcs_denoise_role lns2, uint32_t margin)
 {
     struct mcs_denoise_pass *ps = pass_new(p, kind, margin);
-    pass_tests(p, ps, lns2, MCS_DENOISE_P_Q, MCS_DENOISE_SELECT_JB);
+    pass_tests(p, ps, lns2, MCS_DENOISE_P_Q, MCS_DENOISE_P_QCAP, MCS_DENOISE_SELECT_JB);
     ps->factor = p->plane[MCS_DENOISE_P_FACTOR_VAR][0];
     ps->factor_mode = MCS_DENOISE_FACTOR_NEIGHBOUR;
-    ps->centre_flags = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_VAR;
+    ps->centre_flags =
+        MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_VAR | MCS_DENOISE_FLAG_FALLBACK;
     return ps;
 }
 
@@ -219,16 +234,19 @@ static void plan_passes(struct mcs_denoise_plan *p, const struct needs *nd)
         d->s2t[k] = p->plane[MCS_DENOISE_P_S2T][k];
         d->vden[k] = nd->cascade ? p->plane[den][k] : -1;
         d->disc[k] = p->plane[MCS_DENOISE_P_DISC][k];
+        d->dcap[k] = p->guard ? p->plane[MCS_DENOISE_P_DCAP][k] : -1;
     }
+    d->cap_factor = MCS_DENOISE_GUARD_CAP_MEAN;
     struct mcs_denoise_pass *m = pass_new(p, MCS_DENOISE_PASS_MEAN, 0);
     const bool jb = p->info->mean_test == MCS_MEAN_TEST_JB;
-    pass_tests(p, m, MCS_DENOISE_P_MVAL, MCS_DENOISE_P_DISC,
+    pass_tests(p, m, MCS_DENOISE_P_MVAL, MCS_DENOISE_P_DISC, MCS_DENOISE_P_DCAP,
                jb ? MCS_DENOISE_SELECT_JB : MCS_DENOISE_SELECT_ALL);
     /* Moon: |μ_i − μ_j| against the centre's interval only (§6). */
     m->nb = p->info->mean_test == MCS_MEAN_TEST_MOON ? 0.0f : 1.0f;
     m->factor = p->plane[MCS_DENOISE_P_FACTOR_MEAN][0];
     m->factor_mode = MCS_DENOISE_FACTOR_MIN;
-    m->centre_flags = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_MEAN;
+    m->centre_flags =
+        MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_MEAN | MCS_DENOISE_FLAG_FALLBACK;
     pass_accum(m, p->plane[MCS_DENOISE_P_MU][0], p->plane[MCS_DENOISE_P_OUT][0]);
     p->halo = r + cascade_margin;
 }

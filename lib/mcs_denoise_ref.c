@@ -43,7 +43,7 @@ static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float
         p->plane[p->plane[MCS_DENOISE_P_OUT][0] >= 0 ? MCS_DENOISE_P_OUT : MCS_DENOISE_P_MU][0];
     const int32_t vsrc = p->plane[p->var_denoised ? MCS_DENOISE_P_VARD1 : MCS_DENOISE_P_VAR1][0];
     const double s = pk->scale;
-    struct mcs_denoise_counts cn = {0, 0};
+    struct mcs_denoise_counts cn = {0, 0, 0};
     for (uint32_t y = r.y0; y < r.y1; y++) {
         for (uint32_t x = r.x0; x < r.x1; x++) {
             const size_t i = (size_t)y * g->width + x;
@@ -51,7 +51,9 @@ static void tile_store(const struct mcs_denoise_packed *pk, struct rect r, float
             const uint8_t fl = pk->flags[i];
             const bool bad = (fl & MCS_DENOISE_FLAG_NONFINITE) != 0;
             cn.nonfinite += bad;
-            cn.unfiltered += !bad && (fl & MCS_DENOISE_FLAG_NO_MEAN);
+            const bool fallback = !bad && (fl & MCS_DENOISE_FLAG_FALLBACK);
+            cn.fallback += fallback;
+            cn.unfiltered += !bad && !fallback && (fl & MCS_DENOISE_FLAG_NO_MEAN);
             for (int32_t c = 0; c < RGB; c++) {
                 if (rgb) {
                     const float vi = mcs_denoise_plane(pk, img + c)[at];

@@ -28,6 +28,8 @@
 struct mcs_denoise_counts {
     uint64_t nonfinite;  /* flagged non-finite or out of range: written as 0 (mcstat.nonfinite) */
     uint64_t unfiltered; /* n < 2: the noisy mean was kept */
+    uint64_t fallback;   /* a test statistic beyond float32's packed range: the noisy mean was
+                            kept (and the noisy s² as the variance) */
 };
 
 /**

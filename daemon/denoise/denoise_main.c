@@ -2,7 +2,8 @@
  * mcstat-denoise: offline denoising of a statistics EXR (`mcstat denoise ...` runs this).
  *
  *   mcstat denoise in.exr -o out.exr [--variant mcl] [--device auto|cpu|opencl[:P:D]]
- *                  [--tile N] [--kernel-dir DIR] [--no-variance] [--log-level L]
+ *                  [--tile N] [--kernel-dir DIR] [--no-variance] [--guard on|off]
+ *                  [--log-level L]
  *
  * Checks the output first (its directory exists and is writable, it is not the input), reads
  * the statistics EXR of DESIGN.md into a struct mcs_frame, checks that its layout serves the
@@ -56,6 +57,8 @@ static void usage(FILE *f)
             "                         frame, the default)\n"
             "      --kernel-dir DIR   development: read the OpenCL kernels from DIR\n"
             "      --no-variance      skip denoising the variance layer (one pass less)\n"
+            "      --guard on|off     the guard against heavy-tailed pixels (default on; off:\n"
+            "                         the unguarded pairwise tests)\n"
             "      --log-level L      error, warn, info (default), debug\n"
             "  -V, --version          print the version\n"
             "  -h, --help             this help\n\n"
@@ -76,7 +79,7 @@ static int parse_uint(const char *s, unsigned long max, uint32_t *out)
     return 0;
 }
 
-enum { OPT_KERNEL_DIR = 256, OPT_NO_VARIANCE, OPT_LOG_LEVEL };
+enum { OPT_KERNEL_DIR = 256, OPT_NO_VARIANCE, OPT_GUARD, OPT_LOG_LEVEL };
 
 /* getopt_long's '?' (unknown option) or ':' (missing value), named as the user wrote it. */
 static int option_error(int ch, char **argv)
@@ -104,6 +107,16 @@ static int parse_tile(const char *arg, uint32_t *tile)
     return 0;
 }
 
+static int parse_guard(const char *arg, bool *guard_off)
+{
+    if (strcmp(arg, "on") == 0 || strcmp(arg, "off") == 0) {
+        *guard_off = strcmp(arg, "off") == 0;
+        return 0;
+    }
+    mcs_log_error("--guard wants on or off, got \"%s\"", arg);
+    return EXIT_USAGE;
+}
+
 static int parse_log_level(const char *arg)
 {
     const int lvl = mcs_log_level_parse(arg);
@@ -124,6 +137,7 @@ static int parse_args(int argc, char **argv, struct cli *c)
         {"tile", required_argument, NULL, 't'},
         {"kernel-dir", required_argument, NULL, OPT_KERNEL_DIR},
         {"no-variance", no_argument, NULL, OPT_NO_VARIANCE},
+        {"guard", required_argument, NULL, OPT_GUARD},
         {"log-level", required_argument, NULL, OPT_LOG_LEVEL},
         {"version", no_argument, NULL, 'V'},
         {"help", no_argument, NULL, 'h'},
@@ -157,6 +171,9 @@ static int parse_args(int argc, char **argv, struct cli *c)
             break;
         case OPT_NO_VARIANCE:
             c->eng.variance_out = false;
+            break;
+        case OPT_GUARD:
+            rc = parse_guard(optarg, &c->eng.guard_off);
             break;
         case OPT_LOG_LEVEL:
             rc = parse_log_level(optarg);

@@ -183,6 +183,7 @@ mcs_result mcs_denoise_engine_create(const struct mcs_denoise_engine_options *op
     e->variants = o->variants ? o->variants : MCS_DENOISE_ENGINE_ALL_VARIANTS;
     e->tile = o->tile;
     e->dopts.variance_out = o->variance_out;
+    e->dopts.guard_off = o->guard_off;
     bool fallback = d.kind == ENGINE_CPU;
     if (!fallback) {
         rc = open_opencl(e, &d, o, &fallback, err);
@@ -502,7 +503,7 @@ mcs_result mcs_denoise_engine_run_packed(struct mcs_denoise_engine *e,
         return MCS_ERR_INVALID_ARGUMENT;
     struct mcs_denoise_timings tt;
     timings_start(pk, &tt);
-    struct mcs_denoise_counts cn = {0, 0};
+    struct mcs_denoise_counts cn = {0, 0, 0};
     const double t0 = dn_device_now_ms();
     const struct dn_rect area = {x0, y0, x1, y1};
     mcs_result rc = compute_packed(e, pk, area, &tt);
@@ -642,4 +643,11 @@ mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struc
     if (t)
         *t = tt;
     return rc;
+}
+
+void mcs_denoise_engine_set_guard(struct mcs_denoise_engine *e, bool on)
+{
+    /* The guard changes planes, not kernels: both settings run on every built program. */
+    if (e)
+        e->dopts.guard_off = !on;
 }

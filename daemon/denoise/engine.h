@@ -41,6 +41,8 @@ struct mcs_denoise_engine_options {
     uint32_t variants;         /* 1u << enum mcs_variant mask to build kernels for; 0 = all */
     uint32_t tile;             /* tile edge in px (tile + halo per pass); 0 = whole frame */
     bool variance_out;         /* denoise the λ = 1 variance for the result EXR (pass U) */
+    bool guard_off;            /* runs without the guard (lib/DENOISE.md "Guard"); false, the
+                                  default: guarded. mcs_denoise_engine_set_guard changes it */
     const char *build_options; /* extra OpenCL build options (benchmarks); NULL: none */
 };
 
@@ -102,6 +104,13 @@ const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_d
 mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs_frame *f,
                                   enum mcs_variant v, struct mcs_result_image *out,
                                   struct mcs_denoise_timings *t, char err[MCS_ERR_LEN]);
+
+/**
+ * The guard setting of the runs that follow (a job's option "guard"): on (the default, unless
+ * the options' guard_off) or off (the method without it, bit for bit). The same kernels serve
+ * both, so any engine takes either. NULL is a no-op.
+ */
+void mcs_denoise_engine_set_guard(struct mcs_denoise_engine *e, bool on);
 
 /**
  * The budget's half of a run (ALGORITHM.md §7.2; the daemon calls it at the end of every

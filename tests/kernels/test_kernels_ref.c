@@ -164,11 +164,14 @@ static void outputs_free(struct outputs *o)
     free(o->var);
 }
 
+/* The guard setting of the packs that follow (default: on). */
+static bool g_guard_off;
+
 /* Pack f for v, run it on engine e (whole frame), keep the packed planes in *pk. */
 static void run_engine(struct mcs_denoise_engine *e, const struct mcs_frame *f, enum mcs_variant v,
                        bool var_out, struct mcs_denoise_packed *pk, struct outputs *o)
 {
-    const struct mcs_denoise_opts opts = {.variance_out = var_out};
+    const struct mcs_denoise_opts opts = {.variance_out = var_out, .guard_off = g_guard_off};
     assert_int_equal(mcs_denoise_pack(f, v, &opts, pk), MCS_OK);
     clear_work(pk);
     outputs_alloc(o, f);
@@ -263,6 +266,20 @@ static void test_reference_driver(void **state)
     mcs_frame_fini(&f);
 }
 
+#define HEAVY_VAR_FACTOR 1e4f /* s² of a heavy-tailed pixel: the guard's caps bite */
+#define HEAVY_EVERY      37   /* one pixel in this many is made heavy-tailed */
+
+/* Pixels whose variance (every transform) is HEAVY_VAR_FACTOR times their own, so the guard's
+ * caps decide some pairs. */
+static void make_heavy(struct mcs_frame *f)
+{
+    const size_t npix = (size_t)f->width * f->height;
+    for (uint32_t t = 0; t < f->layout.ntransforms; t++)
+        for (size_t i = 0; i < (size_t)FX_RGB * npix; i += HEAVY_EVERY)
+            if (f->plane[t][MCS_STAT_M2])
+                f->plane[t][MCS_STAT_M2][i] *= HEAVY_VAR_FACTOR;
+}
+
 static void test_sampled(void **state)
 {
     (void)state;
@@ -270,6 +287,12 @@ static void test_sampled(void **state)
     frame_scene(&f, W, H, NULL, 1.0);
     compare_variants(&f, "sampled", false, true);
     compare_variants(&f, "sampled", true, false);
+    make_heavy(&f);
+    compare_variants(&f, "sampled, heavy tails", true, false);
+    g_guard_off = true;
+    compare_variants(&f, "sampled, heavy tails, guard off", false, true);
+    compare_variants(&f, "sampled, heavy tails, guard off", true, false);
+    g_guard_off = false;
     mcs_frame_fini(&f);
 }
 
@@ -357,6 +380,9 @@ static void test_nonfinite(void **state)
     f.plane[2][MCS_STAT_MEAN][2 * W + W - 1] = 1e30f;   /* beyond MCS_DENOISE_MAX_MEAN */
     f.albedo[npix + (H - 4) * W + 3] = NAN;
     compare_variants(&f, "non-finite", true, false);
+    g_guard_off = true;
+    compare_variants(&f, "non-finite, guard off", true, false);
+    g_guard_off = false;
     mcs_frame_fini(&f);
 }
 

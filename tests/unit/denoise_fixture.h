@@ -174,16 +174,24 @@ struct fx_out {
     struct mcs_denoise_counts counts;
 };
 
-static inline void fx_run(const struct mcs_frame *f, enum mcs_variant v, bool var_out,
-                          struct fx_out *o)
+/** Denoise f with v, the guard on or off (the method without it, bit for bit). */
+static inline void fx_run_guard(const struct mcs_frame *f, enum mcs_variant v, bool var_out,
+                                bool guard, struct fx_out *o)
 {
     const size_t n = (size_t)FX_RGB * f->width * f->height;
     o->rgb = calloc(n, sizeof *o->rgb);
     o->var = calloc(n, sizeof *o->var);
     assert_non_null(o->rgb);
     assert_non_null(o->var);
-    const struct mcs_denoise_opts opts = {.variance_out = var_out};
+    const struct mcs_denoise_opts opts = {.variance_out = var_out, .guard_off = !guard};
     assert_int_equal(mcs_denoise_ref_run(f, v, &opts, o->rgb, o->var, &o->counts), MCS_OK);
+}
+
+/** Denoise f with v with the guard off: the exact predictions of the unguarded method. */
+static inline void fx_run(const struct mcs_frame *f, enum mcs_variant v, bool var_out,
+                          struct fx_out *o)
+{
+    fx_run_guard(f, v, var_out, false, o);
 }
 
 static inline void fx_out_free(struct fx_out *o)

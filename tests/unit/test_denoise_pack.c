@@ -277,19 +277,27 @@ static void test_nonfinite(void **state)
         fx_run(&f, (enum mcs_variant)v, true, &o);
         assert_true(fx_all_finite(o.rgb, FX_RGB * npix));
         assert_true(fx_all_finite(o.var, FX_RGB * npix));
-        /* A variant flags the pixels whose bad value it reads: everyone reads the
-         * untransformed mean and s² (4 pixels), the denoisers also the features (5), and
-         * those testing λ = 0.25 the last two. */
+        /* Only a non-finite noisy mean (pixels 0 and 5) is written as 0. Every other bad
+         * statistic makes its pixel fall back to its noisy mean, counted: everyone reads the
+         * untransformed s² (pixels 1 and 4), the denoisers also the features (3), and those
+         * testing λ = 0.25 the last two (2 and 6). */
         const enum mcs_variant vv = (enum mcs_variant)v;
         const bool quarter = mcs_layout_find_lambda(&f.layout, 0.25) >= 0 && uses_quarter(vv);
-        const uint64_t want = vv == MCS_VARIANT_NOISY ? 4 : quarter ? 7 : 5;
-        printf("  %-8s nonfinite pixels %llu\n", mcs_variant_name((enum mcs_variant)v),
-               (unsigned long long)o.counts.nonfinite);
-        assert_int_equal(o.counts.nonfinite, want);
-        if (want == 7) {
-            for (size_t b = 0; b < 7; b++)
+        const uint64_t want = vv == MCS_VARIANT_NOISY ? 2 : quarter ? 5 : 3;
+        printf("  %-8s nonfinite pixels %llu, fallback %llu\n", mcs_variant_name(vv),
+               (unsigned long long)o.counts.nonfinite, (unsigned long long)o.counts.fallback);
+        assert_int_equal(o.counts.nonfinite, 2);
+        assert_int_equal(o.counts.fallback, want);
+        for (int c = 0; c < FX_RGB; c++) {
+            assert_true(o.rgb[c * npix + i[0]] == 0.0f && o.var[c * npix + i[0]] == 0.0f);
+            assert_true(o.rgb[c * npix + i[5]] == 0.0f && o.var[c * npix + i[5]] == 0.0f);
+        }
+        if (want == 5) {
+            const size_t kept[5] = {i[1], i[2], i[3], i[4], i[6]};
+            for (size_t b = 0; b < 5; b++)
                 for (int c = 0; c < FX_RGB; c++)
-                    assert_true(o.rgb[c * npix + i[b]] == 0.0f && o.var[c * npix + i[b]] == 0.0f);
+                    mcs_assert_close(o.rgb[c * npix + kept[b]], f.rgb[c * npix + kept[b]], 1e-6,
+                                     MEAN_BG, "a fallback pixel keeps its noisy mean");
             check_background(&f, &o, bad_px, 7, true);
         }
         fx_out_free(&o);
@@ -369,16 +377,19 @@ static void test_tiles_bitexact(void **state)
     float *rgb = calloc(n, sizeof *rgb), *var = calloc(n, sizeof *var);
     assert_non_null(rgb);
     assert_non_null(var);
-    const struct mcs_denoise_opts opts = {.variance_out = true};
     /* One variant per pipeline shape: no passes, mean only (K = 1, 2, 6), U + mean, L + mean,
-     * U + L + mean, JB-selected mean, adaptive factors. */
+     * U + L + mean, JB-selected mean, adaptive factors; with the guard (its cap planes) and
+     * without. */
     const enum mcs_variant vs[] = {MCS_VARIANT_NOISY,   MCS_VARIANT_MOON, MCS_VARIANT_STATMC,
                                    MCS_VARIANT_ASM_M,   MCS_VARIANT_MC,   MCS_VARIANT_MCL,
                                    MCS_VARIANT_ASM_MCL, MCS_VARIANT_MT5,  MCS_VARIANT_MT4_JB};
-    for (size_t q = 0; q < sizeof vs / sizeof vs[0]; q++) {
-        const enum mcs_variant v = vs[q];
+    const size_t nvs = sizeof vs / sizeof vs[0];
+    for (size_t q = 0; q < 2 * nvs; q++) {
+        const enum mcs_variant v = vs[q % nvs];
+        const bool guard = q < nvs;
+        const struct mcs_denoise_opts opts = {.variance_out = true, .guard_off = !guard};
         struct fx_out whole;
-        fx_run(&f, v, true, &whole);
+        fx_run_guard(&f, v, true, guard, &whole);
         struct mcs_denoise_packed pk;
         assert_int_equal(mcs_denoise_pack(&f, v, &opts, &pk), MCS_OK);
         uint64_t nonfinite = 0;

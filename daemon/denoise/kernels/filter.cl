@@ -10,7 +10,8 @@
  * and undefines them after. Per centre j and window offset (dy, dx in the reference's order):
  *
  *   g = Σ_f (F_f,i − F_f,j)²;  x = es_o − g;  w = x ≥ floor ? e^x : 0
- *   ok = AND_c (V_kc,i − V_kc,j)² ≤ nb·T_kc,i + T_kc,j, over every k or over k* only
+ *   ok = AND_c (V_kc,i − V_kc,j)² ≤ nb·min(T_kc,i, C_kc,j) + min(T_kc,j, C_kc,i), over every
+ *        k or over k* only (C: the guard's caps, or NO_CAP planes: then nb·T_i + T_j)
  *   w' = ok ? w·factor : 0;   W += w';   S_q += w'·X_q,i
  *   Y_q,j = S_q / W, or X_q,j when the centre carries one of `centre_flags`
  *
@@ -21,7 +22,8 @@
  *
  * Plane table `pl` (plane indices of the packed frame, R plane of an RGB triple):
  *   [0] first feature plane (MCS_NFEAT consecutive), [1] factor A, [2, 2+K) V_k,
- *   [2+K, 2+2K) T_k, [2+2K, 2+3K) JB_k, then MCS_NACC sources X_q, then MCS_NACC outputs Y_q.
+ *   [2+K, 2+2K) T_k, [2+2K, 2+3K) JB_k, [2+3K, 2+4K) C_k, then MCS_NACC sources X_q, then
+ *   MCS_NACC outputs Y_q.
  *
  * Work: one work-item = MCS_VEC consecutive centres of one row of the region
  * [rx0, rx1) × [ry0, ry1) (image coordinates); global size (runs per strip, ny, strips).
@@ -32,8 +34,9 @@
 #define MCS_PL_V      2
 #define MCS_PL_T      (2 + MCS_NT)
 #define MCS_PL_JB     (2 + 2 * MCS_NT)
-#define MCS_PL_SRC    (2 + 3 * MCS_NT)
-#define MCS_PL_DST    (2 + 3 * MCS_NT + MCS_NACC)
+#define MCS_PL_CAP    (2 + 3 * MCS_NT)
+#define MCS_PL_SRC    (2 + 4 * MCS_NT)
+#define MCS_PL_DST    (2 + 4 * MCS_NT + MCS_NACC)
 
 /* x = es − Σ_f (F_f,i − F_f,j)² of the offset `off`, in the reference's order (it starts from
  * g = 0; 0 + d² is d² exactly, d² is never −0). */
@@ -51,11 +54,13 @@ inline float16 MCS_LOCAL(range)(__global const float *feat, long pstride, long o
     return es - g;
 }
 
-/* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·T_i + T_j, then AND
- * over tests, or test k* = first argmin JB_k,i + JB_k,j only (strict <: the first on ties). */
+/* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) +
+ * min(T_j, C_i) (the reference's a < b ? a : b, one vminps each), then AND over tests, or test
+ * k* = first argmin JB_k,i + JB_k,j only (strict <: the first on ties). */
 inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
-                              __global const float *const *jbp, long pstride, long off,
-                              const float16 (*vj)[3], const float16 (*tj)[3], const float16 *jbj)
+                              __global const float *const *cap, __global const float *const *jbp,
+                              long pstride, long off, const float16 (*vj)[3],
+                              const float16 (*tj)[3], const float16 (*cj)[3], const float16 *jbj)
 {
     int16 okk[MCS_NT];
 #pragma unroll
@@ -65,10 +70,14 @@ inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const f
         for (int c = 0; c < 3; c++) {
             const float16 d = MCS_LD(val[k] + c * pstride + off) - vj[k][c];
             const float16 dd = d * d;
+            const float16 ci = MCS_LD(cap[k] + c * pstride + off);
+            const float16 mj = select(ci, tj[k][c], tj[k][c] < ci);
 #if MCS_NB
-            const float16 lim = MCS_LD(thr[k] + c * pstride + off) + tj[k][c];
+            const float16 ti = MCS_LD(thr[k] + c * pstride + off);
+            const float16 mi = select(cj[k][c], ti, ti < cj[k][c]);
+            const float16 lim = mi + mj;
 #else
-            const float16 lim = tj[k][c];
+            const float16 lim = mj;
 #endif
             okk[k] &= dd <= lim;
         }
@@ -121,9 +130,9 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     const long cj = (long)origin + (long)y * pitch + x0; /* centre index of lane 0 */
     __global const float *feat = data + (long)pl[MCS_PL_FEAT] * pstride + cj;
     __global const float *fac = data + (long)pl[MCS_PL_FACTOR] * pstride + cj;
-    __global const float *val[MCS_NT], *thr[MCS_NT];
+    __global const float *val[MCS_NT], *thr[MCS_NT], *cap[MCS_NT];
     __global const float *src[MCS_NACC];
-    float16 fj[MCS_NFEAT], vj[MCS_NT][3], tj[MCS_NT][3];
+    float16 fj[MCS_NFEAT], vj[MCS_NT][3], tj[MCS_NT][3], capj[MCS_NT][3];
     __global const float *jbp[MCS_NT]; /* read only with the JB choice */
     float16 jbj[MCS_NT];
     const float16 aj = MCS_LD(fac);
@@ -136,10 +145,12 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     for (int k = 0; k < MCS_NT; k++) {
         val[k] = data + (long)pl[MCS_PL_V + k] * pstride + cj;
         thr[k] = data + (long)pl[MCS_PL_T + k] * pstride + cj;
+        cap[k] = data + (long)pl[MCS_PL_CAP + k] * pstride + cj;
 #pragma unroll
         for (int c = 0; c < 3; c++) {
             vj[k][c] = MCS_LD(val[k] + c * pstride);
             tj[k][c] = MCS_LD(thr[k] + c * pstride);
+            capj[k][c] = MCS_LD(cap[k] + c * pstride);
         }
         jbp[k] = data + (long)pl[MCS_PL_JB + k] * pstride + cj;
         jbj[k] = MCS_LD(jbp[k]); /* JB_k plane, or V_k's when there is no JB choice */
@@ -169,8 +180,8 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
          * 16 centres none of which accepts either offset skip the rest. */
         if (!MCS_ANY(oka | okb))
             continue;
-        oka &= MCS_LOCAL(tests)(val, thr, jbp, pstride, offa, vj, tj, jbj);
-        okb &= MCS_LOCAL(tests)(val, thr, jbp, pstride, offb, vj, tj, jbj);
+        oka &= MCS_LOCAL(tests)(val, thr, cap, jbp, pstride, offa, vj, tj, capj, jbj);
+        okb &= MCS_LOCAL(tests)(val, thr, cap, jbp, pstride, offb, vj, tj, capj, jbj);
         if (!MCS_ANY(oka | okb))
             continue;
         const float16 aa = MCS_LOCAL(factor)(fac, offa, aj);
@@ -219,5 +230,6 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
 #undef MCS_PL_V
 #undef MCS_PL_T
 #undef MCS_PL_JB
+#undef MCS_PL_CAP
 #undef MCS_PL_SRC
 #undef MCS_PL_DST
