@@ -20,7 +20,7 @@
 #define SIDE        1024 /* film side: one megapixel */
 #define TILE        128  /* tile side (the protocol's largest square tile): 64 tiles */
 #define TILES       ((SIDE / TILE) * (SIDE / TILE))
-#define STOP_SPP    1    /* one iteration of 1 spp, which is also the last */
+#define STOP_SPP    1 /* one iteration of 1 spp, which is also the last */
 #define VARIANT     "m"
 #define KILL_WAIT_S 10.0 /* the killed daemon is reaped within this */
 #define SIGNAL_EXIT 128  /* mcs_test_wait: 128 + the signal that ended the child */
@@ -88,7 +88,8 @@ static void test_health_while_denoising(void **state)
 
     assert_int_equal(peer_job_info(&client, id).iteration, 0);
     print_message("1024² %s end of iteration running: HEALTH answered in %.2f ms, STATUS in "
-                  "%.2f ms\n", VARIANT, health_ms, status_ms);
+                  "%.2f ms\n",
+                  VARIANT, health_ms, status_ms);
     free(health);
     free(status);
     peer_close(&worker);
