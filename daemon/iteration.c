@@ -58,10 +58,23 @@ double iter_relmse_estimate(const struct mcs_stats *acc)
     return (double)(sum / ((long double)acc->width * acc->height * MCS_CHANNELS));
 }
 
+/*
+ * Mean spp counts as having reached a mark (the stop spp, the next image's 32·2^k) within this
+ * many samples per pixel: adaptive budgets round per pixel, so an iteration's total can fall a
+ * few samples short of Δ·P (a 64² asm+mcl job reached 95.9988 for 96) and would otherwise run
+ * a whole extra iteration.
+ */
+#define SPP_MARK_SLACK 0.5
+
+static bool spp_reached(double mean_spp, uint64_t mark)
+{
+    return mean_spp + SPP_MARK_SLACK >= (double)mark;
+}
+
 static bool stop_reached(const struct job *j, double mean_spp, double wall_s, double est)
 {
     const struct job_spec *s = &j->spec;
-    return (s->stop_spp && mean_spp >= (double)s->stop_spp) ||
+    return (s->stop_spp && spp_reached(mean_spp, s->stop_spp)) ||
            (s->stop_seconds > 0 && wall_s >= s->stop_seconds) ||
            (s->stop_threshold > 0 && est < s->stop_threshold);
 }
@@ -163,7 +176,7 @@ static mcs_result end_iteration(struct iter_work *w)
     w->row.relmse_est = iter_relmse_estimate(&j->acc);
     w->row.relmse_noisy = w->row.relmse_denoised = -1;
     w->finished = stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
-    bool image = w->finished || mean_spp >= (double)j->next_image_spp;
+    bool image = w->finished || spp_reached(mean_spp, j->next_image_spp);
     if (rc == MCS_OK)
         rc = mcs_result_image_init(&img, f.width, f.height,
                                    mcs_result_image_layers_for(&f, RESULT_DENOISE_VARIANCE));
@@ -233,7 +246,7 @@ static void after_cb(uv_work_t *req, int status)
         free(w->budget_next);
     } else {
         d->count.iterations_done++;
-        while (j->next_image_spp <= (uint64_t)w->row.mean_spp)
+        while (spp_reached(w->row.mean_spp, j->next_image_spp))
             j->next_image_spp *= 2;
         uint32_t *old = j->budget;
         j->budget = w->budget_next;
