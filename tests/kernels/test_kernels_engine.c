@@ -148,36 +148,44 @@ static void test_run_equals_reference(void **state)
     struct mcs_frame f;
     frame_edge(&f, 1.0);
     const size_t n = (size_t)FX_RGB * W * H;
-    for (size_t i = 0; i < NRUN; i++) {
+    /* Guard on (the engines' default), then off through mcs_denoise_engine_set_guard. */
+    for (size_t i = 0; i < 2 * NRUN; i++) {
+        const bool guard = i < NRUN;
         struct fx_out want;
-        fx_run(&f, run_variants[i], true, &want);
+        fx_run_guard(&f, run_variants[i % NRUN], true, guard, &want);
+        for (int d = 0; d < NDEVICES; d++)
+            mcs_denoise_engine_set_guard(engines[d], guard);
         for (int d = 0; d < NDEVICES; d++) {
             struct mcs_result_image img;
             image_alloc(&img, W, H);
-            run_ok(engines[d], &f, run_variants[i], &img, NULL);
+            run_ok(engines[d], &f, run_variants[i % NRUN], &img, NULL);
             const size_t drgb = count_differing(want.rgb, img.rgb, n);
             /* The image's variance is ÷ s²; the reference's is unscaled (× s² in double). */
             const double s2 = f.scale * f.scale;
             for (size_t j = 0; j < n; j++)
                 img.denoised_variance[j] = (float)(img.denoised_variance[j] * s2);
             const size_t dvar = count_differing(want.var, img.denoised_variance, n);
-            printf("  %-8s %-6s image: %zu of %zu values differ, variance: %zu differ\n",
-                   mcs_variant_name(run_variants[i]), device_names[d], drgb, n, dvar);
+            printf("  %-8s %-6s guard %-3s image: %zu of %zu values differ, variance: %zu differ\n",
+                   mcs_variant_name(run_variants[i % NRUN]), device_names[d],
+                   guard ? "on" : "off", drgb, n, dvar);
             assert_int_equal(drgb, 0);
             assert_int_equal(dvar, 0);
             assert_int_equal(img.nonfinite, 0);
-            assert_string_equal(img.variant, mcs_variant_name(run_variants[i]));
+            assert_string_equal(img.variant, mcs_variant_name(run_variants[i % NRUN]));
             assert_string_equal(img.device, mcs_denoise_engine_info(engines[d])->device);
             assert_true(img.denoise_seconds >= 0.0);
             image_free(&img);
         }
         fx_out_free(&want);
     }
+    for (int d = 0; d < NDEVICES; d++)
+        mcs_denoise_engine_set_guard(engines[d], true);
     mcs_frame_fini(&f);
 }
 
-/* Corrupted statistics: the count is the number of corrupted pixels, on both devices, the
- * same as the reference's, and those pixels come out 0 and nothing non-finite comes out. */
+/* Corrupted noisy means: the count is the number of corrupted pixels, on both devices, the
+ * same as the reference's, and those pixels come out 0 and nothing non-finite comes out. A
+ * corrupted variance only makes its pixel keep its noisy mean (not 0, not counted). */
 static void test_run_nonfinite_count(void **state)
 {
     (void)state;
@@ -185,11 +193,13 @@ static void test_run_nonfinite_count(void **state)
     frame_edge(&f, 1.0);
     const size_t npix = (size_t)W * H, n = FX_RGB * npix;
     const size_t bad[BAD_PIXELS] = {5 * W + 7, 11 * W + EDGE_X, (H - 1) * W + W - 1};
-    f.plane[0][MCS_STAT_M2][bad[0]] = NAN;
+    f.plane[0][MCS_STAT_MEAN][bad[0]] = NAN;
     f.plane[0][MCS_STAT_MEAN][npix + bad[1]] = INFINITY;
+    const size_t kept = 20 * W + 9;
+    f.plane[0][MCS_STAT_M2][kept] = NAN;
     f.rgb[2 * npix + bad[2]] = -INFINITY;
     struct fx_out want;
-    fx_run(&f, MCS_VARIANT_MCL, true, &want);
+    fx_run_guard(&f, MCS_VARIANT_MCL, true, true, &want);
     assert_int_equal(want.counts.nonfinite, BAD_PIXELS);
     for (int d = 0; d < NDEVICES; d++) {
         struct mcs_result_image img;
@@ -204,6 +214,9 @@ static void test_run_nonfinite_count(void **state)
         for (int b = 0; b < BAD_PIXELS; b++)
             for (int c = 0; c < FX_RGB; c++)
                 assert_true(img.rgb[(size_t)c * npix + bad[b]] == 0.0f);
+        for (int c = 0; c < FX_RGB; c++)
+            mcs_assert_close(img.rgb[(size_t)c * npix + kept], f.rgb[(size_t)c * npix + kept],
+                             1e-6, f.rgb[(size_t)c * npix + kept], "kept noisy mean");
         image_free(&img);
     }
     fx_out_free(&want);

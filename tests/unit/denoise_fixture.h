@@ -136,12 +136,12 @@ typedef void (*fx_sampler)(const void *ctx, uint32_t x, uint32_t y, uint32_t k, 
 
 /**
  * A frame from samples: spp[i] samples of pixel i (uniform `spp_uniform` when spp is NULL),
- * radiance multiplied by k_scale, statistics through mcs_stats, frame scale chosen by
- * mcs_frame_choose_scale. Deterministic in seed.
+ * radiance multiplied by k_scale, statistics through mcs_stats, frame scale `scale`, or the
+ * one mcs_frame_choose_scale chooses when scale is 0. Deterministic in seed.
  */
-static inline void fx_frame_sampled(struct mcs_frame *f, uint32_t w, uint32_t h,
-                                    const uint32_t *spp, uint32_t spp_uniform, fx_sampler fn,
-                                    const void *ctx, double k_scale, uint64_t seed)
+static inline void fx_frame_sampled_at(struct mcs_frame *f, uint32_t w, uint32_t h,
+                                       const uint32_t *spp, uint32_t spp_uniform, fx_sampler fn,
+                                       const void *ctx, double k_scale, uint64_t seed, double scale)
 {
     struct mcs_layout l;
     fx_layout(&l);
@@ -164,8 +164,17 @@ static inline void fx_frame_sampled(struct mcs_frame *f, uint32_t w, uint32_t h,
         }
     }
     assert_int_equal(mcs_frame_init(f, &l, w, h), MCS_OK);
-    assert_int_equal(mcs_frame_from_stats(&st, mcs_frame_choose_scale(&st), f), MCS_OK);
+    const double s = scale > 0.0 ? scale : mcs_frame_choose_scale(&st);
+    assert_int_equal(mcs_frame_from_stats(&st, s, f), MCS_OK);
     mcs_stats_fini(&st);
+}
+
+/** fx_frame_sampled_at with the scale mcs_frame_choose_scale chooses. */
+static inline void fx_frame_sampled(struct mcs_frame *f, uint32_t w, uint32_t h,
+                                    const uint32_t *spp, uint32_t spp_uniform, fx_sampler fn,
+                                    const void *ctx, double k_scale, uint64_t seed)
+{
+    fx_frame_sampled_at(f, w, h, spp, spp_uniform, fn, ctx, k_scale, seed, 0.0);
 }
 
 /** Denoised outputs of one run (frame-sized, planar). */
