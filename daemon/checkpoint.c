@@ -17,10 +17,10 @@
 
 #define CKPT_MAGIC      "MCSDCKP1"
 #define CKPT_MAGIC_LEN  8
-#define CKPT_VERSION    1u
+#define CKPT_VERSION    2u
 #define CKPT_HASH_BYTES 8
 #define CKPT_MAX_FILES  4096 /* checkpoints listed in one job directory */
-#define CKPT_ROW_F64S   11   /* doubles in one convergence row */
+#define CKPT_ROW_F64S   15   /* doubles in one convergence row */
 
 /* A cursor over a byte array: writes when w is set, reads otherwise; `bad` once past end. */
 struct cur {
@@ -112,6 +112,7 @@ static void xfer_spec(struct cur *c, bool w, struct job_spec *s)
     XFER_F64(c, w, s->stop_seconds);
     XFER_F64(c, w, s->stop_threshold);
     XFER_U32(c, w, s->fixed_spp);
+    XFER_U32(c, w, s->eval_every);
     s->scene[sizeof s->scene - 1] = '\0';
     s->scene_hash[sizeof s->scene_hash - 1] = '\0';
     s->reference[sizeof s->reference - 1] = '\0';
@@ -131,6 +132,10 @@ static void xfer_row(struct cur *c, bool w, struct job_iter_row *r)
     XFER_F64(c, w, r->relmse_est);
     XFER_F64(c, w, r->relmse_noisy);
     XFER_F64(c, w, r->relmse_denoised);
+    XFER_F64(c, w, r->mse_noisy);
+    XFER_F64(c, w, r->mse_denoised);
+    XFER_F64(c, w, r->smape_noisy);
+    XFER_F64(c, w, r->smape_denoised);
 }
 
 static size_t ckpt_size(const struct job *j)

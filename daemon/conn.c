@@ -89,6 +89,8 @@ static mcs_result spec_from_submit(const struct mcs_msg_job_submit *s, struct jo
         if (strcmp(o->key, "spp_per_iteration") == 0 && o->type == MCS_OPT_U64 && o->u64 > 0 &&
             o->u64 <= UINT32_MAX)
             spec->fixed_spp = (uint32_t)o->u64;
+        else
+            job_spec_option(spec, o->key, o->type, o->u64);
     }
     return MCS_OK;
 }

@@ -23,15 +23,15 @@
 #include "mcs_result_image.h"
 #include "outputs.h"
 
-#define MS_PER_S          1000.0
-#define RELMSE_EPS        0.01 /* the μ² + 0.01 of the noise estimate (DESIGN.md Metrics) */
+#define MS_PER_S                1000.0
+#define RELMSE_EPS              0.01 /* the μ² + 0.01 of the noise estimate (DESIGN.md Metrics) */
 #define RESULT_DENOISE_VARIANCE true /* the result EXR carries the denoised variance too */
 
 struct iter_work {
     uv_work_t req;
     struct mcstatd *d;
     struct job *j;
-    uint32_t *budget_next;    /* [P] new budgets (owned until handed to the job) */
+    uint32_t *budget_next; /* [P] new budgets (owned until handed to the job) */
     struct job_iter_row row;
     bool finished;
     mcs_result rc;
@@ -105,8 +105,18 @@ static void measure_reference(struct iter_work *w, const struct mcs_result_image
         mcs_metrics_compare(img->rgb, img->width, img->height, ref, rw, rh, &md) == MCS_OK) {
         w->row.relmse_noisy = mn.relmse;
         w->row.relmse_denoised = md.relmse;
+        w->row.mse_noisy = mn.mse;
+        w->row.mse_denoised = md.mse;
+        w->row.smape_noisy = mn.smape;
+        w->row.smape_denoised = md.smape;
     }
     free(ref);
+}
+
+/* A measurement without an image: the job has a reference and asked for one every K. */
+static bool eval_due(const struct job *j)
+{
+    return j->spec.reference[0] && j->spec.eval_every && j->iteration % j->spec.eval_every == 0;
 }
 
 static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
@@ -116,6 +126,10 @@ static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
     mcs_result rc = outputs_path(w->j, OUTPUTS_RESULT, path, sizeof path);
     if (rc == MCS_OK)
         rc = mcs_exr_schema_write_result(path, img, NULL, w->err);
+    if (rc == MCS_OK)
+        rc = outputs_write_preview(w->j, img->rgb, img->width, img->height, w->err);
+    if (rc == MCS_OK)
+        rc = outputs_write_spp(w->j, w->j->acc.count, f->width, f->height, w->err);
     if (rc == MCS_OK && w->finished) {
         rc = outputs_path(w->j, OUTPUTS_STATS, path, sizeof path);
         if (rc == MCS_OK)
@@ -175,21 +189,23 @@ static mcs_result end_iteration(struct iter_work *w)
     w->row.mean_spp = mean_spp;
     w->row.relmse_est = iter_relmse_estimate(&j->acc);
     w->row.relmse_noisy = w->row.relmse_denoised = -1;
+    w->row.mse_noisy = w->row.mse_denoised = w->row.smape_noisy = w->row.smape_denoised = -1;
     w->finished = stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
     bool image = w->finished || spp_reached(mean_spp, j->next_image_spp);
+    bool mean_pass = image || eval_due(j);
     if (rc == MCS_OK)
         rc = mcs_result_image_init(&img, f.width, f.height,
                                    mcs_result_image_layers_for(&f, RESULT_DENOISE_VARIANCE));
     double t0 = thread_now_ms();
-    if (rc == MCS_OK && image)
+    if (rc == MCS_OK && mean_pass)
         rc = run_engine(w, &f, &img);
     w->row.denoise_s = (thread_now_ms() - t0) / MS_PER_S;
-    if (rc == MCS_OK && image) {
+    if (rc == MCS_OK && mean_pass) {
         rc = mcs_result_image_copy_frame(&img, &f);
         img.spp = (uint64_t)mean_spp;
         if (rc == MCS_OK && j->spec.reference[0])
             measure_reference(w, &img);
-        if (rc == MCS_OK)
+        if (rc == MCS_OK && image)
             rc = write_image(w, &f, &img);
     }
     if (rc == MCS_OK && !w->finished)

@@ -44,8 +44,24 @@ mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char
         s->stop_threshold < 0)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "negative or non-finite stop condition");
     if (s->stop_spp == 0 && s->stop_seconds == 0 && s->stop_threshold == 0)
-        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "no stop condition (spp, time or threshold)");
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "no stop condition (spp, time or threshold)");
+    if (s->eval_every > JOB_EVAL_EVERY_MAX)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "option " JOB_OPTION_EVAL_EVERY " %u outside 1..%u", s->eval_every,
+                        JOB_EVAL_EVERY_MAX);
     return MCS_OK;
+}
+
+bool job_spec_option(struct job_spec *s, const char *key, uint8_t type, uint64_t u64)
+{
+    if (strcmp(key, JOB_OPTION_EVAL_EVERY) != 0)
+        return false;
+    /* A wrong type or 0 is refused by job_spec_validate through an out-of-range value. */
+    s->eval_every = type == MCS_OPT_U64 && u64 >= 1 && u64 <= JOB_EVAL_EVERY_MAX
+                        ? (uint32_t)u64
+                        : JOB_EVAL_EVERY_MAX + 1;
+    return true;
 }
 
 double job_mean_spp(const struct job *j)
@@ -154,8 +170,8 @@ static mcs_result make_tiles(struct job *j, uint32_t tile_size)
     return MCS_OK;
 }
 
-mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_size,
-                      const char *dir, struct job **out, char err[MCS_ERR_LEN])
+mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_size, const char *dir,
+                      struct job **out, char err[MCS_ERR_LEN])
 {
     *out = NULL;
     struct job *j = calloc(1, sizeof *j);

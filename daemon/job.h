@@ -55,6 +55,8 @@ struct job_spec {
     double stop_seconds;           /* stop after this wall time; 0: no limit */
     double stop_threshold;         /* stop when the estimated relMSE falls below; 0: none */
     uint32_t fixed_spp;            /* non-adaptive: spp per iteration; 0: exponential */
+    uint32_t eval_every;           /* with a reference, also measure every K-th iteration (a
+                                      mean pass each); 0: only where an image is written */
 };
 
 enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
@@ -80,6 +82,8 @@ struct job_iter_row {
     double relmse_est;      /* estimated relMSE of the noisy mean (the threshold's measure) */
     double relmse_noisy;    /* against the reference; < 0 when not measured */
     double relmse_denoised;
+    double mse_noisy, mse_denoised;     /* radiance², against the reference; < 0: not measured */
+    double smape_noisy, smape_denoised; /* against the reference; < 0 when not measured */
 };
 
 struct job {
@@ -119,6 +123,15 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
 
 /** Free a job and set *j to NULL; NULL is a no-op. */
 void job_destroy(struct job **j);
+
+#define JOB_OPTION_EVAL_EVERY "eval_every" /* JOB_SUBMIT option (u64 ≥ 1): spec.eval_every */
+#define JOB_EVAL_EVERY_MAX    1000000      /* a larger K is refused as a mistake */
+
+/**
+ * Apply one typed JOB_SUBMIT option of this file's (eval_every) to s. Returns true when the
+ * key is one of them (its value then checked by job_spec_validate), false for another key.
+ */
+bool job_spec_option(struct job_spec *s, const char *key, uint8_t type, uint64_t u64);
 
 /** Check a spec's fields against the limits (max_pixels); MCS_ERR_INVALID_ARGUMENT with why. */
 mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN]);

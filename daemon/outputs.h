@@ -1,7 +1,9 @@
 /*
  * outputs: the files a job leaves in its directory — result.exr (DESIGN.md "Result EXR",
  * assembled by lib's mcs_result_image_copy_frame),
- * stats.exr (the final statistics EXR) and convergence.csv (one row per iteration).
+ * stats.exr (the final statistics EXR), convergence.csv (one row per iteration; columns in
+ * README "Outputs"), preview.png (the denoised image, tone-mapped: lib/mcs_png.h) and spp.png
+ * (samples per pixel as a heat map with its scale).
  * Every file is written atomically (lib/mcs_outfile via the EXR writers' temporaries).
  * Runs on the thread pool; touches only its arguments.
  */
@@ -15,6 +17,8 @@
 #define OUTPUTS_RESULT      "result.exr"
 #define OUTPUTS_STATS       "stats.exr"
 #define OUTPUTS_CONVERGENCE "convergence.csv"
+#define OUTPUTS_PREVIEW     "preview.png"
+#define OUTPUTS_SPP         "spp.png"
 
 /** Path of one output of job j (dir/name) into buf; MCS_ERR_TOO_BIG when it does not fit. */
 mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t size);
@@ -22,5 +26,13 @@ mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t
 /** Write convergence.csv from rows[0..nrows) atomically. */
 mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_row *rows,
                                      uint32_t nrows, char err[MCS_ERR_LEN]);
+
+/** Write preview.png from the denoised image rgb ([3·w·h] planar) of job j. */
+mcs_result outputs_write_preview(const struct job *j, const float *rgb, uint32_t w, uint32_t h,
+                                 char err[MCS_ERR_LEN]);
+
+/** Write spp.png: the heat map of the samples per pixel count[w·h] of job j. */
+mcs_result outputs_write_spp(const struct job *j, const uint64_t *count, uint32_t w, uint32_t h,
+                             char err[MCS_ERR_LEN]);
 
 #endif

@@ -106,8 +106,8 @@ void status_send(struct conn *c, uint32_t rid, bool full, uint64_t job_id)
     free(text);
 }
 
-static const char *const file_names[MCS_FILE_END] = {OUTPUTS_RESULT, OUTPUTS_STATS,
-                                                     OUTPUTS_CONVERGENCE};
+static const char *const file_names[MCS_FILE_END] = {
+    OUTPUTS_RESULT, OUTPUTS_STATS, OUTPUTS_CONVERGENCE, OUTPUTS_PREVIEW, OUTPUTS_SPP};
 
 void status_send_file(struct conn *c, uint32_t rid, const struct mcs_msg_result_fetch *f)
 {

@@ -165,6 +165,8 @@ enum mcs_proto_file {
     MCS_FILE_RESULT_EXR = 0,  /* the result EXR */
     MCS_FILE_STATS_EXR = 1,   /* the final statistics EXR */
     MCS_FILE_CONVERGENCE = 2, /* convergence.csv */
+    MCS_FILE_PREVIEW_PNG = 3, /* preview.png: the denoised image, tone-mapped sRGB */
+    MCS_FILE_SPP_PNG = 4,     /* spp.png: samples per pixel as a heat map with its scale */
     MCS_FILE_END
 };
 

@@ -32,7 +32,7 @@
 #define FETCH_NOT_SERVED (-1) /* fetch_file: the daemon has no such output */
 
 const struct cli_fetch_names cli_fetch_default_names = {
-    {"result.exr", "stats.exr", "convergence.csv"}};
+    {"result.exr", "stats.exr", "convergence.csv", "preview.png", "spp.png"}};
 
 static const char *const state_names[] = {[MCS_JOB_QUEUED] = "queued",
                                           [MCS_JOB_RUNNING] = "running",

@@ -75,7 +75,7 @@ struct cli_fetch_names {
     const char *name[MCS_FILE_END];
 };
 
-/** The daemon's own names: result.exr, stats.exr, convergence.csv. */
+/** The daemon's own names: result.exr, stats.exr, convergence.csv, preview.png, spp.png. */
 extern const struct cli_fetch_names cli_fetch_default_names;
 
 /**
