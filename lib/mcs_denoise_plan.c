@@ -54,7 +54,9 @@ static void plan_flags(struct mcs_denoise_plan *p, const struct mcs_layout *l,
     nd->lev = nd->mean && info->lev;
     nd->var_accum = nd->cascade && !nd->lev;
     p->adaptive = info->adaptive != MCS_ADAPTIVE_NONE;
-    p->guard = nd->mean && !(o && o->guard_off);
+    /* Moon's one-sided test is its own guard (a neighbour never widens the centre's
+     * interval; a firefly centre is averaged away in its own pixel only): unchanged. */
+    p->guard = nd->mean && info->mean_test != MCS_MEAN_TEST_MOON && !(o && o->guard_off);
     p->pass_l = nd->cascade && nd->lev;
     /* Pass U: for MC's cascade; for ASM's budget (§7.2 uses varD of λ = 1); or on request
      * for the result EXR. Without an untransformed M2 there is nothing it could output. */

@@ -125,7 +125,11 @@ static void test_firefly_stays(void **state)
             const double at = fx_at(o.rgb, &f, 0, FIREFLY_X, FIREFLY_Y);
             printf("  %-7s guard %-3s: firefly %.2f -> %.3f, largest change elsewhere %.5f\n",
                    mcs_variant_name(guarded[q]), guard ? "on" : "off", noisy, at, moved);
-            if (guard) {
+            if (guard && guarded[q] == MCS_VARIANT_MOON) {
+                /* Moon's one-sided test is its own guard: averaged away in its own pixel. */
+                assert_true(moved < SPREAD_ON);
+                assert_true(at < 0.1 * noisy);
+            } else if (guard) {
                 /* Kept in its pixel: its interval is capped at 4× each neighbour's, so no
                  * neighbour accepts it, and it accepts none of theirs. */
                 assert_true(moved < SPREAD_ON);
