@@ -39,3 +39,10 @@ foreach(src ${mcs_bench_sources})
   get_filename_component(name ${src} NAME_WE)
   mcs_add_bench(${name} SOURCES ${src} LIBS ${MCS_BENCH_LIBS_${name}})
 endforeach()
+
+# The service benchmarks (bench_service_*.c) run mcstatd (and mcstat-render) from bin/.
+foreach(name bench_service_ingest bench_service_overhead bench_service_swarm)
+  if(TARGET ${name})
+    add_dependencies(${name} mcstatd)
+  endif()
+endforeach()

@@ -1,0 +1,286 @@
+/*
+ * bench_service_ingest: mcstatd's tile ingest over TCP loopback (receive + checksum + decode +
+ * validating merge on the loop thread), against a raw TCP loopback stream of the same bytes
+ * in the same run, and the same decode + merge in-process on one thread.
+ *
+ * A 1024² mcl job with a fixed 4 spp per iteration and max_duplicates=0. One worker
+ * connection per iteration leases all 256 tiles of 64² first (WORK_REQUEST want=64, a PING
+ * marks the end of each batch), so no lease round trip falls in the measured window; then
+ *   raw:    the iteration's encoded TILE_RESULT frames go to a thread that recv()s and
+ *           discards them (64 KiB reads), until it has every byte;
+ *   daemon: the same frames (re-addressed to their leases: ids and checksum patched) go to
+ *           mcstatd, timed from the first send to the last TILE_ACK (every one MERGED).
+ * Frames are rendered and encoded once, in the first (unmeasured) iteration. The daemon's CPU
+ * seconds over the window come from /proc (its whole process; the loop does the ingest).
+ * "Statistics payload" = the raw accumulators the frames carry: per pixel a 4-byte count and
+ * 8 bytes per plane (404 B/px for mcl), before the wire codec compresses them.
+ *
+ * Usage: bench_service_ingest [RUNS]   (measured iterations, default 5)
+ */
+#include <pthread.h>
+
+#include "bench_service.h"
+
+#define SIDE         1024
+#define TILE         64
+#define TILES        ((SIDE / TILE) * (SIDE / TILE))
+#define SPP          4 /* per iteration and pixel: M2..M4 are nonzero, mantissas noisy */
+#define RUNS_DEFAULT 5
+#define RUNS_MAX     50
+#define WANT         MCS_PROTO_MAX_WANT
+#define SINK_CHUNK   65536
+#define SINK_DONE    'k'
+
+static const char *const sets[] = {"max_duplicates=0", "tile_size=64", "lease_timeout_ms=3600000",
+                                   "idle_timeout_ms=3600000", NULL};
+
+struct tiles {
+    struct mcs_buf frame[TILES];
+    size_t raw[TILES];
+    struct mcs_msg lease[TILES]; /* this iteration's, in the order granted */
+    uint32_t nleases;
+};
+
+static uint32_t tile_index(const struct mcs_msg_work_lease *l)
+{
+    return l->tile.y / TILE * (SIDE / TILE) + l->tile.x / TILE;
+}
+
+/* Lease every tile of the next iteration (waiting through the barrier). */
+static void lease_all(struct svc_peer *w, struct tiles *t)
+{
+    t->nleases = 0;
+    while (t->nleases < TILES) {
+        struct mcs_msg m, r;
+        memset(&m, 0, sizeof m);
+        m.type = MCS_MSG_WORK_REQUEST;
+        m.u.work_request.want = WANT;
+        svc_send(w, &m);
+        memset(&m, 0, sizeof m);
+        m.type = MCS_MSG_PING;
+        svc_send(w, &m);
+        uint32_t got = 0;
+        for (;;) {
+            svc_recv(w, &r, NULL);
+            if (r.type == MCS_MSG_PONG)
+                break;
+            if (r.type == MCS_MSG_WORK_LEASE) {
+                if (t->nleases >= TILES)
+                    svc_die("more leases than tiles");
+                t->lease[t->nleases++] = r;
+                got++;
+            } else if (r.type != MCS_MSG_WORK_NONE)
+                svc_die("WORK_REQUEST: got %s", mcs_wire_type_name(r.type));
+        }
+        if (!got)
+            svc_nap();
+    }
+}
+
+static void free_leases(struct tiles *t)
+{
+    for (uint32_t i = 0; i < t->nleases; i++)
+        mcs_msg_free(&t->lease[i]);
+}
+
+/* ---- raw TCP sink ---------------------------------------------------------------------- */
+
+struct sink {
+    int listen_fd, port;
+    size_t expect;
+};
+
+static void *sink_main(void *arg)
+{
+    struct sink *s = arg;
+    int fd = accept(s->listen_fd, NULL, NULL);
+    static uint8_t buf[SINK_CHUNK];
+    size_t got = 0;
+    while (fd >= 0 && got < s->expect) {
+        ssize_t k = recv(fd, buf, sizeof buf, 0);
+        if (k <= 0)
+            break;
+        got += (size_t)k;
+    }
+    char done = SINK_DONE;
+    if (fd >= 0 && send(fd, &done, 1, MSG_NOSIGNAL) != 1)
+        got = 0;
+    if (fd >= 0)
+        close(fd);
+    return NULL;
+}
+
+static int sink_listen(void)
+{
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    struct sockaddr_in a = {.sin_family = AF_INET};
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (fd < 0 || bind(fd, (struct sockaddr *)&a, sizeof a) != 0 || listen(fd, 1) != 0 ||
+        getsockname(fd, (struct sockaddr *)&a, &len) != 0)
+        svc_die("cannot listen for the raw stream");
+    return fd;
+}
+
+/* Seconds to stream every frame of t to a discarding reader over loopback TCP. */
+static double raw_stream_s(const struct tiles *t, size_t wire)
+{
+    struct sink s = {.listen_fd = sink_listen(), .expect = wire};
+    struct sockaddr_in a;
+    socklen_t len = sizeof a;
+    getsockname(s.listen_fd, (struct sockaddr *)&a, &len);
+    pthread_t th;
+    pthread_create(&th, NULL, sink_main, &s);
+    int fd = svc_connect_tcp(ntohs(a.sin_port));
+    double t0 = mcs_bench_wall_s();
+    for (uint32_t i = 0; i < t->nleases; i++) {
+        const struct mcs_buf *f = &t->frame[tile_index(&t->lease[i].u.work_lease)];
+        svc_send_all(fd, f->data, f->len);
+    }
+    char done = 0;
+    if (recv(fd, &done, 1, 0) != 1 || done != SINK_DONE)
+        svc_die("raw stream incomplete");
+    double dt = mcs_bench_wall_s() - t0;
+    pthread_join(th, NULL);
+    close(fd);
+    close(s.listen_fd);
+    return dt;
+}
+
+/* ---- daemon ingest --------------------------------------------------------------------- */
+
+/* Send every leased tile's frame, then read every ACK; wall seconds. */
+static double daemon_ingest_s(struct svc_peer *w, struct tiles *t)
+{
+    double t0 = mcs_bench_wall_s();
+    for (uint32_t i = 0; i < t->nleases; i++) {
+        const struct mcs_msg_work_lease *l = &t->lease[i].u.work_lease;
+        struct mcs_buf *f = &t->frame[tile_index(l)];
+        svc_tile_address(f, l, ++w->next_id);
+        svc_send_all(w->fd, f->data, f->len);
+    }
+    for (uint32_t i = 0; i < t->nleases; i++) {
+        struct mcs_msg r;
+        svc_recv(w, &r, NULL);
+        if (r.type != MCS_MSG_TILE_ACK || r.u.tile_ack.outcome != MCS_ACK_MERGED)
+            svc_die("tile result: got %s (outcome %d)", mcs_wire_type_name(r.type),
+                    r.type == MCS_MSG_TILE_ACK ? r.u.tile_ack.outcome : -1);
+    }
+    return mcs_bench_wall_s() - t0;
+}
+
+/* Render and encode every tile once, from the first iteration's leases. */
+static void encode_tiles(struct tiles *t, size_t *raw, size_t *wire)
+{
+    *raw = *wire = 0;
+    for (uint32_t i = 0; i < t->nleases; i++) {
+        const struct mcs_msg_work_lease *l = &t->lease[i].u.work_lease;
+        uint32_t k = tile_index(l);
+        t->raw[k] = svc_tile_encode(l, SPP, &t->frame[k]);
+        *raw += t->raw[k];
+        *wire += t->frame[k].len;
+        if (i == 0) {
+            svc_tile_address(&t->frame[k], l, 1);
+            svc_tile_check(&t->frame[k], l);
+        }
+    }
+}
+
+/* ---- in-process decode + validating merge ---------------------------------------------- */
+
+/* Thread CPU seconds to scan, decode and merge_checked every frame into acc. */
+static double inprocess_s(const struct tiles *t, struct mcs_stats *acc, const uint32_t *want)
+{
+    char err[MCS_ERR_LEN];
+    double t0 = mcs_bench_cpu_s();
+    for (uint32_t k = 0; k < TILES; k++) {
+        const struct mcs_buf *f = &t->frame[k];
+        struct mcs_proto_header h;
+        struct mcs_msg m;
+        size_t flen;
+        if (mcs_wire_frame_scan(f->data, f->len, MCS_PROTO_MAX_PAYLOAD, &h, &flen, err) != MCS_OK ||
+            mcs_wire_decode(h.type, f->data + MCS_PROTO_HEADER_SIZE, h.payload_len, &m, err) !=
+                MCS_OK)
+            svc_die("in-process decode: %s", err);
+        const struct mcs_msg_tile_result *r = &m.u.tile_result;
+        if (mcs_stats_merge_checked(acc, r->tile.x, r->tile.y, &r->stats, want, err) != MCS_OK)
+            svc_die("in-process merge: %s", err);
+        mcs_msg_free(&m);
+    }
+    return mcs_bench_cpu_s() - t0;
+}
+
+static void report(const char *what, double bytes, double *s, int n)
+{
+    double rate[RUNS_MAX];
+    for (int i = 0; i < n; i++)
+        rate[i] = bytes / s[i] / SVC_GB;
+    struct mcs_bench_summary m = mcs_bench_summarise(rate, n);
+    printf("%-44s %6.3f GB/s (%.3f–%.3f)\n", what, m.median, m.min, m.max);
+}
+
+int main(int argc, char **argv)
+{
+    int runs;
+    if (!mcs_bench_runs(argc, argv, RUNS_DEFAULT, RUNS_MAX, &runs))
+        return 2;
+    static struct tiles t;
+    struct svc_daemon d;
+    struct svc_peer client, w;
+    svc_daemon_start(&d, "cpu", sets);
+    svc_open(&client, d.port, MCS_ROLE_CLIENT);
+    svc_open(&w, d.port, MCS_ROLE_WORKER);
+    uint64_t id = svc_submit(&client, "mcl", SIDE, SPP, (uint64_t)SPP * (runs + 2));
+    size_t raw = 0, wire = 0;
+    struct mcs_layout layout;
+    double s_daemon[RUNS_MAX], s_raw[RUNS_MAX], s_cpu[RUNS_MAX], ratio[RUNS_MAX];
+    for (int it = 0; it <= runs; it++) {
+        lease_all(&w, &t);
+        if (it == 0) {
+            encode_tiles(&t, &raw, &wire);
+            layout = t.lease[0].u.work_lease.layout;
+            daemon_ingest_s(&w, &t); /* warm-up iteration: fills the daemon's buffers */
+        } else {
+            s_raw[it - 1] = raw_stream_s(&t, wire);
+            double c0 = svc_proc_cpu_s(d.pid);
+            s_daemon[it - 1] = daemon_ingest_s(&w, &t);
+            s_cpu[it - 1] = svc_proc_cpu_s(d.pid) - c0;
+            ratio[it - 1] = s_raw[it - 1] / s_daemon[it - 1];
+            printf("iteration %d: daemon %.3f s wall, %.2f s CPU; raw stream %.3f s; ratio %.2f\n",
+                   it + 1, s_daemon[it - 1], s_cpu[it - 1], s_raw[it - 1], ratio[it - 1]);
+        }
+        free_leases(&t);
+    }
+    struct mcs_msg_job_info info = svc_job_info(&client, id);
+    while (info.iteration < (uint32_t)runs + 1) { /* the last end of iteration is still running */
+        svc_nap();
+        info = svc_job_info(&client, id);
+    }
+    printf("job: %u iterations merged, mean spp %.1f (expected %d)\n", info.iteration,
+           info.mean_spp, SPP * (runs + 1));
+    printf("per iteration: %d tiles of %d², statistics %.1f MB, on the wire %.1f MB (%.2fx)\n",
+           TILES, TILE, raw / 1e6, wire / 1e6, (double)raw / wire);
+    report("daemon ingest, statistics per wall s", raw, s_daemon, runs);
+    report("daemon ingest, statistics per daemon CPU s", raw, s_cpu, runs);
+    report("daemon ingest, wire bytes per wall s", wire, s_daemon, runs);
+    report("raw TCP loopback, wire bytes per wall s", wire, s_raw, runs);
+    struct mcs_bench_summary rs = mcs_bench_summarise(ratio, runs);
+    printf("%-44s %6.2f (%.2f–%.2f)\n", "daemon / raw (same iteration)", rs.median, rs.min, rs.max);
+
+    struct mcs_stats acc;
+    uint32_t want[TILE * TILE];
+    for (size_t i = 0; i < TILE * TILE; i++)
+        want[i] = SPP;
+    if (mcs_stats_init(&acc, &layout, SIDE, SIDE) != MCS_OK)
+        svc_die("out of memory");
+    svc_close(&w);
+    svc_close(&client);
+    svc_daemon_stop(&d);
+    for (int i = 0; i < runs; i++)
+        s_cpu[i] = inprocess_s(&t, &acc, want);
+    report("in-process scan+decode+merge, per thread CPU s", raw, s_cpu, runs);
+    mcs_stats_fini(&acc);
+    for (uint32_t k = 0; k < TILES; k++)
+        mcs_buf_fini(&t.frame[k]);
+    return 0;
+}
