@@ -225,6 +225,12 @@ static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,
         snprintf(o->key, sizeof o->key, "spp_per_iteration");
         o->u64 = s->spp_per_iter;
     }
+    if (s->eval_every) {
+        struct mcs_msg_option *o = &m->options[m->noptions++];
+        o->type = MCS_OPT_U64;
+        snprintf(o->key, sizeof o->key, "eval_every");
+        o->u64 = s->eval_every;
+    }
     return 0;
 }
 

@@ -50,7 +50,10 @@ struct cli_job_spec {
     uint64_t seed;
     uint32_t width, height; /* 0: the scene's film */
     uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
+    uint64_t eval_every;    /* option eval_every: measure every K-th iteration; 0: at images */
 };
+
+#define CLI_JOB_EVAL_EVERY_MAX 1000000 /* the daemon's limit on eval_every */
 
 /** Send JOB_SUBMIT for scene sc; *job_id on success. 0 or CLI_EXIT_FAILURE (reported). */
 int cli_job_submit(struct cli_conn *c, const struct cli_scene *sc, const struct cli_job_spec *s,

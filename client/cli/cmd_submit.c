@@ -33,7 +33,8 @@ static void submit_usage(FILE *f)
     fprintf(f,
             "usage: mcstat submit SCENE.pbrt --variant V [--spp N | --time S | --threshold T]\n"
             "                     [--reference REF.exr] [--seed N] [--res WxH]\n"
-            "                     [--spp-per-iteration N] [--connect ADDR] [--wait]\n\n"
+            "                     [--spp-per-iteration N] [--eval-every K] [--connect ADDR]\n"
+            "                     [--wait]\n\n"
             "Submit a pbrt-v3 scene to mcstatd as a job and print the job id on stdout.\n"
             "The workers render it; 'mcstat status' follows it, 'mcstat fetch' downloads it.\n\n"
             "options:\n"
@@ -47,6 +48,8 @@ static void submit_usage(FILE *f)
             "  --res WxH              film size (default: the scene's)\n"
             "  --spp-per-iteration N  uniform variants: N spp each iteration instead of the\n"
             "                         exponential schedule\n"
+            "  --eval-every K         with --reference, also measure every K-th iteration\n"
+            "                         (each costs a mean pass; default: where images are)\n"
             "  --connect ADDR         HOST:PORT or unix:PATH (default $" CLI_CONN_ENV
             ", else " CLI_CONN_DEFAULT_ADDR ")\n"
             "  --wait                 follow the job until it ends (progress on stderr)\n"
@@ -64,6 +67,7 @@ enum submit_opt {
     OPT_SEED,
     OPT_RES,
     OPT_SPP_PER_ITER,
+    OPT_EVAL_EVERY,
     OPT_CONNECT,
     OPT_WAIT,
 };
@@ -110,6 +114,8 @@ static int take_option(int ch, const char *v, struct submit_opts *o)
         return cli_parse_u64("--seed", v, 0, UINT64_MAX, &s->seed);
     case OPT_SPP_PER_ITER:
         return cli_parse_u64("--spp-per-iteration", v, 1, UINT32_MAX, &s->spp_per_iter);
+    case OPT_EVAL_EVERY:
+        return cli_parse_u64("--eval-every", v, 1, CLI_JOB_EVAL_EVERY_MAX, &s->eval_every);
     case OPT_SPP:
         o->nstops++;
         s->stop_kind = MCS_STOP_SPP;
@@ -164,6 +170,7 @@ static int parse_args(int argc, char **argv, struct submit_opts *o)
         {"seed", required_argument, NULL, OPT_SEED},
         {"res", required_argument, NULL, OPT_RES},
         {"spp-per-iteration", required_argument, NULL, OPT_SPP_PER_ITER},
+        {"eval-every", required_argument, NULL, OPT_EVAL_EVERY},
         {"connect", required_argument, NULL, OPT_CONNECT},
         {"wait", no_argument, NULL, OPT_WAIT},
         {"help", no_argument, NULL, 'h'},

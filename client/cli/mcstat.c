@@ -38,6 +38,8 @@ static const struct builtin_cmd builtin_cmds[] = {
     {"status", cmd_status, "the daemon's jobs, or one job"},
     {"health", cmd_health, "whether the daemon is serving"},
     {"fetch", cmd_fetch, "download a finished job's outputs"},
+    {"report", cmd_report, "a job's error against run time: table and log-log plot"},
+    {"compare", cmd_compare, "several runs (and other images) at equal error: table and plot"},
 };
 
 static void usage(FILE *out)
