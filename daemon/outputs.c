@@ -61,20 +61,26 @@ mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_
     return rc;
 }
 
+/* dir/name of job j into path (MCS_OUTFILE_PATH_MAX bytes); MCS_ERR_TOO_BIG reported. */
+static mcs_result job_file(const struct job *j, const char *name, char *path, char err[MCS_ERR_LEN])
+{
+    if (outputs_path(j, name, path, MCS_OUTFILE_PATH_MAX) != MCS_OK)
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
+    return MCS_OK;
+}
+
 mcs_result outputs_write_preview(const struct job *j, const float *rgb, uint32_t w, uint32_t h,
                                  char err[MCS_ERR_LEN])
 {
     char path[MCS_OUTFILE_PATH_MAX];
-    if (outputs_path(j, OUTPUTS_PREVIEW, path, sizeof path) != MCS_OK)
-        return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
-    return mcs_png_write_preview(path, rgb, w, h, err);
+    mcs_result rc = job_file(j, OUTPUTS_PREVIEW, path, err);
+    return rc == MCS_OK ? mcs_png_write_preview(path, rgb, w, h, err) : rc;
 }
 
 mcs_result outputs_write_spp(const struct job *j, const uint64_t *count, uint32_t w, uint32_t h,
                              char err[MCS_ERR_LEN])
 {
     char path[MCS_OUTFILE_PATH_MAX];
-    if (outputs_path(j, OUTPUTS_SPP, path, sizeof path) != MCS_OK)
-        return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
-    return mcs_png_write_heatmap(path, count, w, h, err);
+    mcs_result rc = job_file(j, OUTPUTS_SPP, path, err);
+    return rc == MCS_OK ? mcs_png_write_heatmap(path, count, w, h, err) : rc;
 }
