@@ -427,13 +427,34 @@ static void embree_ray_init(struct RTCRay *r, struct vec3 org, struct vec3 dir, 
     r->flags = 0;
 }
 
+/* The surface of a hit (geometry geom, primitive prim, barycentrics u, v, distance t). */
+static void embree_hit_surface(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                               uint32_t geom, uint32_t prim, float u, float v, float t,
+                               struct embree_surface *s)
+{
+    const struct scene *sc = es->sc;
+    if (geom < sc->num_meshes)
+        embree_surface_triangle(&sc->meshes[geom], prim, u, v, es->need, s);
+    else
+        embree_surface_sphere(&sc->spheres[geom - sc->num_meshes], org, dir, t, es->need, s);
+    s->t = t;
+    s->geom = geom;
+    s->prim = prim;
+    s->offset = embree_offset(es, s->p);
+}
+
+static void embree_context_init(struct RTCIntersectContext *ctx, bool coherent)
+{
+    rtcInitIntersectContext(ctx);
+    ctx->flags =
+        coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+}
+
 bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
                             float tmax, bool coherent, struct embree_surface *s)
 {
     struct RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    ctx.flags =
-        coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    embree_context_init(&ctx, coherent);
     struct RTCRayHit rh;
     embree_ray_init(&rh.ray, org, dir, tmax);
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
@@ -441,19 +462,79 @@ bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, stru
     rtcIntersect1(es->scene, &ctx, &rh);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
         return false;
-
-    const struct scene *sc = es->sc;
-    uint32_t geom = rh.hit.geomID;
-    if (geom < sc->num_meshes)
-        embree_surface_triangle(&sc->meshes[geom], rh.hit.primID, rh.hit.u, rh.hit.v, es->need, s);
-    else
-        embree_surface_sphere(&sc->spheres[geom - sc->num_meshes], org, dir, rh.ray.tfar, es->need,
-                              s);
-    s->t = rh.ray.tfar;
-    s->geom = geom;
-    s->prim = rh.hit.primID;
-    s->offset = embree_offset(es, s->p);
+    embree_hit_surface(es, org, dir, rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar,
+                       s);
     return true;
+}
+
+/* Lane i of a 16-wide ray block: the fields of embree_ray_init. */
+static void embree_ray16_lane(struct RTCRay16 *r, unsigned i, struct vec3 org, struct vec3 dir,
+                              float tmax)
+{
+    r->org_x[i] = org.x;
+    r->org_y[i] = org.y;
+    r->org_z[i] = org.z;
+    r->tnear[i] = 0.0f;
+    r->dir_x[i] = dir.x;
+    r->dir_y[i] = dir.y;
+    r->dir_z[i] = dir.z;
+    r->time[i] = 0.0f;
+    r->tfar[i] = tmax;
+    r->mask[i] = EMBREE_MASK_ALL;
+    r->id[i] = 0;
+    r->flags[i] = 0;
+}
+
+void embree_scene_intersect16(const struct embree_scene *es, const int *valid,
+                              const struct vec3 *org, const struct vec3 *dir, bool coherent,
+                              bool *hit, struct embree_surface *s)
+{
+    if (es->sc->num_spheres > 0) {
+        for (unsigned i = 0; i < EMBREE_PACKET; i++)
+            hit[i] = valid[i] == EMBREE_LANE_ON &&
+                     embree_scene_intersect(es, org[i], dir[i], INFINITY, coherent, &s[i]);
+        return;
+    }
+    struct RTCIntersectContext ctx;
+    embree_context_init(&ctx, coherent);
+    struct RTCRayHit16 rh;
+    for (unsigned i = 0; i < EMBREE_PACKET; i++) {
+        if (valid[i] == EMBREE_LANE_ON)
+            embree_ray16_lane(&rh.ray, i, org[i], dir[i], INFINITY);
+        else
+            embree_ray16_lane(&rh.ray, i, v3(0, 0, 0), v3(0, 0, 1), 0.0f);
+        rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, es->scene, &ctx, &rh);
+    for (unsigned i = 0; i < EMBREE_PACKET; i++) {
+        hit[i] = valid[i] == EMBREE_LANE_ON && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+        if (hit[i])
+            embree_hit_surface(es, org[i], dir[i], rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i],
+                               rh.hit.v[i], rh.ray.tfar[i], &s[i]);
+    }
+}
+
+void embree_scene_occluded16(const struct embree_scene *es, const int *valid,
+                             const struct vec3 *org, const struct vec3 *dir, const float *tmax,
+                             bool *occluded)
+{
+    if (es->sc->num_spheres > 0) {
+        for (unsigned i = 0; i < EMBREE_PACKET; i++)
+            occluded[i] =
+                valid[i] == EMBREE_LANE_ON && embree_scene_occluded(es, org[i], dir[i], tmax[i]);
+        return;
+    }
+    struct RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    struct RTCRay16 r;
+    for (unsigned i = 0; i < EMBREE_PACKET; i++)
+        embree_ray16_lane(&r, i, valid[i] == EMBREE_LANE_ON ? org[i] : v3(0, 0, 0),
+                          valid[i] == EMBREE_LANE_ON ? dir[i] : v3(0, 0, 1),
+                          valid[i] == EMBREE_LANE_ON ? tmax[i] : 0.0f);
+    rtcOccluded16(valid, es->scene, &ctx, &r);
+    for (unsigned i = 0; i < EMBREE_PACKET; i++)
+        occluded[i] = valid[i] == EMBREE_LANE_ON && r.tfar[i] < 0.0f;
 }
 
 bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struct vec3 dir,

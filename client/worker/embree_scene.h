@@ -82,6 +82,35 @@ bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, stru
 bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
                            float tmax);
 
+/*
+ * Packets: EMBREE_PACKET rays traced together (rtcIntersect16 / rtcOccluded16). `valid` is
+ * Embree's lane mask: EMBREE_LANE_ON traces lane i, EMBREE_LANE_OFF leaves it out; it must be
+ * aligned to EMBREE_PACKET_ALIGN bytes (Embree's packet loads fault otherwise); lanes left out
+ * are given a harmless ray (Embree's kernels check every lane's ray). Each lane's result is
+ * that lane's ray's alone, and the one rtcIntersect1 / rtcOccluded1 give: Embree's triangle
+ * packet kernels run the same tests in the same order (test_render_packet compares the bits),
+ * but its sphere packet kernels round t differently, so a scene with spheres traces a packet's
+ * lanes one by one.
+ */
+#define EMBREE_PACKET       16
+#define EMBREE_PACKET_ALIGN 64
+#define EMBREE_LANE_ON      (-1)
+#define EMBREE_LANE_OFF     0
+
+/**
+ * Closest hits of the valid lanes' rays org[i] + t·dir[i], t in (0, ∞): hit[i] tells whether
+ * lane i hit (false for lanes left out), s[i] is filled as embree_scene_intersect fills it.
+ * Arrays of EMBREE_PACKET elements. Thread-safe.
+ */
+void embree_scene_intersect16(const struct embree_scene *es, const int *valid,
+                              const struct vec3 *org, const struct vec3 *dir, bool coherent,
+                              bool *hit, struct embree_surface *s);
+
+/** occluded[i]: anything blocks org[i] + t·dir[i], t in (0, tmax[i]) (false for lanes off). */
+void embree_scene_occluded16(const struct embree_scene *es, const int *valid,
+                             const struct vec3 *org, const struct vec3 *dir, const float *tmax,
+                             bool *occluded);
+
 /** Origin for a ray leaving surface s towards w: p pushed by s->offset to w's side of ng. */
 static inline struct vec3 embree_spawn_origin(const struct embree_surface *s, struct vec3 w)
 {

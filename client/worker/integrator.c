@@ -83,38 +83,46 @@ static uint32_t integrator_dim(uint32_t bounce, uint32_t offset)
 
 /* ---- next-event estimation ------------------------------------------------------------------ */
 
-static void integrator_nee(const struct integrator *it, const struct embree_surface *s,
-                           const struct integrator_frame *fr, const struct bsdf *b, struct vec3 wo,
-                           struct vec3 wo_l, uint32_t bounce, struct rng_stream *rng,
-                           struct integrator_path *path, struct integrator_counters *cnt)
+/** A shadow ray and what it brings when nothing blocks it. */
+struct integrator_shadow {
+    struct vec3 org, dir;
+    float tmax;
+    struct vec3 contrib; /* β·f·Li·weight/pdf: added to L when the ray is unoccluded */
+};
+
+/* Next-event estimation up to the visibility test; false when it contributes nothing. */
+static bool integrator_nee_prepare(const struct integrator *it, const struct embree_surface *s,
+                                   const struct integrator_frame *fr, const struct bsdf *b,
+                                   struct vec3 wo, struct vec3 wo_l, uint32_t bounce,
+                                   struct rng_stream *rng, const struct integrator_path *path,
+                                   struct integrator_shadow *sh)
 {
     float pmf;
     uint32_t li = lights_pick(
         it->lights, rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_PICK)), &pmf);
     if (li == LIGHTS_NONE || !(pmf > 0.0f))
-        return;
+        return false;
     float u[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U)),
                   rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U + 1))};
     struct lights_sample ls;
     if (!lights_sample(it->lights, li, s->p, u, &ls))
-        return;
+        return false;
     struct vec3 wi_l = integrator_to_local(fr, ls.wi);
     if (!integrator_sides_agree(s->ng, wo, ls.wi, wo_l, wi_l))
-        return;
+        return false;
     float pdf_bsdf;
     struct vec3 f = v3_scale(bsdf_eval_pdf(b, wo_l, wi_l, &pdf_bsdf), fabsf(wi_l.z));
     if (v3_is_black(f))
-        return;
+        return false;
     float weight = 1.0f;
     if (!ls.delta)
         weight = sample_power_heuristic(1.0f, pmf * ls.pdf, 1.0f, pdf_bsdf);
-    struct vec3 org = embree_spawn_origin(s, ls.wi);
-    float tmax = isinf(ls.dist) ? INFINITY : ls.dist * (1.0f - EMBREE_SHADOW_SHORTEN);
-    cnt->shadow_rays++;
-    if (embree_scene_occluded(it->es, org, ls.wi, tmax))
-        return;
+    sh->org = embree_spawn_origin(s, ls.wi);
+    sh->dir = ls.wi;
+    sh->tmax = isinf(ls.dist) ? INFINITY : ls.dist * (1.0f - EMBREE_SHADOW_SHORTEN);
     struct vec3 c = v3_scale(v3_mul(f, ls.Li), weight / (pmf * ls.pdf));
-    path->L = v3_add(path->L, v3_mul(path->beta, c));
+    sh->contrib = v3_mul(path->beta, c);
+    return true;
 }
 
 /* ---- emission found along the path ---------------------------------------------------------- */
@@ -213,16 +221,66 @@ static bool integrator_roulette(uint32_t bounce, struct rng_stream *rng,
     return true;
 }
 
-void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3 dir,
-                       struct rng_stream *rng, struct mcs_sample *out,
-                       struct integrator_counters *cnt)
+/* A camera path's start, and its sample's features cleared. */
+static void integrator_path_start(struct integrator_path *path, struct mcs_sample *out)
 {
-    struct integrator_path path = {
+    *path = (struct integrator_path){
         .L = v3(0, 0, 0), .beta = v3(1, 1, 1), .eta_scale = 1.0f, .specular = true};
     memset(out->albedo, 0, sizeof out->albedo);
     memset(out->normal, 0, sizeof out->normal);
     out->depth = 0.0f;
+}
 
+static void integrator_path_end(const struct integrator_path *path, struct mcs_sample *out)
+{
+    out->rgb[0] = path->L.x;
+    out->rgb[1] = path->L.y;
+    out->rgb[2] = path->L.z;
+}
+
+/*
+ * Vertex `bounce` at the hit s of the ray along *dir: emission, features, next-event estimation
+ * up to its shadow ray (*shadow tells whether there is one, in *sh), the BSDF sample into *dir
+ * and the next ray's origin into *org. False when the path ends (a shadow ray may still be
+ * due). The shadow ray's contribution only adds to L, which nothing after it here reads, so
+ * adding it after this returns keeps the reference's order of operations.
+ */
+static bool integrator_vertex(const struct integrator *it, const struct embree_surface *s,
+                              uint32_t bounce, struct rng_stream *rng, struct integrator_path *path,
+                              struct vec3 *org, struct vec3 *dir, struct mcs_sample *out,
+                              struct integrator_shadow *sh, bool *shadow)
+{
+    *shadow = false;
+    integrator_add_emitted(it, s, *dir, path);
+    if (bounce >= it->maxdepth && bounce > 0)
+        return false;
+    struct bsdf b;
+    material_eval(it->sc, s->material, s->uv, &b);
+    struct integrator_frame fr;
+    integrator_frame_init(&fr, s);
+    struct vec3 wo = v3_neg(*dir), wo_l = integrator_to_local(&fr, wo);
+    if (bounce == 0)
+        integrator_features(&b, s, wo_l, it->features, out);
+    if (bounce >= it->maxdepth || b.nlobes == 0)
+        return false;
+    /* The vertex scatters: it reads both of its blocks, so compute them together. */
+    rng_prefetch2(rng, integrator_dim(bounce, 0));
+    if (!bsdf_is_delta(&b))
+        *shadow = integrator_nee_prepare(it, s, &fr, &b, wo, wo_l, bounce, rng, path, sh);
+    if (!integrator_scatter(&fr, s, &b, wo, wo_l, bounce, rng, path, dir))
+        return false;
+    if (!integrator_roulette(bounce, rng, path))
+        return false;
+    *org = embree_spawn_origin(s, *dir);
+    return true;
+}
+
+void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3 dir,
+                       struct rng_stream *rng, struct mcs_sample *out,
+                       struct integrator_counters *cnt)
+{
+    struct integrator_path path;
+    integrator_path_start(&path, out);
     for (uint32_t bounce = 0;; bounce++) {
         struct embree_surface s;
         cnt->rays++;
@@ -230,31 +288,101 @@ void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3
             integrator_add_env(it, dir, &path);
             break;
         }
-        integrator_add_emitted(it, &s, dir, &path);
-        if (bounce >= it->maxdepth && bounce > 0)
+        struct integrator_shadow sh;
+        bool shadow,
+            more = integrator_vertex(it, &s, bounce, rng, &path, &org, &dir, out, &sh, &shadow);
+        if (shadow) {
+            cnt->shadow_rays++;
+            if (!embree_scene_occluded(it->es, sh.org, sh.dir, sh.tmax))
+                path.L = v3_add(path.L, sh.contrib);
+        }
+        if (!more)
             break;
-
-        struct bsdf b;
-        material_eval(it->sc, s.material, s.uv, &b);
-        struct integrator_frame fr;
-        integrator_frame_init(&fr, &s);
-        struct vec3 wo = v3_neg(dir), wo_l = integrator_to_local(&fr, wo);
-        if (bounce == 0)
-            integrator_features(&b, &s, wo_l, it->features, out);
-        if (bounce >= it->maxdepth || b.nlobes == 0)
-            break;
-        /* The vertex scatters: it reads both of its blocks, so compute them together. */
-        rng_prefetch2(rng, integrator_dim(bounce, 0));
-
-        if (!bsdf_is_delta(&b))
-            integrator_nee(it, &s, &fr, &b, wo, wo_l, bounce, rng, &path, cnt);
-        if (!integrator_scatter(&fr, &s, &b, wo, wo_l, bounce, rng, &path, &dir))
-            break;
-        if (!integrator_roulette(bounce, rng, &path))
-            break;
-        org = embree_spawn_origin(&s, dir);
     }
-    out->rgb[0] = path.L.x;
-    out->rgb[1] = path.L.y;
-    out->rgb[2] = path.L.z;
+    integrator_path_end(&path, out);
+}
+
+/* ---- the packet loop ------------------------------------------------------------------------ */
+
+/** The lanes of a packet: each one a camera path of integrator_sample, advanced in lockstep. */
+struct integrator_packet {
+    _Alignas(EMBREE_PACKET_ALIGN) int valid[EMBREE_PACKET];     /* paths still tracing */
+    _Alignas(EMBREE_PACKET_ALIGN) int shadow_on[EMBREE_PACKET]; /* lanes with a shadow ray */
+    struct integrator_path path[EMBREE_PACKET];
+    struct vec3 org[EMBREE_PACKET], dir[EMBREE_PACKET];
+    struct vec3 sorg[EMBREE_PACKET], sdir[EMBREE_PACKET], scontrib[EMBREE_PACKET];
+    float stmax[EMBREE_PACKET];
+    struct embree_surface surf[EMBREE_PACKET];
+    bool hit[EMBREE_PACKET], occluded[EMBREE_PACKET];
+};
+
+/* Vertex `bounce` of lane i after its trace; its shadow ray is left in the packet. */
+static bool integrator_packet_vertex(const struct integrator *it, struct integrator_packet *pk,
+                                     unsigned i, uint32_t bounce, struct rng_stream *rng,
+                                     struct mcs_sample *out)
+{
+    if (!pk->hit[i]) {
+        integrator_add_env(it, pk->dir[i], &pk->path[i]);
+        return false;
+    }
+    struct integrator_shadow sh;
+    bool shadow, more = integrator_vertex(it, &pk->surf[i], bounce, rng, &pk->path[i], &pk->org[i],
+                                          &pk->dir[i], out, &sh, &shadow);
+    if (shadow) {
+        pk->shadow_on[i] = EMBREE_LANE_ON;
+        pk->sorg[i] = sh.org;
+        pk->sdir[i] = sh.dir;
+        pk->stmax[i] = sh.tmax;
+        pk->scontrib[i] = sh.contrib;
+    }
+    return more;
+}
+
+/* Trace the packet's shadow rays and add the contributions of the unblocked ones. */
+static void integrator_packet_shadows(const struct integrator *it, struct integrator_packet *pk,
+                                      uint32_t n, struct integrator_counters *cnt)
+{
+    uint32_t count = 0;
+    for (uint32_t i = 0; i < n; i++)
+        count += pk->shadow_on[i] == EMBREE_LANE_ON;
+    if (count == 0)
+        return;
+    cnt->shadow_rays += count;
+    embree_scene_occluded16(it->es, pk->shadow_on, pk->sorg, pk->sdir, pk->stmax, pk->occluded);
+    for (uint32_t i = 0; i < n; i++)
+        if (pk->shadow_on[i] == EMBREE_LANE_ON && !pk->occluded[i])
+            pk->path[i].L = v3_add(pk->path[i].L, pk->scontrib[i]);
+}
+
+void integrator_sample_packet(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                              const struct vec3 *dir, struct rng_stream *rng,
+                              struct mcs_sample *out, struct integrator_counters *cnt)
+{
+    struct integrator_packet pk;
+    uint32_t live = n;
+    for (uint32_t i = 0; i < EMBREE_PACKET; i++) {
+        pk.valid[i] = i < n ? EMBREE_LANE_ON : EMBREE_LANE_OFF;
+        if (i < n) {
+            integrator_path_start(&pk.path[i], &out[i]);
+            pk.org[i] = org[i];
+            pk.dir[i] = dir[i];
+        }
+    }
+    for (uint32_t bounce = 0; live > 0; bounce++) {
+        cnt->rays += live;
+        embree_scene_intersect16(it->es, pk.valid, pk.org, pk.dir, bounce == 0, pk.hit, pk.surf);
+        for (uint32_t i = 0; i < EMBREE_PACKET; i++)
+            pk.shadow_on[i] = EMBREE_LANE_OFF;
+        for (uint32_t i = 0; i < n; i++) {
+            if (pk.valid[i] != EMBREE_LANE_ON)
+                continue;
+            if (!integrator_packet_vertex(it, &pk, i, bounce, &rng[i], &out[i])) {
+                pk.valid[i] = EMBREE_LANE_OFF;
+                live--;
+            }
+        }
+        integrator_packet_shadows(it, &pk, n, cnt);
+    }
+    for (uint32_t i = 0; i < n; i++)
+        integrator_path_end(&pk.path[i], &out[i]);
 }

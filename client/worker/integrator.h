@@ -24,6 +24,7 @@
 #ifndef MCS_WORKER_INTEGRATOR_H
 #define MCS_WORKER_INTEGRATOR_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #include "embree_scene.h"
@@ -56,6 +57,9 @@ struct integrator {
     const struct lights *lights;
     uint32_t maxdepth; /* bounces (scene Integrator "maxdepth" or --maxdepth) */
     uint32_t features; /* enum mcs_feature mask: which G-buffers to fill */
+    bool packets;      /* render_tile traces samples in packets (integrator_sample_packet)
+                          instead of one at a time (integrator_sample, the default): the same
+                          bits; faster only where Embree's 16-wide kernels are (RESULTS.md) */
 };
 
 /** Rays traced, per kind (summed per thread, never shared). */
@@ -72,5 +76,21 @@ struct integrator_counters {
 void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3 dir,
                        struct rng_stream *rng, struct mcs_sample *out,
                        struct integrator_counters *cnt);
+
+/** Samples traced together by integrator_sample_packet. */
+#define INTEGRATOR_PACKET EMBREE_PACKET
+
+/**
+ * integrator_sample for n ≤ INTEGRATOR_PACKET camera rays at once: lane i is the sample of
+ * (org[i], dir[i], rng[i]) into out[i]. The paths advance in lockstep, one bounce at a time,
+ * and their rays (and shadow rays) are traced as Embree packets; every lane runs
+ * integrator_sample's arithmetic in its order, so out[i] equals integrator_sample's result
+ * whenever the packet kernels find the same hits as rtcIntersect1 (they run the same tests;
+ * test_render_packet checks both the bits and the distribution). Thread-safe for distinct rng
+ * and counters.
+ */
+void integrator_sample_packet(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                              const struct vec3 *dir, struct rng_stream *rng,
+                              struct mcs_sample *out, struct integrator_counters *cnt);
 
 #endif

@@ -35,30 +35,45 @@ uint32_t render_online_cores(void)
 
 /* ---- tiles ------------------------------------------------------------------------------- */
 
+/* The samples of n camera rays: one by one, or in packets of INTEGRATOR_PACKET. */
+static void render_trace(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                         const struct vec3 *dir, struct rng_stream *rng, struct mcs_sample *out,
+                         struct integrator_counters *ic)
+{
+    if (!it->packets) {
+        for (uint32_t i = 0; i < n; i++)
+            integrator_sample(it, org[i], dir[i], &rng[i], &out[i], ic);
+        return;
+    }
+    for (uint32_t i = 0; i < n; i += INTEGRATOR_PACKET) {
+        uint32_t m = n - i < INTEGRATOR_PACKET ? n - i : INTEGRATOR_PACKET;
+        integrator_sample_packet(it, m, org + i, dir + i, rng + i, out + i, ic);
+    }
+}
+
 /* Render samples [first, first + count) of frame pixel (x, y) into tile pixel (tx, ty). */
 static void render_pixel(const struct render_job *job, uint32_t x, uint32_t y, uint32_t first,
                          uint32_t count, struct mcs_stats *tile, uint32_t tx, uint32_t ty,
                          struct render_counters *cnt, struct integrator_counters *ic)
 {
     struct mcs_sample batch[RENDER_BATCH];
+    struct rng_stream rng[RENDER_BATCH];
+    struct vec3 org[RENDER_BATCH], dir[RENDER_BATCH];
     uint32_t pixel = y * job->camera.width + x;
     double scale = job->film_scale;
     for (uint32_t k0 = 0; k0 < count; k0 += RENDER_BATCH) {
         uint32_t n = count - k0 < RENDER_BATCH ? count - k0 : RENDER_BATCH;
         for (uint32_t i = 0; i < n; i++) {
-            struct rng_stream rng;
-            rng_stream_init(&rng, job->seed, pixel, first + k0 + i);
-            float u = rng_float(&rng, INTEGRATOR_DIM_PIXEL_X);
-            float v = rng_float(&rng, INTEGRATOR_DIM_PIXEL_Y);
-            struct vec3 org, dir;
-            camera_ray(&job->camera, (float)x + u, (float)y + v, &org, &dir);
-            struct mcs_sample *s = &batch[i];
-            integrator_sample(&job->integ, org, dir, &rng, s, ic);
-            for (int c = 0; c < MCS_CHANNELS; c++)
-                s->rgb[c] *= scale;
-            s->u = u;
-            s->v = v;
+            rng_stream_init(&rng[i], job->seed, pixel, first + k0 + i);
+            batch[i].u = rng_float(&rng[i], INTEGRATOR_DIM_PIXEL_X);
+            batch[i].v = rng_float(&rng[i], INTEGRATOR_DIM_PIXEL_Y);
+            camera_ray(&job->camera, (float)x + batch[i].u, (float)y + batch[i].v, &org[i],
+                       &dir[i]);
         }
+        render_trace(&job->integ, n, org, dir, rng, batch, ic);
+        for (uint32_t i = 0; i < n; i++)
+            for (int c = 0; c < MCS_CHANNELS; c++)
+                batch[i].rgb[c] *= scale;
         /* Timed per batch when asked: two clock reads per RENDER_BATCH samples. */
         uint64_t t0 = job->time_stats ? render_cpu_ns() : 0;
         for (uint32_t i = 0; i < n; i++)

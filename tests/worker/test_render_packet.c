@@ -1,0 +1,123 @@
+/*
+ * test_render_packet: the packet integrator (integrator_sample_packet, job.integ.packets)
+ * against the one-ray-at-a-time reference (integrator_sample).
+ *
+ * Every lane of a packet runs the reference's arithmetic in the reference's order, and
+ * Embree's packet kernels find the same hits as rtcIntersect1, so the two must agree bit for
+ * bit: per-pixel ranges with counts from 0 to 40 and a few heavy pixels (full packets, partial
+ * ones of every size 1..15, and several per RENDER_BATCH) and first indices that differ per
+ * pixel give the same statistics (all planes, counts, rejected counters: radiance and the
+ * G-buffer features) and the same ray and shadow-ray counts on four scenes: the Cornell box
+ * (area light, diffuse), caustic (a dielectric sphere: delta lobes, no shadow ray), furnace
+ * (an environment light: paths that escape) and envsphere; and the same through render_rect on
+ * two threads with sub-tiles of 5 pixels.
+ */
+#include "render_test.h"
+
+#define PACKET_W           9 /* film, pixels */
+#define PACKET_H           7
+#define PACKET_NPX         (PACKET_W * PACKET_H)
+#define PACKET_SEED        23
+#define PACKET_COUNT_MOD   41 /* pixel i renders i * 3 % 41 samples: 0 … 40 */
+#define PACKET_COUNT_MUL   3
+#define PACKET_HEAVY       200 /* samples of every PACKET_HEAVY_EVERY-th pixel */
+#define PACKET_HEAVY_EVERY 17
+#define PACKET_FIRST_MOD   7 /* first index i % 7 */
+#define PACKET_DEPTH       5 /* bounces */
+#define PACKET_THREADS     2
+#define PACKET_TILE        5
+
+static uint32_t packet_first[PACKET_NPX], packet_count[PACKET_NPX];
+
+static void packet_ranges(void)
+{
+    for (uint32_t i = 0; i < PACKET_NPX; i++) {
+        packet_first[i] = i % PACKET_FIRST_MOD;
+        packet_count[i] =
+            i % PACKET_HEAVY_EVERY == 2 ? PACKET_HEAVY : i * PACKET_COUNT_MUL % PACKET_COUNT_MOD;
+    }
+}
+
+static void packet_assert_same(const struct mcs_stats *a, const struct mcs_stats *b)
+{
+    size_t npx = (size_t)a->width * a->height;
+    assert_memory_equal(a->acc, b->acc, npx * a->layout.nplanes * sizeof(double));
+    assert_memory_equal(a->count, b->count, npx * sizeof(uint64_t));
+    assert_memory_equal(a->rejected, b->rejected, sizeof a->rejected);
+}
+
+/* One render_tile of the whole film with the given path, into fresh accumulators. */
+static void packet_tile(struct render_test_job *j, bool packets, const struct render_range *r,
+                        struct mcs_stats *st, struct render_counters *cnt)
+{
+    j->rs.job.integ.packets = packets;
+    assert_int_equal(mcs_stats_init(st, &j->layout, PACKET_W, PACKET_H), MCS_OK);
+    assert_int_equal(render_tile(&j->rs.job, 0, 0, r, st, cnt), MCS_OK);
+}
+
+static void packet_scene(const char *rel)
+{
+    struct render_test_job j;
+    render_test_open(&j, rel, PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED, "mcl");
+    packet_ranges();
+    struct render_range r = {.first_px = packet_first, .count_px = packet_count};
+    struct mcs_stats ref, pk;
+    struct render_counters cref = {0}, cpk = {0};
+    packet_tile(&j, false, &r, &ref, &cref);
+    packet_tile(&j, true, &r, &pk, &cpk);
+    packet_assert_same(&ref, &pk);
+    assert_int_equal(cref.samples, cpk.samples);
+    assert_int_equal(cref.rays, cpk.rays);
+    assert_int_equal(cref.shadow_rays, cpk.shadow_rays);
+    assert_true(cref.rays > cref.samples); /* paths bounce: the lockstep loop is exercised */
+
+    /* The threaded rectangle renderer with packets: the same bits again. */
+    j.rs.job.integ.packets = true;
+    struct mcs_stats st;
+    assert_int_equal(mcs_stats_init(&st, &j.layout, PACKET_W, PACKET_H), MCS_OK);
+    struct render_options o = {.threads = PACKET_THREADS, .tile_size = PACKET_TILE};
+    assert_int_equal(render_rect(&j.rs.job, 0, 0, PACKET_W, PACKET_H, &r, &o, &st, NULL), MCS_OK);
+    packet_assert_same(&ref, &st);
+    printf("%s: %llu samples, %llu rays, %llu shadow rays: packets identical to single rays\n", rel,
+           (unsigned long long)cref.samples, (unsigned long long)cref.rays,
+           (unsigned long long)cref.shadow_rays);
+    mcs_stats_fini(&st);
+    mcs_stats_fini(&ref);
+    mcs_stats_fini(&pk);
+    render_test_close(&j);
+}
+
+static void test_packet_cornell(void **state)
+{
+    (void)state;
+    packet_scene("cornell-box/scene.pbrt");
+}
+
+static void test_packet_caustic(void **state)
+{
+    (void)state;
+    packet_scene("caustic/scene.pbrt");
+}
+
+static void test_packet_furnace(void **state)
+{
+    (void)state;
+    packet_scene("furnace/scene.pbrt");
+}
+
+static void test_packet_envsphere(void **state)
+{
+    (void)state;
+    packet_scene("envsphere/scene.pbrt");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_packet_cornell),
+        cmocka_unit_test(test_packet_caustic),
+        cmocka_unit_test(test_packet_furnace),
+        cmocka_unit_test(test_packet_envsphere),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
