@@ -250,7 +250,7 @@ static void test_reference_driver(void **state)
     const enum mcs_variant vs[] = {MCS_VARIANT_MCL, MCS_VARIANT_ASM_MCL, MCS_VARIANT_STATMC};
     for (size_t i = 0; i < sizeof vs / sizeof vs[0]; i++) {
         struct fx_out want;
-        fx_run(&f, vs[i], true, &want);
+        fx_run_guard(&f, vs[i], true, true, &want); /* the engine's default: guarded */
         struct mcs_denoise_packed pk;
         struct outputs got;
         run_engine(eng_ref[1], &f, vs[i], true, &pk, &got);
