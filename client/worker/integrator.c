@@ -11,6 +11,13 @@
 
 #include "material_eval.h"
 
+/*
+ * A vertex's steps are inlined into both loops (integrator_sample, integrator_sample_packet):
+ * GCC leaves them out of line once they have two callers, which costs the reference loop 3 % of
+ * the render's instructions (callgrind, Cornell box).
+ */
+#define INTEGRATOR_INLINE __attribute__((always_inline)) inline
+
 /* A tangent shorter than this fraction of dpdu after projection is mostly rounding. */
 #define INTEGRATOR_TANGENT_MIN_FRAC 1e-3f
 
@@ -19,7 +26,8 @@ struct integrator_frame {
     struct vec3 s, t, n;
 };
 
-static void integrator_frame_init(struct integrator_frame *f, const struct embree_surface *surf)
+INTEGRATOR_INLINE static void integrator_frame_init(struct integrator_frame *f,
+                                                    const struct embree_surface *surf)
 {
     f->n = surf->ns;
     /* Scenes without anisotropic materials leave dpdu = 0 (EMBREE_NEED_DPDU): the projection
@@ -91,11 +99,11 @@ struct integrator_shadow {
 };
 
 /* Next-event estimation up to the visibility test; false when it contributes nothing. */
-static bool integrator_nee_prepare(const struct integrator *it, const struct embree_surface *s,
-                                   const struct integrator_frame *fr, const struct bsdf *b,
-                                   struct vec3 wo, struct vec3 wo_l, uint32_t bounce,
-                                   struct rng_stream *rng, const struct integrator_path *path,
-                                   struct integrator_shadow *sh)
+INTEGRATOR_INLINE static bool
+integrator_nee_prepare(const struct integrator *it, const struct embree_surface *s,
+                       const struct integrator_frame *fr, const struct bsdf *b, struct vec3 wo,
+                       struct vec3 wo_l, uint32_t bounce, struct rng_stream *rng,
+                       const struct integrator_path *path, struct integrator_shadow *sh)
 {
     float pmf;
     uint32_t li = lights_pick(
@@ -125,10 +133,24 @@ static bool integrator_nee_prepare(const struct integrator *it, const struct emb
     return true;
 }
 
+static void integrator_nee(const struct integrator *it, const struct embree_surface *s,
+                           const struct integrator_frame *fr, const struct bsdf *b, struct vec3 wo,
+                           struct vec3 wo_l, uint32_t bounce, struct rng_stream *rng,
+                           struct integrator_path *path, struct integrator_counters *cnt)
+{
+    struct integrator_shadow sh;
+    if (!integrator_nee_prepare(it, s, fr, b, wo, wo_l, bounce, rng, path, &sh))
+        return;
+    cnt->shadow_rays++;
+    if (!embree_scene_occluded(it->es, sh.org, sh.dir, sh.tmax))
+        path->L = v3_add(path->L, sh.contrib);
+}
+
 /* ---- emission found along the path ---------------------------------------------------------- */
 
-static void integrator_add_emitted(const struct integrator *it, const struct embree_surface *s,
-                                   struct vec3 dir, struct integrator_path *path)
+INTEGRATOR_INLINE static void integrator_add_emitted(const struct integrator *it,
+                                                     const struct embree_surface *s,
+                                                     struct vec3 dir, struct integrator_path *path)
 {
     struct vec3 Le = lights_area_radiance(s, v3_neg(dir));
     if (v3_is_black(Le))
@@ -145,8 +167,8 @@ static void integrator_add_emitted(const struct integrator *it, const struct emb
     path->L = v3_add(path->L, v3_scale(v3_mul(path->beta, Le), weight));
 }
 
-static void integrator_add_env(const struct integrator *it, struct vec3 dir,
-                               struct integrator_path *path)
+INTEGRATOR_INLINE static void integrator_add_env(const struct integrator *it, struct vec3 dir,
+                                                 struct integrator_path *path)
 {
     const struct lights *L = it->lights;
     for (uint32_t k = 0; k < L->num_env; k++) {
@@ -180,10 +202,10 @@ static void integrator_features(const struct bsdf *b, const struct embree_surfac
 }
 
 /* Sample the BSDF and update the path; false when the path ends. */
-static bool integrator_scatter(const struct integrator_frame *fr, const struct embree_surface *s,
-                               const struct bsdf *b, struct vec3 wo, struct vec3 wo_l,
-                               uint32_t bounce, struct rng_stream *rng,
-                               struct integrator_path *path, struct vec3 *dir)
+INTEGRATOR_INLINE static bool
+integrator_scatter(const struct integrator_frame *fr, const struct embree_surface *s,
+                   const struct bsdf *b, struct vec3 wo, struct vec3 wo_l, uint32_t bounce,
+                   struct rng_stream *rng, struct integrator_path *path, struct vec3 *dir)
 {
     float u1 = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_LOBE));
     float u2[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U)),
@@ -206,8 +228,8 @@ static bool integrator_scatter(const struct integrator_frame *fr, const struct e
 }
 
 /* Russian roulette at vertex `bounce`; false when the path is terminated. */
-static bool integrator_roulette(uint32_t bounce, struct rng_stream *rng,
-                                struct integrator_path *path)
+INTEGRATOR_INLINE static bool integrator_roulette(uint32_t bounce, struct rng_stream *rng,
+                                                  struct integrator_path *path)
 {
     if (bounce <= INTEGRATOR_RR_MIN_BOUNCE)
         return true;
@@ -238,49 +260,13 @@ static void integrator_path_end(const struct integrator_path *path, struct mcs_s
     out->rgb[2] = path->L.z;
 }
 
-/*
- * Vertex `bounce` at the hit s of the ray along *dir: emission, features, next-event estimation
- * up to its shadow ray (*shadow tells whether there is one, in *sh), the BSDF sample into *dir
- * and the next ray's origin into *org. False when the path ends (a shadow ray may still be
- * due). The shadow ray's contribution only adds to L, which nothing after it here reads, so
- * adding it after this returns keeps the reference's order of operations.
- */
-static bool integrator_vertex(const struct integrator *it, const struct embree_surface *s,
-                              uint32_t bounce, struct rng_stream *rng, struct integrator_path *path,
-                              struct vec3 *org, struct vec3 *dir, struct mcs_sample *out,
-                              struct integrator_shadow *sh, bool *shadow)
-{
-    *shadow = false;
-    integrator_add_emitted(it, s, *dir, path);
-    if (bounce >= it->maxdepth && bounce > 0)
-        return false;
-    struct bsdf b;
-    material_eval(it->sc, s->material, s->uv, &b);
-    struct integrator_frame fr;
-    integrator_frame_init(&fr, s);
-    struct vec3 wo = v3_neg(*dir), wo_l = integrator_to_local(&fr, wo);
-    if (bounce == 0)
-        integrator_features(&b, s, wo_l, it->features, out);
-    if (bounce >= it->maxdepth || b.nlobes == 0)
-        return false;
-    /* The vertex scatters: it reads both of its blocks, so compute them together. */
-    rng_prefetch2(rng, integrator_dim(bounce, 0));
-    if (!bsdf_is_delta(&b))
-        *shadow = integrator_nee_prepare(it, s, &fr, &b, wo, wo_l, bounce, rng, path, sh);
-    if (!integrator_scatter(&fr, s, &b, wo, wo_l, bounce, rng, path, dir))
-        return false;
-    if (!integrator_roulette(bounce, rng, path))
-        return false;
-    *org = embree_spawn_origin(s, *dir);
-    return true;
-}
-
 void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3 dir,
                        struct rng_stream *rng, struct mcs_sample *out,
                        struct integrator_counters *cnt)
 {
     struct integrator_path path;
     integrator_path_start(&path, out);
+
     for (uint32_t bounce = 0;; bounce++) {
         struct embree_surface s;
         cnt->rays++;
@@ -288,16 +274,29 @@ void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3
             integrator_add_env(it, dir, &path);
             break;
         }
-        struct integrator_shadow sh;
-        bool shadow,
-            more = integrator_vertex(it, &s, bounce, rng, &path, &org, &dir, out, &sh, &shadow);
-        if (shadow) {
-            cnt->shadow_rays++;
-            if (!embree_scene_occluded(it->es, sh.org, sh.dir, sh.tmax))
-                path.L = v3_add(path.L, sh.contrib);
-        }
-        if (!more)
+        integrator_add_emitted(it, &s, dir, &path);
+        if (bounce >= it->maxdepth && bounce > 0)
             break;
+
+        struct bsdf b;
+        material_eval(it->sc, s.material, s.uv, &b);
+        struct integrator_frame fr;
+        integrator_frame_init(&fr, &s);
+        struct vec3 wo = v3_neg(dir), wo_l = integrator_to_local(&fr, wo);
+        if (bounce == 0)
+            integrator_features(&b, &s, wo_l, it->features, out);
+        if (bounce >= it->maxdepth || b.nlobes == 0)
+            break;
+        /* The vertex scatters: it reads both of its blocks, so compute them together. */
+        rng_prefetch2(rng, integrator_dim(bounce, 0));
+
+        if (!bsdf_is_delta(&b))
+            integrator_nee(it, &s, &fr, &b, wo, wo_l, bounce, rng, &path, cnt);
+        if (!integrator_scatter(&fr, &s, &b, wo, wo_l, bounce, rng, &path, &dir))
+            break;
+        if (!integrator_roulette(bounce, rng, &path))
+            break;
+        org = embree_spawn_origin(&s, dir);
     }
     integrator_path_end(&path, out);
 }
@@ -316,26 +315,51 @@ struct integrator_packet {
     bool hit[EMBREE_PACKET], occluded[EMBREE_PACKET];
 };
 
-/* Vertex `bounce` of lane i after its trace; its shadow ray is left in the packet. */
+/*
+ * Vertex `bounce` of lane i after its trace: integrator_sample's loop body step for step (kept
+ * apart from it: one function shared by both loops is left out of line by GCC, +3 % of the
+ * render's instructions), except that the shadow ray is left in the packet. Its contribution
+ * only adds to L, which nothing later in the vertex reads, so adding it after the packet's
+ * occlusion test keeps the reference's order of operations. False when the path ends.
+ */
 static bool integrator_packet_vertex(const struct integrator *it, struct integrator_packet *pk,
                                      unsigned i, uint32_t bounce, struct rng_stream *rng,
                                      struct mcs_sample *out)
 {
+    struct integrator_path *path = &pk->path[i];
+    const struct embree_surface *s = &pk->surf[i];
     if (!pk->hit[i]) {
-        integrator_add_env(it, pk->dir[i], &pk->path[i]);
+        integrator_add_env(it, pk->dir[i], path);
         return false;
     }
+    integrator_add_emitted(it, s, pk->dir[i], path);
+    if (bounce >= it->maxdepth && bounce > 0)
+        return false;
+    struct bsdf b;
+    material_eval(it->sc, s->material, s->uv, &b);
+    struct integrator_frame fr;
+    integrator_frame_init(&fr, s);
+    struct vec3 wo = v3_neg(pk->dir[i]), wo_l = integrator_to_local(&fr, wo);
+    if (bounce == 0)
+        integrator_features(&b, s, wo_l, it->features, out);
+    if (bounce >= it->maxdepth || b.nlobes == 0)
+        return false;
+    rng_prefetch2(rng, integrator_dim(bounce, 0));
     struct integrator_shadow sh;
-    bool shadow, more = integrator_vertex(it, &pk->surf[i], bounce, rng, &pk->path[i], &pk->org[i],
-                                          &pk->dir[i], out, &sh, &shadow);
-    if (shadow) {
+    if (!bsdf_is_delta(&b) &&
+        integrator_nee_prepare(it, s, &fr, &b, wo, wo_l, bounce, rng, path, &sh)) {
         pk->shadow_on[i] = EMBREE_LANE_ON;
         pk->sorg[i] = sh.org;
         pk->sdir[i] = sh.dir;
         pk->stmax[i] = sh.tmax;
         pk->scontrib[i] = sh.contrib;
     }
-    return more;
+    if (!integrator_scatter(&fr, s, &b, wo, wo_l, bounce, rng, path, &pk->dir[i]))
+        return false;
+    if (!integrator_roulette(bounce, rng, path))
+        return false;
+    pk->org[i] = embree_spawn_origin(s, pk->dir[i]);
+    return true;
 }
 
 /* Trace the packet's shadow rays and add the contributions of the unblocked ones. */

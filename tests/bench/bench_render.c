@@ -1,8 +1,8 @@
 /*
  * bench_render: render-worker throughput on shared scenes (issue 3 targets).
  *
- * For each scene (veach-bidir, cornell-box from ../shared/scenes) at BENCH_RES² with the MCL
- * layout, on all online cores:
+ * For each scene (veach-bidir, cornell-box, classroom from ../shared/scenes) at BENCH_RES²
+ * with the MCL layout, on all online cores:
  *   render   samples/s, Mrays/s of rtcIntersect1 (camera + continuation rays) and of
  *            rtcOccluded1 (shadow rays), each the median of `runs` renders of BENCH_SPP spp;
  *   raw      the incoherent rtcIntersect1 and rtcOccluded1 rates of the same Embree scene in
@@ -13,7 +13,9 @@
  *            (rays/raw_i + shadow/raw_o)/wall, which also counts the shadow rays;
  *   stats    time in mcs_stats_add (MCL) as a share of the render's thread time (target
  *            ≤ 10 %), measured inside the renderer in thread CPU time per batch of
- *            RENDER_BATCH samples (render_job.time_stats).
+ *            RENDER_BATCH samples (render_job.time_stats);
+ *   packets  the same renders with job.integ.packets (integrator_sample_packet: the same bits,
+ *            rays traced in Embree packets), and their rate against single rays.
  * Every rate is given twice: per wall-clock second on all threads, and per CPU second of the
  * process (CLOCK_PROCESS_CPUTIME_ID), which a shared machine disturbs much less; the ratios
  * and the statistics share are computed from CPU time.
@@ -258,8 +260,11 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
         return 1;
     }
     rs.job.time_stats = true;
-    struct bench_result b;
+    struct bench_result b, pk;
     bench_render_runs(&rs, &layout, runs, threads, &b);
+    rs.job.integ.packets = true; /* the same bits in packets (integrator_sample_packet) */
+    bench_render_runs(&rs, &layout, runs, threads, &pk);
+    rs.job.integ.packets = false;
     bench_raw_runs(embree_scene_rtc(rs.es), runs, threads, &b);
     double traversal = b.rays_cpu / b.raw_i_cpu + b.shadow_cpu / b.raw_o_cpu;
     printf("%s %dx%d, %d spp x %d runs, %u threads, maxdepth %u, %llu triangles\n", entry,
@@ -281,6 +286,10 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
            b.rays_cpu / b.raw_i_cpu, b.rays_s / b.raw_i, BENCH_PERCENT * traversal);
     printf("  statistics update (mcl): %.1f %% of render CPU time\n",
            BENCH_PERCENT * b.stats_share);
+    printf("  packets of %d (integ.packets): %.0f samples/s per CPU s, %.3f x single rays; "
+           "ratio render/raw rtcIntersect1 %.3f\n",
+           INTEGRATOR_PACKET, pk.samples_cpu, pk.samples_cpu / b.samples_cpu,
+           pk.rays_cpu / b.raw_i_cpu);
     render_setup_fini(&rs);
     scene_destroy(&sc);
     return 0;
@@ -308,5 +317,6 @@ int main(int argc, char **argv)
         threads = BENCH_THREADS_MAX;
     int rc = bench_scene(shared, "veach-bidir/scene.pbrt", runs, threads);
     rc |= bench_scene(shared, "cornell-box/scene.pbrt", runs, threads);
+    rc |= bench_scene(shared, "classroom/scene.pbrt", runs, threads);
     return rc;
 }
