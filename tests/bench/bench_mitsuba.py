@@ -53,6 +53,7 @@ RR_OFF = 1 << 20  # Mitsuba rr_depth beyond any max_depth used here
 DEFAULT_SCENE = "scenes/cornell-box/scene.pbrt"
 SEED_SPREAD = 0x9E3779B1  # odd multiplier spreading round numbers over 32 bits
 SEED_MASK = 0xFFFFFFFF
+FIXED = "mcstat-fixed"  # the 1-spp mcstat run that measures load, BVH build and EXR write
 
 
 def die(msg, code=1):
@@ -330,7 +331,9 @@ def inner_main(args):
         spec = mitsuba_dict(sc, args.res, args.spp, args.maxdepth + 1, scratch)
         spec_path = os.path.join(scratch, "scene.json")
         json.dump(spec, open(spec_path, "w"))
-        configs = [("mcstat", t) for t in thread_counts] + \
+        # mcstat's process time includes the scene load, the BVH build and the EXR write,
+        # which Mitsuba's timed render does not: a 1-spp run per round measures them.
+        configs = [("mcstat", t) for t in thread_counts] + [(FIXED, 1)] + \
                   [(v, t) for v in variants for t in thread_counts]
         times = {c: [] for c in configs}
         images = {v: [] for v in variants}
@@ -340,7 +343,10 @@ def inner_main(args):
             seed = rnd + 1
             for name, t in configs:
                 out = os.path.join(scratch, f"{name}-{t}-{rnd}")
-                if name == "mcstat":
+                if name == FIXED:
+                    r = run_mcstat(args.render, scene, t, seed, 1, args.res, args.maxdepth,
+                                   args.layout, out + ".exr")
+                elif name == "mcstat":
                     r = run_mcstat(args.render, scene, t, seed, args.spp, args.res,
                                    args.maxdepth, args.layout, out + ".exr")
                     if t == thread_counts[0]:
@@ -355,6 +361,9 @@ def inner_main(args):
                     if t == thread_counts[0]:
                         images[name].append(np.load(out + ".npy"))
                 times[(name, t)].append(r)
+                if name == FIXED:
+                    print(f"round {rnd + 1} {name:12s} {t} thread(s): {r['cpu']:.3f} CPU s")
+                    continue
                 print(f"round {rnd + 1} {name:12s} {t} thread(s): "
                       f"{samples / r['cpu'] / 1e6:6.3f} M samples/CPU s, "
                       f"{samples / r['wall'] / 1e6:6.3f} M/wall s", flush=True)
@@ -376,11 +385,23 @@ def report(args, configs, times, samples, variants, images, mc_means, mc_var, mc
           f"(Mitsuba max_depth {args.maxdepth + 1}), RR off, layout {args.layout}, "
           f"{args.rounds} interleaved rounds, load average {os.getloadavg()[0]:.1f}")
     print("median samples per CPU second (M):")
+    fixed = statistics.median(r["cpu"] for r in times[(FIXED, 1)])
+    threads = sorted({c[1] for c in configs})
+
+    def med_render(t):
+        """mcstat's rate without the fixed costs (those of a 1-spp run, less its samples)."""
+        cpu = statistics.median(r["cpu"] for r in times[("mcstat", t)])
+        return samples * (args.spp - 1) / args.spp / max(cpu - fixed, 1e-9)
     for c in configs:
-        print(f"  {c[0]:12s} {c[1]} thread(s): {med(c) / 1e6:6.3f}")
+        if c[0] != FIXED:
+            print(f"  {c[0]:12s} {c[1]} thread(s): {med(c) / 1e6:6.3f}")
+    print(f"  mcstat fixed costs (1-spp run: load, BVH, EXR write): {fixed:.3f} CPU s")
+    for t in threads:
+        print(f"  mcstat render only {t} thread(s): {med_render(t) / 1e6:6.3f}")
     for v in variants:
-        for t in sorted({c[1] for c in configs}):
-            print(f"  ratio mcstat / {v}, {t} thread(s): {med(('mcstat', t)) / med((v, t)):.3f}")
+        for t in threads:
+            print(f"  ratio mcstat / {v}, {t} thread(s): {med(('mcstat', t)) / med((v, t)):.3f}"
+                  f" (render only {med_render(t) / med((v, t)):.3f})")
     for v in variants:
         cmp = compare(mc_means, mc_var, mc_n, images[v])
         print(f"images mcstat vs {v}: " + json.dumps(cmp))
