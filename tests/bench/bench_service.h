@@ -240,6 +240,39 @@ static inline struct mcs_msg_job_info svc_job_info(struct svc_peer *client, uint
     return r.u.job_info;
 }
 
+/* One WORK_REQUEST for up to want leases, followed by a PING so that the end of the batch is
+ * known (replies come in request order). Stores the leases in out[0..] and returns how many
+ * (0: WORK_NONE). */
+static inline uint32_t svc_lease_batch(struct svc_peer *w, uint32_t want, struct mcs_msg *out)
+{
+    struct mcs_msg m = {.type = MCS_MSG_WORK_REQUEST, .u.work_request.want = want}, r;
+    svc_send(w, &m);
+    m = (struct mcs_msg){.type = MCS_MSG_PING};
+    svc_send(w, &m);
+    uint32_t got = 0;
+    for (;;) {
+        svc_recv(w, &r, NULL);
+        if (r.type == MCS_MSG_PONG)
+            return got;
+        if (r.type == MCS_MSG_WORK_LEASE && got < want)
+            out[got++] = r;
+        else if (r.type != MCS_MSG_WORK_NONE)
+            svc_die("WORK_REQUEST: got %s", mcs_wire_type_name(r.type));
+    }
+}
+
+/* Lease n tiles (every tile of the next iteration), polling through the barrier. */
+static inline void svc_lease_all(struct svc_peer *w, uint32_t n, struct mcs_msg *out)
+{
+    for (uint32_t have = 0; have < n;) {
+        uint32_t want = n - have < MCS_PROTO_MAX_WANT ? n - have : MCS_PROTO_MAX_WANT;
+        uint32_t got = svc_lease_batch(w, want, out + have);
+        have += got;
+        if (!got)
+            svc_nap();
+    }
+}
+
 /* ---- the daemon ------------------------------------------------------------------------ */
 
 struct svc_daemon {
@@ -377,13 +410,13 @@ static inline uint64_t svc_mix(uint64_t *z)
 #define SVC_UNIT_53 (1.0 / 9007199254740992.0) /* 2^-53: 53 random bits to [0, 1) */
 
 /*
- * A TILE_RESULT frame of lease l with spp samples in every pixel (the lease's counts must all
- * be spp), encoded once into *frame. svc_tile_address re-addresses it to another lease of the
- * same tile. Returns the raw statistics bytes it carries (4-byte count + 8 bytes per plane,
- * per pixel: what the frame holds before compression).
+ * A TILE_RESULT frame of lease l: count[i] samples in pixel i, as the lease asks, encoded
+ * into *frame (initialised here; mcs_buf_fini it). svc_tile_address re-addresses it to
+ * another lease of the same tile with the same counts. Returns the raw statistics bytes it
+ * carries (4-byte count + 8 bytes per plane, per pixel: what the frame holds before
+ * compression).
  */
-static inline size_t svc_tile_encode(const struct mcs_msg_work_lease *l, uint32_t spp,
-                                     struct mcs_buf *frame)
+static inline size_t svc_tile_encode(const struct mcs_msg_work_lease *l, struct mcs_buf *frame)
 {
     struct mcs_msg m;
     char err[MCS_ERR_LEN];
@@ -396,10 +429,10 @@ static inline size_t svc_tile_encode(const struct mcs_msg_work_lease *l, uint32_
     r->tile = l->tile;
     if (mcs_stats_init(&r->stats, &l->layout, l->tile.w, l->tile.h) != MCS_OK)
         svc_die("out of memory");
-    uint64_t z = ((uint64_t)l->tile.x << 32) ^ l->tile.y;
+    uint64_t z = ((uint64_t)l->tile.x << 32) ^ l->tile.y ^ ((uint64_t)l->iteration << 48);
     for (uint32_t y = 0; y < l->tile.h; y++)
         for (uint32_t x = 0; x < l->tile.w; x++)
-            for (uint32_t k = 0; k < spp; k++) {
+            for (uint32_t k = 0; k < l->count[(size_t)y * l->tile.w + x]; k++) {
                 struct mcs_sample s;
                 memset(&s, 0, sizeof s);
                 for (int c = 0; c < MCS_CHANNELS; c++)

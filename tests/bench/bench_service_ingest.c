@@ -49,32 +49,8 @@ static uint32_t tile_index(const struct mcs_msg_work_lease *l)
 /* Lease every tile of the next iteration (waiting through the barrier). */
 static void lease_all(struct svc_peer *w, struct tiles *t)
 {
-    t->nleases = 0;
-    while (t->nleases < TILES) {
-        struct mcs_msg m, r;
-        memset(&m, 0, sizeof m);
-        m.type = MCS_MSG_WORK_REQUEST;
-        m.u.work_request.want = WANT;
-        svc_send(w, &m);
-        memset(&m, 0, sizeof m);
-        m.type = MCS_MSG_PING;
-        svc_send(w, &m);
-        uint32_t got = 0;
-        for (;;) {
-            svc_recv(w, &r, NULL);
-            if (r.type == MCS_MSG_PONG)
-                break;
-            if (r.type == MCS_MSG_WORK_LEASE) {
-                if (t->nleases >= TILES)
-                    svc_die("more leases than tiles");
-                t->lease[t->nleases++] = r;
-                got++;
-            } else if (r.type != MCS_MSG_WORK_NONE)
-                svc_die("WORK_REQUEST: got %s", mcs_wire_type_name(r.type));
-        }
-        if (!got)
-            svc_nap();
-    }
+    svc_lease_all(w, TILES, t->lease);
+    t->nleases = TILES;
 }
 
 static void free_leases(struct tiles *t)
@@ -176,7 +152,7 @@ static void encode_tiles(struct tiles *t, size_t *raw, size_t *wire)
     for (uint32_t i = 0; i < t->nleases; i++) {
         const struct mcs_msg_work_lease *l = &t->lease[i].u.work_lease;
         uint32_t k = tile_index(l);
-        t->raw[k] = svc_tile_encode(l, SPP, &t->frame[k]);
+        t->raw[k] = svc_tile_encode(l, &t->frame[k]);
         *raw += t->raw[k];
         *wire += t->frame[k].len;
         if (i == 0) {
