@@ -113,6 +113,7 @@ static void xfer_spec(struct cur *c, bool w, struct job_spec *s)
     XFER_F64(c, w, s->stop_threshold);
     XFER_U32(c, w, s->fixed_spp);
     XFER_U32(c, w, s->eval_every);
+    XFER_U32(c, w, s->guard_off);
     s->scene[sizeof s->scene - 1] = '\0';
     s->scene_hash[sizeof s->scene_hash - 1] = '\0';
     s->reference[sizeof s->reference - 1] = '\0';

@@ -85,12 +85,9 @@ static mcs_result spec_from_submit(const struct mcs_msg_job_submit *s, struct jo
     else if (s->stop.kind == MCS_STOP_THRESHOLD)
         spec->stop_threshold = s->stop.value;
     for (uint32_t i = 0; i < s->noptions; i++) {
-        const struct mcs_msg_option *o = &s->options[i];
-        if (strcmp(o->key, "spp_per_iteration") == 0 && o->type == MCS_OPT_U64 && o->u64 > 0 &&
-            o->u64 <= UINT32_MAX)
-            spec->fixed_spp = (uint32_t)o->u64;
-        else
-            job_spec_option(spec, o->key, o->type, o->u64);
+        const mcs_result rc = job_spec_option(spec, &s->options[i], err);
+        if (rc != MCS_OK)
+            return rc;
     }
     return MCS_OK;
 }

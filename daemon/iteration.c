@@ -79,13 +79,27 @@ static bool stop_reached(const struct job *j, double mean_spp, double wall_s, do
            (s->stop_threshold > 0 && est < s->stop_threshold);
 }
 
+/* Take the daemon's one engine for this job: lock it and set the job's guard (the engine is
+ * shared by every job, so the setting is made under the lock, before every run). */
+static struct mcs_denoise_engine *engine_acquire(struct iter_work *w)
+{
+    uv_mutex_lock(&w->d->engine_lock);
+    mcs_denoise_engine_set_guard(w->d->engine, !w->j->spec.guard_off);
+    return w->d->engine;
+}
+
+static void engine_release(struct iter_work *w)
+{
+    uv_mutex_unlock(&w->d->engine_lock);
+}
+
 /* Run the engine for the job's variant under the daemon's engine lock. */
 static mcs_result run_engine(struct iter_work *w, const struct mcs_frame *f,
                              struct mcs_result_image *img)
 {
-    uv_mutex_lock(&w->d->engine_lock);
-    mcs_result rc = mcs_denoise_engine_run(w->d->engine, f, w->j->spec.variant, img, NULL, w->err);
-    uv_mutex_unlock(&w->d->engine_lock);
+    struct mcs_denoise_engine *e = engine_acquire(w);
+    mcs_result rc = mcs_denoise_engine_run(e, f, w->j->spec.variant, img, NULL, w->err);
+    engine_release(w);
     return rc;
 }
 
@@ -159,9 +173,9 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
         den = malloc((size_t)MCS_CHANNELS * npix * sizeof *den);
         if (!den)
             return MCS_ERR_OUT_OF_MEMORY;
-        uv_mutex_lock(&w->d->engine_lock);
-        rc = mcs_denoise_engine_variance(w->d->engine, f, j->spec.variant, den, NULL, w->err);
-        uv_mutex_unlock(&w->d->engine_lock);
+        struct mcs_denoise_engine *e = engine_acquire(w);
+        rc = mcs_denoise_engine_variance(e, f, j->spec.variant, den, NULL, w->err);
+        engine_release(w);
     }
     double t1 = thread_now_ms();
     w->row.denoise_s += (t1 - t0) / MS_PER_S;

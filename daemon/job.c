@@ -53,15 +53,31 @@ mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char
     return MCS_OK;
 }
 
-bool job_spec_option(struct job_spec *s, const char *key, uint8_t type, uint64_t u64)
+static mcs_result option_u64(const struct mcs_msg_option *o, uint64_t max, uint32_t *out,
+                             char err[MCS_ERR_LEN])
 {
-    if (strcmp(key, JOB_OPTION_EVAL_EVERY) != 0)
-        return false;
-    /* A wrong type or 0 is refused by job_spec_validate through an out-of-range value. */
-    s->eval_every = type == MCS_OPT_U64 && u64 >= 1 && u64 <= JOB_EVAL_EVERY_MAX
-                        ? (uint32_t)u64
-                        : JOB_EVAL_EVERY_MAX + 1;
-    return true;
+    if (o->type != MCS_OPT_U64 || o->u64 < 1 || o->u64 > max)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "option %s: expected an integer in 1..%llu", o->key,
+                        (unsigned long long)max);
+    *out = (uint32_t)o->u64;
+    return MCS_OK;
+}
+
+mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
+                           char err[MCS_ERR_LEN])
+{
+    if (strcmp(o->key, JOB_OPTION_SPP_PER_ITERATION) == 0)
+        return option_u64(o, UINT32_MAX, &s->fixed_spp, err);
+    if (strcmp(o->key, JOB_OPTION_EVAL_EVERY) == 0)
+        return option_u64(o, JOB_EVAL_EVERY_MAX, &s->eval_every, err);
+    if (strcmp(o->key, JOB_OPTION_GUARD) == 0) {
+        if (o->type != MCS_OPT_BOOL)
+            return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected a bool", o->key);
+        s->guard_off = !o->b;
+        return MCS_OK;
+    }
+    return mcs_fail(err, MCS_ERR_UNSUPPORTED, "unknown job option '%s'", o->key);
 }
 
 double job_mean_spp(const struct job *j)

@@ -25,6 +25,7 @@
 #include "mcs_proto.h"
 #include "mcs_result.h"
 #include "mcs_stats.h"
+#include "mcs_wire.h"
 #include "mcs_variant.h"
 
 #define JOB_PATH_MAX        1024 /* bytes of a path in a job spec, NUL included */
@@ -57,6 +58,8 @@ struct job_spec {
     uint32_t fixed_spp;            /* non-adaptive: spp per iteration; 0: exponential */
     uint32_t eval_every;           /* with a reference, also measure every K-th iteration (a
                                       mean pass each); 0: only where an image is written */
+    uint32_t guard_off;            /* 1: the denoiser without its guard (lib/DENOISE.md
+                                      "Guard"); 0: guarded, the default */
 };
 
 enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
@@ -124,14 +127,19 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
 /** Free a job and set *j to NULL; NULL is a no-op. */
 void job_destroy(struct job **j);
 
-#define JOB_OPTION_EVAL_EVERY "eval_every" /* JOB_SUBMIT option (u64 ≥ 1): spec.eval_every */
-#define JOB_EVAL_EVERY_MAX    1000000      /* a larger K is refused as a mistake */
+/* JOB_SUBMIT options (typed key/values; PROTOCOL.md "Job options") */
+#define JOB_OPTION_SPP_PER_ITERATION "spp_per_iteration" /* u64 ≥ 1: spec.fixed_spp */
+#define JOB_OPTION_EVAL_EVERY        "eval_every"        /* u64 ≥ 1: spec.eval_every */
+#define JOB_OPTION_GUARD             "guard"             /* bool: the denoiser's guard */
+#define JOB_EVAL_EVERY_MAX           1000000 /* a larger K is refused as a mistake */
 
 /**
- * Apply one typed JOB_SUBMIT option of this file's (eval_every) to s. Returns true when the
- * key is one of them (its value then checked by job_spec_validate), false for another key.
+ * Apply one typed JOB_SUBMIT option to s. An unknown key, a value of the wrong type or out of
+ * range is refused (MCS_ERR_UNSUPPORTED, MCS_ERR_INVALID_ARGUMENT, with why in err): a job
+ * never runs without an option its submitter asked for.
  */
-bool job_spec_option(struct job_spec *s, const char *key, uint8_t type, uint64_t u64);
+mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
+                           char err[MCS_ERR_LEN]);
 
 /** Check a spec's fields against the limits (max_pixels); MCS_ERR_INVALID_ARGUMENT with why. */
 mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN]);

@@ -231,6 +231,12 @@ static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,
         snprintf(o->key, sizeof o->key, "eval_every");
         o->u64 = s->eval_every;
     }
+    if (s->guard_off) { /* on is the daemon's default: only a change travels */
+        struct mcs_msg_option *o = &m->options[m->noptions++];
+        o->type = MCS_OPT_BOOL;
+        snprintf(o->key, sizeof o->key, "guard");
+        o->b = false;
+    }
     return 0;
 }
 

@@ -51,6 +51,7 @@ struct cli_job_spec {
     uint32_t width, height; /* 0: the scene's film */
     uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
     uint64_t eval_every;    /* option eval_every: measure every K-th iteration; 0: at images */
+    bool guard_off;         /* option guard = false: the denoiser without its guard */
 };
 
 #define CLI_JOB_EVAL_EVERY_MAX 1000000 /* the daemon's limit on eval_every */

@@ -33,8 +33,8 @@ static void submit_usage(FILE *f)
     fprintf(f,
             "usage: mcstat submit SCENE.pbrt --variant V [--spp N | --time S | --threshold T]\n"
             "                     [--reference REF.exr] [--seed N] [--res WxH]\n"
-            "                     [--spp-per-iteration N] [--eval-every K] [--connect ADDR]\n"
-            "                     [--wait]\n\n"
+            "                     [--spp-per-iteration N] [--eval-every K] [--guard on|off]\n"
+            "                     [--connect ADDR] [--wait]\n\n"
             "Submit a pbrt-v3 scene to mcstatd as a job and print the job id on stdout.\n"
             "The workers render it; 'mcstat status' follows it, 'mcstat fetch' downloads it.\n\n"
             "options:\n"
@@ -50,6 +50,8 @@ static void submit_usage(FILE *f)
             "                         exponential schedule\n"
             "  --eval-every K         with --reference, also measure every K-th iteration\n"
             "                         (each costs a mean pass; default: where images are)\n"
+            "  --guard on|off         the denoiser's guard against heavy-tailed pixels\n"
+            "                         (default on; off: the unguarded method)\n"
             "  --connect ADDR         HOST:PORT or unix:PATH (default $" CLI_CONN_ENV
             ", else " CLI_CONN_DEFAULT_ADDR ")\n"
             "  --wait                 follow the job until it ends (progress on stderr)\n"
@@ -68,6 +70,7 @@ enum submit_opt {
     OPT_RES,
     OPT_SPP_PER_ITER,
     OPT_EVAL_EVERY,
+    OPT_GUARD,
     OPT_CONNECT,
     OPT_WAIT,
 };
@@ -116,6 +119,13 @@ static int take_option(int ch, const char *v, struct submit_opts *o)
         return cli_parse_u64("--spp-per-iteration", v, 1, UINT32_MAX, &s->spp_per_iter);
     case OPT_EVAL_EVERY:
         return cli_parse_u64("--eval-every", v, 1, CLI_JOB_EVAL_EVERY_MAX, &s->eval_every);
+    case OPT_GUARD:
+        if (strcmp(v, "on") != 0 && strcmp(v, "off") != 0) {
+            mcs_log_error("--guard: expected on or off, got '%s'", v);
+            return -1;
+        }
+        s->guard_off = strcmp(v, "off") == 0;
+        return 0;
     case OPT_SPP:
         o->nstops++;
         s->stop_kind = MCS_STOP_SPP;
@@ -171,6 +181,7 @@ static int parse_args(int argc, char **argv, struct submit_opts *o)
         {"res", required_argument, NULL, OPT_RES},
         {"spp-per-iteration", required_argument, NULL, OPT_SPP_PER_ITER},
         {"eval-every", required_argument, NULL, OPT_EVAL_EVERY},
+        {"guard", required_argument, NULL, OPT_GUARD},
         {"connect", required_argument, NULL, OPT_CONNECT},
         {"wait", no_argument, NULL, OPT_WAIT},
         {"help", no_argument, NULL, 'h'},

@@ -93,6 +93,30 @@ static void test_submit_wait_status_fetch(void **state)
     }
 }
 
+/* The guard setting travels as a job option: a job submitted with --guard off says so in
+ * STATUS, and the default job is guarded. */
+static void test_guard_option(void **state)
+{
+    (void)state;
+    const struct cmd_case submit = {{"submit", scene, "--variant", "mcl", "--res", JOB_RES, "--spp",
+                                     JOB_SPP, "--guard", "off", "--wait", "--connect", unix_addr,
+                                     NULL},
+                                    0,
+                                    NULL,
+                                    NULL};
+    char *out = run_case(&submit);
+    char id[32];
+    snprintf(id, sizeof id, "%llu", strtoull(out, NULL, 10));
+    free(out);
+    char on[32];
+    snprintf(on, sizeof on, "%llu", job_id); /* test_submit_wait_status_fetch's job */
+    const struct cmd_case cases[] = {
+        {{"status", id, "--json", "--connect", unix_addr, NULL}, 0, "\"guard\":false", NULL},
+        {{"status", on, "--json", "--connect", unix_addr, NULL}, 0, "\"guard\":true", NULL},
+    };
+    run_cases(cases, sizeof cases / sizeof cases[0]);
+}
+
 static void test_usage_errors(void **state)
 {
     (void)state;
@@ -120,6 +144,10 @@ static void test_usage_errors(void **state)
          2,
          NULL,
          "invalid value '10' for '--res'"},
+        {{"submit", scene, "--variant", "mcl", "--guard", "maybe", NULL},
+         2,
+         NULL,
+         "--guard: expected on or off, got 'maybe'"},
         {{"submit", scene, "--variant", "mcl", "--bogus", NULL},
          2,
          NULL,
@@ -220,6 +248,7 @@ int main(void)
     mcs_test_bin_dir();
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_submit_wait_status_fetch),
+        cmocka_unit_test(test_guard_option),
         cmocka_unit_test(test_usage_errors),
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_daemon_and_worker_run),
