@@ -34,6 +34,8 @@ struct embree_scene {
     float radius;
     float offset_floor;        /* EMBREE_RAY_OFFSET_SCENE_FRAC·radius */
     uint32_t need;             /* enum embree_need: what hits must compute */
+    struct vec3 **mesh_ng;     /* per mesh, per triangle: the unit geometric normal of
+                                  embree_surface_triangle, computed once (NULL: none) */
     atomic_int error;          /* first enum RTCError reported by the callback */
     char message[MCS_ERR_LEN]; /* its text (written once, before `error` is set) */
 };
@@ -183,6 +185,12 @@ static void embree_sphere_occluded(const struct RTCOccludedFunctionNArguments *a
     }
 }
 
+/* The unit normal of a triangle's plane, before its orientation (pbrt-v3: dp02 × dp12). */
+static struct vec3 embree_triangle_normal(struct vec3 p0, struct vec3 p1, struct vec3 p2)
+{
+    return v3_normalize(v3_cross(v3_sub(p0, p2), v3_sub(p1, p2)));
+}
+
 /* ---- geometry ---------------------------------------------------------------------------- */
 
 static void embree_add_mesh(struct embree_scene *es, const struct scene_mesh *m, unsigned id)
@@ -222,6 +230,31 @@ static void embree_add_sphere(struct embree_scene *es, const struct scene_sphere
     rtcCommitGeometry(g);
     rtcAttachGeometryByID(es->scene, g, id);
     rtcReleaseGeometry(g);
+}
+
+/* Every triangle's embree_triangle_normal, once: a hit then reads 12 bytes instead of a cross
+   product, a square root and a division (the same bits: the same function). */
+static mcs_result embree_mesh_normals(struct embree_scene *es)
+{
+    const struct scene *sc = es->sc;
+    if (sc->num_meshes == 0)
+        return MCS_OK;
+    es->mesh_ng = calloc(sc->num_meshes, sizeof *es->mesh_ng);
+    if (!es->mesh_ng)
+        return MCS_ERR_OUT_OF_MEMORY;
+    for (uint32_t i = 0; i < sc->num_meshes; i++) {
+        const struct scene_mesh *m = &sc->meshes[i];
+        es->mesh_ng[i] =
+            malloc((m->num_triangles > 0 ? m->num_triangles : 1) * sizeof(struct vec3));
+        if (!es->mesh_ng[i])
+            return MCS_ERR_OUT_OF_MEMORY;
+        for (size_t t = 0; t < m->num_triangles; t++) {
+            const uint32_t *idx = m->indices + 3 * t;
+            es->mesh_ng[i][t] = embree_triangle_normal(m->positions[idx[0]], m->positions[idx[1]],
+                                                       m->positions[idx[2]]);
+        }
+    }
+    return MCS_OK;
 }
 
 /* uv only for textured scenes, dpdu only where a material's roughness may be anisotropic. */
@@ -301,6 +334,11 @@ mcs_result embree_scene_create(const struct scene *sc, uint32_t threads, struct 
     }
     es->offset_floor = EMBREE_RAY_OFFSET_SCENE_FRAC * es->radius;
     es->need = embree_scene_need(sc);
+    mcs_result r = embree_mesh_normals(es);
+    if (r != MCS_OK) {
+        embree_scene_destroy(&es);
+        return r;
+    }
     *out = es;
     return MCS_OK;
 }
@@ -313,6 +351,10 @@ void embree_scene_destroy(struct embree_scene **es)
         rtcReleaseScene((*es)->scene);
     if ((*es)->device)
         rtcReleaseDevice((*es)->device);
+    if ((*es)->mesh_ng)
+        for (uint32_t i = 0; i < (*es)->sc->num_meshes; i++)
+            free((*es)->mesh_ng[i]);
+    free((*es)->mesh_ng);
     free(*es);
     *es = NULL;
 }
@@ -336,15 +378,17 @@ static float embree_offset(const struct embree_scene *es, struct vec3 p)
     return EMBREE_RAY_OFFSET_REL * fmaxf(m, es->offset_floor);
 }
 
-void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1, float b2,
-                             uint32_t need, struct embree_surface *s)
+/* embree_surface_triangle with the plane's unit normal ng given (embree_triangle_normal). */
+static inline void embree_surface_triangle_ng(const struct scene_mesh *m, uint32_t prim, float b1,
+                                              float b2, uint32_t need, struct vec3 ng,
+                                              struct embree_surface *s)
 {
     const uint32_t *idx = m->indices + 3 * (size_t)prim;
     struct vec3 p0 = m->positions[idx[0]], p1 = m->positions[idx[1]], p2 = m->positions[idx[2]];
     float b0 = 1.0f - b1 - b2;
     s->p = v3_add(v3_add(v3_scale(p0, b0), v3_scale(p1, b1)), v3_scale(p2, b2));
     struct vec3 dp02 = v3_sub(p0, p2), dp12 = v3_sub(p1, p2);
-    s->ng = v3_normalize(v3_cross(dp02, dp12));
+    s->ng = ng;
 
     s->uv.x = s->uv.y = 0.0f;
     s->dpdu = v3(0, 0, 0);
@@ -378,6 +422,15 @@ void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1
     }
     s->material = m->material;
     s->emission = &m->emission;
+}
+
+void embree_surface_triangle(const struct scene_mesh *m, uint32_t prim, float b1, float b2,
+                             uint32_t need, struct embree_surface *s)
+{
+    const uint32_t *idx = m->indices + 3 * (size_t)prim;
+    struct vec3 ng =
+        embree_triangle_normal(m->positions[idx[0]], m->positions[idx[1]], m->positions[idx[2]]);
+    embree_surface_triangle_ng(m, prim, b1, b2, need, ng, s);
 }
 
 static void embree_surface_sphere(const struct scene_sphere *sp, struct vec3 org, struct vec3 dir,
@@ -434,7 +487,8 @@ static void embree_hit_surface(const struct embree_scene *es, struct vec3 org, s
 {
     const struct scene *sc = es->sc;
     if (geom < sc->num_meshes)
-        embree_surface_triangle(&sc->meshes[geom], prim, u, v, es->need, s);
+        embree_surface_triangle_ng(&sc->meshes[geom], prim, u, v, es->need, es->mesh_ng[geom][prim],
+                                   s);
     else
         embree_surface_sphere(&sc->spheres[geom - sc->num_meshes], org, dir, t, es->need, s);
     s->t = t;
