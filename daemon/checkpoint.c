@@ -17,7 +17,7 @@
 
 #define CKPT_MAGIC      "MCSDCKP1"
 #define CKPT_MAGIC_LEN  8
-#define CKPT_VERSION    2u
+#define CKPT_VERSION    3u
 #define CKPT_HASH_BYTES 8
 #define CKPT_MAX_FILES  4096 /* checkpoints listed in one job directory */
 #define CKPT_ROW_F64S   15   /* doubles in one convergence row */
@@ -114,9 +114,13 @@ static void xfer_spec(struct cur *c, bool w, struct job_spec *s)
     XFER_U32(c, w, s->fixed_spp);
     XFER_U32(c, w, s->eval_every);
     XFER_U32(c, w, s->guard_off);
+    XFER_U32(c, w, s->features_off);
+    XFER_STR(c, w, s->features_why);
+    s->features_off &= MCS_FEATURES_DEFAULT;
     s->scene[sizeof s->scene - 1] = '\0';
     s->scene_hash[sizeof s->scene_hash - 1] = '\0';
     s->reference[sizeof s->reference - 1] = '\0';
+    s->features_why[sizeof s->features_why - 1] = '\0';
 }
 
 static void xfer_row(struct cur *c, bool w, struct job_iter_row *r)

@@ -301,7 +301,7 @@ static uint32_t *tile_budgets(const struct job *j, const struct tile *tl)
 }
 
 static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_tile_result *r,
-                           double decode_ms)
+                           double decode_ms, uint32_t payload_len)
 {
     struct mcstatd *d = c->d;
     double t0 = mcstatd_now_ms(d);
@@ -346,6 +346,8 @@ static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_ti
     double now = mcstatd_now_ms(d);
     j->transfer_ms += decode_ms;
     j->merge_ms += now - t0;
+    j->wire_bytes += payload_len;
+    j->wire_pixel_results += (uint64_t)tl->w * tl->h;
     j->last_tile_ms = now;
     send_ack(c, rid, r, MCS_ACK_MERGED);
     if (j->tiles_done == j->ntiles && iter_start(d, j) != MCS_OK) {
@@ -380,7 +382,8 @@ static bool role_allows(const struct conn *c, uint16_t type)
     }
 }
 
-static void handle(struct conn *c, uint32_t rid, struct mcs_msg *m, double decode_ms)
+static void handle(struct conn *c, uint32_t rid, struct mcs_msg *m, double decode_ms,
+                   uint32_t payload_len)
 {
     struct mcs_msg reply;
     switch (m->type) {
@@ -401,7 +404,7 @@ static void handle(struct conn *c, uint32_t rid, struct mcs_msg *m, double decod
     case MCS_MSG_RESULT_FETCH: status_send_file(c, rid, &m->u.result_fetch); break;
     case MCS_MSG_WORK_REQUEST: on_work_request(c, rid, m->u.work_request.want); break;
     case MCS_MSG_LEASE_RENEW: on_renew(c, rid, &m->u.lease_renew); break;
-    case MCS_MSG_TILE_RESULT: on_tile_result(c, rid, &m->u.tile_result, decode_ms); break;
+    case MCS_MSG_TILE_RESULT: on_tile_result(c, rid, &m->u.tile_result, decode_ms, payload_len); break;
     default: break;
     }
 }
@@ -439,6 +442,6 @@ void conn_dispatch(struct conn *c, const struct mcs_proto_header *h, const uint8
     if (hello)
         on_hello(c, h->request_id, &m->u.hello);
     else
-        handle(c, h->request_id, m, mcstatd_now_ms(d) - t0);
+        handle(c, h->request_id, m, mcstatd_now_ms(d) - t0, h->payload_len);
     mcs_msg_free(m);
 }

@@ -7,6 +7,7 @@
 #include "job.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -77,7 +78,28 @@ mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
         s->guard_off = !o->b;
         return MCS_OK;
     }
+    if (strcmp(o->key, JOB_OPTION_FEATURES) == 0) {
+        /* Only the default features can be left out: depth is never filtered (§3.1). */
+        if (o->type != MCS_OPT_U64 || (o->u64 & ~(uint64_t)MCS_FEATURES_DEFAULT) != 0)
+            return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                            "option %s: expected a mask within %u (albedo %u, normal %u)", o->key,
+                            MCS_FEATURES_DEFAULT, MCS_FEATURE_ALBEDO, MCS_FEATURE_NORMAL);
+        s->features_off = MCS_FEATURES_DEFAULT & ~(uint32_t)o->u64;
+        return MCS_OK;
+    }
+    if (strcmp(o->key, JOB_OPTION_FEATURES_WHY) == 0) {
+        if (o->type != MCS_OPT_STRING)
+            return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected a string",
+                            o->key);
+        snprintf(s->features_why, sizeof s->features_why, "%s", o->str);
+        return MCS_OK;
+    }
     return mcs_fail(err, MCS_ERR_UNSUPPORTED, "unknown job option '%s'", o->key);
+}
+
+uint32_t job_spec_features(const struct job_spec *s)
+{
+    return MCS_FEATURES_DEFAULT & ~s->features_off;
 }
 
 double job_mean_spp(const struct job *j)
@@ -202,7 +224,7 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
         return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
     }
     memcpy(j->dir, dir, strlen(dir) + 1);
-    mcs_result rc = mcs_layout_for_variant(spec->variant, MCS_FEATURES_DEFAULT, &j->layout);
+    mcs_result rc = mcs_layout_for_variant(spec->variant, job_spec_features(spec), &j->layout);
     if (rc == MCS_OK)
         rc = mcs_stats_init(&j->acc, &j->layout, spec->width, spec->height);
     if (rc == MCS_OK) {

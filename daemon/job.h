@@ -33,6 +33,7 @@
 #define JOB_ADAPTIVE_SPP    32   /* spp of the uniform first iteration and mean per later one */
 #define JOB_EXP_FIRST_SPP   4    /* first iteration of the exponential schedule (§7.1) */
 #define JOB_IMAGE_FIRST_SPP 32   /* images are written at 32·2^k mean spp (§7.1) */
+#define JOB_WHY_MAX         MCS_PROTO_OPTION_STR_MAX /* bytes of features_why, NUL included */
 
 enum job_state {
     JOB_RUNNING = 0, /* tiles of the current iteration are leased */
@@ -60,6 +61,9 @@ struct job_spec {
                                       mean pass each); 0: only where an image is written */
     uint32_t guard_off;            /* 1: the denoiser without its guard (lib/DENOISE.md
                                       "Guard"); 0: guarded, the default */
+    uint32_t features_off;         /* MCS_FEATURES_DEFAULT bits the job leaves out (option
+                                      features); 0: every default feature */
+    char features_why[JOB_WHY_MAX]; /* why they are left out (option features_why); "" none */
 };
 
 enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
@@ -110,6 +114,8 @@ struct job {
     double iter_open_ms, last_tile_ms;
     double transfer_ms, merge_ms;   /* current iteration, summed */
     uint64_t duplicates;            /* results dropped as duplicates */
+    uint64_t wire_bytes;            /* TILE_RESULT payload bytes of the merged results */
+    uint64_t wire_pixel_results;    /* pixels those results covered (one per pixel and merge) */
     struct job_iter_row *rows;      /* finished iterations (owned) */
     uint32_t nrows, rows_cap;
     struct job *next;               /* in struct mcstatd's job list */
@@ -131,6 +137,9 @@ void job_destroy(struct job **j);
 #define JOB_OPTION_SPP_PER_ITERATION "spp_per_iteration" /* u64 ≥ 1: spec.fixed_spp */
 #define JOB_OPTION_EVAL_EVERY        "eval_every"        /* u64 ≥ 1: spec.eval_every */
 #define JOB_OPTION_GUARD             "guard"             /* bool: the denoiser's guard */
+#define JOB_OPTION_FEATURES          "features"          /* u64 ⊆ MCS_FEATURES_DEFAULT: the
+                                                            G-buffer features the job carries */
+#define JOB_OPTION_FEATURES_WHY      "features_why"      /* string: why the others are left out */
 #define JOB_EVAL_EVERY_MAX           1000000 /* a larger K is refused as a mistake */
 
 /**
@@ -140,6 +149,9 @@ void job_destroy(struct job **j);
  */
 mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
                            char err[MCS_ERR_LEN]);
+
+/** The G-buffer features job spec s carries: MCS_FEATURES_DEFAULT without features_off. */
+uint32_t job_spec_features(const struct job_spec *s);
 
 /** Check a spec's fields against the limits (max_pixels); MCS_ERR_INVALID_ARGUMENT with why. */
 mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN]);

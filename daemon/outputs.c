@@ -3,9 +3,11 @@
  */
 #include "outputs.h"
 
+#include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "mcs_outfile.h"
 #include "mcs_png.h"
@@ -57,6 +59,75 @@ mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_
             r->checkpoint_s, r->mean_spp, r->relmse_est, m[0], m[1], m[2], m[3], m[4], m[5]);
     }
     mcs_result rc = mcs_outfile_write_all(path, text, len, err);
+    free(text);
+    return rc == MCS_OK ? outputs_write_bytes(j, err) : rc;
+}
+
+static const struct {
+    uint32_t bit;
+    const char *name;
+} feature_names[] = {{MCS_FEATURE_ALBEDO, "albedo"},
+                     {MCS_FEATURE_NORMAL, "normal"},
+                     {MCS_FEATURE_DEPTH, "depth"}};
+
+static json_t *feature_list(uint32_t mask)
+{
+    json_t *a = json_array();
+    for (size_t k = 0; k < sizeof feature_names / sizeof feature_names[0]; k++)
+        if (mask & feature_names[k].bit)
+            json_array_append_new(a, json_string(feature_names[k].name));
+    return a;
+}
+
+/* The size of stats.exr per pixel, or a negative number while it does not exist. */
+static double stored_per_pixel(const struct job *j)
+{
+    char path[MCS_OUTFILE_PATH_MAX];
+    struct stat st;
+    if (outputs_path(j, OUTPUTS_STATS, path, sizeof path) != MCS_OK || stat(path, &st) != 0)
+        return -1.0;
+    return (double)st.st_size / ((double)j->spec.width * j->spec.height);
+}
+
+json_t *outputs_bytes_json(const struct job *j)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "layout", json_string(j->layout.name));
+    json_object_set_new(o, "planes", json_integer(j->layout.nplanes));
+    json_object_set_new(o, "features", feature_list(j->layout.features));
+    /* The noisy variant carries no features at all: only a denoising layout leaves some out. */
+    const bool filters = mcs_variant_info(j->spec.variant) &&
+                         j->spec.variant != MCS_VARIANT_NOISY;
+    json_object_set_new(o, "left_out", feature_list(filters ? j->spec.features_off : 0));
+    json_object_set_new(o, "left_out_why", json_string(!filters ? "the variant filters nothing"
+                                                       : j->spec.features_off
+                                                           ? j->spec.features_why
+                                                           : ""));
+    json_object_set_new(o, "wire_raw_per_pixel",
+                        json_integer((json_int_t)mcs_layout_bytes_f64(&j->layout)));
+    if (j->wire_pixel_results)
+        json_object_set_new(o, "wire_received_per_pixel",
+                            json_real((double)j->wire_bytes / (double)j->wire_pixel_results));
+    json_object_set_new(o, "wire_received_bytes", json_integer((json_int_t)j->wire_bytes));
+    json_object_set_new(o, "stored_f32_per_pixel",
+                        json_integer((json_int_t)mcs_layout_bytes_f32(&j->layout)));
+    const double stored = stored_per_pixel(j);
+    if (stored >= 0)
+        json_object_set_new(o, "stored_exr_per_pixel", json_real(stored));
+    return o;
+}
+
+mcs_result outputs_write_bytes(const struct job *j, char err[MCS_ERR_LEN])
+{
+    char path[MCS_OUTFILE_PATH_MAX];
+    if (outputs_path(j, OUTPUTS_BYTES, path, sizeof path) != MCS_OK)
+        return mcs_fail(err, MCS_ERR_TOO_BIG, "job directory path too long");
+    json_t *o = outputs_bytes_json(j);
+    char *text = o ? json_dumps(o, JSON_INDENT(2)) : NULL;
+    json_decref(o);
+    if (!text)
+        return MCS_ERR_OUT_OF_MEMORY;
+    mcs_result rc = mcs_outfile_write_all(path, text, strlen(text), err);
     free(text);
     return rc;
 }

@@ -19,13 +19,26 @@
 #define OUTPUTS_CONVERGENCE "convergence.csv"
 #define OUTPUTS_PREVIEW     "preview.png"
 #define OUTPUTS_SPP         "spp.png"
+#define OUTPUTS_BYTES       "bytes.json"
 
 /** Path of one output of job j (dir/name) into buf; MCS_ERR_TOO_BIG when it does not fit. */
 mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t size);
 
-/** Write convergence.csv from rows[0..nrows) atomically. */
+/** Write convergence.csv from rows[0..nrows) atomically, and bytes.json beside it. */
 mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_row *rows,
                                      uint32_t nrows, char err[MCS_ERR_LEN]);
+
+/**
+ * The byte accounting of job j as a new JSON object (NULL when out of memory): the layout and
+ * its features, what the job left out and why, bytes per pixel on the wire (raw: the layout's
+ * doubles and count; received: TILE_RESULT payload bytes of the merged results per pixel and
+ * merge, counted by this daemon process since it started or resumed the job) and on disk (the
+ * layout's float32 planes and count; stats.exr's size per pixel once it exists).
+ */
+struct json_t *outputs_bytes_json(const struct job *j);
+
+/** Write bytes.json (outputs_bytes_json) atomically. */
+mcs_result outputs_write_bytes(const struct job *j, char err[MCS_ERR_LEN]);
 
 /** Write preview.png from the denoised image rgb ([3·w·h] planar) of job j. */
 mcs_result outputs_write_preview(const struct job *j, const float *rgb, uint32_t w, uint32_t h,

@@ -60,6 +60,9 @@ static json_t *job_json(struct mcstatd *d, const struct job *j)
     if (j->state == JOB_FAILED)
         json_object_set_new(o, "error", json_string(j->error));
     json_object_set_new(o, "dir", json_string(j->dir));
+    json_t *bytes = outputs_bytes_json(j);
+    if (bytes)
+        json_object_set_new(o, "bytes", bytes);
     return o;
 }
 

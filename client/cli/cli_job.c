@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "mcs_layout.h"
 #include "mcs_log.h"
 #include "mcs_outfile.h"
 
@@ -166,6 +167,14 @@ static int parse_describe(const char *text, struct cli_scene *out)
              json_u32(o, "maxdepth", MCS_PROTO_MAX_MAXDEPTH, &out->maxdepth) == 0 &&
              json_is_number(scale) && json_is_string(hash) &&
              strlen(json_string_value(hash)) < sizeof out->hash;
+    /* Older renderers do not describe features: then the job carries every default one. */
+    json_t *needed = json_object_get(o, "features_needed"), *why = json_object_get(o, "features_why");
+    out->features = MCS_FEATURES_DEFAULT;
+    if (ok && json_is_integer(needed)) {
+        out->features = (uint64_t)json_integer_value(needed) & MCS_FEATURES_DEFAULT;
+        if (json_is_string(why))
+            snprintf(out->features_why, sizeof out->features_why, "%s", json_string_value(why));
+    }
     if (ok) {
         out->film_scale = json_number_value(scale);
         snprintf(out->hash, sizeof out->hash, "%s", json_string_value(hash));
@@ -230,6 +239,16 @@ static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,
         o->type = MCS_OPT_U64;
         snprintf(o->key, sizeof o->key, "eval_every");
         o->u64 = s->eval_every;
+    }
+    if (!s->all_features && sc->features != MCS_FEATURES_DEFAULT) {
+        struct mcs_msg_option *o = &m->options[m->noptions++];
+        o->type = MCS_OPT_U64;
+        snprintf(o->key, sizeof o->key, "features");
+        o->u64 = sc->features;
+        o = &m->options[m->noptions++];
+        o->type = MCS_OPT_STRING;
+        snprintf(o->key, sizeof o->key, "features_why");
+        snprintf(o->str, sizeof o->str, "%s", sc->features_why);
     }
     if (s->guard_off) { /* on is the daemon's default: only a change travels */
         struct mcs_msg_option *o = &m->options[m->noptions++];

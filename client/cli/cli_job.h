@@ -31,6 +31,8 @@ struct cli_scene {
     uint32_t maxdepth;
     double film_scale;
     char hash[MCS_PROTO_HASH_SIZE]; /* content hash workers verify */
+    uint64_t features;              /* G-buffer features the scene needs (enum mcs_feature) */
+    char features_why[MCS_PROTO_OPTION_STR_MAX]; /* why the others are left out; "" none */
 };
 
 /**
@@ -52,6 +54,7 @@ struct cli_job_spec {
     uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
     uint64_t eval_every;    /* option eval_every: measure every K-th iteration; 0: at images */
     bool guard_off;         /* option guard = false: the denoiser without its guard */
+    bool all_features;      /* --features all: ignore what the scene lets the job leave out */
 };
 
 #define CLI_JOB_EVAL_EVERY_MAX 1000000 /* the daemon's limit on eval_every */

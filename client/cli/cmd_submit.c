@@ -34,6 +34,7 @@ static void submit_usage(FILE *f)
             "usage: mcstat submit SCENE.pbrt --variant V [--spp N | --time S | --threshold T]\n"
             "                     [--reference REF.exr] [--seed N] [--res WxH]\n"
             "                     [--spp-per-iteration N] [--eval-every K] [--guard on|off]\n"
+            "                     [--features auto|all]\n"
             "                     [--connect ADDR] [--wait]\n\n"
             "Submit a pbrt-v3 scene to mcstatd as a job and print the job id on stdout.\n"
             "The workers render it; 'mcstat status' follows it, 'mcstat fetch' downloads it.\n\n"
@@ -52,6 +53,9 @@ static void submit_usage(FILE *f)
             "                         (each costs a mean pass; default: where images are)\n"
             "  --guard on|off         the denoiser's guard against heavy-tailed pixels\n"
             "                         (default on; off: the unguarded method)\n"
+            "  --features auto|all    auto (default): leave out the G-buffer features the\n"
+            "                         scene does not need (mcstat-render --describe says\n"
+            "                         which and why); all: carry every default feature\n"
             "  --connect ADDR         HOST:PORT or unix:PATH (default $" CLI_CONN_ENV
             ", else " CLI_CONN_DEFAULT_ADDR ")\n"
             "  --wait                 follow the job until it ends (progress on stderr)\n"
@@ -71,6 +75,7 @@ enum submit_opt {
     OPT_SPP_PER_ITER,
     OPT_EVAL_EVERY,
     OPT_GUARD,
+    OPT_FEATURES,
     OPT_CONNECT,
     OPT_WAIT,
 };
@@ -95,6 +100,18 @@ static int parse_res(const char *s, struct cli_job_spec *spec)
 }
 
 /* One option's value into o; 0 or -1 (reported). */
+/* A two-way option: *second = (v is `second`); -1 (reported) for anything else. */
+static int parse_choice(const char *opt, const char *v, const char *first, const char *second,
+                        bool *is_second)
+{
+    if (strcmp(v, first) != 0 && strcmp(v, second) != 0) {
+        mcs_log_error("%s: expected %s or %s, got '%s'", opt, first, second, v);
+        return -1;
+    }
+    *is_second = strcmp(v, second) == 0;
+    return 0;
+}
+
 static int take_option(int ch, const char *v, struct submit_opts *o)
 {
     struct cli_job_spec *s = &o->spec;
@@ -120,12 +137,9 @@ static int take_option(int ch, const char *v, struct submit_opts *o)
     case OPT_EVAL_EVERY:
         return cli_parse_u64("--eval-every", v, 1, CLI_JOB_EVAL_EVERY_MAX, &s->eval_every);
     case OPT_GUARD:
-        if (strcmp(v, "on") != 0 && strcmp(v, "off") != 0) {
-            mcs_log_error("--guard: expected on or off, got '%s'", v);
-            return -1;
-        }
-        s->guard_off = strcmp(v, "off") == 0;
-        return 0;
+        return parse_choice("--guard", v, "on", "off", &s->guard_off);
+    case OPT_FEATURES:
+        return parse_choice("--features", v, "auto", "all", &s->all_features);
     case OPT_SPP:
         o->nstops++;
         s->stop_kind = MCS_STOP_SPP;
@@ -182,6 +196,7 @@ static int parse_args(int argc, char **argv, struct submit_opts *o)
         {"spp-per-iteration", required_argument, NULL, OPT_SPP_PER_ITER},
         {"eval-every", required_argument, NULL, OPT_EVAL_EVERY},
         {"guard", required_argument, NULL, OPT_GUARD},
+        {"features", required_argument, NULL, OPT_FEATURES},
         {"connect", required_argument, NULL, OPT_CONNECT},
         {"wait", no_argument, NULL, OPT_WAIT},
         {"help", no_argument, NULL, 'h'},

@@ -3,6 +3,9 @@
  */
 #include "render_describe.h"
 
+#include "mcs_layout.h"
+#include "scene_needs.h"
+
 #define DESCRIBE_FLOAT_DIGITS 9    /* %.9g gives a float back exactly */
 #define DESCRIBE_CTRL_MAX     0x1f /* characters JSON must write as \u00XX */
 
@@ -32,18 +35,26 @@ mcs_result render_describe(const struct scene *sc, bool json, FILE *f, char *err
     char hs[SCENE_HASH_STR_LEN];
     scene_hash_format(hash, hs);
     const char *name = sc->integrator.name ? sc->integrator.name : "";
+    struct scene_needs needs;
+    scene_needs_analyse(sc, &needs);
     if (json) {
         fprintf(f,
                 "{\"width\":%d,\"height\":%d,\"maxdepth\":%d,\"film_scale\":%.*g,\"integrator\":",
                 sc->film.xres, sc->film.yres, sc->integrator.maxdepth, DESCRIBE_FLOAT_DIGITS,
                 (double)sc->film.scale);
         describe_json_string(f, name);
-        fprintf(f, ",\"hash\":\"%s\"}\n", hs);
+        fprintf(f, ",\"hash\":\"%s\",\"features_needed\":%u,\"features_why\":", hs,
+                needs.features);
+        describe_json_string(f, needs.why);
+        fputs("}\n", f);
     } else {
         fprintf(f,
-                "width: %d\nheight: %d\nmaxdepth: %d\nfilm_scale: %.*g\nintegrator: %s\nhash: %s\n",
+                "width: %d\nheight: %d\nmaxdepth: %d\nfilm_scale: %.*g\nintegrator: %s\nhash: %s\n"
+                "features_needed: %s%s\nfeatures_why: %s\n",
                 sc->film.xres, sc->film.yres, sc->integrator.maxdepth, DESCRIBE_FLOAT_DIGITS,
-                (double)sc->film.scale, name, hs);
+                (double)sc->film.scale, name, hs,
+                needs.features & MCS_FEATURE_ALBEDO ? "albedo " : "",
+                needs.features & MCS_FEATURE_NORMAL ? "normal" : "", needs.why);
     }
     return fflush(f) == 0 && !ferror(f) ? MCS_OK : MCS_ERR_IO;
 }
