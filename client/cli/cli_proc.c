@@ -16,30 +16,15 @@
 #include <unistd.h>
 
 #include "mcs_log.h"
+#include "mcs_opt.h"
 
-/* The long option whose val is `val` (NULL: none). */
-static const struct option *long_option(const struct option *longopts, int val)
-{
-    for (const struct option *o = longopts; o->name; o++)
-        if (o->val == val)
-            return o;
-    return NULL;
-}
+#define CLI_HINT_MAX 64 /* bytes of "'mcstat <cmd> --help'" */
 
 int cli_option_error(const char *cmd, int ch, char **argv, const struct option *longopts)
 {
-    const struct option *known = optopt ? long_option(longopts, optopt) : NULL;
-    if (ch == ':') { /* the option is the last word: name it as written ("-o" or "--out") */
-        mcs_log_error("missing value for '%s' (see 'mcstat %s --help')", argv[optind - 1], cmd);
-    } else if (known) { /* "--json=1": a known option given a value */
-        mcs_log_error("option '--%s' takes no value (see 'mcstat %s --help')", known->name, cmd);
-    } else if (optopt > 0 && optopt <= UCHAR_MAX) {
-        mcs_log_error("unknown option '-%c' (see 'mcstat %s --help')", optopt, cmd);
-    } else { /* an unknown long option, just consumed; "--x=1" is named without its value */
-        const char *word = argv[optind - 1];
-        mcs_log_error("unknown option '%.*s' (see 'mcstat %s --help')", (int)strcspn(word, "="),
-                      word, cmd);
-    }
+    char hint[CLI_HINT_MAX];
+    snprintf(hint, sizeof hint, "'mcstat %s --help'", cmd);
+    mcs_opt_report_error(ch, argv, longopts, hint);
     return CLI_EXIT_USAGE;
 }
 

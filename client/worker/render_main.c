@@ -32,6 +32,7 @@
 #include "mcs_frame.h"
 #include "mcs_layout.h"
 #include "mcs_log.h"
+#include "mcs_opt.h"
 #include "mcs_outfile.h"
 #include "mcs_stats.h"
 #include "render.h"
@@ -185,17 +186,6 @@ static const struct option render_main_longopts[] = {
     {NULL, 0, NULL, 0}};
 
 /* getopt_long's '?' (unknown option) or ':' (missing value), named as the user wrote it. */
-static int render_main_option_error(int ch, char **argv)
-{
-    const char *what = ch == ':' ? "missing value for" : "unknown option";
-    const char *word = argv[optind - 1];
-    if (strncmp(word, "--", 2) != 0 && optopt > 0 && optopt < RENDER_OPT_SPP)
-        mcs_log_error("%s '-%c' (see --help)", what, optopt);
-    else /* a long option: the word just consumed, "--x=1" named without its value */
-        mcs_log_error("%s '%.*s' (see --help)", what, (int)strcspn(word, "="), word);
-    return RENDER_MAIN_EXIT_USAGE;
-}
-
 static bool render_main_light_select(const char *v, enum lights_select *out)
 {
     if (!strcmp(v, "power"))
@@ -293,8 +283,10 @@ static int render_main_parse(struct render_main_opts *o, int argc, char **argv)
         int ch = getopt_long(argc, argv, ":o:qVh", render_main_longopts, NULL);
         if (ch == -1)
             break;
-        if (ch == '?' || ch == ':')
-            return render_main_option_error(ch, argv);
+        if (ch == '?' || ch == ':') {
+            mcs_opt_report_error(ch, argv, render_main_longopts, "--help");
+            return RENDER_MAIN_EXIT_USAGE;
+        }
         if (ch == 'h') {
             render_main_usage(stdout);
             return RENDER_MAIN_EXIT_OK;

@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include "mcs_log.h"
+#include "mcs_opt.h"
 #include "render.h"
 #include "worker_loop.h"
 
@@ -75,17 +76,6 @@ static const struct option worker_longopts[] = {
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0}};
 
-static int worker_option_error(int ch, char **argv)
-{
-    const char *what = ch == ':' ? "missing value for" : "unknown option";
-    const char *word = argv[optind - 1];
-    if (strncmp(word, "--", 2) != 0 && optopt > 0 && optopt < WORKER_OPT_THREADS)
-        mcs_log_error("%s '-%c' (see --help)", what, optopt);
-    else
-        mcs_log_error("%s '%.*s' (see --help)", what, (int)strcspn(word, "="), word);
-    return WORKER_EXIT_USAGE;
-}
-
 static bool worker_threads(const char *s, uint32_t *out)
 {
     char *end = NULL;
@@ -127,8 +117,10 @@ static int worker_parse(struct worker_options *o, int argc, char **argv)
         int ch = getopt_long(argc, argv, ":c:Vh", worker_longopts, NULL);
         if (ch == -1)
             break;
-        if (ch == '?' || ch == ':')
-            return worker_option_error(ch, argv);
+        if (ch == '?' || ch == ':') {
+            mcs_opt_report_error(ch, argv, worker_longopts, "--help");
+            return WORKER_EXIT_USAGE;
+        }
         if (ch == 'h') {
             worker_usage(stdout);
             return WORKER_EXIT_OK;

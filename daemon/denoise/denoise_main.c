@@ -23,6 +23,7 @@
 #include "mcs_clock.h"
 #include "mcs_exr_schema.h"
 #include "mcs_log.h"
+#include "mcs_opt.h"
 #include "mcs_outfile.h"
 
 #define EXIT_USAGE      2
@@ -82,17 +83,6 @@ static int parse_uint(const char *s, unsigned long max, uint32_t *out)
 enum { OPT_KERNEL_DIR = 256, OPT_NO_VARIANCE, OPT_GUARD, OPT_LOG_LEVEL };
 
 /* getopt_long's '?' (unknown option) or ':' (missing value), named as the user wrote it. */
-static int option_error(int ch, char **argv)
-{
-    const char *what = ch == ':' ? "missing value for" : "unknown option";
-    const char *word = argv[optind - 1];
-    if (strncmp(word, "--", 2) != 0 && optopt > 0 && optopt < OPT_KERNEL_DIR)
-        mcs_log_error("%s '-%c' (see --help)", what, optopt);
-    else /* a long option: the word just consumed, "--x=1" named without its value */
-        mcs_log_error("%s '%.*s' (see --help)", what, (int)strcspn(word, "="), word);
-    return EXIT_USAGE;
-}
-
 static int parse_tile(const char *arg, uint32_t *tile)
 {
     if (parse_uint(arg, MAX_TILE_PX, tile) != 0) {
@@ -184,8 +174,9 @@ static int parse_args(int argc, char **argv, struct cli *c)
         case 'h':
             usage(stdout);
             exit(EXIT_SUCCESS);
-        default:
-            return option_error(ch, argv);
+        default: /* '?' or ':' */
+            mcs_opt_report_error(ch, argv, longopts, "--help");
+            return EXIT_USAGE;
         }
         if (rc != 0)
             return rc;
