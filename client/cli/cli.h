@@ -27,6 +27,7 @@ int cmd_health(int argc, char **argv);
 int cmd_fetch(int argc, char **argv);
 int cmd_report(int argc, char **argv);
 int cmd_compare(int argc, char **argv);
+int cmd_reference(int argc, char **argv);
 
 struct option;
 

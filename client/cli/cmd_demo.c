@@ -10,7 +10,6 @@
  * it dies of the signal. It fails when the denoised error is not below the noisy one.
  */
 #include <errno.h>
-#include <ftw.h>
 #include <getopt.h>
 #include <limits.h>
 #include <stdio.h>
@@ -22,6 +21,7 @@
 #include "cli.h"
 #include "cli_child.h"
 #include "cli_job.h"
+#include "cli_service.h"
 #include "mcs_exr.h"
 #include "mcs_log.h"
 #include "mcs_metrics.h"
@@ -33,16 +33,10 @@
 #define DEMO_DEFAULT_SPP     "64" /* 32 uniform + 32 adaptive: well under 2 min on 2 cores */
 #define DEMO_DEFAULT_VAR     "asm+mcl"
 #define DEMO_DEFAULT_WORKERS 2
-#define DEMO_MAX_WORKERS     (CLI_CHILDREN_MAX - 1)
+#define DEMO_MAX_WORKERS     CLI_SERVICE_MAX_WORKERS
 #define DEMO_MAX_THREADS     1024
 #define DEMO_PATH_MAX        4096
-#define DEMO_TMP_TEMPLATE    "mcstat-demo.XXXXXX"
-#define DEMO_TMP_MAX         512 /* bytes of the temporary directory's path */
-#define DEMO_SOCK_NAME       "mcstatd.sock"
-#define DEMO_START_S         60.0  /* the daemon listens within this (OpenCL build included) */
-#define DEMO_STOP_S          30.0  /* a process stops within this after SIGTERM */
 #define DEMO_MAX_WAIT_S      900.0 /* the job ends within this, or the demo gives up */
-#define DEMO_POLL_NS         50000000L
 #define DEMO_NODE            "mcstat demo"
 #define DEMO_ROUNDING_MARGIN 1e-5 /* relative relMSE change that float32 rounding can cause */
 #define DEMO_CSV_LINE        1024
@@ -51,8 +45,6 @@
 #define DEMO_CSV_SPP      8
 #define DEMO_CSV_NOISY    10
 #define DEMO_CSV_DENOISED 11
-#define DEMO_WORKER_ARGS  8
-#define DEMO_DAEMON_ARGS  14
 #define NS_PER_S          1e9
 
 struct demo_opts {
@@ -63,9 +55,7 @@ struct demo_opts {
 
 /* What the demo started, for the cleanup on every path. */
 struct demo_run {
-    char tmp[DEMO_TMP_MAX], sock[DEMO_TMP_MAX + sizeof DEMO_SOCK_NAME];
-    struct cli_children ch;
-    struct cli_conn conn;
+    struct cli_service svc;
     double t0;
 };
 
@@ -211,125 +201,15 @@ static double now_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec / NS_PER_S;
 }
 
-/* ---- the processes --------------------------------------------------------------------- */
-
-static int make_tmp(struct demo_run *r)
-{
-    const char *base = getenv("TMPDIR");
-    base = base && base[0] ? base : "/tmp";
-    if (snprintf(r->tmp, sizeof r->tmp, "%s/" DEMO_TMP_TEMPLATE, base) >= (int)sizeof r->tmp) {
-        mcs_log_error("TMPDIR %s is too long", base);
-        r->tmp[0] = '\0';
-        return -1;
-    }
-    if (!mkdtemp(r->tmp)) {
-        mcs_log_error("cannot create a temporary directory %s: %s", r->tmp, strerror(errno));
-        r->tmp[0] = '\0';
-        return -1;
-    }
-    snprintf(r->sock, sizeof r->sock, "%s/" DEMO_SOCK_NAME, r->tmp);
-    return 0;
-}
-
-static const char *tmp_file(const struct demo_run *r, const char *name, char *buf, size_t size)
-{
-    snprintf(buf, size, "%s/%s", r->tmp, name);
-    return buf;
-}
-
-/* mcstatd on the Unix socket only, state and log in the temporary directory. */
-static int start_daemon(struct demo_run *r, const struct demo_opts *o)
-{
-    char state[DEMO_PATH_MAX], log[DEMO_PATH_MAX];
-    char *argv[DEMO_DAEMON_ARGS] = {NULL,
-                                    "--unix",
-                                    r->sock,
-                                    "--listen",
-                                    "",
-                                    "--state-dir",
-                                    (char *)tmp_file(r, "state", state, sizeof state),
-                                    "--device",
-                                    (char *)o->device,
-                                    "--set",
-                                    "log_level=warn",
-                                    NULL};
-    return cli_children_start(&r->ch, "mcstatd", argv, tmp_file(r, "mcstatd.log", log, sizeof log));
-}
-
-/* Connect once the daemon listens; fails when it ends, a signal comes or time runs out. */
-static int await_daemon(struct demo_run *r)
-{
-    char addr[DEMO_PATH_MAX + sizeof "unix:"], err[MCS_ERR_LEN] = "";
-    snprintf(addr, sizeof addr, "unix:%s", r->sock);
-    const struct timespec nap = {0, DEMO_POLL_NS};
-    for (double t0 = now_s(); now_s() - t0 < DEMO_START_S && !cli_signal_caught();) {
-        if (access(r->sock, F_OK) == 0 && cli_conn_open(&r->conn, addr, DEMO_NODE, err) == MCS_OK)
-            return 0;
-        const char *ended = cli_children_ended(&r->ch);
-        if (ended) {
-            mcs_log_error("%s ended at start-up (see %s/mcstatd.log, kept)", ended, r->tmp);
-            return -1;
-        }
-        nanosleep(&nap, NULL);
-    }
-    if (!cli_signal_caught())
-        mcs_log_error("mcstatd did not listen on %s within %.0f s%s%s", r->sock, DEMO_START_S,
-                      err[0] ? ": " : "", err);
-    return -1;
-}
-
-static int start_workers(struct demo_run *r, const struct demo_opts *o)
-{
-    long cores = sysconf(_SC_NPROCESSORS_ONLN);
-    uint64_t threads = o->threads;
-    if (threads == 0)
-        threads = cores > (long)o->workers ? (uint64_t)cores / o->workers : 1;
-    char addr[DEMO_PATH_MAX + sizeof "unix:"], nthreads[sizeof "18446744073709551615"];
-    snprintf(addr, sizeof addr, "unix:%s", r->sock);
-    snprintf(nthreads, sizeof nthreads, "%llu", (unsigned long long)threads);
-    for (uint64_t i = 0; i < o->workers; i++) {
-        char log[DEMO_PATH_MAX], name[sizeof "worker-18446744073709551615.log"];
-        snprintf(name, sizeof name, "worker-%llu.log", (unsigned long long)i + 1);
-        char *argv[DEMO_WORKER_ARGS] = {NULL,     "--connect",   addr,   "--threads",
-                                        nthreads, "--log-level", "warn", NULL};
-        if (cli_children_start(&r->ch, "mcstat-worker", argv, tmp_file(r, name, log, sizeof log)))
-            return -1;
-    }
-    printf("   mcstatd and %llu workers (%llu threads each) on %s\n",
-           (unsigned long long)o->workers, (unsigned long long)threads, r->sock);
-    return 0;
-}
-
-static int remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    (void)sb;
-    (void)flag;
-    (void)ftw;
-    return remove(path);
-}
-
-/* Stop every process, close the connection, remove the temporary directory unless kept. */
-static void cleanup(struct demo_run *r, bool keep)
-{
-    cli_conn_close(&r->conn);
-    cli_children_stop(&r->ch, DEMO_STOP_S);
-    if (!r->tmp[0])
-        return;
-    if (keep)
-        printf("   kept %s (daemon state and logs)\n", r->tmp);
-    else
-        nftw(r->tmp, remove_entry, FOPEN_MAX, FTW_DEPTH | FTW_PHYS);
-}
-
 /* ---- the job --------------------------------------------------------------------------- */
 
 /* Each finished iteration while the job runs; stops the wait on a signal or a dead process. */
 static int on_progress(void *user, const struct mcs_msg_job_info *info, bool changed)
 {
     struct demo_run *r = user;
-    const char *ended = cli_children_ended(&r->ch);
+    const char *ended = cli_service_ended(&r->svc);
     if (ended)
-        mcs_log_error("%s ended while the job ran (logs in %s)", ended, r->tmp);
+        mcs_log_error("%s ended while the job ran (logs in %s)", ended, r->svc.tmp);
     if (cli_signal_caught() || ended)
         return -1;
     if (now_s() - r->t0 > DEMO_MAX_WAIT_S) {
@@ -357,13 +237,13 @@ static int submit_and_wait(struct demo_run *r, const struct demo_opts *o,
         spec.stop_kind = MCS_STOP_SPP;
         cli_parse_u64("--spp", o->spp, 1, UINT32_MAX, &spec.stop_spp);
     }
-    if (cli_job_submit(&r->conn, sc, &spec, id) != 0)
+    if (cli_job_submit(&r->svc.conn, sc, &spec, id) != 0)
         return CLI_EXIT_FAILURE;
     printf("== Job %llu: %s, %ux%u, %s, stop at %s %s\n", (unsigned long long)*id, sc->path,
            sc->width, sc->height, o->variant, o->time ? o->time : o->spp, o->time ? "s" : "spp");
     fflush(stdout);
     struct mcs_msg_job_info info;
-    return cli_job_wait(&r->conn, *id, on_progress, r, &info);
+    return cli_job_wait(&r->svc.conn, *id, on_progress, r, &info);
 }
 
 /* ---- the error ------------------------------------------------------------------------- */
@@ -474,7 +354,7 @@ static int fetch_and_report(struct demo_run *r, const struct demo_opts *o, uint6
     snprintf(result, sizeof result, "%s/%s", o->out, names.name[MCS_FILE_RESULT_EXR]);
     snprintf(stats, sizeof stats, "%s/%s", o->out, names.name[MCS_FILE_STATS_EXR]);
     snprintf(csv, sizeof csv, "%s/%s", o->out, names.name[MCS_FILE_CONVERGENCE]);
-    if (cli_job_fetch(&r->conn, id, o->out, &names, true) != 0)
+    if (cli_job_fetch(&r->svc.conn, id, o->out, &names, true) != 0)
         return CLI_EXIT_FAILURE;
     printf("== Error per iteration (relMSE against the reference, where an image was written)\n");
     print_convergence(csv);
@@ -496,21 +376,25 @@ int cmd_demo(int argc, char **argv)
         return CLI_EXIT_FAILURE;
     cli_signals_catch();
     static struct demo_run r; /* the connection's buffer header and paths */
-    memset(&r, 0, sizeof r);
-    r.conn.fd = -1;
+    cli_service_init(&r.svc);
     r.t0 = now_s();
     printf("== Service: mcstatd + %llu mcstat-worker\n", (unsigned long long)o.workers);
     fflush(stdout);
     uint64_t id = 0;
-    rc = make_tmp(&r) == 0 && start_daemon(&r, &o) == 0 && await_daemon(&r) == 0 &&
-                 start_workers(&r, &o) == 0
-             ? 0
-             : CLI_EXIT_FAILURE;
+    const struct cli_service_opts so = {.tmp_prefix = "mcstat-demo",
+                                        .device = o.device,
+                                        .node = DEMO_NODE,
+                                        .workers = o.workers,
+                                        .threads = o.threads};
+    rc = cli_service_start(&r.svc, &so) == 0 ? 0 : CLI_EXIT_FAILURE;
+    if (rc == 0)
+        printf("   mcstatd and %llu workers (%llu threads each) on %s\n",
+               (unsigned long long)o.workers, (unsigned long long)r.svc.threads, r.svc.sock);
     if (rc == 0)
         rc = submit_and_wait(&r, &o, &sc, &id);
     if (rc == 0 && !cli_signal_caught())
         rc = fetch_and_report(&r, &o, id);
-    cleanup(&r, o.keep || (rc != 0 && !cli_signal_caught()));
+    cli_service_stop(&r.svc, o.keep || (rc != 0 && !cli_signal_caught()));
     if (cli_signal_caught())
         cli_die_of_signal(cli_signal_caught());
     return rc;

@@ -40,6 +40,7 @@ static const struct builtin_cmd builtin_cmds[] = {
     {"fetch", cmd_fetch, "download a finished job's outputs"},
     {"report", cmd_report, "a job's error against run time: table and log-log plot"},
     {"compare", cmd_compare, "several runs (and other images) at equal error: table and plot"},
+    {"reference", cmd_reference, "a long uniform render as a reference EXR (resumable)"},
 };
 
 static void usage(FILE *out)
