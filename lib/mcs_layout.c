@@ -186,8 +186,10 @@ bool mcs_layout_serves(const struct mcs_layout *l, enum mcs_variant v)
     struct mcs_layout need;
     if (mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &need) != MCS_OK)
         return false;
-    if (v == MCS_VARIANT_NOISY)
-        need.features = 0;
+    /* Features are guides the filter uses when present: a job leaves out those its scene does
+     * not need (a constant one adds exact zeros to the range exponent), so only the
+     * statistics decide. */
+    need.features = 0;
     return mcs_layout_contains(l, &need);
 }
 

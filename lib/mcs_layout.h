@@ -120,7 +120,10 @@ bool mcs_layout_equal(const struct mcs_layout *a, const struct mcs_layout *b);
 /** True when every plane of `inner` exists in `outer` (same λ, superset of stats and features). */
 bool mcs_layout_contains(const struct mcs_layout *outer, const struct mcs_layout *inner);
 
-/** True when a statistics set with layout l can be denoised with variant v. */
+/**
+ * True when a statistics set with layout l can be denoised with variant v: l carries every
+ * statistic of v's layout. G-buffer features are not required; the filter uses those l has.
+ */
 bool mcs_layout_serves(const struct mcs_layout *l, enum mcs_variant v);
 
 /** Bit mask (1u << enum mcs_variant) of every variant l can serve. */
