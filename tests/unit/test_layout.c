@@ -159,11 +159,11 @@ static void test_containment(void **state)
     assert_false(mcs_layout_equal(&mcl, &mc));
     assert_false(mcs_layout_equal(&mcl, &mt5));
 
-    /* G-buffer features are part of what a denoising variant needs */
+    /* G-buffer features are guides a job may leave out: the statistics decide what it serves */
     struct mcs_layout bare = mcl;
     bare.features = 0;
     assert_int_equal(mcs_layout_finish(&bare, NULL), MCS_OK);
-    assert_int_equal(mcs_layout_served_variants(&bare), bit(MCS_VARIANT_NOISY));
+    assert_int_equal(mcs_layout_served_variants(&bare), mcl_serves);
     assert_int_equal(mcs_layout_bytes_f32(&bare), mcs_layout_bytes_f32(&mcl) - 24);
 }
 
