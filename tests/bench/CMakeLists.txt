@@ -42,7 +42,7 @@ endforeach()
 
 # The service benchmarks (bench_service_*.c) run mcstatd (and mcstat-render) from bin/.
 foreach(name bench_service_ingest bench_service_overhead bench_service_swarm)
-  if(TARGET ${name})
+  if(TARGET ${name} AND TARGET mcstatd)
     add_dependencies(${name} mcstatd)
   endif()
 endforeach()
