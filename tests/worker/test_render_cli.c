@@ -19,6 +19,7 @@
 
 #include "mcs_test.h"
 #include "scene.h"
+#include "scene_needs.h"
 
 #define CLI_TIMEOUT_S  60.0 /* seconds per run: each is a tiny scene or a refusal */
 #define CLI_PATH_MAX   4096 /* bytes of a path */
@@ -184,11 +185,15 @@ static void test_cli_describe(void **state)
     assert_int_equal(scene_content_hash(sc, &h, serr), MCS_OK);
     char hs[SCENE_HASH_STR_LEN], want[SCENE_ERR_LEN];
     scene_hash_format(h, hs);
+    struct scene_needs needs;
+    scene_needs_analyse(sc, &needs);
+    assert_null(strpbrk(needs.why, "\"\\")); /* printed as is below: nothing to escape */
     snprintf(want, sizeof want,
              "{\"width\":%d,\"height\":%d,\"maxdepth\":%d,\"film_scale\":%.9g,"
-             "\"integrator\":\"%s\",\"hash\":\"%s\"}\n",
+             "\"integrator\":\"%s\",\"hash\":\"%s\",\"features_needed\":%u,"
+             "\"features_why\":\"%s\"}\n",
              sc->film.xres, sc->film.yres, sc->integrator.maxdepth, (double)sc->film.scale,
-             sc->integrator.name, hs);
+             sc->integrator.name, hs, needs.features, needs.why);
     assert_string_equal(out, want);
     scene_destroy(&sc);
     free(out);
