@@ -98,14 +98,18 @@
 
 /*
  * The guard (lib/DENOISE.md "Guard"). A pair's test limit nb·T_i + T_j becomes
- * nb·min(T_i, C_j) + min(T_j, C_i) with the cap C = c·T of each pixel: a pixel's interval may
- * widen its partner's limit to at most c times the partner's own. Two pixels that sample one
- * distribution have intervals within sampling error of each other; an interval c times wider
- * is a heavy tail (one huge sample inflates s² to ≈ F²/n), exactly the case in which the
- * symmetric t and Bonett tests accept anything. Without the guard every cap is
+ * nb·min(T_i, C_j) + min(T_j, C_i) with a cap C of each pixel: a pixel's interval may widen
+ * its partner's limit to at most about c times the partner's local interval. Mean test:
+ * C = max(c(n)·t²/n·s², its 3×3 median), c(n) = max(GUARD_CAP_MEAN, exp(z·√(4/(n−1)))) the
+ * upper quantile of the ratio of two intervals from one distribution (normal theory; 44.7 at
+ * n = 4, 5.5 at 16, the floor 4 from n = 24), the median so that a centre whose s² is small
+ * by chance (or 0) still compares with its neighbourhood. Bonett: C = c·z²·se². An interval
+ * beyond the cap is a heavy tail (one huge sample inflates s² to ≈ F²/n), exactly the case in
+ * which the symmetric t and Bonett tests accept anything. Without the guard every cap is
  * MCS_DENOISE_NO_CAP, and min(T, NO_CAP) = T reproduces the unguarded limit bit for bit.
  */
-#define MCS_DENOISE_GUARD_CAP_MEAN 4.0f    /* c of the mean test (on T = t²/n·σ²) */
+#define MCS_DENOISE_GUARD_CAP_MEAN 4.0f    /* least c of the mean test (on T = t²/n·s²) */
+#define MCS_DENOISE_GUARD_CAP_Z    3.29    /* z of c(n) = exp(z·√(4/(n−1))): two-sided 0.1 % */
 #define MCS_DENOISE_GUARD_CAP_VAR  4.0f    /* c of the Bonett test (on z²·se²) */
 #define MCS_DENOISE_NO_CAP         FLT_MAX /* cap plane value without the guard */
 
@@ -154,6 +158,8 @@ enum mcs_denoise_role {
                             Johnson-corrected μ_J */
     MCS_DENOISE_P_S2T,   /* 3: the noisy σ² of the mean test: s² (M, MC, StatMC, Moon)
                             or s²_LEV (MCL family) */
+    MCS_DENOISE_P_DCAP,  /* 3: guard cap of the mean test, max(c(n)·t²/n·s², its 3×3 median)
+                            (guard on; s² uncorrected); aliases P_NOCAP without the guard */
     MCS_DENOISE_P_QCAP,  /* 3: guard cap of the Bonett test, GUARD_CAP_VAR·z²·se² (guard on);
                             aliases P_NOCAP without the guard */
     MCS_DENOISE_P_NOCAP, /* 3, once per frame: MCS_DENOISE_NO_CAP everywhere (guard off) */
@@ -164,8 +170,6 @@ enum mcs_denoise_role {
     MCS_DENOISE_P_VARCD, /* 3 per test: varCD^(λ), pass L */
     MCS_DENOISE_P_DISC,  /* 3 per test: T = t²/n · σ², σ² = max(S2T, varD|varCD) when
                             cascaded, else S2T */
-    MCS_DENOISE_P_DCAP,  /* 3 per test: guard cap of the mean test, GUARD_CAP_MEAN·T (guard
-                            on); aliases P_NOCAP without the guard */
     MCS_DENOISE_P_OUT,   /* 3: the denoised image μ̃/s */
     MCS_DENOISE_ROLE_COUNT
 };
@@ -225,7 +229,7 @@ enum mcs_denoise_factor_mode {
  * Δ = 0, g = 0, es = 0 and so w = 1 and ok = 1 (the tests are reflexive): the centre is in
  * with base weight 1 (× its own factor) without a special case.
  * The discriminator pass writes, per pixel, T_kc = TN · (vden_k >= 0 ? max(S2T_kc, VDEN_kc)
- * : S2T_kc) into P_DISC and, when dcap_k ≥ 0, C_kc = cap_factor · T_kc into P_DCAP.
+ * : S2T_kc) into P_DISC.
  */
 struct mcs_denoise_pass {
     enum mcs_denoise_pass_kind kind;
@@ -247,8 +251,6 @@ struct mcs_denoise_pass {
     int32_t s2t[MCS_DENOISE_MAX_TESTS];  /* R plane of S2T_k */
     int32_t vden[MCS_DENOISE_MAX_TESTS]; /* R plane of VARD_k/VARCD_k, or -1 (no cascade) */
     int32_t disc[MCS_DENOISE_MAX_TESTS]; /* R plane of DISC_k (output) */
-    int32_t dcap[MCS_DENOISE_MAX_TESTS]; /* R plane of DCAP_k (output), or -1 (no guard) */
-    float cap_factor;                    /* the guard's c of DCAP */
 };
 
 /** Options beyond the variant. */

@@ -339,8 +339,7 @@ static mcs_result filter_run(const struct mcs_denoise_packed *pk, const struct m
     return rc;
 }
 
-/* T_kc = TN·max(S2T_kc, VDEN_kc) (cascade) or TN·S2T_kc, per pixel (§5.1, §5.3), and the
- * guard's cap C_kc = cap_factor·T_kc. */
+/* T_kc = TN·max(S2T_kc, VDEN_kc) (cascade) or TN·S2T_kc, per pixel (§5.1, §5.3). */
 static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoise_pass *ps,
                      uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1)
 {
@@ -360,13 +359,6 @@ static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoi
                     const float v = s2[t] > vd[t] ? s2[t] : vd[t];
                     out[t] = tn[t] * v;
                 }
-                if (ps->dcap[k] < 0)
-                    continue;
-                float *restrict cap = mcs_denoise_plane(pk, ps->dcap[k] + c) + j0;
-                const float cf = ps->cap_factor;
-#pragma omp simd
-                for (int t = 0; t < len; t++)
-                    cap[t] = cf * out[t];
             }
         }
     }
@@ -382,11 +374,8 @@ mcs_result mcs_denoise_ref_pass(struct mcs_denoise_packed *pk, const struct mcs_
     if (ps->kind == MCS_DENOISE_PASS_DISC) {
         disc_run(pk, ps, x0, y0, x1, y1);
         for (uint32_t k = 0; k < ps->ntests; k++)
-            for (int32_t c = 0; c < RGB; c++) {
+            for (int32_t c = 0; c < RGB; c++)
                 mcs_denoise_pad_fill(pk, ps->disc[k] + c, x0, y0, x1, y1);
-                if (ps->dcap[k] >= 0)
-                    mcs_denoise_pad_fill(pk, ps->dcap[k] + c, x0, y0, x1, y1);
-            }
         return MCS_OK;
     }
     const mcs_result rc = filter_run(pk, ps, x0, y0, x1, y1);

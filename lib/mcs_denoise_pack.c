@@ -29,6 +29,8 @@
 #define JOHNSON_DIVISOR 6.0        /* μ_J = μ + m3/(6·s²·n), Johnson 1978 (§6) */
 #define SQRT2           1.41421356237309504880 /* √2: the range exponent is d²/(2σ²) = (d/(√2σ))² */
 #define TN_CACHE        4096 /* direct-mapped cache of t²/n by n (few distinct n per frame) */
+#define CAP_WINDOW      9 /* pixels of the 3×3 window whose median floors a cap */
+#define GUARD_LOG_RATIO_VAR 4.0 /* (n−1)·Var(ln s²_i − ln s²_j) of normal data: 2 + 2 */
 
 /** Round v up to a multiple of m. */
 static uint32_t round_up(uint32_t v, uint32_t m)
@@ -130,14 +132,32 @@ static int32_t plane_of(const struct mcs_denoise_plan *p, enum mcs_denoise_role 
     return first < 0 ? -1 : first + (int32_t)ch;
 }
 
+/*
+ * The guard's cap factor c(n) of the mean test: the upper quantile of the ratio of two
+ * intervals T = t²/n·s² that sample one distribution. For normal data ln s² has variance
+ * ≈ 2/(n−1), so ln(T_i/T_j) ≈ N(0, 4/(n−1)) and c(n) = exp(z·√(4/(n−1))), never below the
+ * floor c_min (lib/DENOISE.md "Guard"). The cap is on the uncorrected s²: s²_LEV is often
+ * clamped to 0.
+ */
+static double guard_cap_mean(uint32_t n)
+{
+    const double lo = MCS_DENOISE_GUARD_CAP_MEAN;
+    if (n < MCS_DENOISE_MIN_N_MEAN)
+        return lo;
+    const double c = exp(MCS_DENOISE_GUARD_CAP_Z * sqrt(GUARD_LOG_RATIO_VAR / ((double)n - 1.0)));
+    return c > lo ? c : lo;
+}
+
 /* The per-test planes of pixel i for test k (§4.1-§4.3, §5.1, §6). */
-static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, struct pixel_vals *pv)
+static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double tn,
+                      struct pixel_vals *pv)
 {
     const struct mcs_denoise_plan *p = &c->pk->plan;
     const uint32_t t = p->transform[k];
     const uint32_t n = c->f->n[i];
     const int has_cov = layout_has_cov(&c->f->layout, t);
     const double z2 = MCS_DENOISE_Z * MCS_DENOISE_Z;
+    const double cap_tn = p->guard ? guard_cap_mean(n) * tn : 0.0;
     double jb = 0.0;
     for (uint32_t ch = 0; ch < RGB; ch++) {
         struct mcs_moments m;
@@ -156,6 +176,9 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, struct p
         if (p->guard)
             put(pv, plane_of(p, MCS_DENOISE_P_QCAP, k, ch),
                 (double)MCS_DENOISE_GUARD_CAP_VAR * z2 * d.se2, HUGE_VAL);
+        if (p->guard)
+            put(pv, plane_of(p, MCS_DENOISE_P_DCAP, k, ch), cap_tn * m.var,
+                HUGE_VAL);
         put(pv, plane_of(p, MCS_DENOISE_P_VAR, k, ch), m.var, MCS_DENOISE_MAX_VAR);
         put(pv, plane_of(p, MCS_DENOISE_P_VARL, k, ch), d.var_lev, MCS_DENOISE_MAX_VAR);
         const bool johnson = p->info->mean_test == MCS_MEAN_TEST_STATMC;
@@ -245,8 +268,9 @@ static void pack_pixel(const struct pack_ctx *c, uint32_t x, uint32_t y, struct 
     struct pixel_vals pv = {.bad = false, .v = scratch};
     memset(scratch, 0, p->ninput * sizeof *scratch);
     pack_common(c, i, tc, &pv);
+    const double tn = tn_cached(tc, p->info->mean_test, c->f->n[i]);
     for (uint32_t k = 0; k < p->ntests; k++)
-        pack_test(c, i, k, &pv);
+        pack_test(c, i, k, tn, &pv);
     /* Factor planes are filled later; 0 here keeps them finite. */
     uint8_t fl = count_flags(c->f->n[i]);
     if (pv.mean_bad) {
@@ -323,6 +347,63 @@ static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
                                                     : 1.0f;
         }
     }
+}
+
+/* Median of the nine values (insertion sort: nine is small). */
+static float median9(float *v)
+{
+    for (int a = 1; a < CAP_WINDOW; a++) {
+        const float x = v[a];
+        int b = a - 1;
+        for (; b >= 0 && v[b] > x; b--)
+            v[b + 1] = v[b];
+        v[b + 1] = x;
+    }
+    return v[CAP_WINDOW / 2];
+}
+
+/* The 3×3 median of plane src around (x, y), clamped to the image. */
+static float cap_median(const struct mcs_denoise_geom *g, const float *src, int32_t x, int32_t y)
+{
+    float v[CAP_WINDOW];
+    int at = 0;
+    for (int32_t dy = -1; dy <= 1; dy++)
+        for (int32_t dx = -1; dx <= 1; dx++) {
+            const int32_t xx = x + dx < 0 ? 0 : x + dx >= (int32_t)g->width ? x : x + dx;
+            const int32_t yy = y + dy < 0 ? 0 : y + dy >= (int32_t)g->height ? y : y + dy;
+            v[at++] = src[mcs_denoise_index(g, xx, yy)];
+        }
+    return median9(v);
+}
+
+/*
+ * The guard's mean-test caps floored by their 3×3 median: a cap compares a neighbour's interval
+ * with the local typical one, not with the centre's own s² alone, which at small n is often
+ * small by chance or exactly 0 (all samples equal, or LEV-clamped). One firefly among nine
+ * never moves the median.
+ */
+static mcs_result pack_cap_floor(struct mcs_denoise_packed *pk)
+{
+    const struct mcs_denoise_plan *p = &pk->plan;
+    if (!p->guard)
+        return MCS_OK;
+    float *tmp = malloc(pk->geom.plane_stride * sizeof *tmp);
+    if (!tmp)
+        return MCS_ERR_OUT_OF_MEMORY;
+    for (uint32_t k = 0; k < p->ntests; k++)
+        for (uint32_t ch = 0; ch < RGB; ch++) {
+            float *cap = mcs_denoise_plane(pk, plane_of(p, MCS_DENOISE_P_DCAP, k, ch));
+            memcpy(tmp, cap, pk->geom.plane_stride * sizeof *tmp);
+#pragma omp parallel for schedule(static)
+            for (uint32_t y = 0; y < pk->geom.height; y++)
+                for (uint32_t x = 0; x < pk->geom.width; x++) {
+                    const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
+                    const float m = cap_median(&pk->geom, tmp, (int32_t)x, (int32_t)y);
+                    cap[at] = cap[at] > m ? cap[at] : m;
+                }
+        }
+    free(tmp);
+    return MCS_OK;
 }
 
 static void pack_counts(struct mcs_denoise_packed *pk)
@@ -427,6 +508,11 @@ mcs_result mcs_denoise_pack(const struct mcs_frame *f, enum mcs_variant v,
     out->scale = f->scale;
     pack_factors(out, f->n);
     pack_counts(out);
+    rc = pack_cap_floor(out);
+    if (rc != MCS_OK) {
+        mcs_denoise_packed_fini(out);
+        return rc;
+    }
     for (uint32_t q = 0; q < out->plan.ninput; q++)
         mcs_denoise_pad_fill(out, (int32_t)q, 0, 0, f->width, f->height);
     return MCS_OK;

@@ -78,6 +78,10 @@ static void plan_test_inputs(struct mcs_denoise_plan *p, const struct needs *nd,
         plane_new(p, MCS_DENOISE_P_LNS2L, k, RGB);
     if (p->pass_u || p->pass_l)
         plane_new(p, MCS_DENOISE_P_Q, k, RGB);
+    if (nd->mean && p->guard)
+        plane_new(p, MCS_DENOISE_P_DCAP, k, RGB);
+    else
+        plane_alias(p, MCS_DENOISE_P_DCAP, k, p->plane[MCS_DENOISE_P_NOCAP][0]);
     if ((p->pass_u || p->pass_l) && p->guard)
         plane_new(p, MCS_DENOISE_P_QCAP, k, RGB);
     else
@@ -134,10 +138,6 @@ static void plan_work(struct mcs_denoise_plan *p, const struct needs *nd)
             plane_new(p, MCS_DENOISE_P_VARCD, k, RGB);
         if (nd->mean)
             plane_new(p, MCS_DENOISE_P_DISC, k, RGB);
-        if (nd->mean && p->guard)
-            plane_new(p, MCS_DENOISE_P_DCAP, k, RGB);
-        else
-            plane_alias(p, MCS_DENOISE_P_DCAP, k, p->plane[MCS_DENOISE_P_NOCAP][0]);
     }
     const int32_t k1 = p->test_identity;
     if (p->pass_u && k1 >= 0 && p->plane[MCS_DENOISE_P_VARD][k1] >= 0)
@@ -167,7 +167,7 @@ static struct mcs_denoise_pass *pass_new(struct mcs_denoise_plan *p,
     ps->tn = -1;
     for (uint32_t k = 0; k < MCS_DENOISE_MAX_TESTS; k++) {
         ps->value[k] = ps->thresh[k] = ps->cap[k] = ps->jb[k] = -1;
-        ps->s2t[k] = ps->vden[k] = ps->disc[k] = ps->dcap[k] = -1;
+        ps->s2t[k] = ps->vden[k] = ps->disc[k] = -1;
     }
     p->margin[p->npasses] = margin;
     p->npasses++;
@@ -236,9 +236,7 @@ static void plan_passes(struct mcs_denoise_plan *p, const struct needs *nd)
         d->s2t[k] = p->plane[MCS_DENOISE_P_S2T][k];
         d->vden[k] = nd->cascade ? p->plane[den][k] : -1;
         d->disc[k] = p->plane[MCS_DENOISE_P_DISC][k];
-        d->dcap[k] = p->guard ? p->plane[MCS_DENOISE_P_DCAP][k] : -1;
     }
-    d->cap_factor = MCS_DENOISE_GUARD_CAP_MEAN;
     struct mcs_denoise_pass *m = pass_new(p, MCS_DENOISE_PASS_MEAN, 0);
     const bool jb = p->info->mean_test == MCS_MEAN_TEST_JB;
     pass_tests(p, m, MCS_DENOISE_P_MVAL, MCS_DENOISE_P_DISC, MCS_DENOISE_P_DCAP,

@@ -403,7 +403,7 @@ uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
 {
     if (ps->kind != MCS_DENOISE_PASS_DISC)
         return filter_table_of(plan, ps, out, cap);
-    const uint32_t n = 1 + 4 * ps->ntests;
+    const uint32_t n = 1 + 3 * ps->ntests;
     if (n > cap)
         return 0;
     uint32_t at = 0;
@@ -412,7 +412,6 @@ uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
         out[at++] = ps->s2t[k];
         out[at++] = ps->vden[k];
         out[at++] = ps->disc[k];
-        out[at++] = ps->dcap[k];
     }
     return at;
 }
@@ -421,12 +420,9 @@ uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out,
 {
     uint32_t at = 0;
     if (ps->kind == MCS_DENOISE_PASS_DISC) {
-        for (uint32_t k = 0; k < ps->ntests; k++) {
+        for (uint32_t k = 0; k < ps->ntests; k++)
             for (int32_t c = 0; c < RGB && at < cap; c++)
                 out[at++] = ps->disc[k] + c;
-            for (int32_t c = 0; c < RGB && at < cap && ps->dcap[k] >= 0; c++)
-                out[at++] = ps->dcap[k] + c;
-        }
         return at;
     }
     for (uint32_t q = 0; q < ps->naccum && at < cap; q++)
@@ -496,11 +492,9 @@ mcs_result dn_kernels_disc(const struct dn_kernels *kn, const struct dn_frame *f
         return MCS_OK;
     const cl_int rx0 = (cl_int)r.x0, ry0 = (cl_int)r.y0, nx = (cl_int)(r.x1 - r.x0);
     const cl_int count = nx * (cl_int)(r.y1 - r.y0);
-    const cl_float cap_factor = ps->cap_factor;
     const struct kernel_arg args[] = {ARG(f->data),  ARG(table),     ARG(f->pstride),
                                       ARG(f->pitch), ARG(f->origin), ARG(rx0),
-                                      ARG(ry0),      ARG(nx),        ARG(count),
-                                      ARG(cap_factor)};
+                                      ARG(ry0),      ARG(nx),        ARG(count)};
     const size_t global[2] = {round_up((size_t)count, PIXEL_LOCAL), ps->ntests};
     const size_t local[2] = {PIXEL_LOCAL, 1};
     return launch(kn, kn->disc, args, NARGS(args), 2, global, local);

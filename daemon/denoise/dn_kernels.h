@@ -85,13 +85,13 @@ const char *dn_kernels_filter_name(int i);
 /**
  * Plane table of a pass, as its kernel reads it: filter passes
  * [feat, factor, V_k…, T_k…, JB_k…, C_k…, X_q…, Y_q…]; the discriminator
- * [tn, (s2t, vden, disc, dcap)_k…].
+ * [tn, (s2t, vden, disc)_k…].
  * Writes at most `cap` ints into out and returns the count (0 when cap is too small).
  */
 uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
                                const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
 
-/** Planes a pass writes (filter: Y_q; discriminator: each disc and dcap triple), for the
+/** Planes a pass writes (filter: Y_q; discriminator: each disc triple), for the
  * padding. */
 uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
 

@@ -8,13 +8,12 @@
 
 /*
  * Discriminator of test k = gid1 (3 channels): T_c = TN · max(S2T_c, VDEN_c) when cascaded
- * (vden ≥ 0), else TN · S2T_c: the reference's one float multiply, so the same bits; with the
- * guard (dcap ≥ 0) also its cap C_c = cap_factor · T_c.
- * Plane table pl = [tn, (s2t, vden, disc, dcap) per test]. gid0 < count enumerates the
+ * (vden ≥ 0), else TN · S2T_c: the reference's one float multiply, so the same bits.
+ * Plane table pl = [tn, (s2t, vden, disc) per test]. gid0 < count enumerates the
  * region's pixels row by row, nx per row, from image pixel (rx0, ry0).
  */
 __kernel void mcs_disc(__global float *data, __constant int *pl, long pstride, int pitch,
-                       int origin, int rx0, int ry0, int nx, int count, float cap_factor)
+                       int origin, int rx0, int ry0, int nx, int count)
 {
     const int n = (int)get_global_id(0);
     if (n >= count)
@@ -22,15 +21,11 @@ __kernel void mcs_disc(__global float *data, __constant int *pl, long pstride, i
     const int k = (int)get_global_id(1);
     const long i = (long)origin + (long)(ry0 + n / nx) * pitch + rx0 + n % nx;
     const float t = data[(long)pl[0] * pstride + i];
-    const int s2t = pl[1 + 4 * k], vden = pl[2 + 4 * k], disc = pl[3 + 4 * k];
-    const int dcap = pl[4 + 4 * k];
+    const int s2t = pl[1 + 3 * k], vden = pl[2 + 3 * k], disc = pl[3 + 3 * k];
     for (int c = 0; c < 3; c++) {
         const float s = data[(long)(s2t + c) * pstride + i];
         const float v = vden >= 0 ? fmax(s, data[(long)(vden + c) * pstride + i]) : s;
-        const float d = t * v;
-        data[(long)(disc + c) * pstride + i] = d;
-        if (dcap >= 0)
-            data[(long)(dcap + c) * pstride + i] = cap_factor * d;
+        data[(long)(disc + c) * pstride + i] = t * v;
     }
 }
 
