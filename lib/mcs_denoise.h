@@ -100,16 +100,16 @@
  * The guard (lib/DENOISE.md "Guard"). A pair's test limit nb·T_i + T_j becomes
  * nb·min(T_i, C_j) + min(T_j, C_i) with a cap C of each pixel: a pixel's interval may widen
  * its partner's limit to at most about c times the partner's local interval. Mean test:
- * C = max(c(n)·t²/n·s², its 3×3 median), c(n) = max(GUARD_CAP_MEAN, exp(z·√(4/(n−1)))) the
- * upper quantile of the ratio of two intervals from one distribution (normal theory; 44.7 at
- * n = 4, 5.5 at 16, the floor 4 from n = 24), the median so that a centre whose s² is small
- * by chance (or 0) still compares with its neighbourhood. Bonett: C = c·z²·se². An interval
+ * C = max(c(n)·t²/n·s², the 4th largest of its 3×3 window), c(n) = max(GUARD_CAP_MEAN,
+ * exp(z·√(4/(n−1)))) the upper quantile of the ratio of two intervals from one distribution
+ * (normal theory; 19.6 at n = 4, 7.0 at 8, the floor 4 from n = 15), the window so that a
+ * centre whose s² is small by chance (or 0) still compares with its neighbourhood. Bonett: C = c·z²·se². An interval
  * beyond the cap is a heavy tail (one huge sample inflates s² to ≈ F²/n), exactly the case in
  * which the symmetric t and Bonett tests accept anything. Without the guard every cap is
  * MCS_DENOISE_NO_CAP, and min(T, NO_CAP) = T reproduces the unguarded limit bit for bit.
  */
 #define MCS_DENOISE_GUARD_CAP_MEAN 4.0f    /* least c of the mean test (on T = t²/n·s²) */
-#define MCS_DENOISE_GUARD_CAP_Z    3.29    /* z of c(n) = exp(z·√(4/(n−1))): two-sided 0.1 % */
+#define MCS_DENOISE_GUARD_CAP_Z    2.576   /* z of c(n) = exp(z·√(4/(n−1))): 99.5 % */
 #define MCS_DENOISE_GUARD_CAP_VAR  4.0f    /* c of the Bonett test (on z²·se²) */
 #define MCS_DENOISE_NO_CAP         FLT_MAX /* cap plane value without the guard */
 
@@ -158,8 +158,9 @@ enum mcs_denoise_role {
                             Johnson-corrected μ_J */
     MCS_DENOISE_P_S2T,   /* 3: the noisy σ² of the mean test: s² (M, MC, StatMC, Moon)
                             or s²_LEV (MCL family) */
-    MCS_DENOISE_P_DCAP,  /* 3: guard cap of the mean test, max(c(n)·t²/n·s², its 3×3 median)
-                            (guard on; s² uncorrected); aliases P_NOCAP without the guard */
+    MCS_DENOISE_P_DCAP,  /* 3: guard cap of the mean test, max(c(n)·t²/n·s², 4th largest of
+                            its 3×3 window) (guard on; s² uncorrected); aliases P_NOCAP
+                            without the guard */
     MCS_DENOISE_P_QCAP,  /* 3: guard cap of the Bonett test, GUARD_CAP_VAR·z²·se² (guard on);
                             aliases P_NOCAP without the guard */
     MCS_DENOISE_P_NOCAP, /* 3, once per frame: MCS_DENOISE_NO_CAP everywhere (guard off) */

@@ -29,7 +29,9 @@
 #define JOHNSON_DIVISOR 6.0        /* μ_J = μ + m3/(6·s²·n), Johnson 1978 (§6) */
 #define SQRT2           1.41421356237309504880 /* √2: the range exponent is d²/(2σ²) = (d/(√2σ))² */
 #define TN_CACHE        4096 /* direct-mapped cache of t²/n by n (few distinct n per frame) */
-#define CAP_WINDOW      9 /* pixels of the 3×3 window whose median floors a cap */
+#define CAP_WINDOW      9 /* pixels of the 3×3 window whose upper order statistic floors a cap */
+#define CAP_RANK        5 /* ascending rank 5 of 0..8, the 4th largest: three outliers (one side
+                             of a straight edge) never set it */
 #define GUARD_LOG_RATIO_VAR 4.0 /* (n−1)·Var(ln s²_i − ln s²_j) of normal data: 2 + 2 */
 
 /** Round v up to a multiple of m. */
@@ -349,8 +351,8 @@ static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
     }
 }
 
-/* Median of the nine values (insertion sort: nine is small). */
-static float median9(float *v)
+/* Value of ascending rank CAP_RANK of the nine (insertion sort: nine is small). */
+static float rank9(float *v)
 {
     for (int a = 1; a < CAP_WINDOW; a++) {
         const float x = v[a];
@@ -359,11 +361,11 @@ static float median9(float *v)
             v[b + 1] = v[b];
         v[b + 1] = x;
     }
-    return v[CAP_WINDOW / 2];
+    return v[CAP_RANK];
 }
 
-/* The 3×3 median of plane src around (x, y), clamped to the image. */
-static float cap_median(const struct mcs_denoise_geom *g, const float *src, int32_t x, int32_t y)
+/* The 3×3 rank-CAP_RANK value of plane src around (x, y), clamped to the image. */
+static float cap_local(const struct mcs_denoise_geom *g, const float *src, int32_t x, int32_t y)
 {
     float v[CAP_WINDOW];
     int at = 0;
@@ -373,14 +375,14 @@ static float cap_median(const struct mcs_denoise_geom *g, const float *src, int3
             const int32_t yy = y + dy < 0 ? 0 : y + dy >= (int32_t)g->height ? y : y + dy;
             v[at++] = src[mcs_denoise_index(g, xx, yy)];
         }
-    return median9(v);
+    return rank9(v);
 }
 
 /*
- * The guard's mean-test caps floored by their 3×3 median: a cap compares a neighbour's interval
- * with the local typical one, not with the centre's own s² alone, which at small n is often
- * small by chance or exactly 0 (all samples equal, or LEV-clamped). One firefly among nine
- * never moves the median.
+ * The guard's mean-test caps floored by the 4th largest cap of their 3×3 window: a cap
+ * compares a neighbour's interval with the local typical one, not with the centre's own s²
+ * alone, which at small n is often small by chance or exactly 0 (all samples equal). Up to
+ * three fireflies (or highlight pixels beside a straight edge) among the nine never set it.
  */
 static mcs_result pack_cap_floor(struct mcs_denoise_packed *pk)
 {
@@ -398,7 +400,7 @@ static mcs_result pack_cap_floor(struct mcs_denoise_packed *pk)
             for (uint32_t y = 0; y < pk->geom.height; y++)
                 for (uint32_t x = 0; x < pk->geom.width; x++) {
                     const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
-                    const float m = cap_median(&pk->geom, tmp, (int32_t)x, (int32_t)y);
+                    const float m = cap_local(&pk->geom, tmp, (int32_t)x, (int32_t)y);
                     cap[at] = cap[at] > m ? cap[at] : m;
                 }
         }

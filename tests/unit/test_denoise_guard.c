@@ -4,6 +4,7 @@
  * its pixel, and a dark plate beside bright highlights (a few samples of each highlight pixel
  * hit a bright emitter, the veach-mis pattern) keeps its mean within its confidence interval.
  * With the guard off the unguarded method's failure comes back (so these tests can fail).
+ * Where nothing is heavy-tailed the guard stays quiet, even at 4 samples per pixel.
  * Also: MT5 (λ = 3) on samples of 1e5 × the frame scale stays finite and writes no pixel as 0,
  * a statistic beyond float32 falls back to the noisy mean, and the guarded method is
  * scale-invariant.
@@ -74,6 +75,32 @@ static void sample_plate(const void *ctx, uint32_t x, uint32_t y, uint32_t k, st
     const double dark = DARK_LO + (DARK_HI - DARK_LO) * fx_uniform(r);
     for (int ch = 0; ch < FX_RGB; ch++)
         s->rgb[ch] = hit ? HIGHLIGHT_VALUE : dark;
+    s->u = fx_uniform(r);
+    s->v = fx_uniform(r);
+}
+
+/* Quiet at small n: an ordinary skewed distribution with exact zeros (shadowed samples), each
+ * channel drawn on its own, at LOW_SPP samples: many channels have s² = 0 or one small by
+ * chance. The guard may raise the MSE against the truth by at most QUIET_TOL (MT5: its λ = 3
+ * and Bonett caps cost more, QUIET_TOL_MT5; 1.26x measured). A fixed cap 4·t²/n·s² without
+ * the window floor costs mcl 8.5x here. */
+#define LOW_SPP    4
+#define ZERO_P     0.5 /* probability of a 0 sample; else 2·u² */
+#define QUIET_MEAN ((1.0 - ZERO_P) * 2.0 / 3.0)
+#define QUIET_TOL     1.10
+#define QUIET_TOL_MT5 1.35
+
+static void sample_quiet(const void *ctx, uint32_t x, uint32_t y, uint32_t k, struct fx_rng *r,
+                         struct mcs_sample *s)
+{
+    (void)ctx;
+    (void)x;
+    (void)y;
+    (void)k;
+    for (int ch = 0; ch < FX_RGB; ch++) {
+        const double u = fx_uniform(r);
+        s->rgb[ch] = fx_uniform(r) < ZERO_P ? 0.0 : 2.0 * u * u;
+    }
     s->u = fx_uniform(r);
     s->v = fx_uniform(r);
 }
@@ -181,6 +208,38 @@ static void test_dark_plate(void **state)
     mcs_frame_fini(&f);
 }
 
+/* MSE of every channel against the true mean QUIET_MEAN. */
+static double quiet_mse(const float *rgb, size_t n)
+{
+    double sum = 0.0;
+    for (size_t k = 0; k < n; k++)
+        sum += (rgb[k] - QUIET_MEAN) * (rgb[k] - QUIET_MEAN);
+    return sum / (double)n;
+}
+
+/* Where nothing is heavy-tailed the guard costs nothing, even at 4 samples per pixel. */
+static void test_quiet_at_low_n(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    fx_frame_sampled_at(&f, W, H, NULL, LOW_SPP, sample_quiet, NULL, 1.0, SEED + 4, 1.0);
+    const size_t n = (size_t)FX_RGB * W * H;
+    const double noisy = quiet_mse(f.rgb, n);
+    for (size_t q = 0; q < NGUARDED; q++) {
+        struct fx_out on, off;
+        fx_run_guard(&f, guarded[q], false, true, &on);
+        fx_run_guard(&f, guarded[q], false, false, &off);
+        const double e_on = quiet_mse(on.rgb, n), e_off = quiet_mse(off.rgb, n);
+        printf("  %-7s %u spp: MSE noisy %.5f, guard off %.5f, on %.5f (%.3fx)\n",
+               mcs_variant_name(guarded[q]), LOW_SPP, noisy, e_off, e_on, e_on / e_off);
+        const double tol = guarded[q] == MCS_VARIANT_MT5 ? QUIET_TOL_MT5 : QUIET_TOL;
+        assert_true(e_on <= tol * e_off);
+        fx_out_free(&on);
+        fx_out_free(&off);
+    }
+    mcs_frame_fini(&f);
+}
+
 /* MT5's λ = 3 statistics of 1e5 × the frame scale are finite and no pixel is written as 0;
  * 1e8 × is beyond the packed range: those pixels keep their noisy mean and are counted. */
 static void test_overflow_mt5(void **state)
@@ -253,6 +312,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_firefly_stays),
         cmocka_unit_test(test_dark_plate),
+        cmocka_unit_test(test_quiet_at_low_n),
         cmocka_unit_test(test_overflow_mt5),
         cmocka_unit_test(test_scale_invariance_guarded),
     };
