@@ -157,7 +157,7 @@ static void test_firefly_stays(void **state)
                 assert_true(moved < SPREAD_ON);
                 assert_true(at < 0.1 * noisy);
             } else if (guard) {
-                /* Kept in its pixel: its interval is capped at 4× each neighbour's, so no
+                /* Kept in its pixel: its interval is capped at c(n)× each neighbour's, so no
                  * neighbour accepts it, and it accepts none of theirs. */
                 assert_true(moved < SPREAD_ON);
                 mcs_assert_close(at, noisy, 1e-3, noisy, "the guarded firefly stays");
