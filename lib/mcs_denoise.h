@@ -103,10 +103,11 @@
  * C = max(c(n)·t²/n·s², the 4th largest of its 3×3 window), c(n) = max(GUARD_CAP_MEAN,
  * exp(z·√(4/(n−1)))) the upper quantile of the ratio of two intervals from one distribution
  * (normal theory; 19.6 at n = 4, 7.0 at 8, the floor 4 from n = 15), the window so that a
- * centre whose s² is small by chance (or 0) still compares with its neighbourhood. Bonett: C = c·z²·se². An interval
- * beyond the cap is a heavy tail (one huge sample inflates s² to ≈ F²/n), exactly the case in
- * which the symmetric t and Bonett tests accept anything. Without the guard every cap is
- * MCS_DENOISE_NO_CAP, and min(T, NO_CAP) = T reproduces the unguarded limit bit for bit.
+ * centre whose s² is small by chance (or 0) still compares with its neighbourhood.
+ * Bonett: C = c·z²·se². An interval beyond the cap is a heavy tail (one huge sample inflates
+ * s² to ≈ F²/n), exactly the case in which the symmetric t and Bonett tests accept anything.
+ * Without the guard every cap is MCS_DENOISE_NO_CAP, and min(T, NO_CAP) = T reproduces the
+ * unguarded limit bit for bit.
  */
 #define MCS_DENOISE_GUARD_CAP_MEAN 4.0f    /* least c of the mean test (on T = t²/n·s²) */
 #define MCS_DENOISE_GUARD_CAP_Z    2.576   /* z of c(n) = exp(z·√(4/(n−1))): 99.5 % */

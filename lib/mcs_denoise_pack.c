@@ -30,8 +30,9 @@
 #define SQRT2           1.41421356237309504880 /* √2: the range exponent is d²/(2σ²) = (d/(√2σ))² */
 #define TN_CACHE        4096 /* direct-mapped cache of t²/n by n (few distinct n per frame) */
 #define CAP_WINDOW      9 /* pixels of the 3×3 window whose upper order statistic floors a cap */
-#define CAP_RANK        5 /* ascending rank 5 of 0..8, the 4th largest: three outliers (one side
-                             of a straight edge) never set it */
+/* Ascending rank (of 0..8) of that statistic, the 4th largest: three outliers (one side of a
+ * straight edge) never set it. */
+#define CAP_RANK            5
 #define GUARD_LOG_RATIO_VAR 4.0 /* (n−1)·Var(ln s²_i − ln s²_j) of normal data: 2 + 2 */
 
 /** Round v up to a multiple of m. */
@@ -179,8 +180,7 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double t
             put(pv, plane_of(p, MCS_DENOISE_P_QCAP, k, ch),
                 (double)MCS_DENOISE_GUARD_CAP_VAR * z2 * d.se2, HUGE_VAL);
         if (p->guard)
-            put(pv, plane_of(p, MCS_DENOISE_P_DCAP, k, ch), cap_tn * m.var,
-                HUGE_VAL);
+            put(pv, plane_of(p, MCS_DENOISE_P_DCAP, k, ch), cap_tn * m.var, HUGE_VAL);
         put(pv, plane_of(p, MCS_DENOISE_P_VAR, k, ch), m.var, MCS_DENOISE_MAX_VAR);
         put(pv, plane_of(p, MCS_DENOISE_P_VARL, k, ch), d.var_lev, MCS_DENOISE_MAX_VAR);
         const bool johnson = p->info->mean_test == MCS_MEAN_TEST_STATMC;

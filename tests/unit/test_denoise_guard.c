@@ -39,11 +39,11 @@
 #define CI_T            3.0 /* half-width of the dark pixel's confidence interval, in se */
 
 /* Overflow: fireflies of OVERFLOW_K × the frame scale (mean luminance ≈ 1). */
-#define OVERFLOW_K      1e5
-#define OVERFLOW_HUGE   1e8 /* (1e8)³/3 is beyond the packed float32 range of λ = 3 */
-#define OVERFLOW_EVERY  97  /* one pixel in this many has one such sample */
-#define SCALE_HUGE      1e10
-#define SCALE_REL_TOL   1e-6
+#define OVERFLOW_K     1e5
+#define OVERFLOW_HUGE  1e8 /* (1e8)³/3 is beyond the packed float32 range of λ = 3 */
+#define OVERFLOW_EVERY 97  /* one pixel in this many has one such sample */
+#define SCALE_HUGE     1e10
+#define SCALE_REL_TOL  1e-6
 
 struct firefly_ctx {
     bool firefly;
@@ -84,9 +84,9 @@ static void sample_plate(const void *ctx, uint32_t x, uint32_t y, uint32_t k, st
  * chance. The guard may raise the MSE against the truth by at most QUIET_TOL (MT5: its λ = 3
  * and Bonett caps cost more, QUIET_TOL_MT5; 1.26x measured). A fixed cap 4·t²/n·s² without
  * the window floor costs mcl 8.5x here. */
-#define LOW_SPP    4
-#define ZERO_P     0.5 /* probability of a 0 sample; else 2·u² */
-#define QUIET_MEAN ((1.0 - ZERO_P) * 2.0 / 3.0)
+#define LOW_SPP       4
+#define ZERO_P        0.5 /* probability of a 0 sample; else 2·u² */
+#define QUIET_MEAN    ((1.0 - ZERO_P) * 2.0 / 3.0)
 #define QUIET_TOL     1.10
 #define QUIET_TOL_MT5 1.35
 
@@ -120,7 +120,7 @@ static void sample_overflow(const void *ctx, uint32_t x, uint32_t y, uint32_t k,
     s->v = fx_uniform(r);
 }
 
-static const enum mcs_variant guarded[] = {MCS_VARIANT_MCL, MCS_VARIANT_M, MCS_VARIANT_MC,
+static const enum mcs_variant guarded[] = {MCS_VARIANT_MCL,    MCS_VARIANT_M,   MCS_VARIANT_MC,
                                            MCS_VARIANT_STATMC, MCS_VARIANT_MT5, MCS_VARIANT_MOON};
 #define NGUARDED (sizeof guarded / sizeof guarded[0])
 
