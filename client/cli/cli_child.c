@@ -9,6 +9,7 @@
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -66,8 +67,15 @@ int cli_children_start(struct cli_children *ch, const char *program, char **argv
         return -1;
     }
     fflush(NULL);
+    const pid_t parent = getpid();
     const pid_t pid = fork();
     if (pid == 0) {
+        /* A parent killed outright (SIGKILL, a crash) cannot stop its children: the kernel
+         * sends them SIGTERM instead, so a daemon checkpoints and workers finish their lease
+         * rather than run on as orphans. The check after it closes the race with a parent that
+         * died before the request was made. */
+        if (prctl(PR_SET_PDEATHSIG, SIGTERM) != 0 || getppid() != parent)
+            _exit(CLI_EXIT_FAILURE);
         dup2(log, STDOUT_FILENO);
         dup2(log, STDERR_FILENO);
         argv[0] = path;

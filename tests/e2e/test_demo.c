@@ -83,25 +83,70 @@ static void test_demo_end_to_end(void **state)
     assert_tmp_empty(tmp);
 }
 
-static void test_demo_sigterm_mid_job(void **state)
+/* Start a long demo writing into out_dir and return once its job is submitted (daemon and
+ * workers running). */
+static pid_t demo_start_long(const char *out_dir, const char *out, const char *err)
 {
-    (void)state;
-    char tmp[PATH_BYTES], out_dir[PATH_BYTES];
-    snprintf(tmp, sizeof tmp, "%s", demo_tmpdir("term-tmp"));
-    snprintf(out_dir, sizeof out_dir, "%s", mcs_test_tmp_path("term-out"));
     const char *argv[] = {
         mcs_test_bin("mcstat"), "demo", "--spp", DEMO_LONG_SPP, "--out", out_dir, NULL};
-    const char *out = mcs_test_tmp_path("term.out"), *err = mcs_test_tmp_path("term.err");
     const pid_t pid = mcs_test_spawn(argv, NULL, out, err);
     const struct timespec nap = {0, POLL_NS};
     int submitted = 0;
     for (double t = 0; t < DEMO_TIMEOUT_S && !submitted; t += POLL_NS / 1e9) {
         nanosleep(&nap, NULL);
         char *text = mcs_test_read_file(out);
-        submitted = strstr(text, "== Job") != NULL; /* daemon and workers are running */
+        submitted = strstr(text, "== Job") != NULL;
         free(text);
     }
-    assert_true(submitted);
+    if (!submitted) {
+        char *text = mcs_test_read_file(err);
+        kill(-pid, SIGKILL);
+        fail_msg("the demo did not submit its job in %g s:\n%s", DEMO_TIMEOUT_S, text);
+    }
+    return pid;
+}
+
+/* True once no process of the group of pid is left, polled for up to STOP_TIMEOUT_S. */
+static int group_ends(pid_t pid)
+{
+    const struct timespec nap = {0, POLL_NS};
+    for (double t = 0; t < STOP_TIMEOUT_S; t += POLL_NS / 1e9) {
+        if (kill(-pid, 0) != 0)
+            return 1;
+        nanosleep(&nap, NULL);
+    }
+    return 0;
+}
+
+/* SIGKILL of the demo itself, which can stop nothing: its daemon and workers get SIGTERM from
+ * the kernel (parent-death signal), checkpoint or finish their lease, and exit. */
+static void test_demo_sigkill_leaves_no_orphans(void **state)
+{
+    (void)state;
+    char out_dir[PATH_BYTES];
+    demo_tmpdir("kill-tmp"); /* a demo killed outright cannot remove its temporary directory */
+    snprintf(out_dir, sizeof out_dir, "%s", mcs_test_tmp_path("kill-out"));
+    char out[PATH_BYTES], err[PATH_BYTES]; /* mcs_test_tmp_path's buffers are reused */
+    snprintf(out, sizeof out, "%s", mcs_test_tmp_path("kill.out"));
+    snprintf(err, sizeof err, "%s", mcs_test_tmp_path("kill.err"));
+    const pid_t pid = demo_start_long(out_dir, out, err);
+    assert_int_equal(kill(pid, SIGKILL), 0);
+    mcs_test_wait(pid, STOP_TIMEOUT_S);
+    const int ended = group_ends(pid);
+    assert_group_gone(pid);
+    assert_true(ended);
+}
+
+static void test_demo_sigterm_mid_job(void **state)
+{
+    (void)state;
+    char tmp[PATH_BYTES], out_dir[PATH_BYTES];
+    snprintf(tmp, sizeof tmp, "%s", demo_tmpdir("term-tmp"));
+    snprintf(out_dir, sizeof out_dir, "%s", mcs_test_tmp_path("term-out"));
+    char out[PATH_BYTES], err[PATH_BYTES];
+    snprintf(out, sizeof out, "%s", mcs_test_tmp_path("term.out"));
+    snprintf(err, sizeof err, "%s", mcs_test_tmp_path("term.err"));
+    const pid_t pid = demo_start_long(out_dir, out, err);
     assert_int_equal(kill(pid, SIGTERM), 0);
     const int status = mcs_test_wait(pid, STOP_TIMEOUT_S);
     assert_group_gone(pid);
@@ -138,6 +183,7 @@ int main(void)
         cmocka_unit_test(test_demo_usage),
         cmocka_unit_test(test_demo_end_to_end),
         cmocka_unit_test(test_demo_sigterm_mid_job),
+        cmocka_unit_test(test_demo_sigkill_leaves_no_orphans),
     };
     return mcs_test_run_in_tmpdir("demo", tests, sizeof tests / sizeof tests[0]);
 }
