@@ -207,10 +207,17 @@ static int start(struct mcstatd *d)
 {
     char err[MCS_ERR_LEN] = "";
     struct mcs_denoise_engine_options eo = {.device = d->cfg.device, .variance_out = true};
+    /* Before listening: a first start compiles every kernel (PoCL caches them), which can take
+     * minutes on a loaded machine; say so rather than sit silent without a socket. */
+    mcs_log_info("denoise engine: opening device '%s' and building the kernels",
+                 d->cfg.device && d->cfg.device[0] ? d->cfg.device : "auto");
     if (mcs_denoise_engine_create(&eo, &d->engine, err) != MCS_OK) {
         mcs_log_error("denoise engine: %s", err);
         return 1;
     }
+    const struct mcs_denoise_engine_info *ei = mcs_denoise_engine_info(d->engine);
+    mcs_log_info("denoise engine: %s (open %.0f ms, build %.0f ms)", ei->device, ei->open_ms,
+                 ei->build_ms);
     resume_jobs(d);
     if (server_listen(d, err) != MCS_OK) {
         mcs_log_error("%s", err);
