@@ -11,9 +11,11 @@ n the test spp). The noisy image is the first row of every block.
 
 Needs numpy and openexr (Python); it installs them with pip into a venv under --cache and
 re-runs itself there. Exit 77 when they cannot be had, 1 when a render or denoise fails.
+--oidn adds Intel Open Image Denoise (PyPI pyoidn, RT filter, HDR, albedo + normal guides from
+the test render) as rows "oidn"; when pyoidn cannot be installed the table says so.
 
   tests/bench/eval_denoise.py --bin build/bin [--scenes cornell-box,veach-mis] [--spp 4,16]
-      [--res 128] [--variants mcl,statmc,m,mc,moon,mt5] [--cache build/eval-cache]
+      [--res 128] [--variants mcl,statmc,m,mc,moon,mt5] [--cache build/eval-cache] [--oidn]
 """
 import argparse
 import os
@@ -39,6 +41,7 @@ SMAPE_EPS = 0.01  # lib/mcs_metrics.h MCS_METRICS_SMAPE_EPS
 WORST_SHARE = 0.001  # the worst 0.1 % of pixels
 NOISE_FACTOR = 10.0  # "squared error above 10x the expected noisy error"
 PIP_PACKAGES = ["numpy", "openexr"]
+OIDN_PACKAGE = "pyoidn"
 EXIT_SKIP = 77
 
 
@@ -67,6 +70,36 @@ def ensure_deps(cache):
         sys.exit(EXIT_SKIP)
     env = dict(os.environ, EVAL_DENOISE_IN_VENV="1")
     sys.exit(subprocess.run([py] + sys.argv, env=env).returncode)
+
+
+def oidn_module(cache):
+    """pyoidn, installed into the venv on first use; None when it cannot be had."""
+    try:
+        import pyoidn
+        return pyoidn
+    except ImportError:
+        pass
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", OIDN_PACKAGE])
+    if r.returncode != 0:
+        return None
+    try:
+        import pyoidn
+        return pyoidn
+    except ImportError:
+        return None
+
+
+def oidn_image(oidn, test):
+    """OIDN's RT filter on the test render's noisy mean, with its albedo and normal."""
+    import numpy as np
+    (noisy, albedo), _ = read_rgb(test, ["Albedo."])
+    import OpenEXR
+    with OpenEXR.File(test, separate_channels=True) as f:
+        ch = f.channels()
+        normal = np.stack([ch["N." + c].pixels for c in "XYZ"], axis=-1)
+    f32 = np.float32
+    return oidn.denoise(noisy.astype(f32), albedo.astype(f32), normal.astype(f32),
+                        hdr=True).astype(np.float64)
 
 
 def run(cmd):
@@ -140,6 +173,9 @@ def evaluate(args, scene):
                      "--no-variance", "--log-level", "error", "-o", out])
                 (img,), _ = read_rgb(out)
                 rows.append((scene, spp, v, guard) + metrics(img, ref, s2n))
+        if args.oidn_mod:
+            rows.append((scene, spp, "oidn", "-") +
+                        metrics(oidn_image(args.oidn_mod, test), ref, s2n))
     print(f"# {scene}: {args.res}^2, reference {ref_spp} spp seed {REF_SEED} "
           f"({time.time() - t0:.0f} s)", file=sys.stderr)
     return rows
@@ -153,9 +189,13 @@ def main():
     ap.add_argument("--res", type=int, default=128)
     ap.add_argument("--variants", default="mcl,statmc,m,mc,moon,mt5")
     ap.add_argument("--cache", default="build/eval-cache")
+    ap.add_argument("--oidn", action="store_true", help="add OIDN rows (pip pyoidn)")
     args = ap.parse_args()
     os.makedirs(args.cache, exist_ok=True)
     ensure_deps(os.path.abspath(args.cache))
+    args.oidn_mod = oidn_module(args.cache) if args.oidn else None
+    if args.oidn and not args.oidn_mod:
+        print(f"OIDN: absent ({OIDN_PACKAGE} could not be installed); no oidn rows")
     for s in args.scenes.split(","):
         if s not in SCENE_FILES:
             print(f"eval_denoise: unknown scene '{s}' (known: {', '.join(SCENE_FILES)})",
