@@ -56,8 +56,11 @@ def read_exr(path):
             return np.ascontiguousarray(
                 np.stack([ch[n].pixels for n in names], axis=-1).astype(np.float32))
 
-        return (stack(["R", "G", "B"]), stack(["Albedo.R", "Albedo.G", "Albedo.B"]),
-                stack(["N.X", "N.Y", "N.Z"]))
+        def guide(names):  # a layout without G-buffer features (noisy) has no guides
+            return stack(names) if all(n in ch for n in names) else None
+
+        return (stack(["R", "G", "B"]), guide(["Albedo.R", "Albedo.G", "Albedo.B"]),
+                guide(["N.X", "N.Y", "N.Z"]))
 
 
 def write_exr(path, rgb):
@@ -80,8 +83,10 @@ def oidn(color, albedo, normal):
     dev.commit()
     flt = pyoidn.Filter(dev, "RT")
     flt.set_image(pyoidn.OIDN_IMAGE_COLOR, color, pyoidn.OIDN_FORMAT_FLOAT3)
-    flt.set_image(pyoidn.OIDN_IMAGE_ALBEDO, albedo, pyoidn.OIDN_FORMAT_FLOAT3)
-    flt.set_image(pyoidn.OIDN_IMAGE_NORMAL, normal, pyoidn.OIDN_FORMAT_FLOAT3)
+    if albedo is not None:
+        flt.set_image(pyoidn.OIDN_IMAGE_ALBEDO, albedo, pyoidn.OIDN_FORMAT_FLOAT3)
+        if normal is not None:  # OIDN takes a normal guide only beside an albedo guide
+            flt.set_image(pyoidn.OIDN_IMAGE_NORMAL, normal, pyoidn.OIDN_FORMAT_FLOAT3)
     flt.set_image(pyoidn.OIDN_IMAGE_OUTPUT, out, pyoidn.OIDN_FORMAT_FLOAT3)
     flt.set_bool("hdr", True)
     t0 = time.perf_counter()
@@ -124,8 +129,10 @@ def main():
             path = os.path.join(d, "oidn.exr")
             write_exr(path, den)
             wall, spp = job_cost(d)
-            print("oidn_compare: %s: OIDN %.3f s on %.0f spp (render %.2f s)" % (d, s, spp, wall))
-            images += ["--image", path, "--label", "oidn-%.0fspp" % spp, "--time",
+            guides = "" if albedo is not None else "-noguides"
+            print("oidn_compare: %s: OIDN%s %.3f s on %.0f spp (job %.2f s)"
+                  % (d, guides, s, spp, wall))
+            images += ["--image", path, "--label", "oidn%s-%.0fspp" % (guides, spp), "--time",
                        "%.6f" % (wall + s)]
     cmd = [a.mcstat, "compare"] + a.dirs + images + ["--reference", a.reference]
     if a.out:
