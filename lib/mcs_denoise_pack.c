@@ -33,6 +33,7 @@
 /* Ascending rank (of 0..8) of that statistic, the 4th largest: three outliers (one side of a
  * straight edge) never set it. */
 #define CAP_RANK            5
+#define GUARD_POWER_SLOPE   2.0 /* c^{1 + 2(λ−1)} = c^{2λ−1}: see guard_cap_power */
 #define GUARD_LOG_RATIO_VAR 4.0 /* (n−1)·Var(ln s²_i − ln s²_j) of normal data: 2 + 2 */
 
 /** Round v up to a multiple of m. */
@@ -151,6 +152,16 @@ static double guard_cap_mean(uint32_t n)
     return c > lo ? c : lo;
 }
 
+/*
+ * The cap factor of transform λ > 1: by the delta method s²(x^λ) ≈ λ²·μ^{2(λ−1)}·s², so two
+ * pixels whose spreads differ by c and means by up to c differ by c^{2λ−1} in the transform's
+ * interval. λ ≤ 1 compresses spreads: c itself.
+ */
+static double guard_cap_power(double c, double lambda)
+{
+    return lambda > 1.0 ? pow(c, 1.0 + GUARD_POWER_SLOPE * (lambda - 1.0)) : c;
+}
+
 /* The per-test planes of pixel i for test k (§4.1-§4.3, §5.1, §6). */
 static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double tn,
                       struct pixel_vals *pv)
@@ -160,7 +171,7 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double t
     const uint32_t n = c->f->n[i];
     const int has_cov = layout_has_cov(&c->f->layout, t);
     const double z2 = MCS_DENOISE_Z * MCS_DENOISE_Z;
-    const double cap_tn = p->guard ? guard_cap_mean(n) * tn : 0.0;
+    const double cap_tn = p->guard ? guard_cap_power(guard_cap_mean(n), p->lambda[k]) * tn : 0.0;
     double jb = 0.0;
     for (uint32_t ch = 0; ch < RGB; ch++) {
         struct mcs_moments m;

@@ -81,14 +81,13 @@ static void sample_plate(const void *ctx, uint32_t x, uint32_t y, uint32_t k, st
 
 /* Quiet at small n: an ordinary skewed distribution with exact zeros (shadowed samples), each
  * channel drawn on its own, at LOW_SPP samples: many channels have s² = 0 or one small by
- * chance. The guard may raise the MSE against the truth by at most QUIET_TOL (MT5: its λ = 3
- * and Bonett caps cost more, QUIET_TOL_MT5; 1.26x measured). A fixed cap 4·t²/n·s² without
- * the window floor costs mcl 8.5x here. */
-#define LOW_SPP       4
-#define ZERO_P        0.5 /* probability of a 0 sample; else 2·u² */
-#define QUIET_MEAN    ((1.0 - ZERO_P) * 2.0 / 3.0)
-#define QUIET_TOL     1.10
-#define QUIET_TOL_MT5 1.35
+ * chance. The guard may raise the MSE against the truth by at most QUIET_TOL. Measured: a
+ * fixed cap 4·t²/n·s² without the window floor costs mcl 8.5x; MT5 without the λ-power of the
+ * cap (guard_cap_power) 1.26x. */
+#define LOW_SPP    4
+#define ZERO_P     0.5 /* probability of a 0 sample; else 2·u² */
+#define QUIET_MEAN ((1.0 - ZERO_P) * 2.0 / 3.0)
+#define QUIET_TOL  1.10
 
 static void sample_quiet(const void *ctx, uint32_t x, uint32_t y, uint32_t k, struct fx_rng *r,
                          struct mcs_sample *s)
@@ -232,8 +231,7 @@ static void test_quiet_at_low_n(void **state)
         const double e_on = quiet_mse(on.rgb, n), e_off = quiet_mse(off.rgb, n);
         printf("  %-7s %u spp: MSE noisy %.5f, guard off %.5f, on %.5f (%.3fx)\n",
                mcs_variant_name(guarded[q]), LOW_SPP, noisy, e_off, e_on, e_on / e_off);
-        const double tol = guarded[q] == MCS_VARIANT_MT5 ? QUIET_TOL_MT5 : QUIET_TOL;
-        assert_true(e_on <= tol * e_off);
+        assert_true(e_on <= QUIET_TOL * e_off);
         fx_out_free(&on);
         fx_out_free(&off);
     }
