@@ -431,7 +431,7 @@ void conn_dispatch(struct conn *c, const struct mcs_proto_header *h, const uint8
     double t0 = mcstatd_now_ms(d);
     char err[MCS_ERR_LEN] = "";
     struct mcs_msg *m = &d->scratch;
-    mcs_result rc = mcs_wire_decode(h->type, payload, h->payload_len, m, err);
+    mcs_result rc = mcs_wire_decode_pooled(h->type, payload, h->payload_len, m, &d->tile_pool, err);
     if (rc != MCS_OK) {
         d->count.bad_payload++;
         server_send_error(c, h->request_id, rc, "%s: %s", mcs_wire_type_name(h->type), err);
@@ -443,5 +443,5 @@ void conn_dispatch(struct conn *c, const struct mcs_proto_header *h, const uint8
         on_hello(c, h->request_id, &m->u.hello);
     else
         handle(c, h->request_id, m, mcstatd_now_ms(d) - t0, h->payload_len);
-    mcs_msg_free(m);
+    mcs_msg_recycle(m, &d->tile_pool);
 }

@@ -85,6 +85,8 @@ struct mcstatd {
     double started_ms;
     struct mcstatd_counters count;
     struct mcs_msg scratch;       /* the message being handled (loop thread only; large) */
+    struct mcs_wire_pool tile_pool; /* tile decode buffers reused across TILE_RESULTs (loop
+                                     * thread only): no per-tile allocation or page faults */
 };
 
 /** Milliseconds on a monotonic clock (the loop's notion of now, refreshed). */

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include <xxhash.h>
+#include <zstd.h>
 
 #include "mcs_wire_io.h"
 
@@ -413,8 +414,8 @@ mcs_result mcs_wire_encode(struct mcs_buf *out, uint32_t request_id, uint16_t st
     return MCS_OK;
 }
 
-mcs_result mcs_wire_decode(uint16_t type, const uint8_t *payload, size_t len, struct mcs_msg *out,
-                           char err[MCS_ERR_LEN])
+static mcs_result decode(uint16_t type, const uint8_t *payload, size_t len, struct mcs_msg *out,
+                         struct mcs_wire_pool *pool, char err[MCS_ERR_LEN])
 {
     memset(out, 0, sizeof(*out));
     const struct msg_codec *c = codec_of(type);
@@ -426,15 +427,47 @@ mcs_result mcs_wire_decode(uint16_t type, const uint8_t *payload, size_t len, st
                         len);
     static const uint8_t empty[1];
     struct mcs_rd r = {.p = payload ? payload : empty, .len = len, .pos = 0, .rc = MCS_OK,
-                       .err = err};
+                       .err = err, .pool = pool};
     out->type = type;
     c->dec(&r, out);
     mcs_rd_end(&r);
     if (r.rc != MCS_OK) {
-        mcs_msg_free(out);
+        mcs_msg_recycle(out, pool);
         return r.rc;
     }
     return MCS_OK;
+}
+
+mcs_result mcs_wire_decode(uint16_t type, const uint8_t *payload, size_t len, struct mcs_msg *out,
+                           char err[MCS_ERR_LEN])
+{
+    return decode(type, payload, len, out, NULL, err);
+}
+
+mcs_result mcs_wire_decode_pooled(uint16_t type, const uint8_t *payload, size_t len,
+                                  struct mcs_msg *out, struct mcs_wire_pool *pool,
+                                  char err[MCS_ERR_LEN])
+{
+    return decode(type, payload, len, out, pool, err);
+}
+
+void mcs_msg_recycle(struct mcs_msg *m, struct mcs_wire_pool *pool)
+{
+    if (pool && m->type == MCS_MSG_TILE_RESULT && m->u.tile_result.stats.acc) {
+        mcs_stats_fini(&pool->stats);
+        pool->stats = m->u.tile_result.stats; /* ownership moves back; m is zeroed below */
+        memset(&m->u.tile_result.stats, 0, sizeof(m->u.tile_result.stats));
+    }
+    mcs_msg_free(m);
+}
+
+void mcs_wire_pool_fini(struct mcs_wire_pool *pool)
+{
+    mcs_stats_fini(&pool->stats);
+    free(pool->bytes);
+    free(pool->counts);
+    ZSTD_freeDCtx(pool->zstd);
+    memset(pool, 0, sizeof(*pool));
 }
 
 void mcs_msg_free(struct mcs_msg *m)

@@ -388,4 +388,37 @@ mcs_result mcs_wire_decode(uint16_t type, const uint8_t *payload, size_t len, st
 /** Free what a decode allocated and zero m. Safe on a zeroed message and twice. */
 void mcs_msg_free(struct mcs_msg *m);
 
+/**
+ * Buffers that one decoding thread reuses from one TILE_RESULT to the next, so that a steady
+ * stream of tiles of one layout and size allocates (and faults in, and zeroes) nothing: the
+ * accumulators lent to the decoded message and the scratch of the count and compressed blocks.
+ * Zero-initialise it; mcs_wire_pool_fini frees it. Not shared between threads.
+ */
+struct mcs_wire_pool {
+    struct mcs_stats stats; /* idle accumulators (zeroed struct while lent or never made) */
+    void *bytes;            /* block scratch: decompressed, still shuffled bytes */
+    void *counts;           /* count block scratch (u32) */
+    size_t bytes_cap, counts_cap; /* their sizes in bytes */
+    void *zstd;                   /* ZSTD_DCtx kept between blocks (its ~200 KB workspace) */
+};
+
+/** Free everything the pool holds and zero it. Safe on a zeroed pool and twice. */
+void mcs_wire_pool_fini(struct mcs_wire_pool *pool);
+
+/**
+ * mcs_wire_decode with buffers from pool: a TILE_RESULT's stats are the pool's accumulators
+ * when their layout and size match the frame's (not cleared: the decoder writes every count,
+ * record and rejected counter before it succeeds), else freshly allocated ones. Same errors and
+ * contract as mcs_wire_decode, except that the message is released with mcs_msg_recycle.
+ */
+mcs_result mcs_wire_decode_pooled(uint16_t type, const uint8_t *payload, size_t len,
+                                  struct mcs_msg *out, struct mcs_wire_pool *pool,
+                                  char err[MCS_ERR_LEN]);
+
+/**
+ * Release a message from mcs_wire_decode_pooled (or mcs_wire_decode): a TILE_RESULT's
+ * accumulators go back to pool (replacing what it held), anything else is freed; m is zeroed.
+ */
+void mcs_msg_recycle(struct mcs_msg *m, struct mcs_wire_pool *pool);
+
 #endif

@@ -25,6 +25,7 @@ struct mcs_rd {
     size_t len, pos; /* bytes in p, bytes consumed */
     mcs_result rc;   /* first error, MCS_OK while none */
     char *err;       /* reason of the first error (may be NULL) */
+    struct mcs_wire_pool *pool; /* reusable decode buffers (NULL: allocate per message) */
 };
 
 /** Record an error unless one is already recorded; returns the recorded one. */

@@ -60,7 +60,10 @@ static void shuffle(uint8_t *out, const void *src, size_t n, unsigned elem)
     }
 }
 
-static void unshuffle(void *dst, const uint8_t *in, size_t n, unsigned elem)
+/* The decoder's hot loops take elem as a constant (inlined per element size), so the byte
+ * loop unrolls and the element store needs no branch: the generic loop was most of a tile's
+ * decode time. */
+static inline void unshuffle_fixed(void *dst, const uint8_t *in, size_t n, unsigned elem)
 {
     for (size_t i = 0; i < n; i++) {
         uint64_t v = 0;
@@ -68,6 +71,14 @@ static void unshuffle(void *dst, const uint8_t *in, size_t n, unsigned elem)
             v |= (uint64_t)in[b * n + i] << (BITS_PER_BYTE * b);
         elem_set(dst, i, elem, v);
     }
+}
+
+static void unshuffle(void *dst, const uint8_t *in, size_t n, unsigned elem)
+{
+    if (elem == F64_BYTES)
+        unshuffle_fixed(dst, in, n, F64_BYTES);
+    else
+        unshuffle_fixed(dst, in, n, U32_BYTES);
 }
 
 static void store_elems(uint8_t *out, const void *src, size_t n, unsigned elem)
@@ -83,9 +94,12 @@ static void store_elems(uint8_t *out, const void *src, size_t n, unsigned elem)
 
 static void load_elems(void *dst, const uint8_t *in, size_t n, unsigned elem)
 {
-    for (size_t i = 0; i < n; i++)
-        elem_set(dst, i, elem,
-                 elem == U32_BYTES ? mcs_load_le32(in + i * elem) : mcs_load_le64(in + i * elem));
+    if (elem == U32_BYTES)
+        for (size_t i = 0; i < n; i++)
+            elem_set(dst, i, U32_BYTES, mcs_load_le32(in + i * U32_BYTES));
+    else
+        for (size_t i = 0; i < n; i++)
+            elem_set(dst, i, F64_BYTES, mcs_load_le64(in + i * F64_BYTES));
 }
 
 static void wr_block_header(uint8_t *p, uint8_t codec, unsigned elem, size_t n, size_t enc_len)
@@ -148,6 +162,36 @@ static void wr_block(struct mcs_wr *w, const void *src, size_t n, unsigned elem)
     }
 }
 
+/* n bytes of pool scratch *buf (capacity *cap), grown when too small and kept for the next
+ * tile; NULL when out of memory. Without a pool the callers malloc, and scratch_put frees. */
+static void *scratch_get(void **buf, size_t *cap, size_t n)
+{
+    if (*cap < n) {
+        free(*buf); /* contents are dead: no realloc copy */
+        *buf = malloc(n);
+        *cap = *buf ? n : 0;
+    }
+    return *buf;
+}
+
+static void scratch_put(const struct mcs_rd *r, void *p)
+{
+    if (!r->pool)
+        free(p);
+}
+
+/* ZSTD_decompress with the pool's context (made on first use): the one-shot call allocates
+ * and frees a context, above the mmap threshold, for every block. */
+static size_t zstd_decompress(struct mcs_rd *r, void *dst, size_t cap, const void *src,
+                              size_t len)
+{
+    if (r->pool && !r->pool->zstd)
+        r->pool->zstd = ZSTD_createDCtx();
+    if (!r->pool || !r->pool->zstd)
+        return ZSTD_decompress(dst, cap, src, len);
+    return ZSTD_decompressDCtx(r->pool->zstd, dst, cap, src, len);
+}
+
 static void rd_block_zstd(struct mcs_rd *r, void *dst, const uint8_t *src, size_t enc_len,
                           size_t n, unsigned elem, const char *what)
 {
@@ -157,17 +201,18 @@ static void rd_block_zstd(struct mcs_rd *r, void *dst, const uint8_t *src, size_
         mcs_rd_fail(r, MCS_ERR_PROTO_CODEC, what);
         return;
     }
-    uint8_t *tmp = malloc(raw);
+    uint8_t *tmp = r->pool ? scratch_get(&r->pool->bytes, &r->pool->bytes_cap, raw)
+                           : malloc(raw);
     if (!tmp) {
         mcs_rd_fail(r, MCS_ERR_OUT_OF_MEMORY, what);
         return;
     }
-    size_t got = ZSTD_decompress(tmp, raw, src, enc_len);
+    size_t got = zstd_decompress(r, tmp, raw, src, enc_len);
     if (ZSTD_isError(got) || got != raw)
         mcs_rd_fail(r, MCS_ERR_PROTO_CODEC, what);
     else
-        unshuffle(dst, tmp, n, elem);
-    free(tmp);
+        unshuffle(dst, tmp, n, elem); /* all n elements */
+    scratch_put(r, tmp);
 }
 
 /* A block of exactly n elements of elem bytes into dst[n] (host order). */
@@ -442,7 +487,9 @@ void mcs_enc_tile_result(struct mcs_wr *w, const struct mcs_msg *m)
 
 static void rd_counts(struct mcs_rd *r, struct mcs_stats *st, size_t n)
 {
-    uint32_t *c = malloc(n * sizeof(*c));
+    size_t bytes = n * sizeof(uint32_t);
+    uint32_t *c = r->pool ? scratch_get(&r->pool->counts, &r->pool->counts_cap, bytes)
+                          : malloc(bytes);
     if (!c) {
         mcs_rd_fail(r, MCS_ERR_OUT_OF_MEMORY, "TILE_RESULT counts");
         return;
@@ -451,7 +498,32 @@ static void rd_counts(struct mcs_rd *r, struct mcs_stats *st, size_t n)
     if (r->rc == MCS_OK)
         for (size_t i = 0; i < n; i++)
             st->count[i] = c[i];
-    free(c);
+    scratch_put(r, c);
+}
+
+/*
+ * Accumulators for a decoded tile: the pool's when their layout and size match (moved out of
+ * the pool, not cleared), else fresh zeroed ones. No clearing is needed because a successful
+ * decode overwrites all of them: rd_counts stores all w·h counts, the accumulator block all
+ * w·h·nplanes records (rd_block writes exactly n elements for each codec: raw loads n, uniform
+ * copies the first into the other n − 1, zstd unshuffles n after checking the decompressed
+ * size), and `rejected` is copied whole; width, height and layout are the match itself. A
+ * decode that fails part way leaves stale values, but a failed message never reaches a merge.
+ */
+static mcs_result take_stats(struct mcs_rd *r, struct mcs_stats *st, const struct mcs_layout *l,
+                             uint32_t w, uint32_t h)
+{
+    struct mcs_stats *idle = r->pool ? &r->pool->stats : NULL;
+    if (idle && idle->acc && idle->width == w && idle->height == h
+        && mcs_layout_equal(&idle->layout, l)) {
+        *st = *idle;
+        st->layout = *l; /* equal planes; the name may differ */
+        memset(idle, 0, sizeof(*idle));
+        return MCS_OK;
+    }
+    if (idle)
+        mcs_stats_fini(idle); /* another layout or size: make room for the new one */
+    return mcs_stats_init(st, l, w, h);
 }
 
 void mcs_dec_tile_result(struct mcs_rd *r, struct mcs_msg *m)
@@ -471,7 +543,7 @@ void mcs_dec_tile_result(struct mcs_rd *r, struct mcs_msg *m)
         rejected[i] = mcs_rd_u64(r, "rejected counter");
     if (r->rc != MCS_OK)
         return;
-    if (mcs_stats_init(&t->stats, &layout, t->tile.w, t->tile.h) != MCS_OK) {
+    if (take_stats(r, &t->stats, &layout, t->tile.w, t->tile.h) != MCS_OK) {
         mcs_rd_fail(r, MCS_ERR_OUT_OF_MEMORY, "TILE_RESULT accumulators");
         return;
     }

@@ -164,8 +164,10 @@ static void encode_tiles(struct tiles *t, size_t *raw, size_t *wire)
 
 /* ---- in-process decode + validating merge ---------------------------------------------- */
 
-/* Thread CPU seconds to scan, decode and merge_checked every frame into acc. */
-static double inprocess_s(const struct tiles *t, struct mcs_stats *acc, const uint32_t *want)
+/* Thread CPU seconds to scan, decode (with the daemon's reused buffers) and, when acc is not
+ * NULL, merge_checked every frame into acc. */
+static double inprocess_s(const struct tiles *t, struct mcs_wire_pool *pool, struct mcs_stats *acc,
+                          const uint32_t *want)
 {
     char err[MCS_ERR_LEN];
     double t0 = mcs_bench_cpu_s();
@@ -175,13 +177,14 @@ static double inprocess_s(const struct tiles *t, struct mcs_stats *acc, const ui
         struct mcs_msg m;
         size_t flen;
         if (mcs_wire_frame_scan(f->data, f->len, MCS_PROTO_MAX_PAYLOAD, &h, &flen, err) != MCS_OK ||
-            mcs_wire_decode(h.type, f->data + MCS_PROTO_HEADER_SIZE, h.payload_len, &m, err) !=
-                MCS_OK)
+            mcs_wire_decode_pooled(h.type, f->data + MCS_PROTO_HEADER_SIZE, h.payload_len, &m,
+                                   pool, err) != MCS_OK)
             svc_die("in-process decode: %s", err);
         const struct mcs_msg_tile_result *r = &m.u.tile_result;
-        if (mcs_stats_merge_checked(acc, r->tile.x, r->tile.y, &r->stats, want, err) != MCS_OK)
+        if (acc && mcs_stats_merge_checked(acc, r->tile.x, r->tile.y, &r->stats, want, err) !=
+                       MCS_OK)
             svc_die("in-process merge: %s", err);
-        mcs_msg_free(&m);
+        mcs_msg_recycle(&m, pool);
     }
     return mcs_bench_cpu_s() - t0;
 }
@@ -252,9 +255,14 @@ int main(int argc, char **argv)
     svc_close(&w);
     svc_close(&client);
     svc_daemon_stop(&d);
+    struct mcs_wire_pool pool = {0};
     for (int i = 0; i < runs; i++)
-        s_cpu[i] = inprocess_s(&t, &acc, want);
+        s_cpu[i] = inprocess_s(&t, &pool, &acc, want);
     report("in-process scan+decode+merge, per thread CPU s", raw, s_cpu, runs);
+    for (int i = 0; i < runs; i++)
+        s_cpu[i] = inprocess_s(&t, &pool, NULL, want);
+    report("in-process scan+decode only, per thread CPU s", raw, s_cpu, runs);
+    mcs_wire_pool_fini(&pool);
     mcs_stats_fini(&acc);
     for (uint32_t k = 0; k < TILES; k++)
         mcs_buf_fini(&t.frame[k]);

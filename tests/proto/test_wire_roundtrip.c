@@ -2,7 +2,8 @@
  * test_wire_roundtrip: every MCSP message survives encode -> framer -> decode with its fields
  * intact; tile results decode into accumulators equal bit for bit to the ones sent; the block
  * codec picks uniform and shuffle+zstd where they pay; the framer works on a stream fed byte
- * by byte and on frames back to back; encoders refuse what decoders would refuse.
+ * by byte and on frames back to back; encoders refuse what decoders would refuse; a pooled
+ * decode reuses one tile's accumulators for the next and still returns exactly what was sent.
  */
 #include "mcs_test.h"
 #include "wire_samples.h"
@@ -174,6 +175,91 @@ static void test_big_tile_result(void **state)
     mcs_buf_fini(&b);
 }
 
+/* A w×h tile result of layout `name` with `spp` random samples per pixel (seeded). */
+static void random_tile(struct mcs_msg *m, const char *name, uint32_t w, uint32_t h, int spp,
+                        uint64_t seed)
+{
+    struct mcs_layout layout;
+    assert_int_equal(mcs_layout_from_name(name, &layout), MCS_OK);
+    memset(m, 0, sizeof(*m));
+    m->type = MCS_MSG_TILE_RESULT;
+    m->u.tile_result.tile = (struct mcs_msg_rect){0, 0, w, h};
+    assert_int_equal(mcs_stats_init(&m->u.tile_result.stats, &layout, w, h), MCS_OK);
+    struct mcs_test_rng rng = {seed};
+    for (uint32_t y = 0; y < h; y++)
+        for (uint32_t x = 0; x < w; x++)
+            for (int k = 0; k < spp; k++) {
+                struct mcs_sample s = {{mcs_test_rng_uniform(&rng), mcs_test_rng_uniform(&rng),
+                                        mcs_test_rng_uniform(&rng)},
+                                       mcs_test_rng_uniform(&rng), mcs_test_rng_uniform(&rng),
+                                       {0.5f, 0.5f, 0.5f}, {0, 0, 1}, 1.0f};
+                mcs_stats_add(&m->u.tile_result.stats, x, y, &s);
+            }
+}
+
+/* Decode frame b, less its last `cut` payload bytes, with pool into *out. */
+static mcs_result decode_pooled(const struct mcs_buf *b, size_t cut, struct mcs_wire_pool *pool,
+                                struct mcs_msg *out)
+{
+    char err[MCS_ERR_LEN];
+    struct mcs_proto_header h;
+    size_t n;
+    assert_int_equal(mcs_wire_frame_scan(b->data, b->len, MCS_PROTO_MAX_PAYLOAD, &h, &n, err),
+                     MCS_OK);
+    return mcs_wire_decode_pooled(h.type, b->data + MCS_PROTO_HEADER_SIZE, h.payload_len - cut,
+                                  out, pool, err);
+}
+
+/*
+ * Pooled decode: the second tile of the same layout and size lands in the first one's
+ * accumulators (same memory, nothing cleared) and still equals what was sent bit for bit, so
+ * every count, record and counter is overwritten; a uniform (one element) block, another
+ * layout or size and a truncated frame in between change nothing of that.
+ */
+static void test_pooled_tile_results(void **state)
+{
+    (void)state;
+    enum { A, B, FLAT, OTHER, NTILES };
+    struct mcs_msg t[NTILES], d;
+    random_tile(&t[A], "mt5", BIG_TILE, BIG_TILE, 4, SAMPLE_RNG_SEED);
+    random_tile(&t[B], "mt5", BIG_TILE, BIG_TILE, 3, SAMPLE_RNG_SEED + 1);
+    random_tile(&t[FLAT], "mt5", BIG_TILE, BIG_TILE, 0, SAMPLE_RNG_SEED); /* uniform blocks */
+    random_tile(&t[OTHER], "mcl", BIG_TILE / 2, BIG_TILE, 2, SAMPLE_RNG_SEED + 2);
+    t[FLAT].u.tile_result.stats.rejected[0] = 7;
+    struct mcs_buf b[NTILES];
+    char err[MCS_ERR_LEN];
+    for (int i = 0; i < NTILES; i++) {
+        mcs_buf_init(&b[i], SAMPLE_BUF_MAX);
+        assert_int_equal(mcs_wire_encode(&b[i], 1, 0, &t[i], err), MCS_OK);
+    }
+    struct mcs_wire_pool pool = {0};
+    static const int order[] = {A, B, FLAT, A, OTHER, B, -B, A};
+    const double *first_acc = NULL;
+    for (size_t k = 0; k < sizeof(order) / sizeof(order[0]); k++) {
+        int i = order[k] < 0 ? -order[k] : order[k];
+        if (order[k] < 0) { /* truncated: refused, and the pool stays usable */
+            assert_int_not_equal(decode_pooled(&b[i], 1, &pool, &d), MCS_OK);
+            continue;
+        }
+        assert_int_equal(decode_pooled(&b[i], 0, &pool, &d), MCS_OK);
+        assert_stats_equal(&t[i].u.tile_result.stats, &d.u.tile_result.stats);
+        if (k == 0)
+            first_acc = d.u.tile_result.stats.acc; /* kept by the pool, never freed, below */
+        if (k == 1)
+            assert_ptr_equal(d.u.tile_result.stats.acc, first_acc); /* reused, not cleared */
+        mcs_msg_recycle(&d, &pool);
+        assert_null(d.u.tile_result.stats.acc);
+        if (k == 0)
+            assert_ptr_equal(pool.stats.acc, first_acc);
+    }
+    mcs_wire_pool_fini(&pool);
+    mcs_wire_pool_fini(&pool); /* twice is harmless */
+    for (int i = 0; i < NTILES; i++) {
+        mcs_buf_fini(&b[i]);
+        mcs_stats_fini(&t[i].u.tile_result.stats);
+    }
+}
+
 /* Fed one byte at a time, the framer says "need more" until the frame is whole. */
 static void test_framer_stream(void **state)
 {
@@ -241,6 +327,7 @@ int main(void)
         cmocka_unit_test(test_every_message),  cmocka_unit_test(test_type_table),
         cmocka_unit_test(test_block_codecs),   cmocka_unit_test(test_big_tile_result),
         cmocka_unit_test(test_framer_stream),  cmocka_unit_test(test_encoder_checks),
+        cmocka_unit_test(test_pooled_tile_results),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
