@@ -19,6 +19,7 @@
 #define CKPT_MAGIC_LEN  8
 #define CKPT_VERSION    3u
 #define CKPT_HASH_BYTES 8
+#define CKPT_EMPTY_PLANES 0u /* planes field of a job without samples: no counts or records */
 #define CKPT_MAX_FILES  4096 /* checkpoints listed in one job directory */
 #define CKPT_ROW_F64S   15   /* doubles in one convergence row */
 
@@ -143,12 +144,13 @@ static void xfer_row(struct cur *c, bool w, struct job_iter_row *r)
     XFER_F64(c, w, r->smape_denoised);
 }
 
-static size_t ckpt_size(const struct job *j)
+static size_t ckpt_size(const struct job *j, bool empty)
 {
     size_t npix = (size_t)j->spec.width * j->spec.height;
     size_t row = 4 + CKPT_ROW_F64S * 8;
+    size_t acc = empty ? 0 : 8 + (size_t)j->layout.nplanes * 8;
     return CKPT_MAGIC_LEN + 2 * 4 + sizeof(struct job_spec) + 256 + (size_t)j->nrows * row +
-           npix * (8 + 4 + (size_t)j->layout.nplanes * 8) + CKPT_HASH_BYTES;
+           npix * (4 + acc) + CKPT_HASH_BYTES;
 }
 
 static void xfer_body(struct cur *c, bool w, struct job *j, uint32_t *iteration, uint32_t *state)
@@ -208,10 +210,27 @@ static void prune(const char *dir, uint32_t keep)
     free(its);
 }
 
+/*
+ * True when j has merged no sample yet: no finished iteration, no tile of the open one, every
+ * count 0. Its accumulators are then the zeroed ones job_create makes, so the file can leave
+ * them out (a new 1 Mpx mcl job would otherwise write 400 MB of zeros on submit).
+ */
+static bool acc_empty(const struct job *j)
+{
+    if (j->nrows != 0 || j->tiles_done != 0)
+        return false;
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    for (size_t p = 0; p < npix; p++)
+        if (j->acc.count[p] != 0)
+            return false;
+    return true;
+}
+
 mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const uint32_t *budget,
                             enum job_state state, uint32_t keep, char err[MCS_ERR_LEN])
 {
-    size_t cap = ckpt_size(j);
+    bool empty = acc_empty(j);
+    size_t cap = ckpt_size(j, empty);
     struct cur c = {malloc(cap), cap, 0, false};
     if (!c.p)
         return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
@@ -220,14 +239,14 @@ mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const 
     uint32_t it = next_iteration, st = (uint32_t)state;
     putbytes(&c, CKPT_MAGIC, CKPT_MAGIC_LEN);
     put32(&c, CKPT_VERSION);
-    put32(&c, j->layout.nplanes);
+    put32(&c, empty ? CKPT_EMPTY_PLANES : j->layout.nplanes);
     xfer_body(&c, true, &copy, &it, &st);
     put32(&c, j->nrows);
     for (uint32_t r = 0; r < j->nrows; r++)
         xfer_row(&c, true, &j->rows[r]);
-    for (size_t p = 0; p < npix; p++)
+    for (size_t p = 0; p < npix && !empty; p++)
         put64(&c, j->acc.count[p]);
-    for (size_t i = 0; i < npix * j->layout.nplanes; i++)
+    for (size_t i = 0; i < npix * j->layout.nplanes && !empty; i++)
         putf(&c, j->acc.acc[i]);
     for (size_t p = 0; p < npix; p++)
         put32(&c, budget[p]);
@@ -301,9 +320,10 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
         if (job_add_row(j, &row) != MCS_OK)
             c.bad = true;
     }
-    if (nplanes != j->layout.nplanes)
+    bool empty = nplanes == CKPT_EMPTY_PLANES; /* job_create's accumulators are already zero */
+    if (!empty && nplanes != j->layout.nplanes)
         c.bad = true;
-    for (size_t p = 0; p < npix && !c.bad; p++)
+    for (size_t p = 0; p < npix && !c.bad && !empty; p++)
         j->acc.count[p] = get64(&c);
     for (size_t i = 0; i < npix * nplanes && !c.bad; i++)
         j->acc.acc[i] = getf(&c);
