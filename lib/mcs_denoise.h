@@ -97,9 +97,11 @@
 #define MCS_DENOISE_EXP_FLOOR (-80.0f)
 
 /*
- * The guard (lib/DENOISE.md "Guard"). A pair's test limit nb·T_i + T_j becomes
- * nb·min(T_i, C_j) + min(T_j, C_i) with a cap C of each pixel: a pixel's interval may widen
- * its partner's limit to at most about c times the partner's local interval. Mean test:
+ * The guard (lib/DENOISE.md "Guard"). A pair's test limit nb·T_i + T_j (centre j, neighbour i)
+ * becomes nb·min(T_i, C_j) + T_j with the centre's cap C_j: a neighbour's interval may widen
+ * the centre's limit to at most about c times the centre's local interval, so a heavy-tailed
+ * pixel is accepted by no neighbour; as a centre its own wide interval accepts its neighbours
+ * (it is averaged away in its own pixel, as under Moon). Mean test:
  * C = max(c(n)·t²/n·s², the 4th largest of its 3×3 window), c(n) = max(GUARD_CAP_MEAN,
  * exp(z·√(4/(n−1)))) the upper quantile of the ratio of two intervals from one distribution
  * (normal theory; 19.6 at n = 4, 7.0 at 8, the floor 4 from n = 15), the window so that a
@@ -218,8 +220,7 @@ enum mcs_denoise_factor_mode {
  *
  *   g  = 0; for f in 0..nfeat−1: { d = F_f[i] − F_f[j]; g = g + d·d }
  *   w  = exp(es_o − g),  es_o = (float)(−(dx² + dy²)/(2σ_s²)); 0 when es_o − g < EXP_FLOOR
- *   test k, channel c:  ok_kc = (V_kc[i] − V_kc[j])² ≤ nb·min(T_kc[i], C_kc[j])
- *                                                     + min(T_kc[j], C_kc[i])
+ *   test k, channel c:  ok_kc = (V_kc[i] − V_kc[j])² ≤ nb·min(T_kc[i], C_kc[j]) + T_kc[j]
  *                       (min(a, b) computed as a < b ? a : b; C is the guard's cap plane,
  *                       MCS_DENOISE_NO_CAP without the guard, so the limit is nb·T_i + T_j)
  *   ok = AND over c of ok_kc, then AND over k (SELECT_ALL) or of k* only (SELECT_JB)

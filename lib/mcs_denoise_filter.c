@@ -99,7 +99,7 @@ struct scratch {
     float sum[MCS_DENOISE_MAX_ACCUM][BLOCK];
 };
 
-/* (V_i − V_j)² ≤ nb·min(T_i, C_j) + min(T_j, C_i) for R, G and B of test k, centre t,
+/* (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j for R, G and B of test k, centre t,
  * neighbour t + d (without the guard C = NO_CAP and the limit is nb·T_i + T_j). */
 static inline __attribute__((always_inline)) bool pair_test(const struct filter *f, uint32_t k,
                                                             int t, ptrdiff_t d, float nb)
@@ -110,8 +110,8 @@ static inline __attribute__((always_inline)) bool pair_test(const struct filter 
         const float *restrict v = f->val[k][c], *restrict th = f->thr[k][c];
         const float *restrict cp = f->cap[k][c];
         const float dv = v[t + d] - v[t];
-        const float ti = th[t + d], tj = th[t], ci = cp[t + d], cj = cp[t];
-        const float lim = nb * (ti < cj ? ti : cj) + (tj < ci ? tj : ci);
+        const float ti = th[t + d], tj = th[t], cj = cp[t];
+        const float lim = nb * (ti < cj ? ti : cj) + tj;
         pass = pass & (dv * dv <= lim); /* &, not &&: no branch */
     }
     return pass;

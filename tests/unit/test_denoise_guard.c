@@ -1,12 +1,12 @@
 /*
  * test_denoise_guard: the guard of the reference denoiser (lib/DENOISE.md "Guard") on frames
- * sampled from heavy-tailed distributions: a one-sample firefly among smooth pixels stays in
- * its pixel, and a dark plate beside bright highlights (a few samples of each highlight pixel
- * hit a bright emitter, the veach-mis pattern) keeps its mean within its confidence interval.
- * With the guard off the unguarded method's failure comes back (so these tests can fail).
- * Where nothing is heavy-tailed the guard stays quiet, even at 4 samples per pixel.
- * Also: MT5 (λ = 3) on samples of 1e5 × the frame scale stays finite and writes no pixel as 0,
- * a statistic beyond float32 falls back to the noisy mean, and the guarded method is
+ * sampled from heavy-tailed distributions: a one-sample firefly among smooth pixels is averaged
+ * away in its own pixel and spreads nowhere, and a dark plate beside bright highlights (a few
+ * samples of each highlight pixel hit a bright emitter, the veach-mis pattern) keeps its mean
+ * within its confidence interval. With the guard off the unguarded method's failure comes back (so
+ * these tests can fail). Where nothing is heavy-tailed the guard stays quiet, even at 4 samples per
+ * pixel. Also: MT5 (λ = 3) on samples of 1e5 × the frame scale stays finite and writes no pixel as
+ * 0, a statistic beyond float32 falls back to the noisy mean, and the guarded method is
  * scale-invariant.
  */
 #include <float.h>
@@ -151,15 +151,11 @@ static void test_firefly_stays(void **state)
             const double at = fx_at(o.rgb, &f, 0, FIREFLY_X, FIREFLY_Y);
             printf("  %-7s guard %-3s: firefly %.2f -> %.3f, largest change elsewhere %.5f\n",
                    mcs_variant_name(guarded[q]), guard ? "on" : "off", noisy, at, moved);
-            if (guard && guarded[q] == MCS_VARIANT_MOON) {
-                /* Moon's one-sided test is its own guard: averaged away in its own pixel. */
+            if (guard) {
+                /* Averaged away in its own pixel: its wide interval accepts its neighbours,
+                 * and no neighbour accepts it (their caps); Moon's one-sided test alike. */
                 assert_true(moved < SPREAD_ON);
                 assert_true(at < 0.1 * noisy);
-            } else if (guard) {
-                /* Kept in its pixel: its interval is capped at c(n)× each neighbour's, so no
-                 * neighbour accepts it, and it accepts none of theirs. */
-                assert_true(moved < SPREAD_ON);
-                mcs_assert_close(at, noisy, 1e-3, noisy, "the guarded firefly stays");
             } else if (guarded[q] != MCS_VARIANT_MOON) {
                 /* The symmetric tests accept it both ways: it spreads over the window. */
                 assert_true(moved > SPREAD_OFF);

@@ -10,7 +10,7 @@
  * and undefines them after. Per centre j and window offset (dy, dx in the reference's order):
  *
  *   g = Σ_f (F_f,i − F_f,j)²;  x = es_o − g;  w = x ≥ floor ? e^x : 0
- *   ok = AND_c (V_kc,i − V_kc,j)² ≤ nb·min(T_kc,i, C_kc,j) + min(T_kc,j, C_kc,i), over every
+ *   ok = AND_c (V_kc,i − V_kc,j)² ≤ nb·min(T_kc,i, C_kc,j) + T_kc,j, over every
  *        k or over k* only (C: the guard's caps, or NO_CAP planes: then nb·T_i + T_j)
  *   w' = ok ? w·factor : 0;   W += w';   S_q += w'·X_q,i
  *   Y_q,j = S_q / W, or X_q,j when the centre carries one of `centre_flags`
@@ -54,8 +54,8 @@ inline float16 MCS_LOCAL(range)(__global const float *feat, long pstride, long o
     return es - g;
 }
 
-/* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) +
- * min(T_j, C_i) (the reference's a < b ? a : b, one vminps each), then AND over tests, or test
+/* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j
+ * (the centre's cap C_j; the reference's a < b ? a : b, one vminps), then AND over tests, or test
  * k* = first argmin JB_k,i + JB_k,j only (strict <: the first on ties). */
 inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
                               __global const float *const *cap, __global const float *const *jbp,
@@ -70,14 +70,12 @@ inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const f
         for (int c = 0; c < 3; c++) {
             const float16 d = MCS_LD(val[k] + c * pstride + off) - vj[k][c];
             const float16 dd = d * d;
-            const float16 ci = MCS_LD(cap[k] + c * pstride + off);
-            const float16 mj = select(ci, tj[k][c], tj[k][c] < ci);
 #if MCS_NB
             const float16 ti = MCS_LD(thr[k] + c * pstride + off);
             const float16 mi = select(cj[k][c], ti, ti < cj[k][c]);
-            const float16 lim = mi + mj;
+            const float16 lim = mi + tj[k][c];
 #else
-            const float16 lim = mj;
+            const float16 lim = tj[k][c];
 #endif
             okk[k] &= dd <= lim;
         }
