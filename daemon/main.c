@@ -266,6 +266,7 @@ int main(int argc, char **argv)
         job_destroy(&j);
     }
     mcs_denoise_engine_destroy(&d.engine);
+    mcs_wire_pool_fini(&d.tile_pool);
     config_fini(&d.cfg);
     return rc;
 }

@@ -3,6 +3,7 @@
 # kernels/ also the OpenCL denoise engine (mcsdenoise).
 # A test that needs something absent exits 77 before cmocka starts (SKIP_RETURN_CODE).
 find_package(cmocka REQUIRED)
+set(MCSTAT_SANITIZE_TIMEOUT_FACTOR 3) # test timeouts in a sanitizer build
 
 set(MCSTAT_TEST_ENV
     "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache"
@@ -22,6 +23,9 @@ function(mcs_add_test name)
   add_test(NAME ${name} COMMAND ${name})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
+  endif()
+  if(MCSTAT_SANITIZE) # ASan + UBSan run the numerical tests 3-10x slower
+    math(EXPR T_TIMEOUT "${T_TIMEOUT} * ${MCSTAT_SANITIZE_TIMEOUT_FACTOR}")
   endif()
   set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT ${T_TIMEOUT}
                        ENVIRONMENT "${MCSTAT_TEST_ENV}" LABELS "${T_LABELS}")

@@ -12,14 +12,14 @@
 
 #include <math.h>
 
-#define SIDE          64  /* film side (4 tiles of 32) */
-#define MEAN_SPP      32  /* the adaptive schedule's spp per iteration (ALGORITHM.md §7.1) */
-#define ADAPTIVE_SPP  96  /* three iterations of 32 mean spp */
-#define UNIFORM_SPP   16  /* exponential schedule 4, 4, 8 */
-#define MAX_ITER      8
-#define MAX_WORKERS   3
-#define HASH_MUL      1000003u
-#define BUDGET_SLACK  0.01 /* relative distance of Σ budgets from 32·P */
+#define SIDE         64 /* film side (4 tiles of 32) */
+#define MEAN_SPP     32 /* the adaptive schedule's spp per iteration (ALGORITHM.md §7.1) */
+#define ADAPTIVE_SPP 96 /* three iterations of 32 mean spp */
+#define UNIFORM_SPP  16 /* exponential schedule 4, 4, 8 */
+#define MAX_ITER     8
+#define MAX_WORKERS  3
+#define HASH_MUL     1000003u
+#define BUDGET_SLACK 0.01 /* relative distance of Σ budgets from 32·P */
 
 static const char *const sets[] = {"tile_size=32", NULL};
 static struct peer_daemon dmn;
@@ -152,8 +152,9 @@ static void check_adaptive(const char *v)
     assert_int_equal(g.samples[1], (uint64_t)want);
     for (uint32_t it = 2; it <= ADAPTIVE_SPP / MEAN_SPP; it++) {
         print_message("%s iteration %u: %llu new samples (32·P = %.0f), budgets %u..%u, "
-                      "hash %016llx\n", v, it, (unsigned long long)g.samples[it], want, g.min[it],
-                      g.max[it], (unsigned long long)g.hash[it]);
+                      "hash %016llx\n",
+                      v, it, (unsigned long long)g.samples[it], want, g.min[it], g.max[it],
+                      (unsigned long long)g.hash[it]);
         assert_true(g.max[it] > g.min[it]); /* per-pixel budgets, not a uniform count */
         assert_true(fabs((double)g.samples[it] - want) <= BUDGET_SLACK * want);
     }

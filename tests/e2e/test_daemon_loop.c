@@ -14,7 +14,7 @@
 
 #define JOB_SIDE 64 /* film side, pixels (4 tiles of 32) */
 #define JOB_TILE "tile_size=32"
-#define JOB_SPP  8  /* exponential schedule: iterations of 4 and 4 spp */
+#define JOB_SPP  8 /* exponential schedule: iterations of 4 and 4 spp */
 
 static const char *const daemon_sets[] = {JOB_TILE, NULL};
 static struct peer_daemon dmn;
@@ -122,17 +122,17 @@ static void test_malformed_input(void **state)
 }
 
 enum resume_mode {
-    RESUME_NONE = 0,   /* uninterrupted */
-    RESUME_KILL,       /* SIGKILL after iteration 2, restart */
-    RESUME_TRUNCATED,  /* ... with the newest checkpoint cut short */
-    RESUME_CORRUPTED,  /* ... with one byte of the newest checkpoint flipped */
+    RESUME_NONE = 0,  /* uninterrupted */
+    RESUME_KILL,      /* SIGKILL after iteration 2, restart */
+    RESUME_TRUNCATED, /* ... with the newest checkpoint cut short */
+    RESUME_CORRUPTED, /* ... with one byte of the newest checkpoint flipped */
     RESUME_MODES
 };
 
-#define RESUME_SPP        16 /* exponential schedule 4, 4, 8: three iterations */
-#define RESUME_AFTER      2  /* iterations before the kill */
-#define RESUME_NEWEST     "ckpt-00000003.bin" /* written after iteration 2 (next iteration 3) */
-#define RESUME_FLIP_AT    100 /* byte flipped inside the newest checkpoint */
+#define RESUME_SPP     16                  /* exponential schedule 4, 4, 8: three iterations */
+#define RESUME_AFTER   2                   /* iterations before the kill */
+#define RESUME_NEWEST  "ckpt-00000003.bin" /* written after iteration 2 (next iteration 3) */
+#define RESUME_FLIP_AT 100                 /* byte flipped inside the newest checkpoint */
 
 /* Damage the newest checkpoint of job directory dir as the mode says. */
 static void damage_checkpoint(const char *dir, enum resume_mode mode)
@@ -209,7 +209,7 @@ static void test_non_loopback_refused(void **state)
 {
     (void)state;
     const char *args[] = {"--listen", "10.1.2.3:0", "--state-dir", mcs_test_tmp_path("state2"),
-                          "--device", "cpu", NULL};
+                          "--device", "cpu",        NULL};
     const char *err = mcs_test_tmp_path("nl.err");
     int st = mcs_test_run_bin("mcstatd", args, NULL, NULL, err, PEER_DAEMON_START_S);
     mcs_test_assert_status(st, 2, "mcstatd --listen 10.1.2.3:0", NULL);

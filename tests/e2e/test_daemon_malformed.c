@@ -13,7 +13,7 @@
 #include <poll.h>
 #include <sys/resource.h>
 
-#define SIDE            64    /* film side (4 tiles of 32) */
+#define SIDE            64 /* film side (4 tiles of 32) */
 #define SPP             8
 #define PING_PAYLOAD    8     /* bytes of a PING payload (its nonce) */
 #define FLOOD           1000  /* connections opened at once */
@@ -21,8 +21,8 @@
 #define FLOOD_FDS_SPARE 64    /* descriptors besides the flood */
 #define FLOOD_WAIT_MS   15000 /* every refused connection is answered within this */
 #define FLOOD_POLL_MS   200
-#define SLOW_BYTE_MS    1000  /* the slow sender's pace */
-#define SLOW_MAX_BYTES  8     /* it is closed long before a header is complete */
+#define SLOW_BYTE_MS    1000 /* the slow sender's pace */
+#define SLOW_MAX_BYTES  8    /* it is closed long before a header is complete */
 #define HALF_POLL_MS    500
 #define HALF_WAIT_MS    10000
 #define EXPIRE_WAIT_US  600000 /* past the 200 ms lease timeout and a few sweeps */
@@ -119,7 +119,7 @@ static void test_framing_errors(void **state)
 
     uint64_t truncated = peer_counter(&client, "truncated");
     send_and_leave(frame, MCS_PROTO_HEADER_SIZE / 2, &client, truncated); /* header cut */
-    send_and_leave(frame, n - 1, &client, truncated + 1);                /* payload cut */
+    send_and_leave(frame, n - 1, &client, truncated + 1);                 /* payload cut */
     assert_int_equal(peer_counter(&client, "truncated"), truncated + 2);
     assert_int_equal(peer_counter(&client, "bad_version"), 1);
     assert_int_equal(peer_counter(&client, "bad_checksum"), 1);
@@ -332,8 +332,8 @@ int main(void)
         setrlimit(RLIMIT_NOFILE, &rl);
     }
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_framing_errors),    cmocka_unit_test(test_bad_results),
-        cmocka_unit_test(test_expired_lease),     cmocka_unit_test(test_slow_and_half_open),
+        cmocka_unit_test(test_framing_errors),   cmocka_unit_test(test_bad_results),
+        cmocka_unit_test(test_expired_lease),    cmocka_unit_test(test_slow_and_half_open),
         cmocka_unit_test(test_connection_flood),
     };
     return mcs_test_run_in_tmpdir("daemon_malformed", tests, sizeof tests / sizeof tests[0]);

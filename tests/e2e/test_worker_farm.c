@@ -21,22 +21,22 @@
 #include "mcs_test.h"
 #include "mcs_wire.h"
 
-#define FARM_SIDE        64    /* film side, pixels: 4 tiles of FARM_TILE */
+#define FARM_SIDE        64 /* film side, pixels: 4 tiles of FARM_TILE */
 #define FARM_TILE        "tile_size=32"
 #define FARM_SEED        11
-#define FARM_UNIFORM_SPP 8     /* mcl, exponential schedule: iterations of 4 and 4 spp */
-#define FARM_ADAPT_SPP   64    /* asm+mcl: 32 spp uniform, then adaptive iterations */
+#define FARM_UNIFORM_SPP 8  /* mcl, exponential schedule: iterations of 4 and 4 spp */
+#define FARM_ADAPT_SPP   64 /* asm+mcl: 32 spp uniform, then adaptive iterations */
 #define FARM_TILES       4
-#define START_S          20.0  /* the daemon writes its port file within this */
-#define JOB_S            50.0  /* one job finishes within this */
-#define STOP_S           20.0  /* a process exits within this after SIGTERM */
-#define RECV_S           20    /* one reply arrives within this */
-#define NAP_US           5000  /* polling period */
+#define START_S          20.0 /* the daemon writes its port file within this */
+#define JOB_S            50.0 /* one job finishes within this */
+#define STOP_S           20.0 /* a process exits within this after SIGTERM */
+#define RECV_S           20   /* one reply arrives within this */
+#define NAP_US           5000 /* polling period */
 #define US_PER_S         1e6
 #define READ_CHUNK       65536
 #define MAX_WORKERS      3
-#define RENEW_SIDE       32    /* one tile */
-#define RENEW_SPP        1024  /* last iterations of 256 and 512 spp: longer than the lease */
+#define RENEW_SIDE       32   /* one tile */
+#define RENEW_SPP        1024 /* last iterations of 256 and 512 spp: longer than the lease */
 #define RENEW_LEASE_SET  "lease_timeout_ms=300"
 #define WRONG_HASH       "xxh3:0123456789abcdef"
 
@@ -84,10 +84,12 @@ static void client_recv(struct mcs_msg *m, char **json)
         size_t flen = 0;
         char err[MCS_ERR_LEN];
         assert_int_equal(mcs_wire_frame_scan(client_in.data, client_in.len, MCS_PROTO_MAX_PAYLOAD,
-                                             &h, &flen, err), MCS_OK);
+                                             &h, &flen, err),
+                         MCS_OK);
         if (flen > 0) {
             assert_int_equal(mcs_wire_decode(h.type, client_in.data + MCS_PROTO_HEADER_SIZE,
-                                             h.payload_len, m, err), MCS_OK);
+                                             h.payload_len, m, err),
+                             MCS_OK);
             if (json && m->type == MCS_MSG_STATUS_REPLY) {
                 *json = calloc(1, m->u.json.len + 1);
                 memcpy(*json, m->u.json.json, m->u.json.len);
@@ -211,12 +213,24 @@ static int start_daemon(const char *state_name, const char *extra_set)
 {
     const char *port_file = mcs_test_tmp_path("port");
     unlink(port_file);
-    const char *argv[] = {mcs_test_bin("mcstatd"), "--listen", "127.0.0.1:0",
-                          "--unix", mcs_test_tmp_path("sock"),
-                          "--state-dir", mcs_test_tmp_path(state_name),
-                          "--port-file", port_file, "--device", "cpu",
-                          "--set", FARM_TILE, "--set", "log_level=warn",
-                          extra_set ? "--set" : NULL, extra_set, NULL};
+    const char *argv[] = {mcs_test_bin("mcstatd"),
+                          "--listen",
+                          "127.0.0.1:0",
+                          "--unix",
+                          mcs_test_tmp_path("sock"),
+                          "--state-dir",
+                          mcs_test_tmp_path(state_name),
+                          "--port-file",
+                          port_file,
+                          "--device",
+                          "cpu",
+                          "--set",
+                          FARM_TILE,
+                          "--set",
+                          "log_level=warn",
+                          extra_set ? "--set" : NULL,
+                          extra_set,
+                          NULL};
     daemon_pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("daemon.err"));
     for (double t = 0; t < START_S; t += NAP_US / US_PER_S) {
         FILE *f = fopen(port_file, "r");
@@ -249,8 +263,14 @@ static pid_t start_worker(int tcp, const char *threads, const char *err_name)
         snprintf(addr, sizeof addr, "127.0.0.1:%d", daemon_port);
     else
         snprintf(addr, sizeof addr, "unix:%s", mcs_test_tmp_path("sock"));
-    const char *argv[] = {mcs_test_bin("mcstat-worker"), "--connect", addr, "--threads", threads,
-                          "--log-level", "warn", NULL};
+    const char *argv[] = {mcs_test_bin("mcstat-worker"),
+                          "--connect",
+                          addr,
+                          "--threads",
+                          threads,
+                          "--log-level",
+                          "warn",
+                          NULL};
     return mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path(err_name));
 }
 
@@ -412,10 +432,8 @@ int main(void)
     mcs_test_bin_dir();
     mcs_test_source_dir();
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_uniform_one_vs_three),
-        cmocka_unit_test(test_adaptive_one_vs_three),
-        cmocka_unit_test(test_sigkill_mid_lease),
-        cmocka_unit_test(test_hash_mismatch_refused),
+        cmocka_unit_test(test_uniform_one_vs_three), cmocka_unit_test(test_adaptive_one_vs_three),
+        cmocka_unit_test(test_sigkill_mid_lease),    cmocka_unit_test(test_hash_mismatch_refused),
         cmocka_unit_test(test_long_lease_renewed), /* last: restarts the daemon */
     };
     return cmocka_run_group_tests(tests, group_setup, group_teardown);
