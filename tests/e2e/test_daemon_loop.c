@@ -126,6 +126,7 @@ enum resume_mode {
     RESUME_KILL,      /* SIGKILL after iteration 2, restart */
     RESUME_TRUNCATED, /* ... with the newest checkpoint cut short */
     RESUME_CORRUPTED, /* ... with one byte of the newest checkpoint flipped */
+    RESUME_SUBMITTED, /* SIGKILL right after the submit (its checkpoint has no samples) */
     RESUME_MODES
 };
 
@@ -166,19 +167,23 @@ static void run_resumable(const char *dir, enum resume_mode mode, char *stats, s
     char jobdir[1200];
     snprintf(jobdir, sizeof jobdir, "%s/jobs/%llu", dir, (unsigned long long)id);
     if (mode != RESUME_NONE) {
-        peer_drive(&client, &worker, id, RESUME_AFTER);
+        if (mode != RESUME_SUBMITTED)
+            peer_drive(&client, &worker, id, RESUME_AFTER);
         peer_close(&worker);
         peer_close(&client);
         kill(dmn.pid, SIGKILL);
         mcs_test_wait(dmn.pid, PEER_DAEMON_START_S);
-        if (mode != RESUME_KILL)
+        if (mode == RESUME_TRUNCATED || mode == RESUME_CORRUPTED)
             damage_checkpoint(jobdir, mode);
         start_daemon_in(dir);
         peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
         peer_open(&worker, peer_connect_unix(dmn.sock), MCS_ROLE_WORKER);
         /* a damaged newest checkpoint is detected by its checksum: the previous one is used */
         uint32_t resumed = peer_job_info(&client, id).iteration;
-        assert_int_equal(resumed, mode == RESUME_KILL ? RESUME_AFTER : RESUME_AFTER - 1);
+        const uint32_t want = mode == RESUME_KILL        ? RESUME_AFTER
+                              : mode == RESUME_SUBMITTED ? 0
+                                                         : RESUME_AFTER - 1;
+        assert_int_equal(resumed, want);
     }
     peer_drive(&client, &worker, id, 0);
     snprintf(stats, size, "%s/stats.exr", jobdir);
@@ -188,8 +193,9 @@ static void run_resumable(const char *dir, enum resume_mode mode, char *stats, s
 }
 
 /* SIGKILL after iteration 2 and a restart, with the newest checkpoint intact, truncated or
- * corrupted: the job resumes (from the previous checkpoint when the newest is damaged) and
- * its final statistics EXR equals, byte for byte, that of an uninterrupted run. */
+ * corrupted, or SIGKILL right after the submit: the job resumes (from the previous checkpoint
+ * when the newest is damaged; from its sample-less submit checkpoint) and its final
+ * statistics EXR equals, byte for byte, that of an uninterrupted run. */
 static void test_kill_and_resume(void **state)
 {
     (void)state;
