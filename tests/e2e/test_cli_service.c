@@ -18,16 +18,13 @@
 
 #define SCENE_REL "tests/scenes/cornell-box/scene.pbrt"
 #define RUN_S     60.0 /* one command, --wait included */
-#define STOP_S    20.0
 #define JOB_RES   "32x32"
 #define JOB_SPP   "8"
-#define ADDR_MAX  1100
 #define EXIT_HELP "exit status: 0 success, 1 "
 #define NO_DAEMON "unix:/nonexistent/mcstatd.sock"
 
-static struct peer_daemon daemon_proc;
-static pid_t worker_pid;
-static char scene[PEER_PATH_MAX], unix_addr[ADDR_MAX], tcp_addr[ADDR_MAX];
+static struct peer_farm farm;
+static char scene[PEER_PATH_MAX];
 static unsigned long long job_id;
 
 /* One command line and what it must give. */
@@ -65,7 +62,7 @@ static void test_submit_wait_status_fetch(void **state)
 {
     (void)state;
     const struct cmd_case submit = {{"submit", scene, "--variant", "mcl", "--res", JOB_RES, "--spp",
-                                     JOB_SPP, "--wait", "--connect", unix_addr, NULL},
+                                     JOB_SPP, "--wait", "--connect", farm.unix_addr, NULL},
                                     0,
                                     NULL,
                                     "iteration 1"};
@@ -77,11 +74,14 @@ static void test_submit_wait_status_fetch(void **state)
     snprintf(id, sizeof id, "%llu", job_id);
     snprintf(dir, sizeof dir, "%s", mcs_test_tmp_path("fetched"));
     const struct cmd_case cases[] = {
-        {{"status", "--connect", tcp_addr, NULL}, 0, "done      mcl        32x32", NULL},
-        {{"status", id, "--connect", unix_addr, NULL}, 0, "done", NULL},
-        {{"status", id, "--json", "--connect", unix_addr, NULL}, 0, "\"state\":\"done\"", NULL},
-        {{"fetch", id, "-o", dir, "--connect", tcp_addr, NULL}, 0, "stats.exr", NULL},
-        {{"health", "--connect", tcp_addr, NULL}, 0, ": ok, up", NULL},
+        {{"status", "--connect", farm.tcp_addr, NULL}, 0, "done      mcl        32x32", NULL},
+        {{"status", id, "--connect", farm.unix_addr, NULL}, 0, "done", NULL},
+        {{"status", id, "--json", "--connect", farm.unix_addr, NULL},
+         0,
+         "\"state\":\"done\"",
+         NULL},
+        {{"fetch", id, "-o", dir, "--connect", farm.tcp_addr, NULL}, 0, "stats.exr", NULL},
+        {{"health", "--connect", farm.tcp_addr, NULL}, 0, ": ok, up", NULL},
     };
     run_cases(cases, sizeof cases / sizeof cases[0]);
     static const char *const files[] = {"result.exr", "stats.exr", "convergence.csv"};
@@ -99,8 +99,8 @@ static void test_guard_option(void **state)
 {
     (void)state;
     const struct cmd_case submit = {{"submit", scene, "--variant", "mcl", "--res", JOB_RES, "--spp",
-                                     JOB_SPP, "--guard", "off", "--wait", "--connect", unix_addr,
-                                     NULL},
+                                     JOB_SPP, "--guard", "off", "--wait", "--connect",
+                                     farm.unix_addr, NULL},
                                     0,
                                     NULL,
                                     NULL};
@@ -111,8 +111,8 @@ static void test_guard_option(void **state)
     char on[32];
     snprintf(on, sizeof on, "%llu", job_id); /* test_submit_wait_status_fetch's job */
     const struct cmd_case cases[] = {
-        {{"status", id, "--json", "--connect", unix_addr, NULL}, 0, "\"guard\":false", NULL},
-        {{"status", on, "--json", "--connect", unix_addr, NULL}, 0, "\"guard\":true", NULL},
+        {{"status", id, "--json", "--connect", farm.unix_addr, NULL}, 0, "\"guard\":false", NULL},
+        {{"status", on, "--json", "--connect", farm.unix_addr, NULL}, 0, "\"guard\":true", NULL},
     };
     run_cases(cases, sizeof cases / sizeof cases[0]);
 }
@@ -177,11 +177,11 @@ static void test_failures(void **state)
     snprintf(missing, sizeof missing, "%s", mcs_test_tmp_path("missing.pbrt"));
     snprintf(dir, sizeof dir, "%s", mcs_test_tmp_path("none"));
     const struct cmd_case cases[] = {
-        {{"submit", missing, "--variant", "mcl", "--connect", unix_addr, NULL},
+        {{"submit", missing, "--variant", "mcl", "--connect", farm.unix_addr, NULL},
          1,
          NULL,
          "mcstat submit: error: cannot open the scene"},
-        {{"submit", scene, "--variant", "mcl", "--reference", missing, "--connect", unix_addr,
+        {{"submit", scene, "--variant", "mcl", "--reference", missing, "--connect", farm.unix_addr,
           NULL},
          1,
          NULL,
@@ -193,8 +193,8 @@ static void test_failures(void **state)
         {{"status", "--connect", NO_DAEMON, NULL}, 1, NULL, "mcstat status: error: cannot connect"},
         {{"status", "--connect", "nowhere", NULL}, 1, NULL, "bad address 'nowhere'"},
         {{"health", "--connect", NO_DAEMON, NULL}, 1, NULL, "cannot connect"},
-        {{"status", "999", "--connect", unix_addr, NULL}, 1, NULL, "no job 999"},
-        {{"fetch", "999", "-o", dir, "--connect", unix_addr, NULL},
+        {{"status", "999", "--connect", farm.unix_addr, NULL}, 1, NULL, "no job 999"},
+        {{"fetch", "999", "-o", dir, "--connect", farm.unix_addr, NULL},
          1,
          NULL,
          "job 999 has no result to fetch"},
@@ -216,30 +216,13 @@ static void test_daemon_and_worker_run(void **state)
 static int setup(void **state)
 {
     (void)state;
-    if (mcs_test_tmpdir_create("cli_service") != 0)
-        return -1;
-    peer_daemon_start(&daemon_proc, mcs_test_tmp_path("state"), NULL);
-    snprintf(unix_addr, sizeof unix_addr, "unix:%s", daemon_proc.sock);
-    snprintf(tcp_addr, sizeof tcp_addr, "127.0.0.1:%d", daemon_proc.port);
-    const char *argv[] = {mcs_test_bin("mcstat-worker"),
-                          "--connect",
-                          unix_addr,
-                          "--threads",
-                          "1",
-                          "--log-level",
-                          "warn",
-                          NULL};
-    worker_pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("worker.err"));
-    return 0;
+    return peer_farm_start(&farm, "cli_service");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    kill(worker_pid, SIGTERM);
-    mcs_test_wait(worker_pid, STOP_S);
-    peer_daemon_stop(&daemon_proc);
-    return mcs_test_tmpdir_remove();
+    return peer_farm_stop(&farm);
 }
 
 int main(void)

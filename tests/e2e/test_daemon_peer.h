@@ -36,8 +36,8 @@
 #define PEER_POLL_US        20000
 #define PEER_READ_CHUNK     65536
 #define PEER_HASH_ZERO      "xxh3:0000000000000000"
-#define PEER_MAX_SETS       16   /* --set pairs of one daemon start */
-#define PEER_ARGV_FIXED     14   /* argv entries besides the --set pairs */
+#define PEER_MAX_SETS       16 /* --set pairs of one daemon start */
+#define PEER_ARGV_FIXED     14 /* argv entries besides the --set pairs */
 #define PEER_PATH_MAX       1024
 
 struct peer {
@@ -118,9 +118,9 @@ static inline int peer_recv(struct peer *p, struct mcs_proto_header *h, struct m
         size_t flen = 0;
         char err[MCS_ERR_LEN];
         if (p->in.len > 0) {
-            assert_int_equal(mcs_wire_frame_scan(p->in.data, p->in.len, MCS_PROTO_MAX_PAYLOAD, h,
-                                                 &flen, err),
-                             MCS_OK);
+            assert_int_equal(
+                mcs_wire_frame_scan(p->in.data, p->in.len, MCS_PROTO_MAX_PAYLOAD, h, &flen, err),
+                MCS_OK);
             if (flen > 0) {
                 assert_int_equal(mcs_wire_decode(h->type, p->in.data + MCS_PROTO_HEADER_SIZE,
                                                  h->payload_len, m, err),
@@ -254,9 +254,19 @@ static inline void peer_daemon_start(struct peer_daemon *d, const char *state_di
     snprintf(d->sock, sizeof d->sock, "%s", mcs_test_tmp_path("sock"));
     snprintf(d->err, sizeof d->err, "%s", mcs_test_tmp_path("daemon.err"));
     unlink(port_file);
-    const char *argv[PEER_ARGV_FIXED + 2 * PEER_MAX_SETS + 1] = {
-        mcs_test_bin("mcstatd"), "--listen", "127.0.0.1:0", "--unix", d->sock, "--state-dir",
-        state_dir, "--port-file", port_file, "--device", "cpu", "--set", "log_level=warn"};
+    const char *argv[PEER_ARGV_FIXED + 2 * PEER_MAX_SETS + 1] = {mcs_test_bin("mcstatd"),
+                                                                 "--listen",
+                                                                 "127.0.0.1:0",
+                                                                 "--unix",
+                                                                 d->sock,
+                                                                 "--state-dir",
+                                                                 state_dir,
+                                                                 "--port-file",
+                                                                 port_file,
+                                                                 "--device",
+                                                                 "cpu",
+                                                                 "--set",
+                                                                 "log_level=warn"};
     size_t n = 13;
     for (size_t i = 0; sets && sets[i]; i++) {
         assert_true(i < PEER_MAX_SETS);
@@ -282,8 +292,48 @@ static inline void peer_daemon_start(struct peer_daemon *d, const char *state_di
 static inline void peer_daemon_stop(struct peer_daemon *d)
 {
     kill(d->pid, SIGTERM);
-    mcs_test_assert_status(mcs_test_wait(d->pid, PEER_DONE_S), 0, "mcstatd after SIGTERM",
-                           d->err);
+    mcs_test_assert_status(mcs_test_wait(d->pid, PEER_DONE_S), 0, "mcstatd after SIGTERM", d->err);
+}
+
+#define PEER_WORKER_STOP_S 20.0                 /* a worker finishes its tile and exits */
+#define PEER_ADDR_MAX      (PEER_PATH_MAX + 32) /* "unix:PATH" or "127.0.0.1:PORT" */
+
+/* A daemon in a fresh temporary directory (state in "state") with one real mcstat-worker
+ * (one thread) on its Unix socket: the CLI tests' farm. */
+struct peer_farm {
+    struct peer_daemon daemon;
+    pid_t worker;
+    char unix_addr[PEER_ADDR_MAX]; /* "unix:PATH" of the daemon's socket */
+    char tcp_addr[PEER_ADDR_MAX];  /* "127.0.0.1:PORT" */
+};
+
+/* cmocka group setup: 0, or -1 when the temporary directory cannot be made. */
+static inline int peer_farm_start(struct peer_farm *f, const char *name)
+{
+    if (mcs_test_tmpdir_create(name) != 0)
+        return -1;
+    peer_daemon_start(&f->daemon, mcs_test_tmp_path("state"), NULL);
+    snprintf(f->unix_addr, sizeof f->unix_addr, "unix:%s", f->daemon.sock);
+    snprintf(f->tcp_addr, sizeof f->tcp_addr, "127.0.0.1:%d", f->daemon.port);
+    const char *argv[] = {mcs_test_bin("mcstat-worker"),
+                          "--connect",
+                          f->unix_addr,
+                          "--threads",
+                          "1",
+                          "--log-level",
+                          "warn",
+                          NULL};
+    f->worker = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("worker.err"));
+    return 0;
+}
+
+/* cmocka group teardown: stop the worker and the daemon, remove the temporary directory. */
+static inline int peer_farm_stop(struct peer_farm *f)
+{
+    kill(f->worker, SIGTERM);
+    mcs_test_wait(f->worker, PEER_WORKER_STOP_S);
+    peer_daemon_stop(&f->daemon);
+    return mcs_test_tmpdir_remove();
 }
 
 /* Submit a side×side synthetic job of variant v stopping at stop_spp mean spp. */

@@ -19,23 +19,21 @@
 #define SCENE_ONE    "tests/scenes/one-albedo/scene.pbrt"
 #define SCENE_VARIED "tests/scenes/one-albedo/varied.pbrt"
 #define RUN_S        60.0
-#define STOP_S       20.0
 #define JSON_KEY_MAX 128
 #define EXR_SIDE_MAX 4096
 #define EXR_CHANNELS 64
 #define EXR_BYTES    (1u << 28)
 
-static struct peer_daemon daemon_proc;
-static pid_t worker_pid;
-static char addr[PEER_PATH_MAX + 8]; /* "unix:" and the socket path */
-
 /* Submit scene (relative to the source tree) as an mcl job and wait; its id. */
+static struct peer_farm farm;
+
 static unsigned long long submit(const char *rel, const char *features)
 {
     char scene[PEER_PATH_MAX];
     snprintf(scene, sizeof scene, "%s/%s", mcs_test_source_dir(), rel);
-    const char *args[] = {"submit", scene, "--variant", "mcl", "--res", "32x32", "--spp", "8",
-                          "--features", features, "--wait", "--connect", addr, NULL};
+    const char *args[] = {"submit",       scene, "--variant",  "mcl",    "--res",  "32x32",
+                          "--spp",        "8",   "--features", features, "--wait", "--connect",
+                          farm.unix_addr, NULL};
     const char *out = mcs_test_tmp_path("submit.out"), *err = mcs_test_tmp_path("submit.err");
     mcs_test_assert_status(mcs_test_run_bin("mcstat", args, NULL, out, err, RUN_S), 0, "submit",
                            err);
@@ -51,7 +49,7 @@ static void assert_status_has(unsigned long long id, const char *const *want, si
 {
     char ids[32];
     snprintf(ids, sizeof ids, "%llu", id);
-    const char *args[] = {"status", ids, "--json", "--connect", addr, NULL};
+    const char *args[] = {"status", ids, "--json", "--connect", farm.unix_addr, NULL};
     const char *out = mcs_test_tmp_path("status.out"), *err = mcs_test_tmp_path("status.err");
     mcs_test_assert_status(mcs_test_run_bin("mcstat", args, NULL, out, err, RUN_S), 0, "status",
                            err);
@@ -110,23 +108,13 @@ static void test_leave_out(void **state)
 static int setup(void **state)
 {
     (void)state;
-    if (mcs_test_tmpdir_create("leave_out") != 0)
-        return -1;
-    peer_daemon_start(&daemon_proc, mcs_test_tmp_path("state"), NULL);
-    snprintf(addr, sizeof addr, "unix:%s", daemon_proc.sock);
-    const char *argv[] = {mcs_test_bin("mcstat-worker"), "--connect", addr, "--threads", "1",
-                          "--log-level", "warn", NULL};
-    worker_pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("worker.err"));
-    return 0;
+    return peer_farm_start(&farm, "leave_out");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    kill(worker_pid, SIGTERM);
-    mcs_test_wait(worker_pid, STOP_S);
-    peer_daemon_stop(&daemon_proc);
-    return mcs_test_tmpdir_remove();
+    return peer_farm_stop(&farm);
 }
 
 int main(void)

@@ -20,14 +20,12 @@
 #define SCENE_REL "tests/scenes/cornell-box/scene.pbrt"
 #define REF_REL   "tests/scenes/cornell-box/reference.exr"
 #define RUN_S     90.0
-#define STOP_S    20.0
 #define RES       32
 #define NITER     4 /* 64 spp at 16 per iteration */
 #define RGB       3
 
-static struct peer_daemon daemon_proc;
-static pid_t worker_pid;
-static char scene[PEER_PATH_MAX], reference[PEER_PATH_MAX], addr[PEER_PATH_MAX + 8];
+static struct peer_farm farm;
+static char scene[PEER_PATH_MAX], reference[PEER_PATH_MAX];
 
 /* Run `mcstat args...`, check its exit status; returns its stdout (malloc'ed). */
 static char *mcstat(int status, const char *const *args)
@@ -46,14 +44,14 @@ static void run_job(const char *variant, const char *eval_every, const char *nam
                             "--spp",       "64",           "--spp-per-iteration",
                             "16",          "--eval-every", eval_every,
                             "--reference", reference,      "--wait",
-                            "--connect",   addr,           NULL};
+                            "--connect",   farm.unix_addr, NULL};
     char *out = mcstat(0, submit);
     char id[32];
     snprintf(id, sizeof id, "%llu", strtoull(out, NULL, 10));
     free(out);
     char dir[PEER_PATH_MAX];
     snprintf(dir, sizeof dir, "%s", mcs_test_tmp_path(name));
-    const char *fetch[] = {"fetch", id, "-o", dir, "--connect", addr, NULL};
+    const char *fetch[] = {"fetch", id, "-o", dir, "--connect", farm.unix_addr, NULL};
     free(mcstat(0, fetch));
 }
 
@@ -194,29 +192,13 @@ static void test_errors(void **state)
 static int setup(void **state)
 {
     (void)state;
-    if (mcs_test_tmpdir_create("report") != 0)
-        return -1;
-    peer_daemon_start(&daemon_proc, mcs_test_tmp_path("state"), NULL);
-    snprintf(addr, sizeof addr, "unix:%s", daemon_proc.sock);
-    const char *argv[] = {mcs_test_bin("mcstat-worker"),
-                          "--connect",
-                          addr,
-                          "--threads",
-                          "1",
-                          "--log-level",
-                          "warn",
-                          NULL};
-    worker_pid = mcs_test_spawn(argv, NULL, NULL, mcs_test_tmp_path("worker.err"));
-    return 0;
+    return peer_farm_start(&farm, "report");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    kill(worker_pid, SIGTERM);
-    mcs_test_wait(worker_pid, STOP_S);
-    peer_daemon_stop(&daemon_proc);
-    return mcs_test_tmpdir_remove();
+    return peer_farm_stop(&farm);
 }
 
 int main(void)
