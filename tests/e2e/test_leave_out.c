@@ -24,9 +24,9 @@
 #define EXR_CHANNELS 64
 #define EXR_BYTES    (1u << 28)
 
-/* Submit scene (relative to the source tree) as an mcl job and wait; its id. */
 static struct peer_farm farm;
 
+/* Submit scene (relative to the source tree) as an mcl job and wait; its id. */
 static unsigned long long submit(const char *rel, const char *features)
 {
     char scene[PEER_PATH_MAX];
