@@ -291,6 +291,8 @@ struct mcs_msg_tile_result {
     uint32_t iteration;
     struct mcs_msg_rect tile;
     struct mcs_stats stats;
+    bool raw_blocks; /* encoder only: no MCS_CODEC_SHUFFLE_ZSTD blocks (a peer without
+                        MCS_CAP_ZSTD, or a link where compression costs more than it saves) */
 };
 
 /** TILE_ACK (daemon -> worker). */

@@ -140,8 +140,9 @@ static size_t wr_block_zstd(struct mcs_wr *w, const void *src, size_t n, unsigne
     return csize;
 }
 
-/* n ≥ 1 elements of elem bytes: uniform when all are equal, else zstd when it is smaller. */
-static void wr_block(struct mcs_wr *w, const void *src, size_t n, unsigned elem)
+/* n ≥ 1 elements of elem bytes: uniform when all are equal, else zstd (unless raw_only) when
+ * it is smaller, else raw. */
+static void wr_block(struct mcs_wr *w, const void *src, size_t n, unsigned elem, bool raw_only)
 {
     if (w->rc != MCS_OK)
         return;
@@ -153,7 +154,7 @@ static void wr_block(struct mcs_wr *w, const void *src, size_t n, unsigned elem)
         }
         return;
     }
-    if (wr_block_zstd(w, src, n, elem) || w->rc != MCS_OK)
+    if (!raw_only && (wr_block_zstd(w, src, n, elem) || w->rc != MCS_OK))
         return;
     uint8_t *p = mcs_wr_space(w, BLOCK_HEADER_BYTES + n * elem);
     if (p) {
@@ -396,8 +397,8 @@ void mcs_enc_work_lease(struct mcs_wr *w, const struct mcs_msg *m)
     mcs_wr_u32(w, l->iteration);
     mcs_wr_u32(w, l->deadline_ms);
     mcs_wr_u32(w, 0);
-    wr_block(w, l->first, n, U32_BYTES);
-    wr_block(w, l->count, n, U32_BYTES);
+    wr_block(w, l->first, n, U32_BYTES, false);
+    wr_block(w, l->count, n, U32_BYTES, false);
 }
 
 void mcs_dec_work_lease(struct mcs_rd *r, struct mcs_msg *m)
@@ -480,9 +481,9 @@ void mcs_enc_tile_result(struct mcs_wr *w, const struct mcs_msg *m)
     uint32_t *c = counts_u32(w, st, n);
     if (!c)
         return;
-    wr_block(w, c, n, U32_BYTES);
+    wr_block(w, c, n, U32_BYTES, t->raw_blocks);
     free(c);
-    wr_block(w, st->acc, n * st->layout.nplanes, F64_BYTES);
+    wr_block(w, st->acc, n * st->layout.nplanes, F64_BYTES, t->raw_blocks);
 }
 
 static void rd_counts(struct mcs_rd *r, struct mcs_stats *st, size_t n)

@@ -147,7 +147,7 @@ static void test_block_codecs(void **state)
     mcs_buf_fini(&b);
 }
 
-/* A real 64² tile result round-trips bit for bit (whichever block codec the encoder chose). */
+/* A real 64² tile result round-trips bit for bit, compressed and with raw_blocks. */
 static void test_big_tile_result(void **state)
 {
     (void)state;
@@ -171,6 +171,16 @@ static void test_big_tile_result(void **state)
     roundtrip(&m, &b, &d);
     assert_stats_equal(&m.u.tile_result.stats, &d.u.tile_result.stats);
     mcs_msg_free(&d);
+    size_t compressed_len = b.len;
+    /* raw_blocks: the same statistics, the accumulator block at its raw size (the counts,
+     * 4 everywhere, stay one uniform element). */
+    m.u.tile_result.raw_blocks = true;
+    roundtrip(&m, &b, &d);
+    assert_stats_equal(&m.u.tile_result.stats, &d.u.tile_result.stats);
+    mcs_msg_free(&d);
+    size_t raw_payload = (size_t)BIG_PIXELS * layout.nplanes * sizeof(double);
+    assert_true(compressed_len < raw_payload);
+    assert_true(b.len > raw_payload && b.len < raw_payload + 512);
     mcs_stats_fini(&m.u.tile_result.stats);
     mcs_buf_fini(&b);
 }
