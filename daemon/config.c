@@ -60,6 +60,7 @@ static const struct config_row config_table[] = {
     ROW_INT(max_duplicates, 0, 16, 1),
     ROW_INT(checkpoint_keep, 2, 1000, 2),
     ROW_INT(max_pixels, 1, INT64_C(1) << 28, INT64_C(64) << 20),
+    ROW_INT(engine_build_delay_ms, 0, MS_PER_DAY, 0),
 };
 #define CONFIG_ROWS (sizeof config_table / sizeof config_table[0])
 

@@ -34,6 +34,7 @@ struct config {
     int64_t max_duplicates;        /* extra leases of one outstanding tile when the queue is empty */
     int64_t checkpoint_keep;       /* checkpoints kept per job (the newest ones) */
     int64_t max_pixels;            /* pixels of one job's frame */
+    int64_t engine_build_delay_ms; /* testing: the engine build starts this late (0: at once) */
 };
 
 /** Fill every field with its default (strings are heap copies). On failure *c is zeroed. */

@@ -113,6 +113,9 @@ static void on_submit(struct conn *c, uint32_t rid, const struct mcs_msg_job_sub
     mcs_result rc = spec_from_submit(s, &spec, err);
     if (rc == MCS_OK)
         rc = job_spec_validate(&spec, (uint64_t)d->cfg.max_pixels, err);
+    if (rc == MCS_OK && d->engine_state == ENGINE_FAILED)
+        rc = mcs_fail(err, d->engine_rc, "the denoise engine is unavailable: %s",
+                      d->engine_error);
     if (rc == MCS_OK && d->njobs >= (uint32_t)d->cfg.max_jobs)
         rc = mcs_fail(err, MCS_ERR_PROTO_BUSY, "at the limit of %lld jobs",
                       (long long)d->cfg.max_jobs);

@@ -29,6 +29,7 @@
 
 struct iter_work {
     uv_work_t req;
+    struct iter_work *next_waiting; /* d->iter_waiting while the engine warms */
     struct mcstatd *d;
     struct job *j;
     uint32_t *budget_next; /* [P] new budgets (owned until handed to the job) */
@@ -293,6 +294,43 @@ static void after_cb(uv_work_t *req, int status)
     mcstatd_maybe_exit(d);
 }
 
+/* Hand w to the pool; on failure the job is left running (iter_start's caller fails it). */
+static mcs_result queue_work(struct mcstatd *d, struct iter_work *w)
+{
+    if (uv_queue_work(d->loop, &w->req, work_cb, after_cb) != 0)
+        return MCS_ERR_INTERNAL;
+    d->iterations_running++;
+    return MCS_OK;
+}
+
+/* The engine failed: end w's job with the build's error (after_cb's failure path). */
+static void fail_without_engine(struct mcstatd *d, struct iter_work *w)
+{
+    w->rc = d->engine_rc;
+    mcs_fail(w->err, d->engine_rc, "the denoise engine is unavailable: %s", d->engine_error);
+    d->iterations_running++;
+    after_cb(&w->req, 0);
+}
+
+void iter_engine_settled(struct mcstatd *d)
+{
+    struct iter_work *w = d->iter_waiting;
+    d->iter_waiting = d->iter_waiting_tail = NULL;
+    while (w) {
+        struct iter_work *next = w->next_waiting;
+        d->iterations_running--; /* counted while waiting; queue_work counts it again */
+        if (d->engine_state != ENGINE_READY) {
+            fail_without_engine(d, w);
+        } else if (queue_work(d, w) != MCS_OK) {
+            w->rc = MCS_ERR_INTERNAL;
+            mcs_fail(w->err, w->rc, "cannot queue the end of the iteration");
+            d->iterations_running++;
+            after_cb(&w->req, 0);
+        }
+        w = next;
+    }
+}
+
 mcs_result iter_start(struct mcstatd *d, struct job *j)
 {
     struct iter_work *w = calloc(1, sizeof *w);
@@ -312,13 +350,26 @@ mcs_result iter_start(struct mcstatd *d, struct job *j)
     w->row.transfer_s = j->transfer_ms / MS_PER_S;
     w->row.merge_s = j->merge_ms / MS_PER_S;
     j->state = JOB_ITERATING;
-    int uvrc = uv_queue_work(d->loop, &w->req, work_cb, after_cb);
-    if (uvrc != 0) {
+    if (d->engine_state == ENGINE_FAILED) {
+        fail_without_engine(d, w);
+        return MCS_OK;
+    }
+    if (d->engine_state == ENGINE_WARMING) { /* in arrival order: iter_engine_settled queues */
+        if (d->iter_waiting_tail)
+            d->iter_waiting_tail->next_waiting = w;
+        else
+            d->iter_waiting = w;
+        d->iter_waiting_tail = w;
+        d->iterations_running++;
+        mcs_log_info("job %llu: iteration %u waits for the denoise engine",
+                     (unsigned long long)j->id, j->iteration);
+        return MCS_OK;
+    }
+    if (queue_work(d, w) != MCS_OK) {
         j->state = JOB_RUNNING;
         free(w->budget_next);
         free(w);
         return MCS_ERR_INTERNAL;
     }
-    d->iterations_running++;
     return MCS_OK;
 }

@@ -13,8 +13,16 @@
 
 #include "mcstatd.h"
 
-/** Queue the end of j's current iteration; j must have every tile done. */
+/**
+ * Queue the end of j's current iteration; j must have every tile done. While the denoise
+ * engine is still building, the end waits (in arrival order) until iter_engine_settled; when
+ * the build failed, the job fails at once with the build's error.
+ */
 mcs_result iter_start(struct mcstatd *d, struct job *j);
+
+/** The engine build has finished (d->engine_state READY or FAILED): queue, or fail, every end
+ *  of iteration that waited for it. Loop thread only. */
+void iter_engine_settled(struct mcstatd *d);
 
 /** Estimated relMSE of the noisy mean: mean over pixels and channels of σ̂²/(n·(μ² + 0.01)). */
 double iter_relmse_estimate(const struct mcs_stats *acc);

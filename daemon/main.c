@@ -4,10 +4,12 @@
  *   mcstatd [--config FILE] [--set KEY=VALUE]... [--listen HOST:PORT] [--unix PATH]
  *           [--state-dir DIR] [--port-file FILE] [--device DEV]
  *
- * Start-up order: configuration, descriptor limit, denoise engine (programs built once,
- * before listen), jobs resumed from their checkpoints, listeners, then the loop. SIGTERM or
- * SIGINT: stop leasing, tell every peer BYE, let running iteration ends finish (each writes
- * its checkpoint), exit 0. Exit codes: 0 clean stop, 1 runtime failure, 2 usage or config.
+ * Start-up order: configuration, descriptor limit, jobs resumed from their checkpoints,
+ * listeners, then the loop, with the denoise engine built on the thread pool meanwhile (its
+ * programs are built once; a cold start compiles every kernel, which can take minutes, and
+ * HELLO, HEALTH, STATUS and leases are served during it). SIGTERM or SIGINT: stop leasing, tell
+ * every peer BYE, let the engine build and running iteration ends finish (each writes its
+ * checkpoint), exit 0. Exit codes: 0 clean stop, 1 runtime failure, 2 usage or config.
  */
 #include <dirent.h>
 #include <getopt.h>
@@ -18,6 +20,7 @@
 
 #include "checkpoint.h"
 #include "engine.h"
+#include "iteration.h"
 #include "mcs_clock.h"
 #include "mcs_log.h"
 #include "mcstatd.h"
@@ -50,7 +53,7 @@ static void close_handle(uv_handle_t *h, void *arg)
 
 void mcstatd_maybe_exit(struct mcstatd *d)
 {
-    if (!d->stopping || d->iterations_running > 0)
+    if (!d->stopping || d->iterations_running > 0 || d->engine_state == ENGINE_WARMING)
         return;
     struct conn *c = d->conns;
     while (c) {
@@ -203,26 +206,63 @@ static int write_port_file(const struct mcstatd *d)
     return 0;
 }
 
+/* Thread pool: build the engine (after the configured test delay). Touches only the engine
+ * fields of d, which the loop reads after engine_built. */
+static void engine_build(uv_work_t *req)
+{
+    struct mcstatd *d = req->data;
+    if (d->cfg.engine_build_delay_ms > 0)
+        uv_sleep((unsigned int)d->cfg.engine_build_delay_ms);
+    struct mcs_denoise_engine_options eo = {.device = d->cfg.device, .variance_out = true};
+    d->engine_rc = mcs_denoise_engine_create(&eo, &d->engine, d->engine_error);
+}
+
+/* Loop: the engine is ready or has failed; ends of iteration waiting for it go on. */
+static void engine_built(uv_work_t *req, int status)
+{
+    struct mcstatd *d = req->data;
+    if (status != 0 && d->engine_rc == MCS_OK) {
+        mcs_denoise_engine_destroy(&d->engine);
+        d->engine_rc = MCS_ERR_INTERNAL;
+        snprintf(d->engine_error, sizeof d->engine_error, "the build was cancelled");
+    }
+    if (d->engine_rc == MCS_OK) {
+        const struct mcs_denoise_engine_info *ei = mcs_denoise_engine_info(d->engine);
+        mcs_log_info("denoise engine: %s (open %.0f ms, build %.0f ms)", ei->device, ei->open_ms,
+                     ei->build_ms);
+        d->engine_state = ENGINE_READY;
+    } else {
+        mcs_log_error("denoise engine: %s (jobs fail until a restart)", d->engine_error);
+        d->engine_state = ENGINE_FAILED;
+    }
+    iter_engine_settled(d);
+    mcstatd_maybe_exit(d);
+}
+
+static int start_engine_build(struct mcstatd *d)
+{
+    mcs_log_info("denoise engine: opening device '%s' and building the kernels (serving "
+                 "meanwhile)",
+                 d->cfg.device && d->cfg.device[0] ? d->cfg.device : "auto");
+    d->engine_state = ENGINE_WARMING;
+    d->engine_req.data = d;
+    if (uv_queue_work(d->loop, &d->engine_req, engine_build, engine_built) != 0) {
+        mcs_log_error("denoise engine: cannot queue its build on the thread pool");
+        return 1;
+    }
+    return 0;
+}
+
 static int start(struct mcstatd *d)
 {
     char err[MCS_ERR_LEN] = "";
-    struct mcs_denoise_engine_options eo = {.device = d->cfg.device, .variance_out = true};
-    /* Before listening: a first start compiles every kernel (PoCL caches them), which can take
-     * minutes on a loaded machine; say so rather than sit silent without a socket. */
-    mcs_log_info("denoise engine: opening device '%s' and building the kernels",
-                 d->cfg.device && d->cfg.device[0] ? d->cfg.device : "auto");
-    if (mcs_denoise_engine_create(&eo, &d->engine, err) != MCS_OK) {
-        mcs_log_error("denoise engine: %s", err);
-        return 1;
-    }
-    const struct mcs_denoise_engine_info *ei = mcs_denoise_engine_info(d->engine);
-    mcs_log_info("denoise engine: %s (open %.0f ms, build %.0f ms)", ei->device, ei->open_ms,
-                 ei->build_ms);
     resume_jobs(d);
     if (server_listen(d, err) != MCS_OK) {
         mcs_log_error("%s", err);
         return EXIT_USAGE;
     }
+    if (start_engine_build(d) != 0)
+        return 1;
     uv_timer_init(d->loop, &d->sweep);
     d->sweep.data = d;
     uv_timer_start(&d->sweep, on_sweep, (uint64_t)d->cfg.sweep_interval_ms,

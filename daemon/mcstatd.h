@@ -18,7 +18,16 @@
 #include "mcs_wire.h"
 
 struct conn;
+struct iter_work;
 struct mcs_denoise_engine;
+
+/*
+ * The denoise engine is built on libuv's thread pool after the listeners open (a cold start
+ * compiles every OpenCL kernel: a minute or more). Until it is ready HELLO, HEALTH, STATUS and
+ * leases are served; ends of iteration wait for it; when its build fails, jobs fail with the
+ * build's error and new submits are refused with it.
+ */
+enum engine_state { ENGINE_WARMING = 0, ENGINE_READY, ENGINE_FAILED };
 
 /* X(name, what it counts): malformed input and events, reported by STATUS. */
 #define MCSTATD_COUNTERS(X)                                                                        \
@@ -40,6 +49,7 @@ struct mcs_denoise_engine;
     X(leases_granted, "leases granted")                                                            \
     X(leases_duplicated, "duplicate leases of outstanding tiles")                                  \
     X(leases_expired, "leases expired")                                                            \
+    X(leases_released, "leases handed back unstarted (LEASE_RELEASE)")                             \
     X(results_accepted, "tile results merged")                                                     \
     X(jobs_submitted, "jobs accepted")                                                             \
     X(iterations_done, "iterations finished")
@@ -80,8 +90,13 @@ struct mcstatd {
     uint64_t next_lease_id;
     uint64_t sched_seq;           /* fair-share round-robin clock */
     uint32_t iterations_running;  /* end-of-iteration work in flight */
-    struct mcs_denoise_engine *engine;
+    struct mcs_denoise_engine *engine; /* written by the build on the pool, read after it */
     uv_mutex_t engine_lock;       /* one engine, used by one thread at a time */
+    enum engine_state engine_state;
+    mcs_result engine_rc;         /* the build's result (ENGINE_FAILED: why) */
+    char engine_error[MCS_ERR_LEN];
+    uv_work_t engine_req;         /* the build on the thread pool */
+    struct iter_work *iter_waiting, *iter_waiting_tail; /* ends queued before the engine */
     double started_ms;
     struct mcstatd_counters count;
     struct mcs_msg scratch;       /* the message being handled (loop thread only; large) */

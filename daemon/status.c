@@ -13,6 +13,9 @@
 
 #define MS_PER_S 1000.0
 
+static const char *const engine_names[] = {
+    [ENGINE_WARMING] = "warming", [ENGINE_READY] = "ready", [ENGINE_FAILED] = "failed"};
+
 static uint8_t proto_state(enum job_state s)
 {
     switch (s) {
@@ -85,6 +88,9 @@ void status_send(struct conn *c, uint32_t rid, bool full, uint64_t job_id)
     json_object_set_new(o, "jobs", json_integer(d->njobs));
     json_object_set_new(o, "leases", json_integer(d->nleases));
     json_object_set_new(o, "iterations_running", json_integer(d->iterations_running));
+    json_object_set_new(o, "engine", json_string(engine_names[d->engine_state]));
+    if (d->engine_state == ENGINE_FAILED)
+        json_object_set_new(o, "engine_error", json_string(d->engine_error));
     if (full) {
         json_t *jobs = json_array();
         for (struct job *j = d->jobs; j; j = j->next)

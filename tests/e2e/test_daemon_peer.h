@@ -336,14 +336,13 @@ static inline int peer_farm_stop(struct peer_farm *f)
     return mcs_test_tmpdir_remove();
 }
 
-/* Submit a side×side synthetic job of variant v stopping at stop_spp mean spp. */
-static inline uint64_t peer_submit(struct peer *client, const char *v, uint32_t side,
+/* The JOB_SUBMIT of a side×side synthetic job of variant v stopping at stop_spp mean spp. */
+static inline void peer_submit_msg(struct mcs_msg *m, const char *v, uint32_t side,
                                    uint64_t stop_spp)
 {
-    struct mcs_msg m, r;
-    memset(&m, 0, sizeof m);
-    m.type = MCS_MSG_JOB_SUBMIT;
-    struct mcs_msg_job_submit *s = &m.u.job_submit;
+    memset(m, 0, sizeof *m);
+    m->type = MCS_MSG_JOB_SUBMIT;
+    struct mcs_msg_job_submit *s = &m->u.job_submit;
     snprintf(s->scene_path, sizeof s->scene_path, "synthetic.pbrt");
     snprintf(s->scene_hash, sizeof s->scene_hash, PEER_HASH_ZERO);
     s->width = s->height = side;
@@ -353,6 +352,14 @@ static inline uint64_t peer_submit(struct peer *client, const char *v, uint32_t 
     snprintf(s->variant, sizeof s->variant, "%s", v);
     s->stop.kind = MCS_STOP_SPP;
     s->stop.spp = stop_spp;
+}
+
+/* Submit a side×side synthetic job of variant v stopping at stop_spp mean spp. */
+static inline uint64_t peer_submit(struct peer *client, const char *v, uint32_t side,
+                                   uint64_t stop_spp)
+{
+    struct mcs_msg m, r;
+    peer_submit_msg(&m, v, side, stop_spp);
     peer_send(client, &m);
     struct mcs_proto_header h;
     assert_int_equal(peer_recv(client, &h, &r), 0);
