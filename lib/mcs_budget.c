@@ -20,29 +20,72 @@ static int usable(double v)
     return isfinite(v) && v >= 0.0;
 }
 
-mcs_result mcs_budget_sigma(const float *var_noisy, const float *var_denoised, size_t npix,
-                            size_t plane_stride, double *sigma, size_t *sanitized)
+/* The σ planes' inputs: mean NULL for the absolute σ, else the relative one's μ and ε. */
+struct sigma_inputs {
+    const float *var_noisy, *var_denoised, *mean;
+    double eps;
+    size_t plane_stride;
+};
+
+/* Weight of a channel's variance: 1 (absolute), or 1/(μ² + ε) (relative; μ unusable → 0). */
+static double channel_variance(const struct sigma_inputs *in, size_t i, int *clean)
 {
-    if (!var_noisy || !sigma)
+    const double a = in->var_noisy[i];
+    const double b = in->var_denoised ? in->var_denoised[i] : 0.0;
+    *clean &= usable(a) && usable(b);
+    const double v = fmax(usable(a) ? a : 0.0, usable(b) ? b : 0.0);
+    if (!in->mean)
+        return v;
+    const double m = in->mean[i];
+    *clean &= isfinite(m);
+    const double m2 = isfinite(m) ? m * m : 0.0;
+    return v / (m2 + in->eps);
+}
+
+static mcs_result sigma_planes(const struct sigma_inputs *in, size_t npix, double *sigma,
+                               size_t *sanitized)
+{
+    if (!in->var_noisy || !sigma)
         return MCS_ERR_MISSING_CONTEXT;
-    if (npix == 0 || plane_stride < npix)
+    if (npix == 0 || in->plane_stride < npix)
         return MCS_ERR_INVALID_ARGUMENT;
     size_t bad = 0;
     for (size_t j = 0; j < npix; j++) {
         double sum = 0.0;
         int clean = 1;
-        for (size_t c = 0; c < MCS_BUDGET_CHANNELS; c++) {
-            const double a = var_noisy[c * plane_stride + j];
-            const double b = var_denoised ? var_denoised[c * plane_stride + j] : 0.0;
-            clean &= usable(a) && usable(b);
-            sum += fmax(usable(a) ? a : 0.0, usable(b) ? b : 0.0);
-        }
+        for (size_t c = 0; c < MCS_BUDGET_CHANNELS; c++)
+            sum += channel_variance(in, c * in->plane_stride + j, &clean);
         bad += !clean;
         sigma[j] = sqrt(sum / MCS_BUDGET_CHANNELS);
     }
     if (sanitized)
         *sanitized = bad;
     return MCS_OK;
+}
+
+mcs_result mcs_budget_sigma(const float *var_noisy, const float *var_denoised, size_t npix,
+                            size_t plane_stride, double *sigma, size_t *sanitized)
+{
+    const struct sigma_inputs in = {var_noisy, var_denoised, NULL, 0.0, plane_stride};
+    return sigma_planes(&in, npix, sigma, sanitized);
+}
+
+/* ε of the relative σ: finite and positive (it keeps black pixels' weight finite). */
+static int eps_ok(double eps)
+{
+    return isfinite(eps) && eps > 0.0;
+}
+
+mcs_result mcs_budget_sigma_relative(const float *var_noisy, const float *var_denoised,
+                                     const float *mean, double eps, size_t npix,
+                                     size_t plane_stride, double *sigma, size_t *sanitized)
+{
+    if (!mean)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!eps_ok(eps))
+        return MCS_ERR_INVALID_ARGUMENT;
+    const struct sigma_inputs in = {var_noisy, var_denoised, mean, eps, plane_stride};
+    return sigma_planes(&in, npix, sigma, sanitized);
 }
 
 /*
@@ -184,14 +227,14 @@ mcs_result mcs_budget_allocate(const struct mcs_budget_params *params, const uin
     return MCS_OK;
 }
 
-mcs_result mcs_budget_compute(const struct mcs_budget_params *params, const uint64_t *n,
-                              const float *var_noisy, const float *var_denoised, size_t npix,
-                              size_t plane_stride, uint32_t *nstar,
-                              struct mcs_budget_report *report)
+/* σ from the inputs, then the allocation (both public compute functions). */
+static mcs_result compute(const struct mcs_budget_params *params, const uint64_t *n,
+                          const struct sigma_inputs *in, size_t npix, uint32_t *nstar,
+                          struct mcs_budget_report *report)
 {
-    if (!n || !var_noisy || !nstar)
+    if (!n || !in->var_noisy || !nstar)
         return MCS_ERR_MISSING_CONTEXT;
-    if (npix == 0 || plane_stride < npix)
+    if (npix == 0 || in->plane_stride < npix)
         return MCS_ERR_INVALID_ARGUMENT;
     if (npix > SIZE_MAX / sizeof(double))
         return MCS_ERR_TOO_BIG;
@@ -200,7 +243,7 @@ mcs_result mcs_budget_compute(const struct mcs_budget_params *params, const uint
         return MCS_ERR_OUT_OF_MEMORY;
     size_t bad = 0;
     struct mcs_budget_report r;
-    mcs_result rc = mcs_budget_sigma(var_noisy, var_denoised, npix, plane_stride, sigma, &bad);
+    mcs_result rc = sigma_planes(in, npix, sigma, &bad);
     if (rc == MCS_OK)
         rc = mcs_budget_allocate(params, n, sigma, npix, nstar, &r);
     free(sigma);
@@ -210,4 +253,27 @@ mcs_result mcs_budget_compute(const struct mcs_budget_params *params, const uint
     if (report)
         *report = r;
     return MCS_OK;
+}
+
+mcs_result mcs_budget_compute(const struct mcs_budget_params *params, const uint64_t *n,
+                              const float *var_noisy, const float *var_denoised, size_t npix,
+                              size_t plane_stride, uint32_t *nstar,
+                              struct mcs_budget_report *report)
+{
+    const struct sigma_inputs in = {var_noisy, var_denoised, NULL, 0.0, plane_stride};
+    return compute(params, n, &in, npix, nstar, report);
+}
+
+mcs_result mcs_budget_compute_relative(const struct mcs_budget_params *params, const uint64_t *n,
+                                       const float *var_noisy, const float *var_denoised,
+                                       const float *mean, double eps, size_t npix,
+                                       size_t plane_stride, uint32_t *nstar,
+                                       struct mcs_budget_report *report)
+{
+    if (!mean)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (!eps_ok(eps))
+        return MCS_ERR_INVALID_ARGUMENT;
+    const struct sigma_inputs in = {var_noisy, var_denoised, mean, eps, plane_stride};
+    return compute(params, n, &in, npix, nstar, report);
 }

@@ -21,6 +21,16 @@
  * reported: such a pixel gets exactly min_new, and it cannot take the frame's budget (one +Inf
  * in Σσ would give every other pixel a share of 0). Nothing non-finite reaches an output.
  *
+ * Relative allocation (mcs_budget_sigma_relative, mcs_budget_compute_relative): the metric is
+ * relMSE, Σ_jc (x̂_jc − μ_jc)²/(μ_jc² + ε), not the absolute MSE the paper's σ serves. Its
+ * Neyman split weights each channel's variance by 1/(μ_jc² + ε):
+ *
+ *   σ_j = sqrt(mean_c max(σ̂²_jc, σ̃²_jc) / (μ_jc² + ε))
+ *
+ * with μ the noisy mean, so dark pixels (whose error counts more per unit of variance) get
+ * more samples. The allocation loop is the same. The absolute form stays the default (the
+ * daemon's); the relative one is measured beside it (tests/bench/bench_allocation.c).
+ *
  * Everything is serial and deterministic: the same inputs give the same n* on every run.
  * Thread-safety: pure functions on borrowed arrays.
  */
@@ -38,6 +48,7 @@
 #define MCS_BUDGET_DEFAULT_MIN_NEW 4  /* new samples every pixel gets at least (§10.1) */
 #define MCS_BUDGET_MAX_NEW         UINT32_MAX /* samples; a single pixel's share saturates here */
 #define MCS_BUDGET_MAX_TOTAL       (UINT64_C(1) << 53) /* samples: Σn + Δ·P stays exact in double */
+#define MCS_BUDGET_RELATIVE_EPS    0.01 /* ε of relMSE (lib/mcs_metrics.h), in radiance² */
 
 /** Parameters of one allocation; MCS_BUDGET_PARAMS_DEFAULT gives the paper's. */
 struct mcs_budget_params {
@@ -73,6 +84,18 @@ mcs_result mcs_budget_sigma(const float *var_noisy, const float *var_denoised, s
                             size_t plane_stride, double *sigma, size_t *sanitized);
 
 /**
+ * Relative σ_j = sqrt(mean_c max(σ̂²_jc, σ̃²_jc) / (μ_jc² + eps)) for npix pixels; the
+ * variances as for mcs_budget_sigma, mean [3 planes, same plane_stride] the noisy mean on the
+ * variances' scale (a frame divided by s: pass eps = MCS_BUDGET_RELATIVE_EPS / s²). A
+ * non-finite mean counts as 0 and its pixel as sanitized, like a non-finite variance.
+ * Errors: those of mcs_budget_sigma; MCS_ERR_MISSING_CONTEXT for mean NULL;
+ * MCS_ERR_INVALID_ARGUMENT when eps is not finite and > 0.
+ */
+mcs_result mcs_budget_sigma_relative(const float *var_noisy, const float *var_denoised,
+                                     const float *mean, double eps, size_t npix,
+                                     size_t plane_stride, double *sigma, size_t *sanitized);
+
+/**
  * The allocation loop: nstar[j] = new samples for pixel j, from n[j] samples so far and σ_j.
  * params NULL means MCS_BUDGET_PARAMS_DEFAULT; report may be NULL.
  * When Σσ = 0 every pixel gets max(Δ, min_new) (nothing to favour; the budget is still spent).
@@ -91,5 +114,15 @@ mcs_result mcs_budget_compute(const struct mcs_budget_params *params, const uint
                               const float *var_noisy, const float *var_denoised, size_t npix,
                               size_t plane_stride, uint32_t *nstar,
                               struct mcs_budget_report *report);
+
+/**
+ * mcs_budget_compute with the relative σ (mcs_budget_sigma_relative: mean, eps as there).
+ * Errors: those of mcs_budget_compute and mcs_budget_sigma_relative.
+ */
+mcs_result mcs_budget_compute_relative(const struct mcs_budget_params *params, const uint64_t *n,
+                                       const float *var_noisy, const float *var_denoised,
+                                       const float *mean, double eps, size_t npix,
+                                       size_t plane_stride, uint32_t *nstar,
+                                       struct mcs_budget_report *report);
 
 #endif
