@@ -303,16 +303,22 @@ void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3
 
 /* ---- the packet loop ------------------------------------------------------------------------ */
 
-/** The lanes of a packet: each one a camera path of integrator_sample, advanced in lockstep. */
+/* Lanes of struct integrator_packet: enough for a packet and for a wave. */
+#define INTEGRATOR_LANES (INTEGRATOR_WAVE > EMBREE_PACKET ? INTEGRATOR_WAVE : EMBREE_PACKET)
+
+/**
+ * The lanes of a packet or a wave: each one a camera path of integrator_sample, advanced in
+ * lockstep (a packet uses the first EMBREE_PACKET lanes).
+ */
 struct integrator_packet {
-    _Alignas(EMBREE_PACKET_ALIGN) int valid[EMBREE_PACKET];     /* paths still tracing */
-    _Alignas(EMBREE_PACKET_ALIGN) int shadow_on[EMBREE_PACKET]; /* lanes with a shadow ray */
-    struct integrator_path path[EMBREE_PACKET];
-    struct vec3 org[EMBREE_PACKET], dir[EMBREE_PACKET];
-    struct vec3 sorg[EMBREE_PACKET], sdir[EMBREE_PACKET], scontrib[EMBREE_PACKET];
-    float stmax[EMBREE_PACKET];
-    struct embree_surface surf[EMBREE_PACKET];
-    bool hit[EMBREE_PACKET], occluded[EMBREE_PACKET];
+    _Alignas(EMBREE_PACKET_ALIGN) int valid[INTEGRATOR_LANES];     /* paths still tracing */
+    _Alignas(EMBREE_PACKET_ALIGN) int shadow_on[INTEGRATOR_LANES]; /* lanes with a shadow ray */
+    struct integrator_path path[INTEGRATOR_LANES];
+    struct vec3 org[INTEGRATOR_LANES], dir[INTEGRATOR_LANES];
+    struct vec3 sorg[INTEGRATOR_LANES], sdir[INTEGRATOR_LANES], scontrib[INTEGRATOR_LANES];
+    float stmax[INTEGRATOR_LANES];
+    struct embree_surface surf[INTEGRATOR_LANES];
+    bool hit[INTEGRATOR_LANES], occluded[INTEGRATOR_LANES];
 };
 
 /*
@@ -406,6 +412,75 @@ void integrator_sample_packet(const struct integrator *it, uint32_t n, const str
             }
         }
         integrator_packet_shadows(it, &pk, n, cnt);
+    }
+    for (uint32_t i = 0; i < n; i++)
+        integrator_path_end(&pk.path[i], &out[i]);
+}
+
+/* ---- the wave loop -------------------------------------------------------------------------- */
+
+/* Compute vertex `bounce`'s two Philox blocks for the listed lanes that hit, all together. */
+static void integrator_wave_rng(const struct integrator_packet *pk, const uint32_t *lane,
+                                uint32_t live, uint32_t bounce, struct rng_stream *rng)
+{
+    struct rng_stream *s[INTEGRATOR_WAVE];
+    uint32_t m = 0;
+    for (uint32_t k = 0; k < live; k++)
+        if (pk->hit[lane[k]])
+            s[m++] = &rng[lane[k]];
+    if (m == 0)
+        return;
+    uint32_t block = integrator_dim(bounce, 0) / RNG_WORDS_PER_BLOCK;
+    rng_fill_lanes(s, m, block);
+    rng_fill_lanes(s, m, block + 1);
+}
+
+/* The listed lanes' shadow rays, one by one; the unblocked ones add their contribution. */
+static void integrator_wave_shadows(const struct integrator *it, struct integrator_packet *pk,
+                                    const uint32_t *lane, uint32_t live,
+                                    struct integrator_counters *cnt)
+{
+    for (uint32_t k = 0; k < live; k++) {
+        uint32_t i = lane[k];
+        if (pk->shadow_on[i] != EMBREE_LANE_ON)
+            continue;
+        cnt->shadow_rays++;
+        if (!embree_scene_occluded(it->es, pk->sorg[i], pk->sdir[i], pk->stmax[i]))
+            pk->path[i].L = v3_add(pk->path[i].L, pk->scontrib[i]);
+    }
+}
+
+void integrator_sample_wave(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                            const struct vec3 *dir, struct rng_stream *rng, struct mcs_sample *out,
+                            struct integrator_counters *cnt)
+{
+    struct integrator_packet pk;
+    uint32_t lane[INTEGRATOR_WAVE], next[INTEGRATOR_WAVE], live = n;
+    for (uint32_t i = 0; i < n; i++) {
+        integrator_path_start(&pk.path[i], &out[i]);
+        pk.org[i] = org[i];
+        pk.dir[i] = dir[i];
+        lane[i] = i;
+    }
+    for (uint32_t bounce = 0; live > 0; bounce++) {
+        cnt->rays += live;
+        for (uint32_t k = 0; k < live; k++) {
+            uint32_t i = lane[k];
+            pk.hit[i] = embree_scene_intersect(it->es, pk.org[i], pk.dir[i], INFINITY, bounce == 0,
+                                               &pk.surf[i]);
+            pk.shadow_on[i] = EMBREE_LANE_OFF;
+        }
+        if (bounce < it->maxdepth)
+            integrator_wave_rng(&pk, lane, live, bounce, rng);
+        uint32_t kept = 0;
+        for (uint32_t k = 0; k < live; k++) {
+            uint32_t i = lane[k];
+            if (integrator_packet_vertex(it, &pk, i, bounce, &rng[i], &out[i]))
+                next[kept++] = i;
+        }
+        integrator_wave_shadows(it, &pk, lane, live, cnt);
+        memcpy(lane, next, kept * sizeof *lane);
+        live = kept;
     }
     for (uint32_t i = 0; i < n; i++)
         integrator_path_end(&pk.path[i], &out[i]);

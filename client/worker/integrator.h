@@ -60,6 +60,8 @@ struct integrator {
     bool packets;      /* render_tile traces samples in packets (integrator_sample_packet)
                           instead of one at a time (integrator_sample, the default): the same
                           bits; faster only where Embree's 16-wide kernels are (RESULTS.md) */
+    bool wave;         /* render_tile traces a tile's samples in waves (integrator_sample_wave;
+                          takes precedence over packets): the same bits */
 };
 
 /** Rays traced, per kind (summed per thread, never shared). */
@@ -92,5 +94,21 @@ void integrator_sample(const struct integrator *it, struct vec3 org, struct vec3
 void integrator_sample_packet(const struct integrator *it, uint32_t n, const struct vec3 *org,
                               const struct vec3 *dir, struct rng_stream *rng,
                               struct mcs_sample *out, struct integrator_counters *cnt);
+
+/** Samples traced together by integrator_sample_wave. */
+#define INTEGRATOR_WAVE 64
+
+/**
+ * integrator_sample for n ≤ INTEGRATOR_WAVE camera rays at once, lane i as in
+ * integrator_sample_packet (the lanes may belong to different pixels), with the same bits as
+ * integrator_sample. A wave advances bounce by bounce in stages over its live lanes: every
+ * closest hit, then every lane's two Philox blocks of the vertex together (rng_fill_lanes:
+ * AVX2), then every vertex's shading, then every shadow ray; finished paths leave the wave.
+ * Rays are traced one by one (rtcIntersect1 / rtcOccluded1), so the hits are the reference's
+ * in every scene. Thread-safe for distinct rng and counters.
+ */
+void integrator_sample_wave(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                            const struct vec3 *dir, struct rng_stream *rng, struct mcs_sample *out,
+                            struct integrator_counters *cnt);
 
 #endif

@@ -86,6 +86,80 @@ static void render_pixel(const struct render_job *job, uint32_t x, uint32_t y, u
     cnt->samples += count;
 }
 
+/* ---- waves: a tile's samples in batches of INTEGRATOR_WAVE, across pixels ----------------- */
+
+/** The samples gathered for one wave, in the reference's order (pixel by pixel, in sample order). */
+struct render_wave {
+    uint32_t n;
+    uint32_t tx[INTEGRATOR_WAVE], ty[INTEGRATOR_WAVE];   /* tile pixel of each lane */
+    uint32_t pixel[INTEGRATOR_WAVE], sample[INTEGRATOR_WAVE]; /* frame pixel, sample index */
+    struct rng_stream rng[INTEGRATOR_WAVE];
+    struct mcs_sample out[INTEGRATOR_WAVE];
+    struct vec3 org[INTEGRATOR_WAVE], dir[INTEGRATOR_WAVE];
+};
+
+/* Trace the wave's samples and add them to the tile's statistics in lane order. */
+static void render_wave_run(const struct render_job *job, struct render_wave *wv,
+                            struct mcs_stats *tile, struct render_counters *cnt,
+                            struct integrator_counters *ic)
+{
+    struct rng_stream *s[INTEGRATOR_WAVE];
+    uint32_t w = job->camera.width;
+    for (uint32_t i = 0; i < wv->n; i++) {
+        rng_stream_init(&wv->rng[i], job->seed, wv->pixel[i], wv->sample[i]);
+        s[i] = &wv->rng[i];
+    }
+    rng_fill_lanes(s, wv->n, INTEGRATOR_DIM_PIXEL_X / RNG_WORDS_PER_BLOCK);
+    for (uint32_t i = 0; i < wv->n; i++) {
+        struct mcs_sample *o = &wv->out[i];
+        o->u = rng_float(&wv->rng[i], INTEGRATOR_DIM_PIXEL_X);
+        o->v = rng_float(&wv->rng[i], INTEGRATOR_DIM_PIXEL_Y);
+        camera_ray(&job->camera, (float)(wv->pixel[i] % w) + o->u,
+                   (float)(wv->pixel[i] / w) + o->v, &wv->org[i], &wv->dir[i]);
+    }
+    integrator_sample_wave(&job->integ, wv->n, wv->org, wv->dir, wv->rng, wv->out, ic);
+    for (uint32_t i = 0; i < wv->n; i++)
+        for (int c = 0; c < MCS_CHANNELS; c++)
+            wv->out[i].rgb[c] *= job->film_scale;
+    uint64_t t0 = job->time_stats ? render_cpu_ns() : 0;
+    for (uint32_t i = 0; i < wv->n; i++)
+        mcs_stats_add(tile, wv->tx[i], wv->ty[i], &wv->out[i]);
+    if (job->time_stats) {
+        cnt->stats_ns += render_cpu_ns() - t0;
+        cnt->stats_batches++;
+    }
+    cnt->samples += wv->n;
+    wv->n = 0;
+}
+
+/* render_tile's loop over the pixels (range checked), in waves. */
+static void render_tile_waves(const struct render_job *job, uint32_t x0, uint32_t y0,
+                              const struct render_range *range, struct mcs_stats *tile,
+                              struct render_counters *cnt, struct integrator_counters *ic)
+{
+    struct render_wave wv; /* ~12 KB */
+    size_t stride = range->stride ? range->stride : tile->width;
+    wv.n = 0;
+    for (uint32_t ty = 0; ty < tile->height; ty++) {
+        for (uint32_t tx = 0; tx < tile->width; tx++) {
+            size_t i = (size_t)ty * stride + tx;
+            uint32_t first = range->first_px ? range->first_px[i] : range->first;
+            uint32_t count = range->count_px ? range->count_px[i] : range->count;
+            uint32_t pixel = (y0 + ty) * job->camera.width + x0 + tx;
+            for (uint32_t k = 0; k < count; k++) {
+                wv.tx[wv.n] = tx;
+                wv.ty[wv.n] = ty;
+                wv.pixel[wv.n] = pixel;
+                wv.sample[wv.n] = first + k;
+                if (++wv.n == INTEGRATOR_WAVE)
+                    render_wave_run(job, &wv, tile, cnt, ic);
+            }
+        }
+    }
+    if (wv.n > 0)
+        render_wave_run(job, &wv, tile, cnt, ic);
+}
+
 mcs_result render_range_check(const struct render_range *range, uint32_t w, uint32_t h)
 {
     if (!range)
@@ -124,7 +198,9 @@ mcs_result render_tile(const struct render_job *job, uint32_t x0, uint32_t y0,
     size_t stride = range->stride ? range->stride : w;
     struct render_counters local = {0};
     struct integrator_counters ic = {0};
-    for (uint32_t ty = 0; ty < h; ty++) {
+    if (job->integ.wave)
+        render_tile_waves(job, x0, y0, range, tile, &local, &ic);
+    for (uint32_t ty = 0; ty < h && !job->integ.wave; ty++) {
         for (uint32_t tx = 0; tx < w; tx++) {
             size_t i = (size_t)ty * stride + tx;
             uint32_t first = range->first_px ? range->first_px[i] : range->first;

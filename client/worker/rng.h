@@ -13,8 +13,8 @@
  * 4b .. 4b+3. The pixel index is y·width + x in the full frame, so it does not depend on the
  * tile. Floats are the top 24 bits scaled by 2^-24: uniform on {0, 2^-24, …, 1 − 2^-24} ⊂ [0, 1).
  *
- * Everything is static inline and allocation-free; a struct rng_stream is a small value owned by
- * one thread.
+ * Everything is static inline and allocation-free (but rng_fill_lanes, rng_lanes.c); a struct
+ * rng_stream is a small value owned by one thread.
  */
 #ifndef MCS_WORKER_RNG_H
 #define MCS_WORKER_RNG_H
@@ -134,6 +134,14 @@ static inline uint32_t rng_u32(struct rng_stream *s, uint32_t dim)
     }
     return s->words[slot][dim % RNG_WORDS_PER_BLOCK];
 }
+
+/**
+ * Compute block `block` of the n streams s[0..n) together (vectorised where the CPU has AVX2)
+ * and cache it in each stream's slot block % RNG_SLOTS, as rng_u32 would. Every stream must
+ * have the same key and domain (one job's camera paths); pixel and sample may differ. Only a
+ * speed hint: what rng_u32 returns does not depend on it.
+ */
+void rng_fill_lanes(struct rng_stream *const *s, uint32_t n, uint32_t block);
 
 /** Uniform float in [0, 1) of dimension `dim` (never 1: callers may use it as an index). */
 static inline float rng_float(struct rng_stream *s, uint32_t dim)

@@ -15,11 +15,14 @@
  *            ≤ 10 %), measured inside the renderer in thread CPU time per batch of
  *            RENDER_BATCH samples (render_job.time_stats);
  *   packets  the same renders with job.integ.packets (integrator_sample_packet: the same bits,
- *            rays traced in Embree packets), and their rate against single rays.
+ *            rays traced in Embree packets), and their rate against single rays;
+ *   waves    the same with job.integ.wave (integrator_sample_wave: the same bits, a tile's
+ *            samples in waves of 64 across pixels, Philox vectorised); every round renders
+ *            the three loops in turn (interleaved), ratios are medians of per-round ratios.
  * Every rate is given twice: per wall-clock second on all threads, and per CPU second of the
  * process (CLOCK_PROCESS_CPUTIME_ID), which a shared machine disturbs much less; the ratios
  * and the statistics share are computed from CPU time.
- * Usage: bench_render [runs]   (default RUNS_DEFAULT); the shared data is found through
+ * Usage: bench_render [runs [threads]]   (default RUNS_DEFAULT, all online cores); the shared data is found through
  * $MCSTAT_SHARED_DIR, else ../shared; absent → a message and exit 0.
  */
 #include <math.h>
@@ -161,6 +164,9 @@ static double bench_raw_rate(RTCScene scene, const struct bench_rays *rays, uint
     return n / (mcs_bench_wall_s() - t0);
 }
 
+/* Fields of one timed render (bench_render_once). */
+enum bench_field { F_SPS, F_RAYS, F_SHADOW, F_SPC, F_RAYC, F_SHADOWC, F_SHARE, BENCH_FIELDS };
+
 /* Medians over the runs; *_cpu per CPU second, the others per wall second. */
 struct bench_result {
     double samples_s, rays_s, shadow_s;
@@ -171,47 +177,79 @@ struct bench_result {
     struct mcs_bench_summary sps; /* samples per wall second: median, min, max */
 };
 
+/* The loops compared: the reference, packets, waves (render_job.integ flags). */
+enum bench_mode { BENCH_SINGLE, BENCH_PACKETS, BENCH_WAVE, BENCH_MODES };
+
+static void bench_set_mode(struct render_setup *rs, enum bench_mode m)
+{
+    rs->job.integ.packets = m == BENCH_PACKETS;
+    rs->job.integ.wave = m == BENCH_WAVE;
+}
+
+/* One timed render of mode m: samples, rays and the statistics share per wall and CPU second. */
+static void bench_render_once(struct render_setup *rs, const struct mcs_layout *layout,
+                              uint32_t threads, double overhead_ns, double out[BENCH_FIELDS])
+{
+    struct mcs_stats st;
+    if (mcs_stats_init(&st, layout, BENCH_RES, BENCH_RES) != MCS_OK) {
+        fprintf(stderr, "bench_render: out of memory\n");
+        exit(1);
+    }
+    struct render_options o = {.threads = threads};
+    struct render_counters c = {0};
+    double t0 = mcs_bench_wall_s(), c0 = bench_cpu_s();
+    mcs_result res = render_frame(&rs->job, 0, BENCH_SPP, &o, &st, &c);
+    double wall = mcs_bench_wall_s() - t0, cpu = bench_cpu_s() - c0;
+    mcs_stats_fini(&st);
+    if (res != MCS_OK) {
+        fprintf(stderr, "bench_render: render failed: %s\n", mcs_strerror(res));
+        exit(1);
+    }
+    out[F_SPS] = (double)c.samples / wall;
+    out[F_RAYS] = (double)c.rays / wall;
+    out[F_SHADOW] = (double)c.shadow_rays / wall;
+    out[F_SPC] = (double)c.samples / cpu;
+    out[F_RAYC] = (double)c.rays / cpu;
+    out[F_SHADOWC] = (double)c.shadow_rays / cpu;
+    double stats_ns = (double)c.stats_ns - overhead_ns * (double)c.stats_batches;
+    out[F_SHARE] = fmax(stats_ns, 0.0) / MCS_BENCH_NS_PER_S / cpu;
+}
+
+/*
+ * `runs` rounds, each rendering once in every mode in turn (interleaved, so a change of the
+ * machine's load falls on all modes alike); medians per mode into out[mode]. The ratio of
+ * each mode to the reference is the median of the per-round ratios.
+ */
 static void bench_render_runs(struct render_setup *rs, const struct mcs_layout *layout, int runs,
-                              uint32_t threads, struct bench_result *out)
+                              uint32_t threads, struct bench_result out[BENCH_MODES],
+                              double ratio[BENCH_MODES])
 {
     double overhead_ns = bench_clock_overhead_ns();
-    double sps[RUNS_MAX], rays[RUNS_MAX], shadow[RUNS_MAX], share[RUNS_MAX];
-    double spc[RUNS_MAX], rayc[RUNS_MAX], shadowc[RUNS_MAX];
-    for (int r = -1; r < runs; r++) { /* run -1 warms caches and page tables */
-        struct mcs_stats st;
-        if (mcs_stats_init(&st, layout, BENCH_RES, BENCH_RES) != MCS_OK) {
-            fprintf(stderr, "bench_render: out of memory\n");
-            exit(1);
+    double v[BENCH_MODES][BENCH_FIELDS][RUNS_MAX], rr[BENCH_MODES][RUNS_MAX];
+    for (int r = -1; r < runs; r++) { /* round -1 warms caches and page tables */
+        for (int m = 0; m < BENCH_MODES; m++) {
+            double f[BENCH_FIELDS];
+            bench_set_mode(rs, (enum bench_mode)m);
+            bench_render_once(rs, layout, threads, overhead_ns, f);
+            for (int k = 0; r >= 0 && k < BENCH_FIELDS; k++)
+                v[m][k][r] = f[k];
         }
-        struct render_options o = {.threads = threads};
-        struct render_counters c = {0};
-        double t0 = mcs_bench_wall_s(), c0 = bench_cpu_s();
-        mcs_result res = render_frame(&rs->job, 0, BENCH_SPP, &o, &st, &c);
-        double wall = mcs_bench_wall_s() - t0, cpu = bench_cpu_s() - c0;
-        mcs_stats_fini(&st);
-        if (res != MCS_OK) {
-            fprintf(stderr, "bench_render: render failed: %s\n", mcs_strerror(res));
-            exit(1);
-        }
-        if (r < 0)
-            continue;
-        sps[r] = (double)c.samples / wall;
-        rays[r] = (double)c.rays / wall;
-        shadow[r] = (double)c.shadow_rays / wall;
-        spc[r] = (double)c.samples / cpu;
-        rayc[r] = (double)c.rays / cpu;
-        shadowc[r] = (double)c.shadow_rays / cpu;
-        double stats_ns = (double)c.stats_ns - overhead_ns * (double)c.stats_batches;
-        share[r] = fmax(stats_ns, 0.0) / MCS_BENCH_NS_PER_S / cpu;
+        for (int m = 0; r >= 0 && m < BENCH_MODES; m++)
+            rr[m][r] = v[m][F_SPC][r] / v[BENCH_SINGLE][F_SPC][r];
     }
-    out->sps = mcs_bench_summarise(sps, runs);
-    out->samples_s = out->sps.median;
-    out->rays_s = mcs_bench_summarise(rays, runs).median;
-    out->shadow_s = mcs_bench_summarise(shadow, runs).median;
-    out->stats_share = mcs_bench_summarise(share, runs).median;
-    out->samples_cpu = mcs_bench_summarise(spc, runs).median;
-    out->rays_cpu = mcs_bench_summarise(rayc, runs).median;
-    out->shadow_cpu = mcs_bench_summarise(shadowc, runs).median;
+    bench_set_mode(rs, BENCH_SINGLE);
+    for (int m = 0; m < BENCH_MODES; m++) {
+        struct bench_result *o = &out[m];
+        o->sps = mcs_bench_summarise(v[m][F_SPS], runs);
+        o->samples_s = o->sps.median;
+        o->rays_s = mcs_bench_summarise(v[m][F_RAYS], runs).median;
+        o->shadow_s = mcs_bench_summarise(v[m][F_SHADOW], runs).median;
+        o->stats_share = mcs_bench_summarise(v[m][F_SHARE], runs).median;
+        o->samples_cpu = mcs_bench_summarise(v[m][F_SPC], runs).median;
+        o->rays_cpu = mcs_bench_summarise(v[m][F_RAYC], runs).median;
+        o->shadow_cpu = mcs_bench_summarise(v[m][F_SHADOWC], runs).median;
+        ratio[m] = mcs_bench_summarise(rr[m], runs).median;
+    }
 }
 
 static void bench_raw_runs(RTCScene scene, int runs, uint32_t threads, struct bench_result *out)
@@ -260,11 +298,10 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
         return 1;
     }
     rs.job.time_stats = true;
-    struct bench_result b, pk;
-    bench_render_runs(&rs, &layout, runs, threads, &b);
-    rs.job.integ.packets = true; /* the same bits in packets (integrator_sample_packet) */
-    bench_render_runs(&rs, &layout, runs, threads, &pk);
-    rs.job.integ.packets = false;
+    struct bench_result res[BENCH_MODES];
+    double ratio[BENCH_MODES];
+    bench_render_runs(&rs, &layout, runs, threads, res, ratio);
+    struct bench_result b = res[BENCH_SINGLE];
     bench_raw_runs(embree_scene_rtc(rs.es), runs, threads, &b);
     double traversal = b.rays_cpu / b.raw_i_cpu + b.shadow_cpu / b.raw_o_cpu;
     printf("%s %dx%d, %d spp x %d runs, %u threads, maxdepth %u, %llu triangles\n", entry,
@@ -286,10 +323,13 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
            b.rays_cpu / b.raw_i_cpu, b.rays_s / b.raw_i, BENCH_PERCENT * traversal);
     printf("  statistics update (mcl): %.1f %% of render CPU time\n",
            BENCH_PERCENT * b.stats_share);
-    printf("  packets of %d (integ.packets): %.0f samples/s per CPU s, %.3f x single rays; "
-           "ratio render/raw rtcIntersect1 %.3f\n",
-           INTEGRATOR_PACKET, pk.samples_cpu, pk.samples_cpu / b.samples_cpu,
-           pk.rays_cpu / b.raw_i_cpu);
+    const char *names[BENCH_MODES] = {"single rays", "packets of 16 (integ.packets)",
+                                      "waves of 64 (integ.wave)"};
+    for (int m = BENCH_PACKETS; m < BENCH_MODES; m++)
+        printf("  %s: %.0f samples/s per CPU s, %.3f x single rays (median of the rounds' "
+               "ratios); ratio render/raw rtcIntersect1 %.3f; statistics %.1f %%\n",
+               names[m], res[m].samples_cpu, ratio[m], res[m].rays_cpu / b.raw_i_cpu,
+               BENCH_PERCENT * res[m].stats_share);
     render_setup_fini(&rs);
     scene_destroy(&sc);
     return 0;
@@ -313,6 +353,15 @@ int main(int argc, char **argv)
     }
     fclose(f);
     uint32_t threads = render_online_cores();
+    if (argc > 2) {
+        char *end;
+        long v = strtol(argv[2], &end, 10);
+        if (*end || end == argv[2] || v < 1 || v > BENCH_THREADS_MAX) {
+            fprintf(stderr, "usage: %s [runs [threads 1..%d]]\n", argv[0], BENCH_THREADS_MAX);
+            return 1;
+        }
+        threads = (uint32_t)v;
+    }
     if (threads > BENCH_THREADS_MAX)
         threads = BENCH_THREADS_MAX;
     int rc = bench_scene(shared, "veach-bidir/scene.pbrt", runs, threads);

@@ -1,6 +1,8 @@
 /*
- * test_render_packet: the packet integrator (integrator_sample_packet, job.integ.packets)
- * against the one-ray-at-a-time reference (integrator_sample).
+ * test_render_packet: the packet integrator (integrator_sample_packet, job.integ.packets) and
+ * the wave integrator (integrator_sample_wave, job.integ.wave: a tile's samples in waves across
+ * pixels, Philox blocks computed lane-parallel) against the one-ray-at-a-time reference
+ * (integrator_sample).
  *
  * Every lane of a packet runs the reference's arithmetic in the reference's order, and
  * Embree's packet kernels find the same hits as rtcIntersect1, so the two must agree bit for
@@ -46,13 +48,46 @@ static void packet_assert_same(const struct mcs_stats *a, const struct mcs_stats
     assert_memory_equal(a->rejected, b->rejected, sizeof a->rejected);
 }
 
+/* Which loop renders. */
+enum packet_mode { PACKET_SINGLE, PACKET_PACKETS, PACKET_WAVE };
+
+static void packet_set_mode(struct render_test_job *j, enum packet_mode m)
+{
+    j->rs.job.integ.packets = m == PACKET_PACKETS;
+    j->rs.job.integ.wave = m == PACKET_WAVE;
+}
+
 /* One render_tile of the whole film with the given path, into fresh accumulators. */
-static void packet_tile(struct render_test_job *j, bool packets, const struct render_range *r,
+static void packet_tile(struct render_test_job *j, enum packet_mode m, const struct render_range *r,
                         struct mcs_stats *st, struct render_counters *cnt)
 {
-    j->rs.job.integ.packets = packets;
+    packet_set_mode(j, m);
     assert_int_equal(mcs_stats_init(st, &j->layout, PACKET_W, PACKET_H), MCS_OK);
     assert_int_equal(render_tile(&j->rs.job, 0, 0, r, st, cnt), MCS_OK);
+}
+
+/* The fast loop `m` against the reference on one scene: render_tile, then render_rect. */
+static void packet_compare(struct render_test_job *j, enum packet_mode m,
+                           const struct render_range *r, const struct mcs_stats *ref,
+                           const struct render_counters *cref)
+{
+    struct mcs_stats pk;
+    struct render_counters cpk = {0};
+    packet_tile(j, m, r, &pk, &cpk);
+    packet_assert_same(ref, &pk);
+    assert_int_equal(cref->samples, cpk.samples);
+    assert_int_equal(cref->rays, cpk.rays);
+    assert_int_equal(cref->shadow_rays, cpk.shadow_rays);
+
+    /* The threaded rectangle renderer: the same bits again. */
+    packet_set_mode(j, m);
+    struct mcs_stats st;
+    assert_int_equal(mcs_stats_init(&st, &j->layout, PACKET_W, PACKET_H), MCS_OK);
+    struct render_options o = {.threads = PACKET_THREADS, .tile_size = PACKET_TILE};
+    assert_int_equal(render_rect(&j->rs.job, 0, 0, PACKET_W, PACKET_H, r, &o, &st, NULL), MCS_OK);
+    packet_assert_same(ref, &st);
+    mcs_stats_fini(&st);
+    mcs_stats_fini(&pk);
 }
 
 static void packet_scene(const char *rel)
@@ -61,29 +96,17 @@ static void packet_scene(const char *rel)
     render_test_open(&j, rel, PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED, "mcl");
     packet_ranges();
     struct render_range r = {.first_px = packet_first, .count_px = packet_count};
-    struct mcs_stats ref, pk;
-    struct render_counters cref = {0}, cpk = {0};
-    packet_tile(&j, false, &r, &ref, &cref);
-    packet_tile(&j, true, &r, &pk, &cpk);
-    packet_assert_same(&ref, &pk);
-    assert_int_equal(cref.samples, cpk.samples);
-    assert_int_equal(cref.rays, cpk.rays);
-    assert_int_equal(cref.shadow_rays, cpk.shadow_rays);
-    assert_true(cref.rays > cref.samples); /* paths bounce: the lockstep loop is exercised */
-
-    /* The threaded rectangle renderer with packets: the same bits again. */
-    j.rs.job.integ.packets = true;
-    struct mcs_stats st;
-    assert_int_equal(mcs_stats_init(&st, &j.layout, PACKET_W, PACKET_H), MCS_OK);
-    struct render_options o = {.threads = PACKET_THREADS, .tile_size = PACKET_TILE};
-    assert_int_equal(render_rect(&j.rs.job, 0, 0, PACKET_W, PACKET_H, &r, &o, &st, NULL), MCS_OK);
-    packet_assert_same(&ref, &st);
-    printf("%s: %llu samples, %llu rays, %llu shadow rays: packets identical to single rays\n", rel,
-           (unsigned long long)cref.samples, (unsigned long long)cref.rays,
+    struct mcs_stats ref;
+    struct render_counters cref = {0};
+    packet_tile(&j, PACKET_SINGLE, &r, &ref, &cref);
+    assert_true(cref.rays > cref.samples); /* paths bounce: the lockstep loops are exercised */
+    packet_compare(&j, PACKET_PACKETS, &r, &ref, &cref);
+    packet_compare(&j, PACKET_WAVE, &r, &ref, &cref);
+    printf("%s: %llu samples, %llu rays, %llu shadow rays: packets and waves identical to "
+           "single rays\n",
+           rel, (unsigned long long)cref.samples, (unsigned long long)cref.rays,
            (unsigned long long)cref.shadow_rays);
-    mcs_stats_fini(&st);
     mcs_stats_fini(&ref);
-    mcs_stats_fini(&pk);
     render_test_close(&j);
 }
 
