@@ -68,6 +68,10 @@ mcs_result mcs_layout_finish(struct mcs_layout *l, char err[MCS_ERR_LEN])
         return layout_fail(err, "transform 0 must carry the mean", 0);
     if (l->features & ~(uint32_t)(MCS_FEATURE_ALBEDO | MCS_FEATURE_NORMAL | MCS_FEATURE_DEPTH))
         return layout_fail(err, "unknown feature bit", 0);
+    if (l->channels == 0)
+        l->channels = MCS_LAYOUT_CHANNELS_RGB;
+    if (l->channels != MCS_LAYOUT_CHANNELS_RGB && l->channels != MCS_LAYOUT_CHANNELS_R)
+        return layout_fail(err, "channel mask must be R, G, B or R alone", 0);
     for (uint32_t k = 0; k < l->ntransforms; k++) {
         mcs_result r = check_transform(l, k, err);
         if (r != MCS_OK)
@@ -221,6 +225,17 @@ size_t mcs_layout_bytes_f64(const struct mcs_layout *l)
     return MCS_LAYOUT_WIRE_COUNT_BYTES + sizeof(double) * (size_t)l->nplanes;
 }
 
+uint32_t mcs_layout_planes_on(const struct mcs_layout *l, uint32_t channels)
+{
+    if (channels != MCS_LAYOUT_CHANNELS_R)
+        return l->nplanes;
+    uint32_t blocks = 0; /* statistics carried, each MCS_CHANNELS planes in nplanes */
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        for (int s = 0; s < MCS_STAT_COUNT; s++)
+            blocks += (l->stats[k] & MCS_STAT_BIT(s)) != 0;
+    return l->nplanes - blocks * (MCS_CHANNELS - 1);
+}
+
 void mcs_layout_encode(const struct mcs_layout *l, struct mcs_layout_wire *w)
 {
     memset(w, 0, sizeof *w);
@@ -230,7 +245,7 @@ void mcs_layout_encode(const struct mcs_layout *l, struct mcs_layout_wire *w)
         w->stats[k] = l->stats[k];
     }
     w->features = l->features;
-    w->channels = MCS_LAYOUT_CHANNELS_RGB;
+    w->channels = l->channels ? l->channels : MCS_LAYOUT_CHANNELS_RGB;
 }
 
 /* Entries past ntransforms must be zero: a second encoding of one layout would break dedup. */
@@ -265,10 +280,10 @@ mcs_result mcs_layout_decode(const struct mcs_layout_wire *w, struct mcs_layout 
     memset(l, 0, sizeof *l);
     if (w->ntransforms < 1 || w->ntransforms > MCS_LAYOUT_MAX_TRANSFORMS)
         return layout_fail(err, "transform count out of range", w->ntransforms);
-    if (w->channels != MCS_LAYOUT_CHANNELS_RGB)
+    if (w->channels != MCS_LAYOUT_CHANNELS_RGB && w->channels != MCS_LAYOUT_CHANNELS_R)
         return mcs_fail(err, MCS_ERR_UNSUPPORTED,
-                        "layout channel mask 0x%x: only 0x%x (R, G, B) is supported", w->channels,
-                        MCS_LAYOUT_CHANNELS_RGB);
+                        "layout channel mask 0x%x: only 0x%x (R, G, B) and 0x%x (R, grey) exist",
+                        w->channels, MCS_LAYOUT_CHANNELS_RGB, MCS_LAYOUT_CHANNELS_R);
     mcs_result r = check_wire_unused(w, err);
     if (r != MCS_OK)
         return r;
@@ -278,6 +293,7 @@ mcs_result mcs_layout_decode(const struct mcs_layout_wire *w, struct mcs_layout 
         l->stats[k] = w->stats[k];
     }
     l->features = w->features;
+    l->channels = w->channels;
     r = mcs_layout_finish(l, err);
     if (r != MCS_OK) {
         memset(l, 0, sizeof *l);

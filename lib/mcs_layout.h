@@ -22,6 +22,12 @@
  * The wire describes a layout with struct mcs_layout_wire (mcs_layout_encode/decode): fixed-size
  * integers and doubles only, which the protocol codec serialises field by field.
  *
+ * Radiance channels: records always hold R, G and B planes. A layout whose `channels` is
+ * MCS_LAYOUT_CHANNELS_R belongs to a grey scene (every material, texture and light R = G = B):
+ * statistics made for it may accumulate channel 0 only while the samples stay grey (mcs_stats.h,
+ * grey mode), and a tile result whose pixels are all grey travels with channel-0 planes only
+ * (mcs_layout_planes_on). Frames, kernels and files stay RGB.
+ *
  * Layouts are plain values (no allocation); copy them freely.
  */
 #ifndef MCS_LAYOUT_H
@@ -40,6 +46,8 @@
 #define MCS_LAYOUT_COUNT_BYTES 4       /* the count n as uint32 in the statistics EXR */
 #define MCS_LAYOUT_WIRE_COUNT_BYTES 4  /* the count n as uint32 in a tile result on the wire */
 #define MCS_LAYOUT_NAME_MAX 32         /* bytes of a layout name, NUL included */
+#define MCS_LAYOUT_CHANNELS_RGB 0x7u   /* channel mask bit c = radiance channel c (R, G, B) */
+#define MCS_LAYOUT_CHANNELS_R   0x1u   /* a grey scene's mask: channel 0 stands for all three */
 
 /*
  * Statistic numbers are bit positions of the per-transform masks on the wire and fix the plane
@@ -77,6 +85,7 @@ struct mcs_layout {
     double lambda[MCS_LAYOUT_MAX_TRANSFORMS];    /* λ_k > 0; lambda[0] == 1 (identity) */
     uint32_t stats[MCS_LAYOUT_MAX_TRANSFORMS];   /* MCS_STAT_BIT mask per transform */
     uint32_t features;                           /* enum mcs_feature mask */
+    uint32_t channels; /* MCS_LAYOUT_CHANNELS_RGB or _R (grey scene); finish reads 0 as RGB */
     char name[MCS_LAYOUT_NAME_MAX];              /* variant name it was built for, or "custom" */
 
     /* Derived by mcs_layout_finish() */
@@ -93,7 +102,8 @@ const char *mcs_stat_exr_name(enum mcs_stat s);
  * Validate a layout filled in by hand and compute its plane offsets.
  * Rules: 1 ≤ ntransforms ≤ MCS_LAYOUT_MAX_TRANSFORMS; lambda[0] == 1; λ finite, > 0 and
  * distinct; transform 0 carries the mean; any statistic of a transform requires its mean;
- * M3 requires M2, M4 requires M3 (the update order uses the lower moments).
+ * M3 requires M2, M4 requires M3 (the update order uses the lower moments); channels is RGB or
+ * R (0 becomes RGB, so layouts zeroed and filled in by hand are RGB).
  * Returns MCS_ERR_LAYOUT (with the reason in err, if err is not NULL) when a rule is broken.
  */
 mcs_result mcs_layout_finish(struct mcs_layout *l, char err[MCS_ERR_LEN]);
@@ -113,7 +123,8 @@ int mcs_layout_find_lambda(const struct mcs_layout *l, double lambda);
 
 /**
  * True when a and b carry exactly the same planes in the same order (same transforms, λ, stats
- * and features; names may differ): accumulators and frames of the two can be combined.
+ * and features; names and channel masks may differ: records are RGB either way): accumulators
+ * and frames of the two can be combined.
  */
 bool mcs_layout_equal(const struct mcs_layout *a, const struct mcs_layout *b);
 
@@ -141,13 +152,17 @@ size_t mcs_layout_bytes_f32(const struct mcs_layout *l);
  */
 size_t mcs_layout_bytes_f64(const struct mcs_layout *l);
 
-#define MCS_LAYOUT_CHANNELS_RGB 0x7u /* channel mask bit c = radiance channel c (R, G, B) */
+/**
+ * Planes per pixel when the per-transform statistics carry the channels of mask `channels`
+ * (RGB: nplanes; R: one plane per statistic instead of three; position sums and G-buffer planes
+ * unchanged). The plane order is nplanes' with the G and B planes of every statistic removed.
+ */
+uint32_t mcs_layout_planes_on(const struct mcs_layout *l, uint32_t channels);
 
 /**
  * A layout as the wire carries it: only what mcs_layout_finish needs, in fixed-size fields.
  * Entries of lambda[] and stats[] at and beyond ntransforms are 0 (one layout, one encoding, so
- * frames compare byte for byte). `channels` is reserved for layouts that carry fewer radiance
- * channels (one for grey scenes); today it is always MCS_LAYOUT_CHANNELS_RGB. The layout's name
+ * frames compare byte for byte). `channels` is the layout's channel mask. The layout's name
  * is not carried.
  */
 struct mcs_layout_wire {
@@ -155,7 +170,7 @@ struct mcs_layout_wire {
     double lambda[MCS_LAYOUT_MAX_TRANSFORMS];  /* λ_k, IEEE-754 binary64 */
     uint32_t stats[MCS_LAYOUT_MAX_TRANSFORMS]; /* MCS_STAT_BIT mask per transform */
     uint32_t features;                         /* enum mcs_feature mask */
-    uint32_t channels;                         /* MCS_LAYOUT_CHANNELS_RGB */
+    uint32_t channels;                         /* MCS_LAYOUT_CHANNELS_RGB or _R */
 };
 
 /** Fill *w from a finished layout (unused entries zeroed). */
@@ -163,7 +178,8 @@ void mcs_layout_encode(const struct mcs_layout *l, struct mcs_layout_wire *w);
 
 /**
  * Build and finish a layout from its wire form, validating everything: ntransforms in range,
- * unused entries zero, channels == MCS_LAYOUT_CHANNELS_RGB (MCS_ERR_UNSUPPORTED otherwise),
+ * unused entries zero, channels RGB or R (MCS_ERR_UNSUPPORTED otherwise: no other subset of
+ * the radiance channels stands for all three),
  * then every rule of mcs_layout_finish (MCS_ERR_LAYOUT). The name becomes that of the first
  * variant (lowest number) whose layout with these features is equal, else "custom".
  * On error *l is zeroed and err (when not NULL) says why.

@@ -38,6 +38,9 @@
 
 #define ALBEDO_N 3 /* albedo planes R, G, B */
 #define NORMAL_N 3 /* normal planes X, Y, Z */
+#define MAX_RECORD_PLANES                                                                          \
+    (2 + MCS_LAYOUT_MAX_TRANSFORMS * MCS_STAT_COUNT * MCS_CHANNELS + ALBEDO_N + NORMAL_N + 1)
+#define GREY_YES 1 /* grey-mode byte of a pixel whose samples were all grey */
 
 /*
  * Prefix masks: {mean}, {mean, M2}, ..., the full 7-set, i.e. the first `len` statistics of
@@ -91,12 +94,38 @@ mcs_result mcs_stats_init(struct mcs_stats *st, const struct mcs_layout *layout,
     return MCS_OK;
 }
 
+mcs_result mcs_stats_init_like(struct mcs_stats *st, const struct mcs_stats *model, uint32_t width,
+                               uint32_t height)
+{
+    if (!model)
+        return MCS_ERR_INVALID_ARGUMENT;
+    mcs_result r = mcs_stats_init(st, &model->layout, width, height);
+    if (r == MCS_OK && model->grey && (r = mcs_stats_grey_begin(st)) != MCS_OK)
+        mcs_stats_fini(st);
+    return r;
+}
+
+mcs_result mcs_stats_grey_begin(struct mcs_stats *st)
+{
+    if (!st || !st->count)
+        return MCS_ERR_INVALID_ARGUMENT;
+    const size_t pixels = (size_t)st->width * st->height;
+    for (size_t i = 0; i < pixels; i++)
+        if (st->count[i])
+            return MCS_ERR_INVALID_ARGUMENT; /* its G and B planes are not zeros */
+    if (!st->grey && !(st->grey = malloc(pixels)))
+        return MCS_ERR_OUT_OF_MEMORY;
+    memset(st->grey, GREY_YES, pixels);
+    return MCS_OK;
+}
+
 void mcs_stats_fini(struct mcs_stats *st)
 {
     if (!st)
         return;
     free(st->count);
     free(st->acc);
+    free(st->grey);
     memset(st, 0, sizeof *st);
 }
 
@@ -107,7 +136,94 @@ void mcs_stats_clear(struct mcs_stats *st)
         memset(st->count, 0, pixels * sizeof *st->count);
     if (st->acc)
         memset(st->acc, 0, pixels * st->layout.nplanes * sizeof *st->acc);
+    if (st->grey)
+        memset(st->grey, GREY_YES, pixels);
     memset(st->rejected, 0, sizeof st->rejected);
+}
+
+/* ---------------------------------------------------------------- grey records */
+
+/* Copy channel 0 of every statistic into channels 1 and 2: the RGB record a grey one stands
+ * for (its G and B planes are not read before this). */
+static void record_fill_channels(const struct mcs_layout *l, double *rec)
+{
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        for (int s = 0; s < MCS_STAT_COUNT; s++) {
+            const uint32_t p = l->plane[k][s];
+            if (p == MCS_LAYOUT_NO_PLANE)
+                continue;
+            for (int c = 1; c < MCS_CHANNELS; c++)
+                rec[p + c] = rec[p];
+        }
+}
+
+/* The planes of a channel-0 record, in record order: every plane but the G and B planes of
+ * the statistics (grey[j] = full[map[j]]); returns their number. */
+static uint32_t grey_plane_map(const struct mcs_layout *l, uint32_t *map)
+{
+    uint32_t j = 0;
+    for (uint32_t p = 0; p < l->nplanes; p++) {
+        int skip = 0;
+        for (uint32_t k = 0; k < l->ntransforms && !skip; k++)
+            for (int s = 0; s < MCS_STAT_COUNT && !skip; s++) {
+                const uint32_t first = l->plane[k][s];
+                skip = first != MCS_LAYOUT_NO_PLANE && p > first && p < first + MCS_CHANNELS;
+            }
+        if (!skip)
+            map[j++] = p;
+    }
+    return j;
+}
+
+int mcs_stats_all_grey(const struct mcs_stats *st)
+{
+    if (!st->grey)
+        return 0;
+    const size_t pixels = (size_t)st->width * st->height;
+    for (size_t i = 0; i < pixels; i++)
+        if (!st->grey[i])
+            return 0;
+    return 1;
+}
+
+void mcs_stats_records_full(const struct mcs_stats *st, double *out)
+{
+    const size_t pixels = (size_t)st->width * st->height, np = st->layout.nplanes;
+    memcpy(out, st->acc, pixels * np * sizeof *out);
+    if (st->grey)
+        for (size_t i = 0; i < pixels; i++)
+            if (st->grey[i])
+                record_fill_channels(&st->layout, out + i * np);
+}
+
+void mcs_stats_records_grey(const struct mcs_stats *st, double *out)
+{
+    uint32_t map[MAX_RECORD_PLANES];
+    const uint32_t ng = grey_plane_map(&st->layout, map);
+    const size_t pixels = (size_t)st->width * st->height, np = st->layout.nplanes;
+    for (size_t i = 0; i < pixels; i++)
+        for (uint32_t j = 0; j < ng; j++)
+            out[i * ng + j] = st->acc[i * np + map[j]];
+}
+
+void mcs_stats_expand_grey_records(struct mcs_stats *st)
+{
+    uint32_t map[MAX_RECORD_PLANES];
+    double tmp[MAX_RECORD_PLANES];
+    const struct mcs_layout *l = &st->layout;
+    const uint32_t ng = grey_plane_map(l, map);
+    const size_t pixels = (size_t)st->width * st->height, np = l->nplanes;
+    /* Last pixel first: full record i starts at or after grey record i, so it only covers grey
+     * records already expanded and its own, which tmp holds. */
+    for (size_t i = pixels; i-- > 0;) {
+        memcpy(tmp, st->acc + i * ng, ng * sizeof *tmp);
+        double *rec = st->acc + i * np;
+        for (uint32_t j = 0; j < ng; j++)
+            rec[map[j]] = tmp[j];
+        record_fill_channels(l, rec);
+    }
+    free(st->grey);
+    st->grey = NULL;
 }
 
 /* ---------------------------------------------------------------- add */
@@ -194,18 +310,27 @@ HOT double box_cox(double x, double lambda)
     return lambda == LAMBDA_IDENTITY ? x : mcs_pow_lambda(x, lambda) / lambda;
 }
 
-/* Box-Cox of the three channels, clamped to MCS_STATS_VALUE_MAX (mcs_stats.h). */
-HOT struct rgb_lanes box_cox_lanes(const struct rgb_lanes *x, double lambda)
+/* Box-Cox of the three channels, clamped to MCS_STATS_VALUE_MAX (mcs_stats.h); a grey sample
+ * (R = G = B) computes the single lane b, which is all a grey add reads. */
+HOT struct rgb_lanes box_cox_lanes(const struct rgb_lanes *x, double lambda, int grey)
 {
     const lane2 vmax = splat(MCS_STATS_VALUE_MAX);
     struct rgb_lanes t = *x;
     if (lambda != LAMBDA_IDENTITY) {
-        t.rg = (lane2){box_cox(x->rg[0], lambda), box_cox(x->rg[1], lambda)};
+        if (!grey)
+            t.rg = (lane2){box_cox(x->rg[0], lambda), box_cox(x->rg[1], lambda)};
         t.b = (lane2){box_cox(x->b[0], lambda), 0.0};
     }
-    t.rg = lane_select(t.rg < vmax, t.rg, vmax);
+    if (!grey)
+        t.rg = lane_select(t.rg < vmax, t.rg, vmax);
     t.b = lane_select(t.b < vmax, t.b, vmax);
     return t;
+}
+
+/* R == G == B of a sanitised sample (finite, −0 mapped to +0: == is bit equality). */
+HOT int lanes_grey(const struct rgb_lanes *v)
+{
+    return v->rg[0] == v->rg[1] && v->rg[0] == v->b[0];
 }
 
 /* §12.1: any non-finite component → the whole sample is 0; else negatives clamp to 0. */
@@ -308,10 +433,15 @@ HOT void lanes_add(double *restrict r, const uint32_t *off, uint32_t mask, lane2
         lane_accumulate(r + off[MCS_STAT_M1] + c0, lane_abs(d) * sc->m1_w, nl);
 }
 
-/* One transform block: channels (R, G) as a pair, B as a single lane. */
+/* One transform block: channels (R, G) as a pair, B as a single lane; a grey sample adds its
+ * value (lane b, equal to R) to channel 0 alone, with the arithmetic of the RGB lanes. */
 HOT void block_add(double *restrict r, const uint32_t *off, uint32_t mask,
-                   const struct rgb_lanes *x, const struct sample_ctx *sc)
+                   const struct rgb_lanes *x, const struct sample_ctx *sc, int grey)
 {
+    if (grey) {
+        lanes_add(r, off, mask, x->b, sc, 0, LANE_SINGLE);
+        return;
+    }
     lanes_add(r, off, mask, x->rg, sc, 0, LANE_PAIR);
     lanes_add(r, off, mask, x->b, sc, 2, LANE_SINGLE);
 }
@@ -346,18 +476,30 @@ HOT void sample_features_add(const struct mcs_layout *l, double *rec, const stru
 
 /* Transform k's block, through the constant-mask instance of its prefix mask if it has one. */
 HOT void transform_add(double *rec, const struct mcs_layout *l, uint32_t k,
-                       const struct rgb_lanes *t, const struct sample_ctx *sc)
+                       const struct rgb_lanes *t, const struct sample_ctx *sc, int grey)
 {
     double *const base = rec + l->plane[k][MCS_STAT_MEAN];
     switch (l->stats[k]) {
 #define ADD_PREFIX(len)                                                                            \
     case PREFIX_MASK(len):                                                                         \
-        block_add(base, prefix_offsets, PREFIX_MASK(len), t, sc);                                  \
+        block_add(base, prefix_offsets, PREFIX_MASK(len), t, sc, grey);                            \
         return;
         PREFIX_LENGTHS(ADD_PREFIX)
 #undef ADD_PREFIX
     default:
-        block_add(rec, l->plane[k], l->stats[k], t, sc);
+        block_add(rec, l->plane[k], l->stats[k], t, sc, grey);
+    }
+}
+
+/* Every transform block of one sample; grey is a constant at both call sites. */
+HOT void transforms_add(double *rec, const struct mcs_layout *l, const struct rgb_lanes *v,
+                        const struct sample_ctx *sc, int grey)
+{
+    for (uint32_t k = 0; k < l->ntransforms; k++) {
+        if (!l->stats[k])
+            continue;
+        const struct rgb_lanes t = box_cox_lanes(v, l->lambda[k], grey);
+        transform_add(rec, l, k, &t, sc, grey);
     }
 }
 
@@ -380,13 +522,18 @@ void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mc
     /* counts stay below 2^63: the signed conversion is one instruction, the unsigned is not */
     struct sample_ctx sc;
     sample_ctx_init(&sc, 1.0 / (double)(int64_t)n, pu, pv, su, sv);
-    for (uint32_t k = 0; k < l->ntransforms; k++) {
-        const uint32_t mask = l->stats[k];
-        if (!mask)
-            continue;
-        const struct rgb_lanes t = box_cox_lanes(&v, l->lambda[k]);
-        transform_add(rec, l, k, &t, &sc);
+    int grey = 0;
+    if (st->grey && st->grey[px]) { /* grey mode; outside it one predictable branch */
+        grey = lanes_grey(&v);
+        if (!grey) { /* the first coloured sample: the pixel falls back to RGB */
+            record_fill_channels(l, rec);
+            st->grey[px] = 0;
+        }
     }
+    if (grey)
+        transforms_add(rec, l, &v, &sc, 1);
+    else
+        transforms_add(rec, l, &v, &sc, 0);
     if (cov) {
         rec[l->plane_su] = su + pu;
         rec[l->plane_sv] = sv + pv;
@@ -525,6 +672,42 @@ static void record_merge(const struct mcs_layout *l, double *a, uint64_t na, con
         features_merge(a + l->plane_depth, b + l->plane_depth, 1, &m);
 }
 
+/* Pixel a (count *na) ← a ⊕ b (nb > 0 samples), plain records. */
+static inline void pixel_merge(const struct mcs_layout *l, double *a, uint64_t *na,
+                               const double *b, uint64_t nb)
+{
+    if (*na == 0)
+        memcpy(a, b, l->nplanes * sizeof *a);
+    else
+        record_merge(l, a, *na, b, nb);
+    *na += nb;
+}
+
+/* One pixel where either side is in grey mode: grey ⊕ grey stays grey (the zero G and B planes
+ * merge to zeros); a grey side meeting a coloured one (or a plain dst) is expanded first. */
+static void pixel_merge_grey(struct mcs_stats *dst, size_t da, const struct mcs_stats *src,
+                             size_t sb)
+{
+    const struct mcs_layout *l = &dst->layout;
+    const size_t np = l->nplanes;
+    double *a = dst->acc + da * np;
+    const double *b = src->acc + sb * np;
+    const int a_grey = dst->grey && dst->grey[da] && dst->count[da] > 0;
+    const int b_grey = src->grey && src->grey[sb];
+    const int stays = dst->grey && dst->grey[da] && b_grey;
+    double tmp[MAX_RECORD_PLANES];
+    if (b_grey && !stays) {
+        memcpy(tmp, b, np * sizeof *tmp);
+        record_fill_channels(l, tmp);
+        b = tmp;
+    }
+    if (a_grey && !stays)
+        record_fill_channels(l, a);
+    if (dst->grey)
+        dst->grey[da] = (uint8_t)stays;
+    pixel_merge(l, a, &dst->count[da], b, src->count[sb]);
+}
+
 mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
                            const struct mcs_stats *src)
 {
@@ -541,17 +724,14 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
         const size_t drow = (size_t)(y0 + y) * dst->width + x0;
         const size_t srow = (size_t)y * src->width;
         for (uint32_t x = 0; x < src->width; x++) {
-            uint64_t *na = &dst->count[drow + x];
             const uint64_t nb = src->count[srow + x];
-            double *a = dst->acc + (drow + x) * np;
-            const double *b = src->acc + (srow + x) * np;
             if (nb == 0)
                 continue;
-            if (*na == 0)
-                memcpy(a, b, np * sizeof *a);
+            if (dst->grey || src->grey)
+                pixel_merge_grey(dst, drow + x, src, srow + x);
             else
-                record_merge(l, a, *na, b, nb);
-            *na += nb;
+                pixel_merge(l, dst->acc + (drow + x) * np, &dst->count[drow + x],
+                            src->acc + (srow + x) * np, nb);
         }
     }
     for (int r = 0; r < MCS_REJECT_COUNT; r++)
@@ -569,8 +749,6 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
  * fails both comparisons and ±Inf exceeds every finite hi. Only a record that fails is walked
  * again, with the same arithmetic, to name the first bad plane.
  */
-#define MAX_RECORD_PLANES                                                                          \
-    (2 + MCS_LAYOUT_MAX_TRANSFORMS * MCS_STAT_COUNT * MCS_CHANNELS + ALBEDO_N + NORMAL_N + 1)
 #define POS_SUM_PER_SAMPLE 0.5 /* |u − ½| ≤ ½ per sample */
 #define CO_MOMENT_FACTOR   0.5 /* |(x − μ)(u − ½)| ≤ V/2 per sample */
 #define PLANE_NAME_LEN     32
@@ -860,6 +1038,8 @@ void mcs_stats_moments(const struct mcs_stats *st, uint32_t x, uint32_t y, uint3
     moments_neutral(out);
     if (k >= l->ntransforms || c >= MCS_CHANNELS || !l->stats[k])
         return;
+    if (mcs_stats_pixel_grey(st, x, y))
+        c = 0; /* its G and B planes are zeros standing for copies of R */
     const double *rec = mcs_stats_record(st, x, y);
     const uint64_t n = st->count[(size_t)y * st->width + x];
     const double dn = (double)n;

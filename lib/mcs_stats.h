@@ -23,6 +23,15 @@
  * Box-Cox is the unshifted x^λ/λ (λ = 1: identity; λ = 0.5 via sqrt; λ = 0.25 via
  * sqrt(sqrt)), so zero samples map to 0 and a radiance scale s scales transform λ by s^λ.
  *
+ * Grey mode (mcs_stats_grey_begin; statistics for a layout of a grey scene, mcs_layout.h): a
+ * pixel accumulates channel 0 only while every sample of it has R == G == B bit for bit (after
+ * sanitisation, which is all the statistics see). The first sample that breaks it makes the
+ * pixel fall back: its channel-0 planes are copied into channels 1 and 2 (exact: every earlier
+ * sample was grey, so the three channels would have had the same bits) and it accumulates all
+ * three from then on. Nothing is lost either way. A grey pixel's G and B planes hold zeros;
+ * mcs_stats_moments, merge and mcs_stats_records_full read it as the RGB record it stands for.
+ * The state is one byte per pixel, so threads that own distinct pixels never share a word.
+ *
  * Thread-safety: functions on distinct structs may run concurrently; one struct is never shared
  * between threads without external synchronisation (workers accumulate private tiles).
  */
@@ -83,6 +92,8 @@ struct mcs_stats {
     uint64_t *count;                      /* [width·height] samples per pixel (owned) */
     double *acc;                          /* [width·height·layout.nplanes] records (owned) */
     uint64_t rejected[MCS_REJECT_COUNT];  /* samples altered, per reason */
+    uint8_t *grey;                        /* grey mode: [width·height] 1 while the pixel is grey,
+                                             0 once it fell back; NULL outside grey mode (owned) */
 };
 
 /**
@@ -92,6 +103,49 @@ struct mcs_stats {
  */
 mcs_result mcs_stats_init(struct mcs_stats *st, const struct mcs_layout *layout, uint32_t width,
                           uint32_t height);
+
+/**
+ * mcs_stats_init with model's layout, and grey mode when model is in it: the accumulators of a
+ * part of the rectangle model covers (a thread's sub-tile), merged into model later.
+ */
+mcs_result mcs_stats_init_like(struct mcs_stats *st, const struct mcs_stats *model, uint32_t width,
+                               uint32_t height);
+
+/**
+ * Start grey mode (see above) on accumulators that hold no sample yet: every pixel is grey.
+ * MCS_ERR_INVALID_ARGUMENT when a pixel has samples; MCS_ERR_OUT_OF_MEMORY. Idempotent on
+ * empty accumulators. mcs_stats_clear keeps the mode (every pixel grey again).
+ */
+mcs_result mcs_stats_grey_begin(struct mcs_stats *st);
+
+/** True when st is in grey mode and pixel (x, y) has had grey samples only. */
+static inline int mcs_stats_pixel_grey(const struct mcs_stats *st, uint32_t x, uint32_t y)
+{
+    return st->grey && st->grey[(size_t)y * st->width + x];
+}
+
+/** True when st is in grey mode and every pixel is still grey (a tile that can travel on R). */
+int mcs_stats_all_grey(const struct mcs_stats *st);
+
+/**
+ * Write every record, grey pixels expanded to the RGB record they stand for, into
+ * out[width·height·layout.nplanes]: the records of plain accumulators of the same samples.
+ */
+void mcs_stats_records_full(const struct mcs_stats *st, double *out);
+
+/**
+ * Write channel-0 records, mcs_layout_planes_on(&layout, MCS_LAYOUT_CHANNELS_R) doubles per
+ * pixel (the record with every statistic's G and B planes removed), into out. Exact for grey
+ * pixels only: callers check mcs_stats_all_grey first.
+ */
+void mcs_stats_records_grey(const struct mcs_stats *st, double *out);
+
+/**
+ * Expand in place: st->acc's first width·height·mcs_layout_planes_on(R) doubles hold channel-0
+ * records (mcs_stats_records_grey's form); afterwards every record is the full RGB record with
+ * G and B equal to R bit for bit. st is plain afterwards (a decoded tile).
+ */
+void mcs_stats_expand_grey_records(struct mcs_stats *st);
 
 /** Free the accumulators and zero *st. Safe on a zeroed struct and twice. */
 void mcs_stats_fini(struct mcs_stats *st);
@@ -116,6 +170,9 @@ void mcs_stats_add(struct mcs_stats *st, uint32_t x, uint32_t y, const struct mc
  * dst ← dst ⊕ src, pixel by pixel, rejected counters added. Layouts must be equal (same λ,
  * stats and features) and src must fit inside dst; otherwise MCS_ERR_MISMATCH and dst is
  * unchanged (MCS_ERR_INVALID_ARGUMENT when src is dst). Merging is deterministic: the same operands in the same order give the same bits.
+ * Grey mode: a grey pixel merged with a grey pixel stays grey; otherwise the grey side is
+ * expanded first (dst's in place, src's in a copy), so the result has the bits of plain
+ * accumulators. dst's mode is kept (a plain dst stays plain).
  * Everything but M1 merges exactly (up to rounding) into the numbers of one stream. M1 merges as
  * M1_A + M1_B + |δ|·sqrt(n_A·n_B/n) (δ = μ_B − μ_A): exactly the online update when n_B = 1,
  * unbiased against the stream for i.i.d. normal data, and within
@@ -195,7 +252,8 @@ struct mcs_derived {
 
 /**
  * Finalize transform k, channel c of pixel (x, y). Statistics the layout does not carry are
- * reported with the neutral values documented in struct mcs_moments.
+ * reported with the neutral values documented in struct mcs_moments. A grey pixel reports
+ * channel 0 for every c.
  */
 void mcs_stats_moments(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t k, uint32_t c,
                        struct mcs_moments *out);

@@ -22,6 +22,10 @@
 #define F64_BYTES 8
 #define STAT_BITS_KNOWN ((1u << MCS_STAT_COUNT) - 1)
 #define FEATURES_KNOWN (MCS_FEATURE_ALBEDO | MCS_FEATURE_NORMAL | MCS_FEATURE_DEPTH)
+/* The layout block's channel byte (PROTOCOL.md §4.6): R, G, B is written 0, the v1 encoding, so
+ * every v1 frame keeps its bytes and one layout has one encoding; R alone is its mask. */
+#define WIRE_CHANNELS_RGB 0u
+#define WIRE_CHANNELS_R   MCS_LAYOUT_CHANNELS_R
 
 /* Element access: the block codec sees u32 and f64 arrays as unsigned integers of elem bytes. */
 static uint64_t elem_get(const void *src, size_t i, unsigned elem)
@@ -259,7 +263,8 @@ static void rd_block(struct mcs_rd *r, void *dst, size_t n, unsigned elem, const
 
 /* Layout block ---------------------------------------------------------------------------- */
 
-static void wr_layout(struct mcs_wr *w, const struct mcs_layout *l)
+/* The layout block with channel mask `channels` (the layout's, or the one a tile travels on). */
+static void wr_layout(struct mcs_wr *w, const struct mcs_layout *l, uint32_t channels)
 {
     if (l->ntransforms < 1 || l->ntransforms > MCS_LAYOUT_MAX_TRANSFORMS) {
         mcs_wr_fail(w, MCS_ERR_INVALID_ARGUMENT, "layout transforms");
@@ -269,7 +274,8 @@ static void wr_layout(struct mcs_wr *w, const struct mcs_layout *l)
     size_t start = w->b->len;
     mcs_wr_u8(w, (uint8_t)l->ntransforms);
     mcs_wr_u8(w, (uint8_t)l->features);
-    mcs_wr_u16(w, 0);
+    mcs_wr_u8(w, channels == MCS_LAYOUT_CHANNELS_R ? WIRE_CHANNELS_R : WIRE_CHANNELS_RGB);
+    mcs_wr_u8(w, 0);
     for (uint32_t k = 0; k < l->ntransforms; k++) {
         mcs_wr_f64(w, l->lambda[k]);
         mcs_wr_u32(w, l->stats[k]);
@@ -286,9 +292,17 @@ static void rd_layout_body(struct mcs_rd *r, struct mcs_layout *l)
     memset(l, 0, sizeof(*l));
     l->ntransforms = mcs_rd_u8(r, "layout transforms");
     l->features = mcs_rd_u8(r, "layout features");
-    mcs_rd_zero16(r, "layout reserved");
+    const uint8_t channels = mcs_rd_u8(r, "layout channels");
+    if (mcs_rd_u8(r, "layout reserved") != 0)
+        mcs_rd_fail(r, MCS_ERR_PROTO_MALFORMED, "layout reserved");
     if (r->rc != MCS_OK)
         return;
+    if (channels != WIRE_CHANNELS_RGB && channels != WIRE_CHANNELS_R) {
+        mcs_rd_fail(r, MCS_ERR_PROTO_MALFORMED,
+                    "layout channel mask: only R, G, B (0) and R alone (1, grey) exist");
+        return;
+    }
+    l->channels = channels == WIRE_CHANNELS_R ? MCS_LAYOUT_CHANNELS_R : MCS_LAYOUT_CHANNELS_RGB;
     if (l->ntransforms < 1 || l->ntransforms > MCS_LAYOUT_MAX_TRANSFORMS
         || (l->features & ~FEATURES_KNOWN)) {
         mcs_rd_fail(r, MCS_ERR_PROTO_MALFORMED, "layout transforms or features");
@@ -393,7 +407,7 @@ void mcs_enc_work_lease(struct mcs_wr *w, const struct mcs_msg *m)
     mcs_wr_u64(w, l->seed);
     mcs_wr_u32(w, l->maxdepth);
     mcs_wr_f64(w, l->film_scale);
-    wr_layout(w, &l->layout);
+    wr_layout(w, &l->layout, l->layout.channels);
     mcs_wr_u32(w, l->iteration);
     mcs_wr_u32(w, l->deadline_ms);
     mcs_wr_u32(w, 0);
@@ -459,6 +473,29 @@ static uint32_t *counts_u32(struct mcs_wr *w, const struct mcs_stats *st, size_t
     return c;
 }
 
+/* The accumulator block: st's records as they are, or rewritten for the wire in grey mode. */
+static void wr_records(struct mcs_wr *w, const struct mcs_stats *st, bool grey, bool raw_only)
+{
+    const size_t n = (size_t)st->width * st->height;
+    if (!st->grey) {
+        wr_block(w, st->acc, n * st->layout.nplanes, F64_BYTES, raw_only);
+        return;
+    }
+    const size_t nelem =
+        n * mcs_layout_planes_on(&st->layout, grey ? MCS_LAYOUT_CHANNELS_R : MCS_LAYOUT_CHANNELS_RGB);
+    double *rec = malloc(nelem * sizeof(*rec));
+    if (!rec) {
+        mcs_wr_fail(w, MCS_ERR_OUT_OF_MEMORY, "TILE_RESULT grey records");
+        return;
+    }
+    if (grey)
+        mcs_stats_records_grey(st, rec);
+    else
+        mcs_stats_records_full(st, rec);
+    wr_block(w, rec, nelem, F64_BYTES, raw_only);
+    free(rec);
+}
+
 void mcs_enc_tile_result(struct mcs_wr *w, const struct mcs_msg *m)
 {
     const struct mcs_msg_tile_result *t = &m->u.tile_result;
@@ -474,7 +511,10 @@ void mcs_enc_tile_result(struct mcs_wr *w, const struct mcs_msg *m)
     mcs_wr_u64(w, t->job_id);
     mcs_wr_u64(w, t->lease_id);
     mcs_wr_u32(w, t->iteration);
-    wr_layout(w, &st->layout);
+    /* A tile whose pixels are all grey travels on channel 0 (grey mode, mcs_stats.h); one
+     * with a fallen-back pixel as full RGB records, its grey pixels expanded. */
+    const bool grey = mcs_stats_all_grey(st);
+    wr_layout(w, &st->layout, grey ? MCS_LAYOUT_CHANNELS_R : MCS_LAYOUT_CHANNELS_RGB);
     mcs_wr_u32(w, MCS_REJECT_COUNT);
     for (unsigned i = 0; i < MCS_REJECT_COUNT; i++)
         mcs_wr_u64(w, st->rejected[i]);
@@ -483,7 +523,7 @@ void mcs_enc_tile_result(struct mcs_wr *w, const struct mcs_msg *m)
         return;
     wr_block(w, c, n, U32_BYTES, t->raw_blocks);
     free(c);
-    wr_block(w, st->acc, n * st->layout.nplanes, F64_BYTES, t->raw_blocks);
+    wr_records(w, st, grey, t->raw_blocks);
 }
 
 static void rd_counts(struct mcs_rd *r, struct mcs_stats *st, size_t n)
@@ -544,6 +584,10 @@ void mcs_dec_tile_result(struct mcs_rd *r, struct mcs_msg *m)
         rejected[i] = mcs_rd_u64(r, "rejected counter");
     if (r->rc != MCS_OK)
         return;
+    /* A grey tile (channel mask R) is expanded to the RGB records it stands for: the daemon's
+     * statistics are RGB whatever a tile travelled on. */
+    const bool grey = layout.channels == MCS_LAYOUT_CHANNELS_R;
+    layout.channels = MCS_LAYOUT_CHANNELS_RGB;
     if (take_stats(r, &t->stats, &layout, t->tile.w, t->tile.h) != MCS_OK) {
         mcs_rd_fail(r, MCS_ERR_OUT_OF_MEMORY, "TILE_RESULT accumulators");
         return;
@@ -551,5 +595,9 @@ void mcs_dec_tile_result(struct mcs_rd *r, struct mcs_msg *m)
     memcpy(t->stats.rejected, rejected, sizeof(rejected));
     size_t n = (size_t)t->tile.w * t->tile.h;
     rd_counts(r, &t->stats, n);
-    rd_block(r, t->stats.acc, n * layout.nplanes, F64_BYTES, "TILE_RESULT accumulator block");
+    const uint32_t planes =
+        grey ? mcs_layout_planes_on(&layout, MCS_LAYOUT_CHANNELS_R) : layout.nplanes;
+    rd_block(r, t->stats.acc, n * planes, F64_BYTES, "TILE_RESULT accumulator block");
+    if (grey && r->rc == MCS_OK)
+        mcs_stats_expand_grey_records(&t->stats);
 }

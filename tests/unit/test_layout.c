@@ -346,6 +346,18 @@ static void test_wire_round_trip(void **state)
     assert_int_equal(mcs_layout_decode(&w, &back, NULL), MCS_OK);
     assert_string_equal(back.name, "custom");
     assert_true(mcs_layout_equal(&l, &back));
+    /* a grey scene's layout keeps its channel mask; the planes are the RGB layout's */
+    struct mcs_layout grey = named("mcl");
+    grey.channels = MCS_LAYOUT_CHANNELS_R;
+    assert_int_equal(mcs_layout_finish(&grey, NULL), MCS_OK);
+    mcs_layout_encode(&grey, &w);
+    assert_int_equal(w.channels, MCS_LAYOUT_CHANNELS_R);
+    assert_int_equal(mcs_layout_decode(&w, &back, NULL), MCS_OK);
+    assert_int_equal(back.channels, MCS_LAYOUT_CHANNELS_R);
+    assert_int_equal(back.nplanes, grey.nplanes);
+    assert_true(mcs_layout_equal(&grey, &mt3));
+    grey.channels = 0x6;
+    assert_int_equal(mcs_layout_finish(&grey, NULL), MCS_ERR_LAYOUT);
 }
 
 static void expect_bad_wire(const struct mcs_layout_wire *w, mcs_result want, const char *why)
@@ -376,8 +388,10 @@ static void test_wire_bad(void **state)
     w.ntransforms = UINT32_MAX;
     expect_bad_wire(&w, MCS_ERR_LAYOUT, "huge transform count");
     w = good;
-    w.channels = 0x1;
-    expect_bad_wire(&w, MCS_ERR_UNSUPPORTED, "grey channel mask (reserved)");
+    w.channels = 0x2;
+    expect_bad_wire(&w, MCS_ERR_UNSUPPORTED, "G alone");
+    w.channels = 0x5;
+    expect_bad_wire(&w, MCS_ERR_UNSUPPORTED, "R and B");
     w.channels = 0;
     expect_bad_wire(&w, MCS_ERR_UNSUPPORTED, "no channel");
     w = good;
