@@ -272,7 +272,7 @@ static mcs_result render_one_tile(struct render_pool *p, uint32_t t, struct mcs_
     if (w == p->tile && h == p->tile && full->acc) {
         mcs_stats_clear(full);
     } else {
-        r = mcs_stats_init(&edge, &job->layout, w, h);
+        r = mcs_stats_init_like(&edge, p->out, w, h); /* the rectangle's mode (grey) too */
         st = &edge;
     }
     if (r != MCS_OK)
@@ -299,7 +299,7 @@ static void *render_worker(void *arg)
     embree_thread_init();
     struct mcs_stats full = {0};
     /* Without the reusable tile (out of memory) every tile allocates its own. */
-    if (mcs_stats_init(&full, &p->job->layout, p->tile, p->tile) != MCS_OK)
+    if (mcs_stats_init_like(&full, p->out, p->tile, p->tile) != MCS_OK)
         memset(&full, 0, sizeof full);
     for (;;) {
         if (atomic_load(&p->error) != MCS_OK)

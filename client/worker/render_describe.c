@@ -46,6 +46,10 @@ mcs_result render_describe(const struct scene *sc, bool json, FILE *f, char *err
         fprintf(f, ",\"hash\":\"%s\",\"features_needed\":%u,\"features_why\":", hs,
                 needs.features);
         describe_json_string(f, needs.why);
+        if (needs.channels != MCS_LAYOUT_CHANNELS_RGB) { /* only a grey scene says it */
+            fprintf(f, ",\"channels_needed\":%u,\"channels_why\":", needs.channels);
+            describe_json_string(f, needs.channels_why);
+        }
         fputs("}\n", f);
     } else {
         fprintf(f,
@@ -55,6 +59,8 @@ mcs_result render_describe(const struct scene *sc, bool json, FILE *f, char *err
                 (double)sc->film.scale, name, hs,
                 needs.features & MCS_FEATURE_ALBEDO ? "albedo " : "",
                 needs.features & MCS_FEATURE_NORMAL ? "normal" : "", needs.why);
+        if (needs.channels != MCS_LAYOUT_CHANNELS_RGB)
+            fprintf(f, "channels_needed: R\nchannels_why: %s\n", needs.channels_why);
     }
     return fflush(f) == 0 && !ferror(f) ? MCS_OK : MCS_ERR_IO;
 }

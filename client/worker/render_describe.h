@@ -20,7 +20,8 @@
  * {"width":W,"height":H,"maxdepth":D,"film_scale":S,"integrator":"NAME","hash":"xxh3:<16 hex>",
  *  "features_needed":MASK,"features_why":"WHY"}
  * (MASK: the enum mcs_feature bits of the G-buffer features the scene needs, WHY: why the
- * other default features are left out, "" when none is: scene_needs.h)
+ * other default features are left out, "" when none is: scene_needs.h; a grey scene adds
+ * ,"channels_needed":1,"channels_why":"WHY": the layout channel mask R, and why)
  * (the scene's Film and Integrator; strings JSON-escaped; S with enough digits to give the same
  * float back). json = false writes the same fields as "key: value" lines. Errors: those of
  * scene_content_hash (err, SCENE_ERR_LEN bytes, may be NULL), MCS_ERR_IO (writing f).

@@ -118,6 +118,131 @@ static bool camera_enclosed(const struct scene *sc)
     return false;
 }
 
+/* ---- grey ---------------------------------------------------------------------------------- */
+
+static bool v3_grey(struct vec3 v)
+{
+    return v.x == v.y && v.x == v.z;
+}
+
+static enum scene_grey grey_if(bool grey)
+{
+    return grey ? SCENE_GREY_YES : SCENE_GREY_NO;
+}
+
+/* An image's greyness: every texel R = G = B, else "maybe" (the samples tell). */
+static enum scene_grey image_grey(const struct texture_image *im)
+{
+    const size_t n = (size_t)im->width * im->height;
+    for (size_t i = 0; i < n; i++) {
+        const float *t = im->rgb + 3 * i;
+        if (t[0] != t[1] || t[0] != t[2])
+            return SCENE_GREY_MAYBE;
+    }
+    return SCENE_GREY_YES;
+}
+
+/* The less grey of two answers: no < maybe < yes. */
+static enum scene_grey grey_min(enum scene_grey a, enum scene_grey b)
+{
+    if (a == SCENE_GREY_NO || b == SCENE_GREY_NO)
+        return SCENE_GREY_NO;
+    return a == SCENE_GREY_MAYBE || b == SCENE_GREY_MAYBE ? SCENE_GREY_MAYBE : SCENE_GREY_YES;
+}
+
+/* A texture refers only to earlier ones (texture.h): the recursion ends. */
+static enum scene_grey ref_grey(const struct scene *sc, const struct texture_ref *r)
+{
+    if (r->texture == TEXTURE_NONE)
+        return grey_if(v3_grey(r->value));
+    if (r->texture < 0 || (uint32_t)r->texture >= sc->num_textures)
+        return SCENE_GREY_NO;
+    const struct texture *t = &sc->textures[r->texture];
+    switch (t->type) {
+    case TEXTURE_CONSTANT:
+        return grey_if(v3_grey(t->value));
+    case TEXTURE_IMAGEMAP:
+        return t->image ? image_grey(t->image) : SCENE_GREY_NO;
+    case TEXTURE_CHECKERBOARD:
+        return grey_min(ref_grey(sc, &t->tex1), ref_grey(sc, &t->tex2));
+    }
+    return SCENE_GREY_NO;
+}
+
+#define MATERIAL_RGB_MAX 5 /* RGB parameters of the uber material, the most of any type */
+
+/* The RGB parameters material m's type reads (scene.h), all grey. */
+static enum scene_grey material_grey(const struct scene *sc, const struct scene_material *m)
+{
+    const struct texture_ref *refs[MATERIAL_RGB_MAX];
+    size_t n = 0;
+    switch (m->type) {
+    case SCENE_MATERIAL_UBER:
+        refs[n++] = &m->opacity;
+        refs[n++] = &m->kr;
+        refs[n++] = &m->kt;
+        /* fall through - kd and ks too */
+    case SCENE_MATERIAL_PLASTIC:
+    case SCENE_MATERIAL_SUBSTRATE:
+        refs[n++] = &m->ks;
+        /* fall through - kd too */
+    case SCENE_MATERIAL_MATTE:
+        refs[n++] = &m->kd;
+        break;
+    case SCENE_MATERIAL_METAL:
+        refs[n++] = &m->eta;
+        refs[n++] = &m->k;
+        break;
+    case SCENE_MATERIAL_GLASS:
+        refs[n++] = &m->kt;
+        /* fall through - kr too */
+    case SCENE_MATERIAL_MIRROR:
+        refs[n++] = &m->kr;
+        break;
+    default:
+        return SCENE_GREY_NO;
+    }
+    enum scene_grey g = SCENE_GREY_YES;
+    for (size_t i = 0; i < n; i++)
+        g = grey_min(g, ref_grey(sc, refs[i]));
+    return g;
+}
+
+static enum scene_grey light_grey(const struct scene_light *l)
+{
+    switch (l->type) {
+    case SCENE_LIGHT_POINT:
+        return grey_if(v3_grey(l->point.I));
+    case SCENE_LIGHT_SPOT:
+        return grey_if(v3_grey(l->spot.I));
+    case SCENE_LIGHT_DISTANT:
+        return grey_if(v3_grey(l->distant.L));
+    case SCENE_LIGHT_INFINITE:
+        if (!v3_grey(l->infinite.L))
+            return SCENE_GREY_NO;
+        return l->infinite.env_map ? image_grey(l->infinite.env_map) : SCENE_GREY_YES;
+    }
+    return SCENE_GREY_NO;
+}
+
+/* Every shape's material and emission, and every light. */
+static enum scene_grey scene_grey(const struct scene *sc)
+{
+    enum scene_grey g = SCENE_GREY_YES;
+    for (uint32_t k = 0; k < sc->num_meshes + sc->num_spheres && g != SCENE_GREY_NO; k++) {
+        const bool mesh = k < sc->num_meshes;
+        const uint32_t mi = mesh ? sc->meshes[k].material : sc->spheres[k - sc->num_meshes].material;
+        const struct scene_emission *e =
+            mesh ? &sc->meshes[k].emission : &sc->spheres[k - sc->num_meshes].emission;
+        if (mi >= sc->num_materials || (e->present && !v3_grey(e->L)))
+            return SCENE_GREY_NO;
+        g = grey_min(g, material_grey(sc, &sc->materials[mi]));
+    }
+    for (uint32_t k = 0; k < sc->num_lights && g != SCENE_GREY_NO; k++)
+        g = grey_min(g, light_grey(&sc->lights[k]));
+    return g;
+}
+
 void scene_needs_analyse(const struct scene *sc, struct scene_needs *out)
 {
     memset(out, 0, sizeof *out);
@@ -127,4 +252,13 @@ void scene_needs_analyse(const struct scene *sc, struct scene_needs *out)
         snprintf(out->why, sizeof out->why,
                  "albedo: every material has one constant albedo and the camera is enclosed");
     }
+    out->grey = scene_grey(sc);
+    out->channels = out->grey == SCENE_GREY_NO ? MCS_LAYOUT_CHANNELS_RGB : MCS_LAYOUT_CHANNELS_R;
+    if (out->grey == SCENE_GREY_YES)
+        snprintf(out->channels_why, sizeof out->channels_why,
+                 "colour: every material, texture and light is grey (R = G = B)");
+    else if (out->grey == SCENE_GREY_MAYBE)
+        snprintf(out->channels_why, sizeof out->channels_why,
+                 "colour: grey but for image texels; every sample is checked, a pixel falls "
+                 "back to RGB at its first coloured one");
 }

@@ -44,6 +44,10 @@ static mcs_result render_lease(struct worker_cache *cache, uint32_t threads,
     r->iteration = l->iteration;
     r->tile = l->tile;
     rc = mcs_stats_init(&r->stats, &l->layout, l->tile.w, l->tile.h);
+    /* A grey scene's lease: channel 0 only while the samples stay grey (mcs_stats.h). */
+    if (rc == MCS_OK && l->layout.channels == MCS_LAYOUT_CHANNELS_R &&
+        (rc = mcs_stats_grey_begin(&r->stats)) != MCS_OK)
+        mcs_stats_fini(&r->stats);
     if (rc != MCS_OK)
         return mcs_fail(err, rc, "tile statistics: %s", mcs_strerror(rc));
     struct render_range range = {.first_px = l->first, .count_px = l->count};
