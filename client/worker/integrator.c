@@ -419,6 +419,22 @@ void integrator_sample_packet(const struct integrator *it, uint32_t n, const str
 
 /* ---- the wave loop -------------------------------------------------------------------------- */
 
+/*
+ * The listed lanes' closest hits, one ray at a time. Not in Embree packets, not even the
+ * camera rays: a packet kernel can find another triangle of a shared edge than rtcIntersect1
+ * (one pixel of the Cornell box at 128², 64 spp), and a packet's lanes would depend on where
+ * the wave starts, hence on the tile split.
+ */
+static void integrator_wave_hits(const struct integrator *it, struct integrator_packet *pk,
+                                 const uint32_t *lane, uint32_t live, bool camera)
+{
+    for (uint32_t k = 0; k < live; k++) {
+        uint32_t i = lane[k];
+        pk->hit[i] =
+            embree_scene_intersect(it->es, pk->org[i], pk->dir[i], INFINITY, camera, &pk->surf[i]);
+    }
+}
+
 /* Compute vertex `bounce`'s two Philox blocks for the listed lanes that hit, all together. */
 static void integrator_wave_rng(const struct integrator_packet *pk, const uint32_t *lane,
                                 uint32_t live, uint32_t bounce, struct rng_stream *rng)
@@ -464,12 +480,9 @@ void integrator_sample_wave(const struct integrator *it, uint32_t n, const struc
     }
     for (uint32_t bounce = 0; live > 0; bounce++) {
         cnt->rays += live;
-        for (uint32_t k = 0; k < live; k++) {
-            uint32_t i = lane[k];
-            pk.hit[i] = embree_scene_intersect(it->es, pk.org[i], pk.dir[i], INFINITY, bounce == 0,
-                                               &pk.surf[i]);
-            pk.shadow_on[i] = EMBREE_LANE_OFF;
-        }
+        for (uint32_t k = 0; k < live; k++)
+            pk.shadow_on[lane[k]] = EMBREE_LANE_OFF;
+        integrator_wave_hits(it, &pk, lane, live, bounce == 0);
         if (bounce < it->maxdepth)
             integrator_wave_rng(&pk, lane, live, bounce, rng);
         uint32_t kept = 0;

@@ -417,6 +417,22 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
 
 /* ---- job set-up ------------------------------------------------------------------------------ */
 
+/* The loop named by $RENDER_LOOP_ENV (else RENDER_LOOP_DEFAULT) into it; false if unknown. */
+static bool render_pick_loop(struct integrator *it, char err[MCS_ERR_LEN])
+{
+    const char *name = getenv(RENDER_LOOP_ENV);
+    if (!name || !*name)
+        name = RENDER_LOOP_DEFAULT;
+    it->packets = strcmp(name, "packets") == 0;
+    it->wave = strcmp(name, "wave") == 0;
+    if (it->packets || it->wave || strcmp(name, "single") == 0)
+        return true;
+    if (err)
+        snprintf(err, MCS_ERR_LEN, "%s=%s: unknown integrator loop (single, packets or wave)",
+                 RENDER_LOOP_ENV, name);
+    return false;
+}
+
 mcs_result render_setup_init(struct render_setup *rs, const struct scene *sc,
                              const struct render_params *p, char err[MCS_ERR_LEN])
 {
@@ -428,6 +444,8 @@ mcs_result render_setup_init(struct render_setup *rs, const struct scene *sc,
             snprintf(err, MCS_ERR_LEN, "render set-up: missing scene, parameters or layout");
         return MCS_ERR_INVALID_ARGUMENT;
     }
+    if (!render_pick_loop(&rs->job.integ, err))
+        return MCS_ERR_INVALID_ARGUMENT;
     bool own_size = (p->width == 0 && p->height == 0) ||
                     (p->width == (uint32_t)sc->film.xres && p->height == (uint32_t)sc->film.yres);
     uint32_t w = own_size ? (uint32_t)sc->film.xres : p->width;

@@ -124,6 +124,10 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
                         const struct render_options *opt, struct mcs_stats *frame,
                         struct render_counters *cnt);
 
+/* The environment variable that picks the integrator loop, and the default loop. */
+#define RENDER_LOOP_ENV     "MCSTAT_RENDER_LOOP"
+#define RENDER_LOOP_DEFAULT "single"
+
 /** How to set a job up from a loaded scene (render_setup_init). */
 struct render_params {
     uint32_t width, height;          /* film in pixels; 0, 0 = the scene's Film */
@@ -145,8 +149,11 @@ struct render_setup {
  * Build the Embree scene, the lights and the camera of `sc` (borrowed: it must outlive the
  * setup) for the parameters p. A film size other than the scene's keeps the fov on the
  * shorter axis of the new size (the scene's own screen window is used only at its own size).
- * On failure *rs is zeroed and err (may be NULL) says why. Errors: those of
- * embree_scene_create, lights_init and camera_init; MCS_ERR_INVALID_ARGUMENT.
+ * The integrator loop is RENDER_LOOP_DEFAULT's, or the one $MCSTAT_RENDER_LOOP names
+ * (RENDER_LOOP_ENV: "single", "packets" or "wave"; all give the same bits, so the variable
+ * only chooses a speed, for benchmarks). On failure *rs is zeroed and err (may be NULL) says
+ * why. Errors: those of embree_scene_create, lights_init and camera_init;
+ * MCS_ERR_INVALID_ARGUMENT (also an unknown $MCSTAT_RENDER_LOOP).
  */
 mcs_result render_setup_init(struct render_setup *rs, const struct scene *sc,
                              const struct render_params *p, char err[MCS_ERR_LEN]);

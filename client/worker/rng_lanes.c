@@ -68,6 +68,9 @@ rng_philox_soa_avx2(uint32_t n, const uint32_t *c0, const uint32_t *c1, uint32_t
         _mm256_storeu_si256((__m256i *)(o[2] + i), x2);
         _mm256_storeu_si256((__m256i *)(o[3] + i), x3);
     }
+    /* Clean upper halves before the scalar tail and the SSE code after it: GCC emits no
+       vzeroupper here, and dirty upper state made the callers' libm calls 4x slower. */
+    _mm256_zeroupper();
     rng_philox_soa_scalar(i, n, c0, c1, c2, c3, key, o);
 }
 
