@@ -277,6 +277,31 @@ static void on_renew(struct conn *c, uint32_t rid, const struct mcs_msg_lease_re
     send_simple(c, rid, &m);
 }
 
+/* A worker hands back a lease it has not started: the tile is pending again now. Anything but
+ * the sender's own live lease of that job is refused and changes nothing. */
+static void on_release(struct conn *c, uint32_t rid, const struct mcs_msg_lease_release *r)
+{
+    struct mcstatd *d = c->d;
+    struct lease *l = sched_find(d, r->lease_id);
+    if (!l) {
+        server_send_error(c, rid, MCS_ERR_NOT_FOUND, "lease %llu is not live",
+                          (unsigned long long)r->lease_id);
+        return;
+    }
+    if (l->conn != c || l->job->id != r->job_id) {
+        server_send_error(c, rid, MCS_ERR_PROTO_STATE, "lease %llu is not this worker's (job %llu)",
+                          (unsigned long long)r->lease_id, (unsigned long long)r->job_id);
+        return;
+    }
+    sched_release(d, l);
+    d->count.leases_released++;
+    struct mcs_msg m;
+    memset(&m, 0, sizeof m);
+    m.type = MCS_MSG_LEASE_RELEASED;
+    m.u.lease_release = *r;
+    send_simple(c, rid, &m);
+}
+
 static void send_ack(struct conn *c, uint32_t rid, const struct mcs_msg_tile_result *r,
                      enum mcs_proto_ack outcome)
 {
@@ -366,6 +391,7 @@ static bool role_allows(const struct conn *c, uint16_t type)
     switch (type) {
     case MCS_MSG_WORK_REQUEST:
     case MCS_MSG_LEASE_RENEW:
+    case MCS_MSG_LEASE_RELEASE:
     case MCS_MSG_TILE_RESULT:
         return c->role == MCS_ROLE_WORKER;
     case MCS_MSG_JOB_SUBMIT:
@@ -407,6 +433,7 @@ static void handle(struct conn *c, uint32_t rid, struct mcs_msg *m, double decod
     case MCS_MSG_RESULT_FETCH: status_send_file(c, rid, &m->u.result_fetch); break;
     case MCS_MSG_WORK_REQUEST: on_work_request(c, rid, m->u.work_request.want); break;
     case MCS_MSG_LEASE_RENEW: on_renew(c, rid, &m->u.lease_renew); break;
+    case MCS_MSG_LEASE_RELEASE: on_release(c, rid, &m->u.lease_release); break;
     case MCS_MSG_TILE_RESULT: on_tile_result(c, rid, &m->u.tile_result, decode_ms, payload_len); break;
     default: break;
     }

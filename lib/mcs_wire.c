@@ -360,6 +360,8 @@ static const struct msg_codec msg_codecs[] = {
     {MCS_MSG_HEALTH_REPLY, "HEALTH_REPLY", mcs_enc_json, mcs_dec_json},
     {MCS_MSG_STATUS, "STATUS", mcs_enc_status, mcs_dec_status},
     {MCS_MSG_STATUS_REPLY, "STATUS_REPLY", mcs_enc_json, mcs_dec_json},
+    {MCS_MSG_LEASE_RELEASE, "LEASE_RELEASE", mcs_enc_lease_release, mcs_dec_lease_release},
+    {MCS_MSG_LEASE_RELEASED, "LEASE_RELEASED", mcs_enc_lease_release, mcs_dec_lease_release},
 };
 
 static const struct msg_codec *codec_of(uint16_t type)

@@ -273,6 +273,14 @@ struct mcs_msg_lease_renew {
     uint64_t job_id, lease_id;
 };
 
+/**
+ * LEASE_RELEASE (worker -> daemon) and LEASE_RELEASED (daemon -> worker): the same body as
+ * LEASE_RENEW. Decode rejects a zero job or lease id (the daemon numbers both from 1).
+ */
+struct mcs_msg_lease_release {
+    uint64_t job_id, lease_id;
+};
+
 /** LEASE_RENEWED (daemon -> worker). */
 struct mcs_msg_lease_renewed {
     uint64_t job_id, lease_id;
@@ -355,6 +363,7 @@ struct mcs_msg {
         struct mcs_msg_work_none work_none;         /* WORK_NONE */
         struct mcs_msg_lease_renew lease_renew;     /* LEASE_RENEW */
         struct mcs_msg_lease_renewed lease_renewed; /* LEASE_RENEWED */
+        struct mcs_msg_lease_release lease_release; /* LEASE_RELEASE, LEASE_RELEASED */
         struct mcs_msg_tile_result tile_result;     /* TILE_RESULT */
         struct mcs_msg_tile_ack tile_ack;           /* TILE_ACK */
         struct mcs_msg_result_fetch result_fetch;   /* RESULT_FETCH */

@@ -96,6 +96,8 @@ void mcs_enc_lease_renew(struct mcs_wr *w, const struct mcs_msg *m);
 void mcs_dec_lease_renew(struct mcs_rd *r, struct mcs_msg *m);
 void mcs_enc_lease_renewed(struct mcs_wr *w, const struct mcs_msg *m);
 void mcs_dec_lease_renewed(struct mcs_rd *r, struct mcs_msg *m);
+void mcs_enc_lease_release(struct mcs_wr *w, const struct mcs_msg *m);
+void mcs_dec_lease_release(struct mcs_rd *r, struct mcs_msg *m);
 void mcs_enc_tile_ack(struct mcs_wr *w, const struct mcs_msg *m);
 void mcs_dec_tile_ack(struct mcs_rd *r, struct mcs_msg *m);
 void mcs_enc_result_fetch(struct mcs_wr *w, const struct mcs_msg *m);

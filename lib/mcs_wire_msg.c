@@ -485,6 +485,25 @@ void mcs_dec_lease_renewed(struct mcs_rd *r, struct mcs_msg *m)
     m->u.lease_renewed.deadline_ms = mcs_rd_u32(r, "deadline_ms");
 }
 
+void mcs_enc_lease_release(struct mcs_wr *w, const struct mcs_msg *m)
+{
+    const struct mcs_msg_lease_release *l = &m->u.lease_release;
+    if (l->job_id == 0 || l->lease_id == 0)
+        mcs_wr_fail(w, MCS_ERR_INVALID_ARGUMENT, "LEASE_RELEASE job or lease id 0");
+    mcs_wr_u64(w, l->job_id);
+    mcs_wr_u64(w, l->lease_id);
+}
+
+/* Ids are numbered from 1: a zero one is no lease at all (a zeroed or garbled message). */
+void mcs_dec_lease_release(struct mcs_rd *r, struct mcs_msg *m)
+{
+    struct mcs_msg_lease_release *l = &m->u.lease_release;
+    l->job_id = mcs_rd_u64(r, "job id");
+    l->lease_id = mcs_rd_u64(r, "lease id");
+    if (r->rc == MCS_OK && (l->job_id == 0 || l->lease_id == 0))
+        mcs_rd_fail(r, MCS_ERR_PROTO_MALFORMED, "LEASE_RELEASE job or lease id 0");
+}
+
 void mcs_enc_tile_ack(struct mcs_wr *w, const struct mcs_msg *m)
 {
     const struct mcs_msg_tile_ack *a = &m->u.tile_ack;

@@ -81,6 +81,8 @@ enum mcs_proto_type {
     MCS_MSG_HEALTH_REPLY = 33,    /* daemon: a JSON object (PROTOCOL.md §4.9) */
     MCS_MSG_STATUS = 34,          /* anyone -> daemon: full daemon status */
     MCS_MSG_STATUS_REPLY = 35,    /* daemon: a JSON object (PROTOCOL.md §4.9) */
+    MCS_MSG_LEASE_RELEASE = 36,   /* worker -> daemon: hand back a lease not started (stopping) */
+    MCS_MSG_LEASE_RELEASED = 37,  /* daemon -> worker: the lease is ended, its tile re-queued */
     MCS_MSG_TYPE_END              /* one past the largest number; not a type */
 };
 

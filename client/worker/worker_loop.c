@@ -117,12 +117,38 @@ static void count_slots(struct worker_state *w, uint32_t *in_hand, uint32_t *bus
     }
 }
 
-/* Drop the leases waiting to render (on stop: the daemon leases them again at our BYE). */
-static void drop_queued(struct worker_state *w)
+/* Drop the leases waiting to render (on stop) and note them in rel[] (at most WORKER_SLOTS) so
+ * that they can be handed back with LEASE_RELEASE: the daemon leases them to another worker at
+ * once instead of after our BYE, which waits for the tile in hand. Lock held; returns how many. */
+static uint32_t drop_queued(struct worker_state *w, struct mcs_msg_lease_release *rel)
 {
-    for (int i = 0; i < WORKER_SLOTS; i++)
-        if (w->slot[i].state == WORKER_SLOT_QUEUED)
-            worker_slot_clear(&w->slot[i]);
+    uint32_t n = 0;
+    for (int i = 0; i < WORKER_SLOTS; i++) {
+        struct worker_slot *sl = &w->slot[i];
+        if (sl->state != WORKER_SLOT_QUEUED)
+            continue;
+        if (sl->gen == w->gen)
+            rel[n++] = (struct mcs_msg_lease_release){sl->lease.u.work_lease.job_id,
+                                                      sl->lease.u.work_lease.lease_id};
+        worker_slot_clear(sl);
+    }
+    return n;
+}
+
+/* LEASE_RELEASE for each of the n leases dropped; the replies need no handling. */
+static bool send_releases(struct session *s, const struct mcs_msg_lease_release *rel, uint32_t n)
+{
+    for (uint32_t i = 0; i < n; i++) {
+        struct mcs_msg m;
+        memset(&m, 0, sizeof m);
+        m.type = MCS_MSG_LEASE_RELEASE;
+        m.u.lease_release = rel[i];
+        if (!send_msg(s, &m, NULL))
+            return false;
+        mcs_log_info("stopping: lease %" PRIu64 " of job %" PRIu64 " handed back unstarted",
+                     rel[i].lease_id, rel[i].job_id);
+    }
+    return true;
 }
 
 /* ---- receiving ---------------------------------------------------------------------------- */
@@ -136,7 +162,8 @@ static struct worker_slot *slot_of_lease(struct worker_state *w, uint64_t lease_
     return NULL;
 }
 
-static void on_lease(struct session *s, struct mcs_msg *m)
+/* A lease not taken (stopping, or no free slot) goes back at once; false: the send failed. */
+static bool on_lease(struct session *s, struct mcs_msg *m)
 {
     struct worker_state *w = s->w;
     s->request_pending = false;
@@ -150,8 +177,9 @@ static void on_lease(struct session *s, struct mcs_msg *m)
         pthread_mutex_unlock(&w->lock);
         mcs_log_debug("lease %" PRIu64 " not taken (%s)", l->lease_id,
                       *w->stop ? "stopping" : "no free slot");
+        struct mcs_msg_lease_release rel = {l->job_id, l->lease_id};
         mcs_msg_free(m);
-        return;
+        return send_releases(s, &rel, 1);
     }
     double now = mcs_clock_now_ms();
     free_slot->lease = *m; /* the slot takes the lease's arrays */
@@ -163,6 +191,7 @@ static void on_lease(struct session *s, struct mcs_msg *m)
     free_slot->state = WORKER_SLOT_QUEUED;
     pthread_cond_broadcast(&w->cond);
     pthread_mutex_unlock(&w->lock);
+    return true;
 }
 
 static void on_ack(struct session *s, const struct mcs_msg_tile_ack *a)
@@ -210,7 +239,7 @@ static void on_error(struct session *s, uint32_t rid, const struct mcs_msg_error
 static bool on_frame(struct session *s, const struct mcs_proto_header *h, struct mcs_msg *m)
 {
     switch (m->type) {
-    case MCS_MSG_WORK_LEASE: on_lease(s, m); break;
+    case MCS_MSG_WORK_LEASE: return on_lease(s, m);
     case MCS_MSG_WORK_NONE: {
         uint32_t ms = m->u.work_none.retry_after_ms;
         ms = ms < WORKER_RETRY_MIN_MS ? WORKER_RETRY_MIN_MS : ms;
@@ -221,6 +250,7 @@ static bool on_frame(struct session *s, const struct mcs_proto_header *h, struct
     }
     case MCS_MSG_TILE_ACK: on_ack(s, &m->u.tile_ack); break;
     case MCS_MSG_LEASE_RENEWED: on_renewed(s, &m->u.lease_renewed); break;
+    case MCS_MSG_LEASE_RELEASED: break; /* the slot was freed when the release was sent */
     case MCS_MSG_ERROR: on_error(s, h->request_id, &m->u.error); break;
     case MCS_MSG_BYE:
         mcs_log_info("the daemon said BYE (%s); reconnecting", m->u.error.text);
@@ -244,11 +274,12 @@ static bool on_frame(struct session *s, const struct mcs_proto_header *h, struct
 static bool session_send(struct session *s, double now, bool *finished)
 {
     struct worker_state *w = s->w;
-    uint32_t in_hand, busy;
+    uint32_t in_hand, busy, nrel = 0;
+    struct mcs_msg_lease_release rel[WORKER_SLOTS];
     pthread_mutex_lock(&w->lock);
     bool stop = *w->stop;
     if (stop) {
-        drop_queued(w);
+        nrel = drop_queued(w, rel);
         pthread_cond_broadcast(&w->cond); /* the render thread may be waiting for a lease */
     }
     if (w->refused) {
@@ -257,7 +288,7 @@ static bool session_send(struct session *s, double now, bool *finished)
     }
     count_slots(w, &in_hand, &busy);
     pthread_mutex_unlock(&w->lock);
-    if (!send_results(s) || !send_renewals(s, now))
+    if (!send_releases(s, rel, nrel) || !send_results(s) || !send_renewals(s, now))
         return false;
     if (stop) {
         if (s->drain_until_ms == 0)

@@ -16,8 +16,9 @@
  *
  * BYE from the daemon means it is going away (it stops leasing, checkpoints and exits; a
  * restarted daemon resumes its jobs), so the worker reconnects with backoff and carries on.
- * A stop request (SIGTERM, SIGINT) stops asking for leases, drops the ones waiting, finishes
- * and sends the one being rendered, waits for its TILE_ACK (at most WORKER_DRAIN_MS), says
+ * A stop request (SIGTERM, SIGINT) stops asking for leases, hands the ones waiting back
+ * (LEASE_RELEASE: the daemon re-queues their tiles at once), finishes and sends the one being
+ * rendered, waits for its TILE_ACK (at most WORKER_DRAIN_MS), says
  * BYE and returns.
  */
 #ifndef MCS_WORKER_LOOP_H

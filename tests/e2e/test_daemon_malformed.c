@@ -3,7 +3,8 @@
  * ERROR or a close, is counted in STATUS, and another client keeps being served meanwhile:
  * bad version, bad checksum, oversize length, truncated header and payload; tile results with
  * a NaN, a negative second moment, a tile outside the frame, a duplicate of a merged tile and
- * one for an expired lease; a slow sender (one byte per second), a half-open connection, and
+ * one for an expired lease; LEASE_RELEASE of another worker's lease and of an unknown one (each
+ * refused, nothing changed) and of the sender's own (its tile goes to the next asker); a slow sender (one byte per second), a half-open connection, and
  * 1,000 connections opened at once against a configured maximum (the rest get BUSY).
  */
 #include "test_daemon_peer.h"
@@ -26,6 +27,7 @@
 #define HALF_POLL_MS    500
 #define HALF_WAIT_MS    10000
 #define EXPIRE_WAIT_US  600000 /* past the 200 ms lease timeout and a few sweeps */
+#define UNKNOWN_LEASE   999999 /* never granted in a test */
 
 static struct peer_daemon dmn;
 
@@ -220,6 +222,60 @@ static void test_expired_lease(void **state)
     peer_daemon_stop(&dmn);
 }
 
+/* LEASE_RELEASE of (job, lease) from p; the reply's header status (0: LEASE_RELEASED). */
+static uint16_t release(struct peer *p, uint64_t job, uint64_t lease)
+{
+    struct mcs_msg m, r;
+    memset(&m, 0, sizeof m);
+    m.type = MCS_MSG_LEASE_RELEASE;
+    m.u.lease_release = (struct mcs_msg_lease_release){job, lease};
+    peer_send(p, &m);
+    struct mcs_proto_header h;
+    assert_int_equal(peer_recv(p, &h, &r), 0);
+    if (h.status == 0) {
+        assert_int_equal(r.type, MCS_MSG_LEASE_RELEASED);
+        assert_int_equal(r.u.lease_release.lease_id, lease);
+    } else {
+        assert_int_equal(r.type, MCS_MSG_ERROR);
+    }
+    mcs_msg_free(&r);
+    return h.status;
+}
+
+static void test_lease_release(void **state)
+{
+    (void)state;
+    const char *const sets[] = {"max_duplicates=0", NULL}; /* only a release frees the tile */
+    peer_daemon_start(&dmn, mcs_test_tmp_path("state-release"), sets); /* no earlier job */
+    struct peer client, a, b;
+    peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
+    fresh(&a);
+    fresh(&b);
+    uint64_t job = peer_submit(&client, "mcl", SIDE, SPP);
+    struct mcs_msg held, again;
+    assert_int_equal(peer_lease(&a, &held), 1); /* the whole 64² frame is one tile */
+    uint64_t lease = held.u.work_lease.lease_id;
+    assert_int_equal(release(&b, job, lease), MCS_ERR_PROTO_STATE); /* not b's */
+    assert_int_equal(release(&a, job + 1, lease), MCS_ERR_PROTO_STATE); /* not that job's */
+    assert_int_equal(release(&a, job, UNKNOWN_LEASE), MCS_ERR_NOT_FOUND);
+    assert_int_equal(peer_lease(&b, &again), 0); /* nothing changed: still a's */
+    assert_int_equal(peer_counter(&client, "leases_released"), 0);
+    assert_int_equal(release(&a, job, lease), 0);
+    assert_int_equal(peer_counter(&client, "leases_released"), 1);
+    assert_int_equal(release(&a, job, lease), MCS_ERR_NOT_FOUND); /* it has ended */
+    assert_int_equal(peer_lease(&b, &again), 1); /* at once, no lease timeout */
+    assert_memory_equal(&again.u.work_lease.tile, &held.u.work_lease.tile,
+                        sizeof held.u.work_lease.tile);
+    peer_return(&b, &again.u.work_lease, MCS_ACK_MERGED);
+    peer_return(&a, &held.u.work_lease, MCS_ACK_STALE);
+    mcs_msg_free(&held);
+    mcs_msg_free(&again);
+    peer_close(&a);
+    peer_close(&b);
+    peer_close(&client);
+    peer_daemon_stop(&dmn);
+}
+
 /* Wait up to ms for fd to become readable; true when it did. */
 static bool readable(int fd, int ms)
 {
@@ -334,7 +390,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_framing_errors),   cmocka_unit_test(test_bad_results),
         cmocka_unit_test(test_expired_lease),    cmocka_unit_test(test_slow_and_half_open),
-        cmocka_unit_test(test_connection_flood),
+        cmocka_unit_test(test_connection_flood), cmocka_unit_test(test_lease_release),
     };
     return mcs_test_run_in_tmpdir("daemon_malformed", tests, sizeof tests / sizeof tests[0]);
 }

@@ -7,7 +7,9 @@
  * statistics EXR of a job rendered by one worker must equal, byte for byte, the one rendered
  * by three workers (on both socket kinds, with other thread counts), for a uniform and an
  * adaptive variant; and when a worker is SIGKILLed while it holds leases, the tiles are leased
- * again and the result is still the same bytes. Workers stop on SIGTERM with status 0.
+ * again and the result is still the same bytes. Workers stop on SIGTERM with status 0, and
+ * hand back the leases they have not started (LEASE_RELEASE): another worker gets such a tile
+ * while the stopping one still renders its last, and the result is the same bytes.
  */
 #include <signal.h>
 #include <stdio.h>
@@ -39,6 +41,10 @@
 #define RENEW_SPP        1024 /* last iterations of 256 and 512 spp: longer than the lease */
 #define RENEW_LEASE_SET  "lease_timeout_ms=300"
 #define WRONG_HASH       "xxh3:0123456789abcdef"
+#define RELEASE_W        64   /* a 64×32 frame: two tiles, one rendering, one prefetched */
+#define RELEASE_H        32
+#define RELEASE_SPP      1024 /* one iteration of 1024 spp: seconds per tile on one thread */
+#define RELEASE_TILES    2    /* (the default 120 s lease timeout: no expiry hands a tile on) */
 
 static pid_t daemon_pid;
 static int daemon_port;
@@ -123,7 +129,9 @@ static void client_connect(void)
     assert_int_equal(r.type, MCS_MSG_WELCOME);
 }
 
-static uint64_t submit(const char *variant, uint64_t spp, uint32_t side, const char *hash)
+/* Submit a w×h job; spp_per_iteration 0 keeps the variant's schedule. */
+static uint64_t submit_rect(const char *variant, uint64_t spp, uint32_t w, uint32_t h,
+                            const char *hash, uint64_t spp_per_iteration)
 {
     static struct mcs_msg m; /* large: paths and options */
     memset(&m, 0, sizeof m);
@@ -132,7 +140,14 @@ static uint64_t submit(const char *variant, uint64_t spp, uint32_t side, const c
     snprintf(s->scene_path, sizeof s->scene_path, "%s/tests/scenes/cornell-box/scene.pbrt",
              mcs_test_source_dir());
     snprintf(s->scene_hash, sizeof s->scene_hash, "%s", hash);
-    s->width = s->height = side;
+    if (spp_per_iteration) {
+        s->options[0].type = MCS_OPT_U64;
+        snprintf(s->options[0].key, sizeof s->options[0].key, "spp_per_iteration");
+        s->options[0].u64 = spp_per_iteration;
+        s->noptions = 1;
+    }
+    s->width = w;
+    s->height = h;
     s->maxdepth = desc.maxdepth;
     s->film_scale = desc.film_scale;
     s->seed = FARM_SEED;
@@ -144,6 +159,11 @@ static uint64_t submit(const char *variant, uint64_t spp, uint32_t side, const c
     client_recv(&r, NULL);
     assert_int_equal(r.type, MCS_MSG_JOB_ACCEPTED);
     return r.u.job_ref.job_id;
+}
+
+static uint64_t submit(const char *variant, uint64_t spp, uint32_t side, const char *hash)
+{
+    return submit_rect(variant, spp, side, side, hash, 0);
 }
 
 /* A job's state; *iterations gets the iterations it has finished. */
@@ -171,18 +191,32 @@ static uint32_t wait_done(uint64_t id)
     return 0;
 }
 
-/* A daemon counter from STATUS. */
-static long long counter(const char *name)
+/* A counter of a STATUS document. */
+static long long json_counter(const char *json, const char *name)
 {
-    struct mcs_msg m = {.type = MCS_MSG_STATUS}, r;
-    char *json = NULL, key[MCS_PROTO_NAME_MAX];
-    client_send(&m);
-    client_recv(&r, &json);
-    assert_non_null(json);
+    char key[MCS_PROTO_NAME_MAX];
     snprintf(key, sizeof key, "\"%s\":", name);
     const char *p = strstr(json, key);
     assert_non_null(p);
-    long long v = strtoll(p + strlen(key), NULL, 10);
+    return strtoll(p + strlen(key), NULL, 10);
+}
+
+/* The STATUS document into *json (heap; the caller's variable, which outlives the call). */
+static void status_json(char **json)
+{
+    struct mcs_msg m = {.type = MCS_MSG_STATUS}, r;
+    *json = NULL;
+    client_send(&m);
+    client_recv(&r, json);
+    assert_non_null(*json);
+}
+
+/* A daemon counter from STATUS. */
+static long long counter(const char *name)
+{
+    char *json;
+    status_json(&json);
+    long long v = json_counter(json, name);
     free(json);
     return v;
 }
@@ -369,6 +403,64 @@ static void test_sigkill_mid_lease(void **state)
     assert_same_stats(ref, id);
 }
 
+/* Leases granted that were not duplicates, from one STATUS document. */
+static long long fresh_leases(const char *json)
+{
+    return json_counter(json, "leases_granted") - json_counter(json, "leases_duplicated");
+}
+
+/*
+ * SIGTERM of a worker that renders one tile and holds the other prefetched: it hands the
+ * prefetched lease back, so a second worker gets that tile while the first still renders (no
+ * result merged yet); without the release the tile would wait for the first worker's BYE,
+ * after its result. Leases are counted without duplicates: an idle worker may also get a
+ * duplicate of an outstanding lease (max_duplicates), which is not the hand-back. The
+ * statistics equal an uninterrupted run's.
+ */
+static void test_sigterm_releases_prefetched(void **state)
+{
+    (void)state;
+    pid_t one = start_worker(0, "2", "release-ref.err");
+    uint64_t ref = submit_rect("mcl", RELEASE_SPP, RELEASE_W, RELEASE_H, desc.hash, RELEASE_SPP);
+    wait_done(ref);
+    stop_worker(one, "release-ref.err");
+
+    char *before;
+    status_json(&before);
+    long long fresh0 = fresh_leases(before), merged0 = json_counter(before, "results_accepted");
+    long long released0 = json_counter(before, "leases_released");
+    free(before);
+    pid_t stopping = start_worker(0, "1", "release-a.err");
+    uint64_t id = submit_rect("mcl", RELEASE_SPP, RELEASE_W, RELEASE_H, desc.hash, RELEASE_SPP);
+    double t = 0;
+    while (counter("leases_granted") - counter("leases_duplicated") - fresh0 < RELEASE_TILES &&
+           t < JOB_S) {
+        nap();
+        t += NAP_US / US_PER_S;
+    }
+    kill(stopping, SIGTERM);
+    pid_t rescuer = start_worker(1, "1", "release-b.err");
+    long long fresh = fresh0, merged = merged0;
+    for (t = 0; fresh - fresh0 <= RELEASE_TILES && merged - merged0 < RELEASE_TILES && t < JOB_S;
+         t += NAP_US / US_PER_S) {
+        char *now;
+        status_json(&now);
+        fresh = fresh_leases(now);
+        merged = json_counter(now, "results_accepted");
+        free(now);
+        nap();
+    }
+    assert_int_equal(fresh - fresh0, RELEASE_TILES + 1); /* the released tile, leased again */
+    assert_int_equal(merged, merged0); /* ... while the stopping worker still rendered */
+    assert_int_equal(counter("leases_released") - released0, 1);
+    mcs_test_assert_status(mcs_test_wait(stopping, STOP_S), 0, "mcstat-worker after SIGTERM",
+                           mcs_test_tmp_path("release-a.err"));
+    wait_done(id);
+    stop_worker(rescuer, "release-b.err");
+    assert_int_equal(counter("leases_expired"), 0);
+    assert_same_stats(ref, id);
+}
+
 /* A lease whose tile renders longer than the lease timeout stays alive by LEASE_RENEW. */
 static void test_long_lease_renewed(void **state)
 {
@@ -434,6 +526,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_uniform_one_vs_three), cmocka_unit_test(test_adaptive_one_vs_three),
         cmocka_unit_test(test_sigkill_mid_lease),    cmocka_unit_test(test_hash_mismatch_refused),
+        cmocka_unit_test(test_sigterm_releases_prefetched),
         cmocka_unit_test(test_long_lease_renewed), /* last: restarts the daemon */
     };
     return cmocka_run_group_tests(tests, group_setup, group_teardown);

@@ -13,6 +13,7 @@
 #define RESULT_LAYOUT_LEN_OFF 36 /* payload offset of TILE_RESULT's layout length */
 #define BLOCK_NELEM_OFF 4        /* inside a numeric block header */
 #define SUBMIT_NOPTIONS_FROM_END 4
+#define RELEASE_LEASE_ID_OFF 8   /* payload offset of LEASE_RELEASE's lease id */
 
 struct frame {
     uint8_t *p;
@@ -191,6 +192,22 @@ static void test_limits(void **state)
     }
 }
 
+/* A LEASE_RELEASE naming job or lease 0 names no lease: malformed, not a daemon lookup. */
+static void test_release_of_no_lease(void **state)
+{
+    (void)state;
+    struct frame f;
+    make_frame(MCS_MSG_LEASE_RELEASE, &f);
+    assert_int_equal(decode(&f), MCS_OK);
+    mcs_store_le64(payload(&f) + RELEASE_LEASE_ID_OFF, 0);
+    assert_int_equal(decode(&f), MCS_ERR_PROTO_MALFORMED);
+    free(f.p);
+    make_frame(MCS_MSG_LEASE_RELEASED, &f);
+    mcs_store_le64(payload(&f), 0);
+    assert_int_equal(decode(&f), MCS_ERR_PROTO_MALFORMED);
+    free(f.p);
+}
+
 /* Find the numeric block header (codec, elem, 0, 0, nelem) in a payload; NULL when absent. */
 static uint8_t *find_block(struct frame *f, uint8_t codec, uint8_t elem, uint32_t nelem)
 {
@@ -270,6 +287,7 @@ int main(void)
         cmocka_unit_test(test_truncation_everywhere),
         cmocka_unit_test(test_unknown_type),
         cmocka_unit_test(test_limits),
+        cmocka_unit_test(test_release_of_no_lease),
         cmocka_unit_test(test_inconsistent_sizes),
         cmocka_unit_test(test_nan_is_not_the_codecs_concern),
     };

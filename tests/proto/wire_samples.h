@@ -46,6 +46,7 @@ static const uint16_t sample_types[] = {
     MCS_MSG_WORK_LEASE, MCS_MSG_WORK_NONE, MCS_MSG_LEASE_RENEW, MCS_MSG_LEASE_RENEWED,
     MCS_MSG_TILE_RESULT, MCS_MSG_TILE_ACK, MCS_MSG_RESULT_FETCH, MCS_MSG_RESULT_DATA,
     MCS_MSG_HEALTH, MCS_MSG_HEALTH_REPLY, MCS_MSG_STATUS, MCS_MSG_STATUS_REPLY,
+    MCS_MSG_LEASE_RELEASE, MCS_MSG_LEASE_RELEASED,
 };
 #define SAMPLE_NTYPES (sizeof(sample_types) / sizeof(sample_types[0]))
 
@@ -203,6 +204,10 @@ static inline void sample_msg(uint16_t type, struct mcs_msg *m)
         break;
     case MCS_MSG_LEASE_RENEWED:
         m->u.lease_renewed = (struct mcs_msg_lease_renewed){7, 1001, 30000};
+        break;
+    case MCS_MSG_LEASE_RELEASE:
+    case MCS_MSG_LEASE_RELEASED:
+        m->u.lease_release = (struct mcs_msg_lease_release){7, 1002};
         break;
     case MCS_MSG_TILE_RESULT:
         sample_tile_result(&m->u.tile_result);
