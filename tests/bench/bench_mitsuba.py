@@ -25,6 +25,8 @@ DRJIT_LIBLLVM_PATH. When Mitsuba cannot be installed the script says so and exit
 
 usage: bench_mitsuba.py [--render PATH/mcstat-render] [--scene SCENE.pbrt] [--rounds N]
                         [--spp N] [--res N] [--maxdepth D] [--layout NAME] [--variants a,b]
+                        [--loops single,wave]
+--loops runs mcstat once per integrator loop named (MCSTAT_RENDER_LOOP) in every round.
 Environment: MCSTAT_SHARED_DIR (default /work/shared) for the scene.
 """
 import argparse
@@ -54,6 +56,7 @@ DEFAULT_SCENE = "scenes/cornell-box/scene.pbrt"
 SEED_SPREAD = 0x9E3779B1  # odd multiplier spreading round numbers over 32 bits
 SEED_MASK = 0xFFFFFFFF
 FIXED = "mcstat-fixed"  # the 1-spp mcstat run that measures load, BVH build and EXR write
+MCSTAT = "mcstat:"  # configuration name prefix of an mcstat run, followed by its loop
 
 
 def die(msg, code=1):
@@ -244,12 +247,13 @@ def run_mitsuba(py, variant, threads, spec_path, seed, spp, out):
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def run_mcstat(render, scene, threads, seed, spp, res, maxdepth, layout, out):
+def run_mcstat(render, scene, threads, seed, spp, res, maxdepth, layout, out, loop):
     cmd = [render, scene, "-o", out, "--spp", str(spp), "--res", f"{res}x{res}", "--maxdepth",
            str(maxdepth), "--threads", str(threads), "--seed", str(seed), "--layout", layout, "-q"]
+    env = dict(os.environ, MCSTAT_RENDER_LOOP=loop)
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     w0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - w0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
@@ -333,7 +337,8 @@ def inner_main(args):
         json.dump(spec, open(spec_path, "w"))
         # mcstat's process time includes the scene load, the BVH build and the EXR write,
         # which Mitsuba's timed render does not: a 1-spp run per round measures them.
-        configs = [("mcstat", t) for t in thread_counts] + [(FIXED, 1)] + \
+        loops = [x for x in args.loops.split(",") if x]
+        configs = [(MCSTAT + lp, t) for lp in loops for t in thread_counts] + [(FIXED, 1)] + \
                   [(v, t) for v in variants for t in thread_counts]
         times = {c: [] for c in configs}
         images = {v: [] for v in variants}
@@ -345,11 +350,11 @@ def inner_main(args):
                 out = os.path.join(scratch, f"{name}-{t}-{rnd}")
                 if name == FIXED:
                     r = run_mcstat(args.render, scene, t, seed, 1, args.res, args.maxdepth,
-                                   args.layout, out + ".exr")
-                elif name == "mcstat":
+                                   args.layout, out + ".exr", loops[0])
+                elif name.startswith(MCSTAT):
                     r = run_mcstat(args.render, scene, t, seed, args.spp, args.res,
-                                   args.maxdepth, args.layout, out + ".exr")
-                    if t == thread_counts[0]:
+                                   args.maxdepth, args.layout, out + ".exr", name[len(MCSTAT):])
+                    if t == thread_counts[0] and name == MCSTAT + loops[0]:
                         mean, var, n = read_mcstat(out + ".exr")
                         mc_means.append(mean)
                         w = var * n[:, :, None]
@@ -368,7 +373,8 @@ def inner_main(args):
                       f"{samples / r['cpu'] / 1e6:6.3f} M samples/CPU s, "
                       f"{samples / r['wall'] / 1e6:6.3f} M/wall s", flush=True)
         mc_var = mc_var_sum / np.maximum(mc_n_sum, 1.0)[:, :, None]
-        report(args, configs, times, samples, variants, images, mc_means, mc_var, mc_n_sum)
+        report(args, loops, configs, times, samples, variants, images, mc_means, mc_var,
+               mc_n_sum)
         agree = [compare(mc_means, mc_var, mc_n_sum, images[v])["agree"] for v in variants]
         return 0 if all(agree) else 1
     finally:
@@ -378,7 +384,7 @@ def inner_main(args):
             print(f"kept {scratch}")
 
 
-def report(args, configs, times, samples, variants, images, mc_means, mc_var, mc_n):
+def report(args, loops, configs, times, samples, variants, images, mc_means, mc_var, mc_n):
     def med(c):
         return statistics.median(samples / r["cpu"] for r in times[c])
     print(f"\n{args.res}x{args.res}, {args.spp} spp, mcstat --maxdepth {args.maxdepth} "
@@ -388,20 +394,27 @@ def report(args, configs, times, samples, variants, images, mc_means, mc_var, mc
     fixed = statistics.median(r["cpu"] for r in times[(FIXED, 1)])
     threads = sorted({c[1] for c in configs})
 
-    def med_render(t):
+    def med_render(lp, t):
         """mcstat's rate without the fixed costs (those of a 1-spp run, less its samples)."""
-        cpu = statistics.median(r["cpu"] for r in times[("mcstat", t)])
+        cpu = statistics.median(r["cpu"] for r in times[(MCSTAT + lp, t)])
         return samples * (args.spp - 1) / args.spp / max(cpu - fixed, 1e-9)
     for c in configs:
         if c[0] != FIXED:
-            print(f"  {c[0]:12s} {c[1]} thread(s): {med(c) / 1e6:6.3f}")
+            print(f"  {c[0]:14s} {c[1]} thread(s): {med(c) / 1e6:6.3f}")
     print(f"  mcstat fixed costs (1-spp run: load, BVH, EXR write): {fixed:.3f} CPU s")
-    for t in threads:
-        print(f"  mcstat render only {t} thread(s): {med_render(t) / 1e6:6.3f}")
-    for v in variants:
+    for lp in loops:
         for t in threads:
-            print(f"  ratio mcstat / {v}, {t} thread(s): {med(('mcstat', t)) / med((v, t)):.3f}"
-                  f" (render only {med_render(t) / med((v, t)):.3f})")
+            print(f"  {MCSTAT + lp} render only {t} thread(s): {med_render(lp, t) / 1e6:6.3f}")
+    for lp in loops[1:]:
+        for t in threads:
+            print(f"  ratio {MCSTAT + lp} / {MCSTAT + loops[0]}, {t} thread(s): "
+                  f"{med((MCSTAT + lp, t)) / med((MCSTAT + loops[0], t)):.3f}")
+    for lp in loops:
+        for v in variants:
+            for t in threads:
+                m = MCSTAT + lp
+                print(f"  ratio {m} / {v}, {t} thread(s): {med((m, t)) / med((v, t)):.3f}"
+                      f" (render only {med_render(lp, t) / med((v, t)):.3f})")
     for v in variants:
         cmp = compare(mc_means, mc_var, mc_n, images[v])
         print(f"images mcstat vs {v}: " + json.dumps(cmp))
@@ -438,6 +451,9 @@ def parse(argv):
     p.add_argument("--maxdepth", type=int, default=3)
     p.add_argument("--layout", default="mcl")
     p.add_argument("--variants", default="llvm_ad_rgb,scalar_rgb")
+    p.add_argument("--loops", default="single",
+                   help="mcstat integrator loops ($MCSTAT_RENDER_LOOP), each its own "
+                        "configuration; the first one's images are compared")
     p.add_argument("--keep", action="store_true", help="keep the scratch directory")
     p.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--inner-mitsuba", action="store_true", help=argparse.SUPPRESS)

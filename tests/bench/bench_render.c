@@ -22,7 +22,8 @@
  * Every rate is given twice: per wall-clock second on all threads, and per CPU second of the
  * process (CLOCK_PROCESS_CPUTIME_ID), which a shared machine disturbs much less; the ratios
  * and the statistics share are computed from CPU time.
- * Usage: bench_render [runs [threads]]   (default RUNS_DEFAULT, all online cores); the shared data is found through
+ * Usage: bench_render [runs [threads [scene]]]   (default RUNS_DEFAULT, all online cores, all
+ * three scenes; `scene` keeps those whose directory starts with it); the shared data is found through
  * $MCSTAT_SHARED_DIR, else ../shared; absent → a message and exit 0.
  */
 #include <math.h>
@@ -364,8 +365,12 @@ int main(int argc, char **argv)
     }
     if (threads > BENCH_THREADS_MAX)
         threads = BENCH_THREADS_MAX;
-    int rc = bench_scene(shared, "veach-bidir/scene.pbrt", runs, threads);
-    rc |= bench_scene(shared, "cornell-box/scene.pbrt", runs, threads);
-    rc |= bench_scene(shared, "classroom/scene.pbrt", runs, threads);
+    const char *scenes[] = {"veach-bidir/scene.pbrt", "cornell-box/scene.pbrt",
+                            "classroom/scene.pbrt"};
+    const char *only = argc > 3 ? argv[3] : NULL;
+    int rc = 0;
+    for (size_t i = 0; i < sizeof scenes / sizeof scenes[0]; i++)
+        if (!only || strncmp(scenes[i], only, strlen(only)) == 0)
+            rc |= bench_scene(shared, scenes[i], runs, threads);
     return rc;
 }

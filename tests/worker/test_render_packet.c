@@ -12,7 +12,8 @@
  * G-buffer features) and the same ray and shadow-ray counts on four scenes: the Cornell box
  * (area light, diffuse), caustic (a dielectric sphere: delta lobes, no shadow ray), furnace
  * (an environment light: paths that escape) and envsphere; and the same through render_rect on
- * two threads with sub-tiles of 5 pixels.
+ * two threads with sub-tiles of 5 pixels. $MCSTAT_RENDER_LOOP chooses the loop at set-up and
+ * an unknown name is refused.
  */
 #include "render_test.h"
 
@@ -134,6 +135,30 @@ static void test_packet_envsphere(void **state)
     packet_scene("envsphere/scene.pbrt");
 }
 
+/* $MCSTAT_RENDER_LOOP picks the loop at set-up; an unknown name is refused and named. */
+static void test_loop_from_environment(void **state)
+{
+    (void)state;
+    struct render_test_job j;
+    render_test_open(&j, "cornell-box/scene.pbrt", PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED,
+                     "mcl");
+    render_setup_fini(&j.rs);
+    assert_int_equal(setenv(RENDER_LOOP_ENV, "wave", 1), 0);
+    render_test_setup(&j, PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED, "mcl");
+    assert_true(j.rs.job.integ.wave);
+    assert_false(j.rs.job.integ.packets);
+    render_setup_fini(&j.rs);
+    assert_int_equal(setenv(RENDER_LOOP_ENV, "wavefront", 1), 0);
+    struct render_params p = {.width = PACKET_W, .height = PACKET_H, .layout = &j.layout};
+    char err[MCS_ERR_LEN] = "";
+    assert_int_equal(render_setup_init(&j.rs, j.sc, &p, err), MCS_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(err, RENDER_LOOP_ENV "=wavefront"));
+    assert_int_equal(unsetenv(RENDER_LOOP_ENV), 0);
+    render_test_setup(&j, PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED, "mcl");
+    assert_false(j.rs.job.integ.wave || j.rs.job.integ.packets); /* RENDER_LOOP_DEFAULT */
+    render_test_close(&j);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -141,6 +166,7 @@ int main(void)
         cmocka_unit_test(test_packet_caustic),
         cmocka_unit_test(test_packet_furnace),
         cmocka_unit_test(test_packet_envsphere),
+        cmocka_unit_test(test_loop_from_environment),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
