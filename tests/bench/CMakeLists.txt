@@ -31,6 +31,7 @@ endfunction()
 set(MCS_BENCH_LIBS_bench_render mcsworker)
 set(MCS_BENCH_LIBS_bench_denoise mcsdenoise)
 set(MCS_BENCH_LIBS_bench_allocation mcsworker)
+set(MCS_BENCH_LIBS_bench_bytes mcsworker)
 # bench_wire compares the wire codec with c-blosc (only the benchmark links blosc).
 pkg_check_modules(BLOSC QUIET IMPORTED_TARGET blosc)
 set(MCS_BENCH_LIBS_bench_wire mcsworker PkgConfig::BLOSC)
