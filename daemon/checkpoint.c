@@ -17,7 +17,8 @@
 
 #define CKPT_MAGIC      "MCSDCKP1"
 #define CKPT_MAGIC_LEN  8
-#define CKPT_VERSION    3u
+#define CKPT_VERSION    4u /* 4: the spec's channel mask and its reason after features_why */
+#define CKPT_VERSION_RGB 3u /* the previous format: no channel fields, every job RGB */
 #define CKPT_HASH_BYTES 8
 #define CKPT_EMPTY_PLANES 0u /* planes field of a job without samples: no counts or records */
 #define CKPT_MAX_FILES  4096 /* checkpoints listed in one job directory */
@@ -96,7 +97,8 @@ static void getbytes(struct cur *c, void *dst, size_t n)
 #define XFER_STR(c, w, field)                                                                      \
     ((w) ? putbytes((c), (field), sizeof(field)) : getbytes((c), (field), sizeof(field)))
 
-static void xfer_spec(struct cur *c, bool w, struct job_spec *s)
+/* The spec as format `version` has it (writing: always CKPT_VERSION). */
+static void xfer_spec(struct cur *c, bool w, uint32_t version, struct job_spec *s)
 {
     XFER_STR(c, w, s->scene);
     XFER_STR(c, w, s->scene_hash);
@@ -117,11 +119,16 @@ static void xfer_spec(struct cur *c, bool w, struct job_spec *s)
     XFER_U32(c, w, s->guard_off);
     XFER_U32(c, w, s->features_off);
     XFER_STR(c, w, s->features_why);
+    if (version > CKPT_VERSION_RGB) {
+        XFER_U32(c, w, s->channels);
+        XFER_STR(c, w, s->channels_why);
+    }
     s->features_off &= MCS_FEATURES_DEFAULT;
     s->scene[sizeof s->scene - 1] = '\0';
     s->scene_hash[sizeof s->scene_hash - 1] = '\0';
     s->reference[sizeof s->reference - 1] = '\0';
     s->features_why[sizeof s->features_why - 1] = '\0';
+    s->channels_why[sizeof s->channels_why - 1] = '\0';
 }
 
 static void xfer_row(struct cur *c, bool w, struct job_iter_row *r)
@@ -153,9 +160,10 @@ static size_t ckpt_size(const struct job *j, bool empty)
            npix * (4 + acc) + CKPT_HASH_BYTES;
 }
 
-static void xfer_body(struct cur *c, bool w, struct job *j, uint32_t *iteration, uint32_t *state)
+static void xfer_body(struct cur *c, bool w, uint32_t version, struct job *j,
+                      uint32_t *iteration, uint32_t *state)
 {
-    xfer_spec(c, w, &j->spec);
+    xfer_spec(c, w, version, &j->spec);
     XFER_U64(c, w, j->id);
     XFER_U32(c, w, *iteration);
     XFER_U32(c, w, *state);
@@ -240,7 +248,7 @@ mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const 
     putbytes(&c, CKPT_MAGIC, CKPT_MAGIC_LEN);
     put32(&c, CKPT_VERSION);
     put32(&c, empty ? CKPT_EMPTY_PLANES : j->layout.nplanes);
-    xfer_body(&c, true, &copy, &it, &st);
+    xfer_body(&c, true, CKPT_VERSION, &copy, &it, &st);
     put32(&c, j->nrows);
     for (uint32_t r = 0; r < j->nrows; r++)
         xfer_row(&c, true, &j->rows[r]);
@@ -296,10 +304,12 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
     struct job hdr;
     memset(&hdr, 0, sizeof hdr);
     uint32_t it = 0, st = 0;
-    if (get32(&c) != CKPT_VERSION)
-        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "checkpoint format version");
+    const uint32_t version = get32(&c);
+    if (version != CKPT_VERSION && version != CKPT_VERSION_RGB)
+        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "checkpoint format version %u (this mcstatd "
+                        "reads %u and %u)", version, CKPT_VERSION_RGB, CKPT_VERSION);
     uint32_t nplanes = get32(&c);
-    xfer_body(&c, false, &hdr, &it, &st);
+    xfer_body(&c, false, version, &hdr, &it, &st);
     if (c.bad || job_spec_validate(&hdr.spec, UINT64_MAX, err) != MCS_OK)
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "bad job description");
     struct job *j = NULL;

@@ -47,6 +47,10 @@ mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char
     if (s->stop_spp == 0 && s->stop_seconds == 0 && s->stop_threshold == 0)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "no stop condition (spp, time or threshold)");
+    if (s->channels != 0 && s->channels != MCS_LAYOUT_CHANNELS_R &&
+        s->channels != MCS_LAYOUT_CHANNELS_RGB)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "channel mask %u is neither %u nor %u",
+                        s->channels, MCS_LAYOUT_CHANNELS_R, MCS_LAYOUT_CHANNELS_RGB);
     if (s->eval_every > JOB_EVAL_EVERY_MAX)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "option " JOB_OPTION_EVAL_EVERY " %u outside 1..%u", s->eval_every,
@@ -61,6 +65,29 @@ static mcs_result option_u64(const struct mcs_msg_option *o, uint64_t max, uint3
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "option %s: expected an integer in 1..%llu", o->key,
                         (unsigned long long)max);
+    *out = (uint32_t)o->u64;
+    return MCS_OK;
+}
+
+static mcs_result option_string(const struct mcs_msg_option *o, char out[JOB_WHY_MAX],
+                                char err[MCS_ERR_LEN])
+{
+    if (o->type != MCS_OPT_STRING)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected a string", o->key);
+    snprintf(out, JOB_WHY_MAX, "%s", o->str);
+    return MCS_OK;
+}
+
+/* Option channels: a layout channel mask the worker and the wire know (mcs_layout.h). */
+static mcs_result option_channels(const struct mcs_msg_option *o, uint32_t *out,
+                                  char err[MCS_ERR_LEN])
+{
+    if (o->type != MCS_OPT_U64 ||
+        (o->u64 != MCS_LAYOUT_CHANNELS_R && o->u64 != MCS_LAYOUT_CHANNELS_RGB))
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "option %s: expected the channel mask %u (R alone, a grey scene) or %u "
+                        "(R, G, B)",
+                        o->key, MCS_LAYOUT_CHANNELS_R, MCS_LAYOUT_CHANNELS_RGB);
     *out = (uint32_t)o->u64;
     return MCS_OK;
 }
@@ -87,19 +114,23 @@ mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
         s->features_off = MCS_FEATURES_DEFAULT & ~(uint32_t)o->u64;
         return MCS_OK;
     }
-    if (strcmp(o->key, JOB_OPTION_FEATURES_WHY) == 0) {
-        if (o->type != MCS_OPT_STRING)
-            return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected a string",
-                            o->key);
-        snprintf(s->features_why, sizeof s->features_why, "%s", o->str);
-        return MCS_OK;
-    }
+    if (strcmp(o->key, JOB_OPTION_FEATURES_WHY) == 0)
+        return option_string(o, s->features_why, err);
+    if (strcmp(o->key, JOB_OPTION_CHANNELS) == 0)
+        return option_channels(o, &s->channels, err);
+    if (strcmp(o->key, JOB_OPTION_CHANNELS_WHY) == 0)
+        return option_string(o, s->channels_why, err);
     return mcs_fail(err, MCS_ERR_UNSUPPORTED, "unknown job option '%s'", o->key);
 }
 
 uint32_t job_spec_features(const struct job_spec *s)
 {
     return MCS_FEATURES_DEFAULT & ~s->features_off;
+}
+
+uint32_t job_spec_channels(const struct job_spec *s)
+{
+    return s->channels == MCS_LAYOUT_CHANNELS_R ? MCS_LAYOUT_CHANNELS_R : MCS_LAYOUT_CHANNELS_RGB;
 }
 
 double job_mean_spp(const struct job *j)
@@ -225,6 +256,8 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
     }
     memcpy(j->dir, dir, strlen(dir) + 1);
     mcs_result rc = mcs_layout_for_variant(spec->variant, job_spec_features(spec), &j->layout);
+    /* The mask changes no plane (records stay RGB): leases carry it, acc stays plain. */
+    j->layout.channels = job_spec_channels(spec);
     if (rc == MCS_OK)
         rc = mcs_stats_init(&j->acc, &j->layout, spec->width, spec->height);
     if (rc == MCS_OK) {

@@ -64,6 +64,10 @@ struct job_spec {
     uint32_t features_off;         /* MCS_FEATURES_DEFAULT bits the job leaves out (option
                                       features); 0: every default feature */
     char features_why[JOB_WHY_MAX]; /* why they are left out (option features_why); "" none */
+    uint32_t channels;             /* radiance channels the workers compute and send: 0 or
+                                      MCS_LAYOUT_CHANNELS_RGB all three, MCS_LAYOUT_CHANNELS_R
+                                      channel 0 for all three (a grey scene; option channels) */
+    char channels_why[JOB_WHY_MAX]; /* why colour is left out (option channels_why); "" none */
 };
 
 enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
@@ -122,7 +126,8 @@ struct job {
 };
 
 /**
- * Create a job from a validated spec: layout for the variant, zeroed accumulators, the
+ * Create a job from a validated spec: layout for the variant (its channel mask that of
+ * job_spec_channels), zeroed accumulators, the
  * tiling and the first iteration's budgets. dir is the job directory (borrowed, copied).
  * Errors: MCS_ERR_INVALID_ARGUMENT (err says which field), MCS_ERR_OUT_OF_MEMORY, MCS_ERR_TOO_BIG.
  * On success job_destroy is mandatory.
@@ -140,6 +145,9 @@ void job_destroy(struct job **j);
 #define JOB_OPTION_FEATURES          "features"          /* u64 ⊆ MCS_FEATURES_DEFAULT: the
                                                             G-buffer features the job carries */
 #define JOB_OPTION_FEATURES_WHY      "features_why"      /* string: why the others are left out */
+#define JOB_OPTION_CHANNELS          "channels"          /* u64 channel mask: 1 R alone (a
+                                                            grey scene), 7 R, G, B */
+#define JOB_OPTION_CHANNELS_WHY      "channels_why"      /* string: why colour is left out */
 #define JOB_EVAL_EVERY_MAX           1000000 /* a larger K is refused as a mistake */
 
 /**
@@ -152,6 +160,13 @@ mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
 
 /** The G-buffer features job spec s carries: MCS_FEATURES_DEFAULT without features_off. */
 uint32_t job_spec_features(const struct job_spec *s);
+
+/**
+ * The radiance channel mask of job spec s: MCS_LAYOUT_CHANNELS_R when it asked for a grey
+ * scene's single channel, MCS_LAYOUT_CHANNELS_RGB otherwise. job_create puts it in the job's
+ * layout, so every lease tells the worker; the daemon's own accumulators stay RGB.
+ */
+uint32_t job_spec_channels(const struct job_spec *s);
 
 /** Check a spec's fields against the limits (max_pixels); MCS_ERR_INVALID_ARGUMENT with why. */
 mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN]);

@@ -14,6 +14,8 @@
 
 #define CSV_LINE_MAX 512 /* bytes of one convergence.csv line */
 #define METRIC_TEXT  32  /* bytes of one printed metric */
+#define LEFT_OUT_COLOUR "colour" /* left_out entry of a grey scene's job: R alone on the wire */
+#define LEFT_OUT_SEP    "; "     /* between the reasons of left_out_why */
 
 static const char csv_header[] = "iteration,wall_s,render_s,transfer_s,merge_s,denoise_s,"
                                  "budget_s,checkpoint_s,mean_spp,relmse_estimate,"
@@ -89,20 +91,36 @@ static double stored_per_pixel(const struct job *j)
     return (double)st.st_size / ((double)j->spec.width * j->spec.height);
 }
 
+/*
+ * "left_out" (features, then "colour" for a grey scene's single channel) and "left_out_why"
+ * (the reasons in the same order, joined by LEFT_OUT_SEP) of job j into o.
+ */
+static void left_out_json(const struct job *j, json_t *o)
+{
+    /* The noisy variant carries no features at all: only a denoising layout leaves some out. */
+    const bool filters = mcs_variant_info(j->spec.variant) &&
+                         j->spec.variant != MCS_VARIANT_NOISY;
+    const bool grey = job_spec_channels(&j->spec) == MCS_LAYOUT_CHANNELS_R;
+    json_t *list = feature_list(filters ? j->spec.features_off : 0);
+    if (grey)
+        json_array_append_new(list, json_string(LEFT_OUT_COLOUR));
+    const char *features_why = !filters ? "the variant filters nothing"
+                               : j->spec.features_off ? j->spec.features_why
+                                                      : "";
+    char why[2 * JOB_WHY_MAX + sizeof LEFT_OUT_SEP];
+    snprintf(why, sizeof why, "%s%s%s", features_why,
+             grey && features_why[0] ? LEFT_OUT_SEP : "", grey ? j->spec.channels_why : "");
+    json_object_set_new(o, "left_out", list);
+    json_object_set_new(o, "left_out_why", json_string(why));
+}
+
 json_t *outputs_bytes_json(const struct job *j)
 {
     json_t *o = json_object();
     json_object_set_new(o, "layout", json_string(j->layout.name));
     json_object_set_new(o, "planes", json_integer(j->layout.nplanes));
     json_object_set_new(o, "features", feature_list(j->layout.features));
-    /* The noisy variant carries no features at all: only a denoising layout leaves some out. */
-    const bool filters = mcs_variant_info(j->spec.variant) &&
-                         j->spec.variant != MCS_VARIANT_NOISY;
-    json_object_set_new(o, "left_out", feature_list(filters ? j->spec.features_off : 0));
-    json_object_set_new(o, "left_out_why", json_string(!filters ? "the variant filters nothing"
-                                                       : j->spec.features_off
-                                                           ? j->spec.features_why
-                                                           : ""));
+    left_out_json(j, o);
     json_object_set_new(o, "wire_raw_per_pixel",
                         json_integer((json_int_t)mcs_layout_bytes_f64(&j->layout)));
     if (j->wire_pixel_results)

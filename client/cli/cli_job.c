@@ -175,6 +175,16 @@ static int parse_describe(const char *text, struct cli_scene *out)
         if (json_is_string(why))
             snprintf(out->features_why, sizeof out->features_why, "%s", json_string_value(why));
     }
+    /* Only a grey scene says channels_needed (the mask R); anything else keeps all three. */
+    json_t *chan = json_object_get(o, "channels_needed");
+    json_t *chan_why = json_object_get(o, "channels_why");
+    out->channels = MCS_LAYOUT_CHANNELS_RGB;
+    if (ok && json_is_integer(chan) && json_integer_value(chan) == MCS_LAYOUT_CHANNELS_R) {
+        out->channels = MCS_LAYOUT_CHANNELS_R;
+        if (json_is_string(chan_why))
+            snprintf(out->channels_why, sizeof out->channels_why, "%s",
+                     json_string_value(chan_why));
+    }
     if (ok) {
         out->film_scale = json_number_value(scale);
         snprintf(out->hash, sizeof out->hash, "%s", json_string_value(hash));
@@ -206,6 +216,47 @@ int cli_scene_describe(const char *path, struct cli_scene *out)
 
 /* ---- submit and wait ------------------------------------------------------------------- */
 
+/* Append one typed option to m's options block (fill_submit sends at most a handful). */
+static struct mcs_msg_option *add_option(struct mcs_msg_job_submit *m, uint8_t type,
+                                         const char *key)
+{
+    struct mcs_msg_option *o = &m->options[m->noptions++];
+    o->type = type;
+    snprintf(o->key, sizeof o->key, "%s", key);
+    return o;
+}
+
+static void add_u64(struct mcs_msg_job_submit *m, const char *key, uint64_t v)
+{
+    add_option(m, MCS_OPT_U64, key)->u64 = v;
+}
+
+static void add_string(struct mcs_msg_job_submit *m, const char *key, const char *v)
+{
+    struct mcs_msg_option *o = add_option(m, MCS_OPT_STRING, key);
+    snprintf(o->str, sizeof o->str, "%s", v);
+}
+
+/* The options of spec s on scene sc: only what differs from the daemon's defaults travels. */
+static void fill_options(const struct cli_scene *sc, const struct cli_job_spec *s,
+                         struct mcs_msg_job_submit *m)
+{
+    if (s->spp_per_iter)
+        add_u64(m, "spp_per_iteration", s->spp_per_iter);
+    if (s->eval_every)
+        add_u64(m, "eval_every", s->eval_every);
+    if (!s->all_features && sc->features != MCS_FEATURES_DEFAULT) {
+        add_u64(m, "features", sc->features);
+        add_string(m, "features_why", sc->features_why);
+    }
+    if (!s->all_features && sc->channels == MCS_LAYOUT_CHANNELS_R) {
+        add_u64(m, "channels", MCS_LAYOUT_CHANNELS_R);
+        add_string(m, "channels_why", sc->channels_why);
+    }
+    if (s->guard_off)
+        add_option(m, MCS_OPT_BOOL, "guard")->b = false;
+}
+
 static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,
                        struct mcs_msg_job_submit *m)
 {
@@ -228,34 +279,7 @@ static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,
         }
         snprintf(m->reference_path, sizeof m->reference_path, "%s", abs);
     }
-    if (s->spp_per_iter) {
-        struct mcs_msg_option *o = &m->options[m->noptions++];
-        o->type = MCS_OPT_U64;
-        snprintf(o->key, sizeof o->key, "spp_per_iteration");
-        o->u64 = s->spp_per_iter;
-    }
-    if (s->eval_every) {
-        struct mcs_msg_option *o = &m->options[m->noptions++];
-        o->type = MCS_OPT_U64;
-        snprintf(o->key, sizeof o->key, "eval_every");
-        o->u64 = s->eval_every;
-    }
-    if (!s->all_features && sc->features != MCS_FEATURES_DEFAULT) {
-        struct mcs_msg_option *o = &m->options[m->noptions++];
-        o->type = MCS_OPT_U64;
-        snprintf(o->key, sizeof o->key, "features");
-        o->u64 = sc->features;
-        o = &m->options[m->noptions++];
-        o->type = MCS_OPT_STRING;
-        snprintf(o->key, sizeof o->key, "features_why");
-        snprintf(o->str, sizeof o->str, "%s", sc->features_why);
-    }
-    if (s->guard_off) { /* on is the daemon's default: only a change travels */
-        struct mcs_msg_option *o = &m->options[m->noptions++];
-        o->type = MCS_OPT_BOOL;
-        snprintf(o->key, sizeof o->key, "guard");
-        o->b = false;
-    }
+    fill_options(sc, s, m);
     return 0;
 }
 

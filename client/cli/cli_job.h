@@ -33,6 +33,8 @@ struct cli_scene {
     char hash[MCS_PROTO_HASH_SIZE]; /* content hash workers verify */
     uint64_t features;              /* G-buffer features the scene needs (enum mcs_feature) */
     char features_why[MCS_PROTO_OPTION_STR_MAX]; /* why the others are left out; "" none */
+    uint32_t channels; /* radiance channel mask (MCS_LAYOUT_CHANNELS_R: a grey scene; else RGB) */
+    char channels_why[MCS_PROTO_OPTION_STR_MAX]; /* why colour is left out; "" when it is not */
 };
 
 /**
@@ -54,7 +56,8 @@ struct cli_job_spec {
     uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
     uint64_t eval_every;    /* option eval_every: measure every K-th iteration; 0: at images */
     bool guard_off;         /* option guard = false: the denoiser without its guard */
-    bool all_features;      /* --features all: ignore what the scene lets the job leave out */
+    bool all_features;      /* --features all: ignore what the scene lets the job leave out
+                               (G-buffer features and, on a grey scene, colour) */
 };
 
 #define CLI_JOB_EVAL_EVERY_MAX 1000000 /* the daemon's limit on eval_every */
