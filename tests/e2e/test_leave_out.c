@@ -6,6 +6,14 @@
  * per pixel and the reason), the same box with --features all, and the box with a sphere of
  * another albedo (every default feature kept). The first two jobs' denoised images are equal
  * bit for bit: a constant albedo adds exact zeros to the range exponent.
+ *
+ * Grey scenes (tests/scenes/grey), mcl at 128×128 × 4 spp so the patch's red corner falls in
+ * some of the 64-pixel tiles only: the grey box and the patch with --features auto travel on
+ * channel R (the patch's tiles that see red fall back to RGB), with --features all on R, G, B.
+ * result.exr and stats.exr are byte-equal between auto and all (grey mode is exact), the wire
+ * bytes per pixel are ordered grey box < patch < all, and STATUS and bytes.json of the auto
+ * jobs name colour as left out, with the reason; after a daemon restart (jobs rebuilt from their
+ * checkpoints) the grey job still does.
  */
 #include <signal.h>
 #include <stdio.h>
@@ -18,6 +26,16 @@
 
 #define SCENE_ONE    "tests/scenes/one-albedo/scene.pbrt"
 #define SCENE_VARIED "tests/scenes/one-albedo/varied.pbrt"
+#define SCENE_GREY   "tests/scenes/grey/scene.pbrt"
+#define SCENE_PATCH  "tests/scenes/grey/patch.pbrt"
+#define RES_SMALL    "32x32"
+#define SPP_SMALL    "8"
+#define RES_GREY     "128x128" /* 2×2 tiles of 64: the red corner is in some of them only */
+#define SPP_GREY     "4"
+#define WIRE_KEY     "\"wire_received_per_pixel\":"
+#define STATUS_MAX   65536 /* bytes of one STATUS answer kept */
+#define TIMING_ATTR  "mcstat.denoise_seconds\0double" /* EXR attribute name and type */
+#define TIMING_SIZE_BYTES 4 /* the attribute's int32 value size before its value */
 #define RUN_S        60.0
 #define JSON_KEY_MAX 128
 #define EXR_SIDE_MAX 4096
@@ -26,13 +44,14 @@
 
 static struct peer_farm farm;
 
-/* Submit scene (relative to the source tree) as an mcl job and wait; its id. */
-static unsigned long long submit(const char *rel, const char *features)
+/* Submit scene (relative to the source tree) as an mcl job at res and spp, wait; its id. */
+static unsigned long long submit_at(const char *rel, const char *features, const char *res,
+                                    const char *spp)
 {
     char scene[PEER_PATH_MAX];
     snprintf(scene, sizeof scene, "%s/%s", mcs_test_source_dir(), rel);
-    const char *args[] = {"submit",       scene, "--variant",  "mcl",    "--res",  "32x32",
-                          "--spp",        "8",   "--features", features, "--wait", "--connect",
+    const char *args[] = {"submit",       scene, "--variant",  "mcl",    "--res",  res,
+                          "--spp",        spp,   "--features", features, "--wait", "--connect",
                           farm.unix_addr, NULL};
     const char *out = mcs_test_tmp_path("submit.out"), *err = mcs_test_tmp_path("submit.err");
     mcs_test_assert_status(mcs_test_run_bin("mcstat", args, NULL, out, err, RUN_S), 0, "submit",
@@ -44,8 +63,13 @@ static unsigned long long submit(const char *rel, const char *features)
     return id;
 }
 
-/* `mcstat status ID --json` must hold every string of want. */
-static void assert_status_has(unsigned long long id, const char *const *want, size_t n)
+static unsigned long long submit(const char *rel, const char *features)
+{
+    return submit_at(rel, features, RES_SMALL, SPP_SMALL);
+}
+
+/* `mcstat status ID --json` (malloc'd). */
+static char *status_json(unsigned long long id)
 {
     char ids[32];
     snprintf(ids, sizeof ids, "%llu", id);
@@ -53,11 +77,29 @@ static void assert_status_has(unsigned long long id, const char *const *want, si
     const char *out = mcs_test_tmp_path("status.out"), *err = mcs_test_tmp_path("status.err");
     mcs_test_assert_status(mcs_test_run_bin("mcstat", args, NULL, out, err, RUN_S), 0, "status",
                            err);
-    char *text = mcs_test_read_file(out);
+    return mcs_test_read_file(out);
+}
+
+/* `mcstat status ID --json` must hold every string of want. */
+static void assert_status_has(unsigned long long id, const char *const *want, size_t n)
+{
+    char *text = status_json(id);
     for (size_t i = 0; i < n; i++)
         if (!strstr(text, want[i]))
             fail_msg("job %llu: STATUS lacks %s:\n%s", id, want[i], text);
     free(text);
+}
+
+/* STATUS's wire_received_per_pixel of job id: TILE_RESULT payload bytes per pixel merged. */
+static double wire_per_pixel(unsigned long long id)
+{
+    char *text = status_json(id);
+    const char *at = strstr(text, WIRE_KEY);
+    if (!at)
+        fail_msg("job %llu: STATUS lacks " WIRE_KEY ":\n%.*s", id, STATUS_MAX, text);
+    const double v = strtod(at + strlen(WIRE_KEY), NULL);
+    free(text);
+    return v;
 }
 
 /* "wire_raw_per_pixel":N of mcl with these features. */
@@ -105,6 +147,105 @@ static void test_leave_out(void **state)
     free(b);
 }
 
+/* The bytes of output `name` of job id (malloc'd), its size in *len. */
+static unsigned char *read_output(unsigned long long id, const char *name, size_t *len)
+{
+    char path[2 * PEER_PATH_MAX];
+    snprintf(path, sizeof path, "%s/jobs/%llu/%s", mcs_test_tmp_path("state"), id, name);
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        fail_msg("cannot open %s", path);
+    unsigned char *data = NULL;
+    long size = -1;
+    if (fseek(f, 0, SEEK_END) == 0 && (size = ftell(f)) > 0 && fseek(f, 0, SEEK_SET) == 0 &&
+        (data = malloc((size_t)size)) != NULL && fread(data, 1, (size_t)size, f) != (size_t)size) {
+        free(data);
+        data = NULL;
+    }
+    fclose(f);
+    if (!data)
+        fail_msg("cannot read %s", path);
+    *len = (size_t)size;
+    return data;
+}
+
+/*
+ * Zero the value of result.exr's header attribute mcstat.denoise_seconds (a measured time, the
+ * one byte range that differs between two runs of one job) in data[0..len), if it is there.
+ */
+static void mask_timing(unsigned char *data, size_t len)
+{
+    static const char attr[] = TIMING_ATTR; /* name NUL type NUL, as the header has it */
+    const size_t head = sizeof attr + TIMING_SIZE_BYTES; /* attr's NUL included */
+    for (size_t i = 0; i + head + sizeof(double) <= len; i++)
+        if (memcmp(data + i, attr, sizeof attr) == 0) {
+            memset(data + i + head, 0, sizeof(double));
+            return;
+        }
+}
+
+/* Output `name` of jobs a and b: the same bytes (but the denoise time). */
+static void assert_same_output(unsigned long long a, unsigned long long b, const char *name)
+{
+    size_t la, lb;
+    unsigned char *da = read_output(a, name, &la), *db = read_output(b, name, &lb);
+    mask_timing(da, la);
+    mask_timing(db, lb);
+    if (la != lb || memcmp(da, db, la) != 0)
+        fail_msg("%s of jobs %llu and %llu differ (%zu and %zu bytes)", name, a, b, la, lb);
+    free(da);
+    free(db);
+}
+
+/* The job's bytes.json holds want. */
+static void assert_bytes_json_has(unsigned long long id, const char *want)
+{
+    size_t len;
+    unsigned char *data = read_output(id, "bytes.json", &len);
+    char *text = malloc(len + 1);
+    assert_non_null(text);
+    memcpy(text, data, len);
+    text[len] = '\0';
+    if (!strstr(text, want))
+        fail_msg("job %llu: bytes.json lacks %s:\n%s", id, want, text);
+    free(text);
+    free(data);
+}
+
+static void test_leave_out_grey(void **state)
+{
+    (void)state;
+    const unsigned long long grey = submit_at(SCENE_GREY, "auto", RES_GREY, SPP_GREY);
+    const unsigned long long grey_all = submit_at(SCENE_GREY, "all", RES_GREY, SPP_GREY);
+    const unsigned long long patch = submit_at(SCENE_PATCH, "auto", RES_GREY, SPP_GREY);
+    const unsigned long long patch_all = submit_at(SCENE_PATCH, "all", RES_GREY, SPP_GREY);
+    const char *const want_grey[] = {"\"left_out\":[\"colour\"]", "grey (R = G = B)"};
+    const char *const want_patch[] = {"\"left_out\":[\"colour\"]", "falls back to RGB"};
+    const char *const want_rgb[] = {"\"left_out\":[]"};
+    assert_status_has(grey, want_grey, sizeof want_grey / sizeof want_grey[0]);
+    assert_status_has(patch, want_patch, sizeof want_patch / sizeof want_patch[0]);
+    assert_status_has(grey_all, want_rgb, 1);
+    assert_status_has(patch_all, want_rgb, 1);
+    const double wg = wire_per_pixel(grey), wp = wire_per_pixel(patch);
+    const double wga = wire_per_pixel(grey_all), wpa = wire_per_pixel(patch_all);
+    print_message("wire bytes per pixel (mcl, 128x128, 4 spp): grey %.1f, patch %.1f, grey all "
+                  "%.1f, patch all %.1f\n", wg, wp, wga, wpa);
+    if (!(wg < wp && wp < wga && wp < wpa))
+        fail_msg("wire bytes per pixel: grey %.1f, patch %.1f, all %.1f and %.1f: expected "
+                 "grey < patch < all", wg, wp, wga, wpa);
+    assert_bytes_json_has(grey, "\"colour\"");
+    assert_bytes_json_has(patch, "\"colour\"");
+    assert_same_output(grey, grey_all, "result.exr");
+    assert_same_output(grey, grey_all, "stats.exr");
+    assert_same_output(patch, patch_all, "result.exr");
+    assert_same_output(patch, patch_all, "stats.exr");
+    /* A restarted daemon rebuilds the jobs from their checkpoints: the channel mask is kept. */
+    peer_daemon_stop(&farm.daemon);
+    peer_daemon_start(&farm.daemon, mcs_test_tmp_path("state"), NULL);
+    assert_status_has(grey, want_grey, sizeof want_grey / sizeof want_grey[0]);
+    assert_status_has(grey_all, want_rgb, 1);
+}
+
 static int setup(void **state)
 {
     (void)state;
@@ -120,6 +261,7 @@ static int teardown(void **state)
 int main(void)
 {
     mcs_test_bin_dir();
-    const struct CMUnitTest tests[] = {cmocka_unit_test(test_leave_out)};
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_leave_out),
+                                       cmocka_unit_test(test_leave_out_grey)};
     return cmocka_run_group_tests(tests, setup, teardown);
 }
