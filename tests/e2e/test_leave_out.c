@@ -33,6 +33,8 @@
 #define RES_GREY     "128x128" /* 2×2 tiles of 64: the red corner is in some of them only */
 #define SPP_GREY     "4"
 #define WIRE_KEY     "\"wire_received_per_pixel\":"
+#define CHANNELS_SIDE 8 /* frame of the refused submits */
+#define CHANNELS_SPP  1
 #define STATUS_MAX   65536 /* bytes of one STATUS answer kept */
 #define TIMING_ATTR  "mcstat.denoise_seconds\0double" /* EXR attribute name and type */
 #define TIMING_SIZE_BYTES 4 /* the attribute's int32 value size before its value */
@@ -246,6 +248,31 @@ static void test_leave_out_grey(void **state)
     assert_status_has(grey_all, want_rgb, 1);
 }
 
+/* A JOB_SUBMIT whose option channels is not a mask the workers know is refused, naming it. */
+static void test_channels_refused(void **state)
+{
+    (void)state;
+    static const uint64_t bad[] = {0, 2, 3, 5, 0xff}; /* 1 (R) and 7 (R, G, B) only */
+    static struct mcs_msg m;                          /* too large for a small stack frame */
+    struct peer client;
+    peer_open(&client, peer_connect_unix(farm.daemon.sock), MCS_ROLE_CLIENT);
+    for (size_t i = 0; i <= sizeof bad / sizeof bad[0]; i++) {
+        peer_submit_msg(&m, "mcl", CHANNELS_SIDE, CHANNELS_SPP);
+        struct mcs_msg_option *o = &m.u.job_submit.options[m.u.job_submit.noptions++];
+        snprintf(o->key, sizeof o->key, "channels");
+        if (i < sizeof bad / sizeof bad[0]) {
+            o->type = MCS_OPT_U64;
+            o->u64 = bad[i];
+        } else { /* the mask's name instead of the mask */
+            o->type = MCS_OPT_STRING;
+            snprintf(o->str, sizeof o->str, "R");
+        }
+        peer_send(&client, &m);
+        peer_expect_error(&client, MCS_ERR_INVALID_ARGUMENT);
+    }
+    peer_close(&client);
+}
+
 static int setup(void **state)
 {
     (void)state;
@@ -261,7 +288,8 @@ static int teardown(void **state)
 int main(void)
 {
     mcs_test_bin_dir();
-    const struct CMUnitTest tests[] = {cmocka_unit_test(test_leave_out),
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_channels_refused),
+                                       cmocka_unit_test(test_leave_out),
                                        cmocka_unit_test(test_leave_out_grey)};
     return cmocka_run_group_tests(tests, setup, teardown);
 }
