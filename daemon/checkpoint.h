@@ -5,6 +5,8 @@
  * File ckpt-<iteration>.bin (iteration = the next one to render), little-endian:
  *   "MCSDCKP1" | u32 format version | spec | job state | convergence rows | layout check
  *   | counts u64[P] | records f64[P·nplanes] | budgets u32[P] | u64 XXH3-64 of all before.
+ * Format 4 stores the job's channel mask (R for a grey scene) and its reason after the
+ * features; format 3 files, which predate it, still load, as RGB jobs.
  * A job that has merged no sample yet (its first checkpoint, written on submit) stores planes
  * = 0 and no counts or records: loading gives it zeroed accumulators.
  * Written through mcs_outfile (unique temporary, fsync, rename, directory fsync); the newest

@@ -53,9 +53,10 @@ static void submit_usage(FILE *f)
             "                         (each costs a mean pass; default: where images are)\n"
             "  --guard on|off         the denoiser's guard against heavy-tailed pixels\n"
             "                         (default on; off: the unguarded method)\n"
-            "  --features auto|all    auto (default): leave out the G-buffer features the\n"
-            "                         scene does not need (mcstat-render --describe says\n"
-            "                         which and why); all: carry every default feature\n"
+            "  --features auto|all    auto (default): leave out what the scene does not\n"
+            "                         need: constant G-buffer features, and colour on a\n"
+            "                         grey scene (mcstat-render --describe says which and\n"
+            "                         why); all: carry every default feature and channel\n"
             "  --connect ADDR         HOST:PORT or unix:PATH (default $" CLI_CONN_ENV
             ", else " CLI_CONN_DEFAULT_ADDR ")\n"
             "  --wait                 follow the job until it ends (progress on stderr)\n"
