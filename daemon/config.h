@@ -35,6 +35,10 @@ struct config {
     int64_t checkpoint_keep;       /* checkpoints kept per job (the newest ones) */
     int64_t max_pixels;            /* pixels of one job's frame */
     int64_t engine_build_delay_ms; /* testing: the engine build starts this late (0: at once) */
+    int64_t decode_on_pool;        /* 1: TILE_RESULTs are decoded, validated and merged on the
+                                      thread pool (replies in order); 0: on the loop thread */
+    int64_t compress_local;        /* 0: WELCOME leaves MCS_CAP_ZSTD out on Unix and loopback
+                                      links (peers send raw blocks); 1: offer it there too */
 };
 
 /** Fill every field with its default (strings are heap copies). On failure *c is zeroed. */

@@ -14,6 +14,7 @@
 
 #include "checkpoint.h"
 #include "iteration.h"
+#include "mcs_clock.h"
 #include "mcs_log.h"
 #include "scheduler.h"
 #include "server.h"
@@ -51,6 +52,9 @@ static void on_hello(struct conn *c, uint32_t rid, const struct mcs_msg_hello *h
     m.u.welcome.version = MCS_PROTO_VERSION;
     m.u.welcome.auth_method = MCS_AUTH_NONE;
     m.u.welcome.capabilities = h->capabilities & MCS_CAPS_KNOWN;
+    if (c->local && !d->cfg.compress_local) /* tests/bench/RESULTS.md "Service": zstd costs the
+                                              daemon more CPU than the loopback bytes it saves */
+        m.u.welcome.capabilities &= ~(uint32_t)MCS_CAP_ZSTD;
     m.u.welcome.max_payload = (uint32_t)d->cfg.max_payload;
     m.u.welcome.idle_timeout_ms = (uint32_t)d->cfg.idle_timeout_ms;
     m.u.welcome.heartbeat_ms = (uint32_t)(d->cfg.idle_timeout_ms / CONN_HEARTBEAT_DIVISOR);
@@ -328,34 +332,85 @@ static uint32_t *tile_budgets(const struct job *j, const struct tile *tl)
     return want;
 }
 
-static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_tile_result *r,
-                           double decode_ms, uint32_t payload_len)
+/* What a tile result's head says against the daemon's leases. */
+enum verdict { VERDICT_MERGE, VERDICT_STALE, VERDICT_MISMATCH, VERDICT_DUPLICATE };
+
+/* Judge r (only its head: ids, iteration, rectangle) and count the outcome; a duplicate's
+ * lease ends here. *out gets the lease of a VERDICT_MERGE or VERDICT_MISMATCH. */
+static enum verdict judge_result(struct conn *c, const struct mcs_msg_tile_result *r,
+                                 struct lease **out)
 {
     struct mcstatd *d = c->d;
-    double t0 = mcstatd_now_ms(d);
     struct lease *l = sched_find(d, r->lease_id);
+    *out = l;
     if (!l || l->conn != c) {
         d->count.stale_leases++;
-        send_ack(c, rid, r, MCS_ACK_STALE);
-        return;
+        return VERDICT_STALE;
     }
     struct job *j = l->job;
     const struct tile *tl = &j->tiles[l->tile];
     if (r->job_id != j->id || r->iteration != l->iteration || r->tile.x != tl->x0 ||
         r->tile.y != tl->y0 || r->tile.w != tl->w || r->tile.h != tl->h) {
         d->count.invalid_results++;
-        server_send_error(c, rid, MCS_ERR_MISMATCH,
-                          "result does not match lease %llu (job, iteration or tile)",
-                          (unsigned long long)l->id);
-        return;
+        return VERDICT_MISMATCH;
     }
     if (l->iteration != j->iteration || tl->state == TILE_DONE || j->state != JOB_RUNNING) {
         d->count.duplicate_results++;
         j->duplicates++;
         sched_release(d, l);
-        send_ack(c, rid, r, MCS_ACK_DUPLICATE);
+        return VERDICT_DUPLICATE;
+    }
+    return VERDICT_MERGE;
+}
+
+static void mismatch_error(struct conn *c, uint32_t rid, uint64_t lease_id)
+{
+    server_send_error(c, rid, MCS_ERR_MISMATCH,
+                      "result does not match lease %llu (job, iteration or tile)",
+                      (unsigned long long)lease_id);
+}
+
+/* Tile `tile` of j is merged (its lease, when still live, ends): count it, and start the end
+ * of the iteration after its last tile. */
+static void tile_merged(struct mcstatd *d, struct job *j, uint32_t tile, uint64_t lease_id,
+                        double transfer_ms, double merge_ms, uint32_t payload_len)
+{
+    struct lease *l = sched_find(d, lease_id);
+    if (l)
+        sched_release(d, l);
+    const struct tile *tl = &j->tiles[tile];
+    j->tiles[tile].state = TILE_DONE;
+    j->tiles_done++;
+    d->count.results_accepted++;
+    double now = mcstatd_now_ms(d);
+    j->transfer_ms += transfer_ms;
+    j->merge_ms += merge_ms;
+    j->wire_bytes += payload_len;
+    j->wire_pixel_results += (uint64_t)tl->w * tl->h;
+    j->last_tile_ms = now;
+    if (j->tiles_done == j->ntiles && j->state == JOB_RUNNING && iter_start(d, j) != MCS_OK) {
+        j->state = JOB_FAILED;
+        snprintf(j->error, sizeof j->error, "cannot queue the end of iteration %u", j->iteration);
+    }
+}
+
+static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_tile_result *r,
+                           double decode_ms, uint32_t payload_len)
+{
+    struct mcstatd *d = c->d;
+    double t0 = mcstatd_now_ms(d);
+    struct lease *l = NULL;
+    enum verdict v = judge_result(c, r, &l);
+    if (v == VERDICT_STALE || v == VERDICT_DUPLICATE) {
+        send_ack(c, rid, r, v == VERDICT_STALE ? MCS_ACK_STALE : MCS_ACK_DUPLICATE);
         return;
     }
+    if (v == VERDICT_MISMATCH) {
+        mismatch_error(c, rid, l->id);
+        return;
+    }
+    struct job *j = l->job;
+    const struct tile *tl = &j->tiles[l->tile];
     char err[MCS_ERR_LEN] = "out of memory";
     uint32_t *want = tile_budgets(j, tl);
     mcs_result rc = want ? mcs_stats_merge_checked(&j->acc, tl->x0, tl->y0, &r->stats, want, err)
@@ -366,21 +421,203 @@ static void on_tile_result(struct conn *c, uint32_t rid, const struct mcs_msg_ti
         server_send_error(c, rid, rc, "tile result rejected: %s", err);
         return;
     }
-    uint32_t tile = l->tile;
-    sched_release(d, l);
-    j->tiles[tile].state = TILE_DONE;
-    j->tiles_done++;
-    d->count.results_accepted++;
-    double now = mcstatd_now_ms(d);
-    j->transfer_ms += decode_ms;
-    j->merge_ms += now - t0;
-    j->wire_bytes += payload_len;
-    j->wire_pixel_results += (uint64_t)tl->w * tl->h;
-    j->last_tile_ms = now;
     send_ack(c, rid, r, MCS_ACK_MERGED);
-    if (j->tiles_done == j->ntiles && iter_start(d, j) != MCS_OK) {
-        j->state = JOB_FAILED;
-        snprintf(j->error, sizeof j->error, "cannot queue the end of iteration %u", j->iteration);
+    tile_merged(d, j, l->tile, l->id, decode_ms, mcstatd_now_ms(d) - t0, payload_len);
+}
+
+/* ---- tile results on the thread pool (decode_on_pool) ---------------------------------- */
+
+#define CONN_INGEST_MAX 4 /* tile results of one connection in flight (libuv's pool: 4 threads) */
+
+struct ingest_pool {
+    struct mcs_wire_pool pool;
+    struct ingest_pool *next;
+};
+
+/* One TILE_RESULT of a connection: judged on the loop, then (VERDICT_MERGE) decoded, validated
+ * and merged on the pool; its reply waits until every earlier ingest of its connection is done. */
+struct ingest {
+    uv_work_t req;
+    struct conn *c;
+    struct job *j;
+    uint32_t rid, tile, payload_len;
+    enum verdict verdict;
+    struct mcs_msg_tile_result head; /* the peeked ids, for the ACK */
+    uint64_t lease_id;
+    uint8_t *payload;                /* the frame's payload (owned until decoded) */
+    uint32_t *want;                  /* the lease's budgets, tile-local (owned) */
+    struct ingest_pool *pool;
+    double decode_ms, merge_ms;
+    bool queued, done;
+    mcs_result rc;
+    char err[MCS_ERR_LEN];
+    struct ingest *next;
+};
+
+bool conn_must_wait(const struct conn *c, const struct mcs_proto_header *h)
+{
+    return c->ingest_head &&
+           (h->type != MCS_MSG_TILE_RESULT || c->ingest_count >= CONN_INGEST_MAX);
+}
+
+static void ingest_work(uv_work_t *req)
+{
+    struct ingest *g = req->data;
+    struct mcstatd *d = g->c->d;
+    struct mcs_msg m;
+    double t0 = mcs_clock_now_ms();
+    g->rc = mcs_wire_decode_pooled(MCS_MSG_TILE_RESULT, g->payload, g->payload_len, &m,
+                                   &g->pool->pool, g->err);
+    free(g->payload);
+    g->payload = NULL;
+    double t1 = mcs_clock_now_ms();
+    g->decode_ms = t1 - t0;
+    if (g->rc != MCS_OK)
+        return;
+    const struct tile *tl = &g->j->tiles[g->tile];
+    uv_mutex_lock(&d->merge_lock);
+    g->rc = mcs_stats_merge_checked(&g->j->acc, tl->x0, tl->y0, &m.u.tile_result.stats, g->want,
+                                    g->err);
+    uv_mutex_unlock(&d->merge_lock);
+    mcs_msg_recycle(&m, &g->pool->pool);
+    g->merge_ms = mcs_clock_now_ms() - t1;
+}
+
+/* The reply of a finished ingest, and what its outcome does to the job. */
+static void ingest_finish(struct mcstatd *d, struct ingest *g)
+{
+    struct conn *c = g->c;
+    bool open = !c->closed;
+    if (g->verdict == VERDICT_STALE || g->verdict == VERDICT_DUPLICATE) {
+        if (open)
+            send_ack(c, g->rid, &g->head,
+                     g->verdict == VERDICT_STALE ? MCS_ACK_STALE : MCS_ACK_DUPLICATE);
+    } else if (g->verdict == VERDICT_MISMATCH) {
+        if (open)
+            mismatch_error(c, g->rid, g->lease_id);
+    } else if (g->rc == MCS_OK) {
+        if (open)
+            send_ack(c, g->rid, &g->head, MCS_ACK_MERGED);
+        tile_merged(d, g->j, g->tile, g->lease_id, g->decode_ms, g->merge_ms, g->payload_len);
+    } else {
+        struct tile *tl = &g->j->tiles[g->tile]; /* reserved at the judgement: free it again */
+        if (g->j->iteration == g->head.iteration && tl->state == TILE_DONE)
+            tl->state = tl->holders > 0 ? TILE_LEASED : TILE_PENDING;
+        if (g->rc == MCS_ERR_PROTO_TRUNCATED || g->rc == MCS_ERR_PROTO_MALFORMED ||
+            g->rc == MCS_ERR_PROTO_OVERSIZE || g->rc == MCS_ERR_PROTO_CODEC)
+            d->count.bad_payload++;
+        else
+            d->count.invalid_results++;
+        if (open)
+            server_send_error(c, g->rid, g->rc, "tile result rejected: %s", g->err);
+    }
+}
+
+/* Reply to every finished ingest at the head of c's list, in order; resume c's input. */
+static void ingest_drain(struct conn *c)
+{
+    struct mcstatd *d = c->d;
+    while (c->ingest_head && c->ingest_head->done) {
+        struct ingest *g = c->ingest_head;
+        c->ingest_head = g->next;
+        if (!c->ingest_head)
+            c->ingest_tail = NULL;
+        c->ingest_count--;
+        ingest_finish(d, g);
+        if (g->pool) {
+            g->pool->next = d->idle_pools;
+            d->idle_pools = g->pool;
+        }
+        free(g->payload);
+        free(g->want);
+        free(g);
+    }
+    if (!c->ingest_head && c->free_when_drained)
+        server_free(c);
+    else
+        server_resume(c);
+    mcstatd_maybe_exit(d);
+}
+
+static void ingest_after(uv_work_t *req, int status)
+{
+    struct ingest *g = req->data;
+    struct mcstatd *d = g->c->d;
+    d->ingest_inflight--;
+    if (status != 0 && g->rc == MCS_OK)
+        g->rc = mcs_fail(g->err, MCS_ERR_INTERNAL, "the decode was cancelled");
+    g->done = true;
+    ingest_drain(g->c);
+}
+
+/* Hand a VERDICT_MERGE result to the pool: its payload and budgets copied, its tile reserved
+ * (TILE_DONE: a second result is a duplicate) until the outcome is known. */
+static mcs_result ingest_queue(struct mcstatd *d, struct ingest *g, const struct lease *l,
+                               const uint8_t *payload)
+{
+    g->j = l->job;
+    g->tile = l->tile;
+    g->payload = malloc(g->payload_len);
+    g->want = tile_budgets(g->j, &g->j->tiles[g->tile]);
+    g->pool = d->idle_pools;
+    if (g->pool)
+        d->idle_pools = g->pool->next;
+    else
+        g->pool = calloc(1, sizeof *g->pool);
+    if (!g->payload || !g->want || !g->pool)
+        return MCS_ERR_OUT_OF_MEMORY;
+    memcpy(g->payload, payload, g->payload_len);
+    g->req.data = g;
+    if (uv_queue_work(d->loop, &g->req, ingest_work, ingest_after) != 0)
+        return MCS_ERR_INTERNAL;
+    g->queued = true;
+    d->ingest_inflight++;
+    g->j->tiles[g->tile].state = TILE_DONE;
+    return MCS_OK;
+}
+
+/* A TILE_RESULT frame with decode_on_pool: judged now, decoded and merged on the pool. */
+static void ingest_frame(struct conn *c, const struct mcs_proto_header *h, const uint8_t *payload)
+{
+    struct mcstatd *d = c->d;
+    struct ingest *g = calloc(1, sizeof *g);
+    char err[MCS_ERR_LEN] = "";
+    if (!g) {
+        server_send_error(c, h->request_id, MCS_ERR_OUT_OF_MEMORY, "out of memory");
+        return;
+    }
+    mcs_result rc = mcs_wire_peek_tile_result(payload, h->payload_len, &g->head, err);
+    if (rc != MCS_OK) {
+        free(g);
+        d->count.bad_payload++;
+        server_send_error(c, h->request_id, rc, "TILE_RESULT: %s", err);
+        return;
+    }
+    g->c = c;
+    g->rid = h->request_id;
+    g->payload_len = h->payload_len;
+    g->lease_id = g->head.lease_id;
+    struct lease *l = NULL;
+    g->verdict = judge_result(c, &g->head, &l);
+    if (g->verdict != VERDICT_MERGE || (g->rc = ingest_queue(d, g, l, payload)) != MCS_OK)
+        g->done = true; /* answered in order by ingest_drain */
+    if (c->ingest_tail)
+        c->ingest_tail->next = g;
+    else
+        c->ingest_head = g;
+    c->ingest_tail = g;
+    c->ingest_count++;
+    if (g->done)
+        ingest_drain(c);
+}
+
+void conn_ingest_fini(struct mcstatd *d)
+{
+    while (d->idle_pools) {
+        struct ingest_pool *p = d->idle_pools;
+        d->idle_pools = p->next;
+        mcs_wire_pool_fini(&p->pool);
+        free(p);
     }
 }
 
@@ -456,6 +693,10 @@ void conn_dispatch(struct conn *c, const struct mcs_proto_header *h, const uint8
                           c->state == CONN_HANDSHAKE ? "before HELLO" : "in this state or role");
         if (c->state == CONN_HANDSHAKE)
             server_close_after_flush(c);
+        return;
+    }
+    if (h->type == MCS_MSG_TILE_RESULT && d->cfg.decode_on_pool) {
+        ingest_frame(c, h, payload);
         return;
     }
     double t0 = mcstatd_now_ms(d);

@@ -53,7 +53,8 @@ static void close_handle(uv_handle_t *h, void *arg)
 
 void mcstatd_maybe_exit(struct mcstatd *d)
 {
-    if (!d->stopping || d->iterations_running > 0 || d->engine_state == ENGINE_WARMING)
+    if (!d->stopping || d->iterations_running > 0 || d->ingest_inflight > 0 ||
+        d->engine_state == ENGINE_WARMING)
         return;
     struct conn *c = d->conns;
     while (c) {
@@ -290,6 +291,7 @@ int main(int argc, char **argv)
         d.loop = uv_default_loop();
         d.started_ms = mcstatd_now_ms(&d);
         uv_mutex_init(&d.engine_lock);
+        uv_mutex_init(&d.merge_lock);
         rc = start(&d);
         if (rc == 0)
             uv_run(d.loop, UV_RUN_DEFAULT);
@@ -297,6 +299,7 @@ int main(int argc, char **argv)
             uv_walk(d.loop, close_handle, NULL), uv_run(d.loop, UV_RUN_DEFAULT);
         uv_loop_close(d.loop);
         uv_mutex_destroy(&d.engine_lock);
+        uv_mutex_destroy(&d.merge_lock);
     }
     while (d.lease_head)
         sched_release(&d, d.lease_head);
@@ -307,6 +310,7 @@ int main(int argc, char **argv)
     }
     mcs_denoise_engine_destroy(&d.engine);
     mcs_wire_pool_fini(&d.tile_pool);
+    conn_ingest_fini(&d);
     config_fini(&d.cfg);
     return rc;
 }

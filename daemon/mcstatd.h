@@ -19,6 +19,7 @@
 
 struct conn;
 struct iter_work;
+struct ingest_pool;
 struct mcs_denoise_engine;
 
 /*
@@ -102,6 +103,10 @@ struct mcstatd {
     struct mcs_msg scratch;       /* the message being handled (loop thread only; large) */
     struct mcs_wire_pool tile_pool; /* tile decode buffers reused across TILE_RESULTs (loop
                                      * thread only): no per-tile allocation or page faults */
+    /* decode_on_pool: TILE_RESULTs decoded, validated and merged on the thread pool */
+    uv_mutex_t merge_lock;        /* one merge at a time (a job's rejected counters are shared) */
+    struct ingest_pool *idle_pools; /* decode buffers of finished ingests, for the next ones */
+    uint32_t ingest_inflight;     /* ingests queued on the pool, every connection */
 };
 
 /** Milliseconds on a monotonic clock (the loop's notion of now, refreshed). */

@@ -19,6 +19,8 @@
 #define SERVER_UNIX_MODE   0600  /* the Unix socket: the daemon's user only */
 #define SERVER_HOST_MAX    64    /* bytes of the host part of HOST:PORT */
 #define SERVER_PORT_MAX    65535
+#define IPV4_NET_SHIFT     24  /* an IPv4 address's first octet */
+#define IPV4_LOOPBACK_NET  127 /* 127.0.0.0/8 */
 
 struct write_req {
     uv_write_t req;
@@ -26,11 +28,19 @@ struct write_req {
     struct mcs_buf buf; /* the frame being written (owned) */
 };
 
+void server_free(struct conn *c)
+{
+    mcs_buf_fini(&c->in);
+    free(c);
+}
+
 static void on_close(uv_handle_t *h)
 {
     struct conn *c = h->data;
-    mcs_buf_fini(&c->in);
-    free(c);
+    if (c->ingest_head)
+        c->free_when_drained = true; /* its ingests still point at it */
+    else
+        server_free(c);
 }
 
 void server_close(struct conn *c)
@@ -83,7 +93,7 @@ static void on_write(uv_write_t *req, int status)
     if (c->state == CONN_CLOSING) {
         if (c->queued == 0)
             server_close(c);
-    } else if (!c->reading && c->queued < cap / 2) {
+    } else if (!c->reading && !c->ingest_paused && c->queued < cap / 2) {
         start_reading(c); /* backpressure released */
     }
 }
@@ -168,6 +178,13 @@ static void process_input(struct conn *c)
         }
         if (flen == 0)
             return;
+        if (conn_must_wait(c, &h)) { /* replies keep request order: after the ingests */
+            if (c->reading)
+                uv_read_stop(&c->h.stream);
+            c->reading = false;
+            c->ingest_paused = true;
+            return;
+        }
         conn_dispatch(c, &h, c->in.data + MCS_PROTO_HEADER_SIZE);
         if (c->closed)
             return;
@@ -217,6 +234,35 @@ static void start_reading(struct conn *c)
         server_close(c);
 }
 
+void server_resume(struct conn *c)
+{
+    if (c->closed || !c->ingest_paused)
+        return;
+    c->ingest_paused = false;
+    c->partial_since_ms = mcstatd_now_ms(c->d); /* the wait was ours, not a slow sender's */
+    process_input(c);
+    if (!c->closed && !c->ingest_paused && !c->reading && c->state != CONN_CLOSING &&
+        c->queued < (size_t)c->d->cfg.write_queue_cap / 2)
+        start_reading(c);
+}
+
+/* The TCP peer's address is a loopback one (the listener accepts only loopback today; a later
+ * authenticated listener may not). */
+static bool peer_is_loopback(const uv_tcp_t *t)
+{
+    struct sockaddr_storage ss;
+    int len = sizeof ss;
+    if (uv_tcp_getpeername(t, (struct sockaddr *)&ss, &len) != 0)
+        return false;
+    if (ss.ss_family == AF_INET) {
+        const struct sockaddr_in *a = (const struct sockaddr_in *)&ss;
+        return (ntohl(a->sin_addr.s_addr) >> IPV4_NET_SHIFT) == IPV4_LOOPBACK_NET;
+    }
+    if (ss.ss_family == AF_INET6)
+        return IN6_IS_ADDR_LOOPBACK(&((const struct sockaddr_in6 *)&ss)->sin6_addr);
+    return false;
+}
+
 static void on_connection(uv_stream_t *listener, int status)
 {
     struct mcstatd *d = listener->data;
@@ -245,6 +291,7 @@ static void on_connection(uv_stream_t *listener, int status)
         server_close(c);
         return;
     }
+    c->local = listener != (uv_stream_t *)&d->tcp || peer_is_loopback(&c->h.tcp);
     if (d->nconns > (uint32_t)d->cfg.max_connections || d->stopping) {
         d->count.connections_refused++;
         d->count.connections_accepted--;
@@ -282,7 +329,7 @@ static mcs_result parse_listen(const char *spec, struct sockaddr_storage *ss, ch
     struct sockaddr_in *in4 = (struct sockaddr_in *)ss;
     struct sockaddr_in6 *in6 = (struct sockaddr_in6 *)ss;
     if (uv_ip4_addr(host, (int)port, in4) == 0) {
-        if ((ntohl(in4->sin_addr.s_addr) >> 24) != 127)
+        if ((ntohl(in4->sin_addr.s_addr) >> IPV4_NET_SHIFT) != IPV4_LOOPBACK_NET)
             return mcs_fail(err, MCS_ERR_CONFIG,
                             "listen '%s': only loopback addresses are allowed until "
                             "authentication exists", spec);
@@ -373,7 +420,7 @@ void server_sweep(struct mcstatd *d, double now_ms)
             server_send_error(c, 0, MCS_ERR_PROTO_STATE, "no HELLO within %lld ms",
                               (long long)d->cfg.handshake_timeout_ms);
             server_close_after_flush(c);
-        } else if (c->in.len > 0 &&
+        } else if (c->in.len > 0 && !c->ingest_paused && /* paused: whole frames wait */
                    now_ms - c->partial_since_ms > (double)d->cfg.handshake_timeout_ms) {
             d->count.truncated++; /* a slow sender holds a buffer: a message must arrive whole */
             server_send_error(c, 0, MCS_ERR_PROTO_TRUNCATED, "message incomplete after %lld ms",

@@ -19,6 +19,8 @@
 
 enum conn_state { CONN_HANDSHAKE = 0, CONN_READY, CONN_CLOSING };
 
+struct ingest;
+
 struct conn {
     struct mcstatd *d;
     union {
@@ -30,12 +32,20 @@ struct conn {
     uint64_t id;
     enum conn_state state;
     uint8_t role;               /* enum mcs_proto_role after HELLO */
+    bool local;                 /* Unix socket or loopback peer (compress_local applies) */
     struct mcs_buf in;          /* received, not yet consumed */
     size_t queued;              /* bytes written but not yet flushed */
     bool reading;               /* uv_read_start in force */
     bool closed;                /* uv_close called */
     double opened_ms, last_rx_ms, partial_since_ms;
     struct conn *prev, *next;
+    /* Tile results of this connection in arrival order (decode_on_pool): each gets its reply
+     * when it and every one before it is finished, so replies keep request order. While the
+     * list is not empty, frames other than TILE_RESULT wait in `in`, reading paused. */
+    struct ingest *ingest_head, *ingest_tail;
+    uint32_t ingest_count;      /* entries in the list */
+    bool ingest_paused;         /* reading stopped until the list drains */
+    bool free_when_drained;     /* closed while ingests ran: conn_ingest_drain frees it */
 };
 
 /** Open the configured listeners; MCS_ERR_CONFIG for a non-loopback address (err says). */
@@ -63,5 +73,17 @@ void server_sweep(struct mcstatd *d, double now_ms);
 
 /** Handle one verified frame (conn.c). */
 void conn_dispatch(struct conn *c, const struct mcs_proto_header *h, const uint8_t *payload);
+
+/** True when frame h must wait for c's tile results in flight before it is dispatched. */
+bool conn_must_wait(const struct conn *c, const struct mcs_proto_header *h);
+
+/** Dispatch what waited in c's buffer and read again (after its ingests drained). */
+void server_resume(struct conn *c);
+
+/** Free a closed connection's memory (on_close, or the last of its ingests). */
+void server_free(struct conn *c);
+
+/** Free every idle ingest decode pool (at exit). */
+void conn_ingest_fini(struct mcstatd *d);
 
 #endif

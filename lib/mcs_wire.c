@@ -446,6 +446,31 @@ mcs_result mcs_wire_decode(uint16_t type, const uint8_t *payload, size_t len, st
     return decode(type, payload, len, out, NULL, err);
 }
 
+/* Byte offsets of the TILE_RESULT head (PROTOCOL.md §4.5). */
+#define PEEK_RECT_X     0u
+#define PEEK_RECT_Y     4u
+#define PEEK_RECT_W     8u
+#define PEEK_RECT_H     12u
+#define PEEK_JOB        16u
+#define PEEK_LEASE      24u
+#define PEEK_ITERATION  32u
+#define PEEK_HEAD_BYTES 36u
+
+mcs_result mcs_wire_peek_tile_result(const uint8_t *payload, size_t len,
+                                     struct mcs_msg_tile_result *head, char err[MCS_ERR_LEN])
+{
+    if (!payload || len < PEEK_HEAD_BYTES)
+        return mcs_fail(err, MCS_ERR_PROTO_TRUNCATED, "TILE_RESULT: %zu bytes, head needs %u",
+                        len, PEEK_HEAD_BYTES);
+    head->tile = (struct mcs_msg_rect){
+        mcs_load_le32(payload + PEEK_RECT_X), mcs_load_le32(payload + PEEK_RECT_Y),
+        mcs_load_le32(payload + PEEK_RECT_W), mcs_load_le32(payload + PEEK_RECT_H)};
+    head->job_id = mcs_load_le64(payload + PEEK_JOB);
+    head->lease_id = mcs_load_le64(payload + PEEK_LEASE);
+    head->iteration = mcs_load_le32(payload + PEEK_ITERATION);
+    return MCS_OK;
+}
+
 mcs_result mcs_wire_decode_pooled(uint16_t type, const uint8_t *payload, size_t len,
                                   struct mcs_msg *out, struct mcs_wire_pool *pool,
                                   char err[MCS_ERR_LEN])

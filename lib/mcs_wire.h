@@ -427,6 +427,15 @@ mcs_result mcs_wire_decode_pooled(uint16_t type, const uint8_t *payload, size_t 
                                   char err[MCS_ERR_LEN]);
 
 /**
+ * The fixed head of a TILE_RESULT payload (rectangle, job id, lease id, iteration: PROTOCOL.md
+ * §4.5) into head's fields of those names, without decoding the rest (stats untouched): the
+ * daemon judges a result against its lease before it hands the decode to another thread.
+ * MCS_ERR_PROTO_TRUNCATED when len is shorter than the head. The full decode checks the rest.
+ */
+mcs_result mcs_wire_peek_tile_result(const uint8_t *payload, size_t len,
+                                     struct mcs_msg_tile_result *head, char err[MCS_ERR_LEN]);
+
+/**
  * Release a message from mcs_wire_decode_pooled (or mcs_wire_decode): a TILE_RESULT's
  * accumulators go back to pool (replacing what it held), anything else is freed; m is zeroed.
  */

@@ -244,6 +244,7 @@ static mcs_result handshake(struct worker_conn *c, uint32_t threads, const char 
         c->heartbeat_ms = r.u.welcome.heartbeat_ms;
         c->max_payload = r.u.welcome.max_payload;
         c->session_id = r.u.welcome.session_id;
+        c->capabilities = r.u.welcome.capabilities;
     } else if (r.type == MCS_MSG_ERROR || r.type == MCS_MSG_BYE) {
         rc = mcs_fail(err, r.u.error.code ? (mcs_result)r.u.error.code : MCS_ERR_PROTO_STATE,
                       "the daemon refused the handshake: %s", r.u.error.text);

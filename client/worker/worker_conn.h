@@ -45,6 +45,7 @@ struct worker_conn {
     uint32_t heartbeat_ms;    /* WELCOME: send something at least this often */
     uint32_t max_payload;     /* WELCOME: the daemon's payload limit */
     uint64_t session_id;      /* WELCOME, for logs */
+    uint32_t capabilities;    /* WELCOME: the session's (without MCS_CAP_ZSTD: send raw blocks) */
 };
 
 #define WORKER_CONN_CLOSED {.fd = -1}

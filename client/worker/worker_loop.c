@@ -73,6 +73,9 @@ static bool send_results(struct session *s)
         if (!due)
             continue;
         uint32_t rid = 0;
+        /* A daemon that leaves zstd out (a local link, where it costs more than it saves)
+         * gets raw blocks. */
+        sl->result.u.tile_result.raw_blocks = !(s->c->capabilities & MCS_CAP_ZSTD);
         if (!send_msg(s, &sl->result, &rid))
             return false;
         pthread_mutex_lock(&w->lock);

@@ -73,6 +73,7 @@ struct svc_peer {
     int fd;
     uint32_t next_id;
     struct mcs_buf in;
+    uint32_t caps; /* WELCOME's capabilities: without MCS_CAP_ZSTD, send raw blocks */
 };
 
 static inline int svc_connect_tcp(int port)
@@ -177,9 +178,17 @@ static inline void svc_hello(struct svc_peer *p, uint8_t role)
     m.u.hello = (struct mcs_msg_hello){.version_min = MCS_PROTO_VERSION,
                                        .version_max = MCS_PROTO_VERSION,
                                        .role = role,
+                                       .capabilities = MCS_CAP_ZSTD | MCS_CAP_PREFETCH,
                                        .max_payload = MCS_PROTO_MAX_PAYLOAD,
                                        .node = "bench"};
     svc_call(p, &m, MCS_MSG_WELCOME, &r, NULL);
+    p->caps = r.u.welcome.capabilities;
+}
+
+/* Whether p's tile results go as raw blocks (the daemon left zstd out, as a worker does). */
+static inline bool svc_raw_blocks(const struct svc_peer *p)
+{
+    return !(p->caps & MCS_CAP_ZSTD);
 }
 
 static inline void svc_open(struct svc_peer *p, int port, uint8_t role)
@@ -414,9 +423,10 @@ static inline uint64_t svc_mix(uint64_t *z)
  * into *frame (initialised here; mcs_buf_fini it). svc_tile_address re-addresses it to
  * another lease of the same tile with the same counts. Returns the raw statistics bytes it
  * carries (4-byte count + 8 bytes per plane, per pixel: what the frame holds before
- * compression).
+ * compression). raw_blocks: no zstd blocks (svc_raw_blocks).
  */
-static inline size_t svc_tile_encode(const struct mcs_msg_work_lease *l, struct mcs_buf *frame)
+static inline size_t svc_tile_encode(const struct mcs_msg_work_lease *l, struct mcs_buf *frame,
+                                     bool raw_blocks)
 {
     struct mcs_msg m;
     char err[MCS_ERR_LEN];
@@ -427,6 +437,7 @@ static inline size_t svc_tile_encode(const struct mcs_msg_work_lease *l, struct 
     r->lease_id = l->lease_id;
     r->iteration = l->iteration;
     r->tile = l->tile;
+    r->raw_blocks = raw_blocks;
     if (mcs_stats_init(&r->stats, &l->layout, l->tile.w, l->tile.h) != MCS_OK)
         svc_die("out of memory");
     uint64_t z = ((uint64_t)l->tile.x << 32) ^ l->tile.y ^ ((uint64_t)l->iteration << 48);

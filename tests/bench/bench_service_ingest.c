@@ -15,7 +15,13 @@
  * "Statistics payload" = the raw accumulators the frames carry: per pixel a 4-byte count and
  * 8 bytes per plane (404 B/px for mcl), before the wire codec compresses them.
  *
- * Usage: bench_service_ingest [RUNS]   (measured iterations, default 5)
+ * Four daemon configurations, each a daemon of its own with its own job, in one run: zstd
+ * blocks or raw blocks (compress_local=1: WELCOME offers MCS_CAP_ZSTD and the frames are
+ * shuffle+zstd; 0: it does not and the frames carry raw blocks, as mcstat-worker sends them),
+ * times decode on the loop thread or on the thread pool (decode_on_pool). The raw loopback
+ * figure is measured beside each iteration, with that configuration's frames.
+ *
+ * Usage: bench_service_ingest [RUNS]   (measured iterations per configuration, default 5)
  */
 #include <pthread.h>
 
@@ -31,8 +37,25 @@
 #define SINK_CHUNK   65536
 #define SINK_DONE    'k'
 
-static const char *const sets[] = {"max_duplicates=0", "tile_size=64", "lease_timeout_ms=3600000",
-                                   "idle_timeout_ms=3600000", NULL};
+#define SETS_FIXED 4 /* the --set pairs every configuration shares */
+
+struct config {
+    const char *name;
+    const char *compress, *pool; /* --set pairs */
+};
+
+static const struct config configs[] = {
+    {"zstd blocks, decode on the loop", "compress_local=1", "decode_on_pool=0"},
+    {"raw blocks, decode on the loop", "compress_local=0", "decode_on_pool=0"},
+    {"zstd blocks, decode on the pool", "compress_local=1", "decode_on_pool=1"},
+    {"raw blocks, decode on the pool", "compress_local=0", "decode_on_pool=1"},
+};
+#define NCONFIGS (sizeof configs / sizeof configs[0])
+
+/* Medians of one configuration, for the summary table. */
+struct figures {
+    double wall, cpu, raw, ratio, wire_ratio, inproc_merge, inproc_decode;
+};
 
 struct tiles {
     struct mcs_buf frame[TILES];
@@ -146,13 +169,13 @@ static double daemon_ingest_s(struct svc_peer *w, struct tiles *t)
 }
 
 /* Render and encode every tile once, from the first iteration's leases. */
-static void encode_tiles(struct tiles *t, size_t *raw, size_t *wire)
+static void encode_tiles(struct tiles *t, size_t *raw, size_t *wire, bool raw_blocks)
 {
     *raw = *wire = 0;
     for (uint32_t i = 0; i < t->nleases; i++) {
         const struct mcs_msg_work_lease *l = &t->lease[i].u.work_lease;
         uint32_t k = tile_index(l);
-        t->raw[k] = svc_tile_encode(l, &t->frame[k]);
+        t->raw[k] = svc_tile_encode(l, &t->frame[k], raw_blocks);
         *raw += t->raw[k];
         *wire += t->frame[k].len;
         if (i == 0) {
@@ -189,21 +212,44 @@ static double inprocess_s(const struct tiles *t, struct mcs_wire_pool *pool, str
     return mcs_bench_cpu_s() - t0;
 }
 
-static void report(const char *what, double bytes, double *s, int n)
+static double median_of(const char *what, double bytes, double *s, int n)
 {
     double rate[RUNS_MAX];
     for (int i = 0; i < n; i++)
         rate[i] = bytes / s[i] / SVC_GB;
     struct mcs_bench_summary m = mcs_bench_summarise(rate, n);
-    printf("%-44s %6.3f GB/s (%.3f–%.3f)\n", what, m.median, m.min, m.max);
+    printf("  %-48s %6.3f GB/s (%.3f–%.3f)\n", what, m.median, m.min, m.max);
+    return m.median;
 }
 
-int main(int argc, char **argv)
+/* In-process scan + decode (+ merge) of t's frames; medians into f. */
+static void inprocess_figures(const struct tiles *t, const struct mcs_layout *layout, size_t raw,
+                              int runs, struct figures *f)
 {
-    int runs;
-    if (!mcs_bench_runs(argc, argv, RUNS_DEFAULT, RUNS_MAX, &runs))
-        return 2;
+    struct mcs_stats acc;
+    uint32_t want[TILE * TILE];
+    double s_cpu[RUNS_MAX];
+    for (size_t i = 0; i < TILE * TILE; i++)
+        want[i] = SPP;
+    if (mcs_stats_init(&acc, layout, SIDE, SIDE) != MCS_OK)
+        svc_die("out of memory");
+    struct mcs_wire_pool pool = {0};
+    for (int i = 0; i < runs; i++)
+        s_cpu[i] = inprocess_s(t, &pool, &acc, want);
+    f->inproc_merge = median_of("in-process scan+decode+merge, per thread CPU s", raw, s_cpu, runs);
+    for (int i = 0; i < runs; i++)
+        s_cpu[i] = inprocess_s(t, &pool, NULL, want);
+    f->inproc_decode = median_of("in-process scan+decode only, per thread CPU s", raw, s_cpu, runs);
+    mcs_wire_pool_fini(&pool);
+    mcs_stats_fini(&acc);
+}
+
+static void run_config(const struct config *cf, int runs, struct figures *f)
+{
     static struct tiles t;
+    const char *sets[] = {"max_duplicates=0", "tile_size=64", "lease_timeout_ms=3600000",
+                          "idle_timeout_ms=3600000", cf->compress, cf->pool, NULL};
+    _Static_assert(sizeof sets / sizeof sets[0] == SETS_FIXED + 3, "sets");
     struct svc_daemon d;
     struct svc_peer client, w;
     svc_daemon_start(&d, "cpu", sets);
@@ -213,10 +259,11 @@ int main(int argc, char **argv)
     size_t raw = 0, wire = 0;
     struct mcs_layout layout;
     double s_daemon[RUNS_MAX], s_raw[RUNS_MAX], s_cpu[RUNS_MAX], ratio[RUNS_MAX];
+    printf("%s (%s, %s):\n", cf->name, cf->compress, cf->pool);
     for (int it = 0; it <= runs; it++) {
         lease_all(&w, &t);
         if (it == 0) {
-            encode_tiles(&t, &raw, &wire);
+            encode_tiles(&t, &raw, &wire, svc_raw_blocks(&w));
             layout = t.lease[0].u.work_lease.layout;
             daemon_ingest_s(&w, &t); /* warm-up iteration: fills the daemon's buffers */
         } else {
@@ -225,7 +272,7 @@ int main(int argc, char **argv)
             s_daemon[it - 1] = daemon_ingest_s(&w, &t);
             s_cpu[it - 1] = svc_proc_cpu_s(d.pid) - c0;
             ratio[it - 1] = s_raw[it - 1] / s_daemon[it - 1];
-            printf("iteration %d: daemon %.3f s wall, %.2f s CPU; raw stream %.3f s; ratio %.2f\n",
+            printf("  iteration %d: daemon %.3f s wall, %.2f s CPU; raw stream %.3f s; ratio %.2f\n",
                    it + 1, s_daemon[it - 1], s_cpu[it - 1], s_raw[it - 1], ratio[it - 1]);
         }
         free_leases(&t);
@@ -235,36 +282,41 @@ int main(int argc, char **argv)
         svc_nap();
         info = svc_job_info(&client, id);
     }
-    printf("job: %u iterations merged, mean spp %.1f (expected %d)\n", info.iteration,
+    printf("  job: %u iterations merged, mean spp %.1f (expected %d)\n", info.iteration,
            info.mean_spp, SPP * (runs + 1));
-    printf("per iteration: %d tiles of %d², statistics %.1f MB, on the wire %.1f MB (%.2fx)\n",
+    printf("  per iteration: %d tiles of %d², statistics %.1f MB, on the wire %.1f MB (%.2fx)\n",
            TILES, TILE, raw / 1e6, wire / 1e6, (double)raw / wire);
-    report("daemon ingest, statistics per wall s", raw, s_daemon, runs);
-    report("daemon ingest, statistics per daemon CPU s", raw, s_cpu, runs);
-    report("daemon ingest, wire bytes per wall s", wire, s_daemon, runs);
-    report("raw TCP loopback, wire bytes per wall s", wire, s_raw, runs);
+    f->wire_ratio = (double)raw / wire;
+    f->wall = median_of("daemon ingest, statistics per wall s", raw, s_daemon, runs);
+    f->cpu = median_of("daemon ingest, statistics per daemon CPU s", raw, s_cpu, runs);
+    median_of("daemon ingest, wire bytes per wall s", wire, s_daemon, runs);
+    f->raw = median_of("raw TCP loopback, wire bytes per wall s", wire, s_raw, runs);
     struct mcs_bench_summary rs = mcs_bench_summarise(ratio, runs);
-    printf("%-44s %6.2f (%.2f–%.2f)\n", "daemon / raw (same iteration)", rs.median, rs.min, rs.max);
-
-    struct mcs_stats acc;
-    uint32_t want[TILE * TILE];
-    for (size_t i = 0; i < TILE * TILE; i++)
-        want[i] = SPP;
-    if (mcs_stats_init(&acc, &layout, SIDE, SIDE) != MCS_OK)
-        svc_die("out of memory");
+    f->ratio = rs.median;
+    printf("  %-48s %6.2f (%.2f–%.2f)\n", "daemon / raw (same iteration)", rs.median, rs.min,
+           rs.max);
     svc_close(&w);
     svc_close(&client);
     svc_daemon_stop(&d);
-    struct mcs_wire_pool pool = {0};
-    for (int i = 0; i < runs; i++)
-        s_cpu[i] = inprocess_s(&t, &pool, &acc, want);
-    report("in-process scan+decode+merge, per thread CPU s", raw, s_cpu, runs);
-    for (int i = 0; i < runs; i++)
-        s_cpu[i] = inprocess_s(&t, &pool, NULL, want);
-    report("in-process scan+decode only, per thread CPU s", raw, s_cpu, runs);
-    mcs_wire_pool_fini(&pool);
-    mcs_stats_fini(&acc);
+    inprocess_figures(&t, &layout, raw, runs, f);
     for (uint32_t k = 0; k < TILES; k++)
         mcs_buf_fini(&t.frame[k]);
+}
+
+int main(int argc, char **argv)
+{
+    int runs;
+    if (!mcs_bench_runs(argc, argv, RUNS_DEFAULT, RUNS_MAX, &runs))
+        return 2;
+    struct figures f[NCONFIGS];
+    for (size_t i = 0; i < NCONFIGS; i++)
+        run_config(&configs[i], runs, &f[i]);
+    printf("\nsummary (medians; GB/s of statistics unless said):\n");
+    printf("%-34s %8s %8s %10s %7s %6s %9s %9s\n", "configuration", "wall", "CPU", "raw wire",
+           "ratio", "stat/wire", "inproc+m", "inproc");
+    for (size_t i = 0; i < NCONFIGS; i++)
+        printf("%-34s %8.3f %8.3f %10.3f %7.2f %6.2f %9.3f %9.3f\n", configs[i].name, f[i].wall,
+               f[i].cpu, f[i].raw, f[i].ratio, f[i].wire_ratio, f[i].inproc_merge,
+               f[i].inproc_decode);
     return 0;
 }

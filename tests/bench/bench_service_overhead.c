@@ -54,7 +54,7 @@ static double run_iteration(struct svc_peer *w)
     for (uint32_t i = 0; i < TILES; i++) {
         struct mcs_buf f;
         double b0 = mcs_bench_wall_s();
-        svc_tile_encode(&leases[i].u.work_lease, &f);
+        svc_tile_encode(&leases[i].u.work_lease, &f, svc_raw_blocks(w));
         busy += mcs_bench_wall_s() - b0;
         svc_tile_address(&f, &leases[i].u.work_lease, ++w->next_id);
         svc_send_all(w->fd, f.data, f.len);

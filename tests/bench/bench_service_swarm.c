@@ -63,12 +63,13 @@ static uint32_t tile_index(const struct mcs_msg_work_lease *l)
 }
 
 /* This tile's frame, copied into mine (built once, under the lock). */
-static void frame_of(struct cache *c, const struct mcs_msg_work_lease *l, struct mcs_buf *mine)
+static void frame_of(struct cache *c, const struct mcs_msg_work_lease *l, struct mcs_buf *mine,
+                     bool raw_blocks)
 {
     uint32_t k = tile_index(l);
     pthread_mutex_lock(&c->lock);
     if (!c->built[k]) {
-        svc_tile_encode(l, &c->frame[k]);
+        svc_tile_encode(l, &c->frame[k], raw_blocks);
         c->built[k] = true;
     }
     mine->len = 0;
@@ -94,7 +95,7 @@ static void *worker_main(void *arg)
         }
         if (wk->nlat < LAT_CAP)
             wk->lat[wk->nlat++] = mcs_bench_wall_s() - t0;
-        frame_of(wk->cache, &l.u.work_lease, &mine);
+        frame_of(wk->cache, &l.u.work_lease, &mine, svc_raw_blocks(&p));
         svc_tile_address(&mine, &l.u.work_lease, ++p.next_id);
         svc_send_all(p.fd, mine.data, mine.len);
         svc_recv(&p, &r, NULL);

@@ -157,11 +157,12 @@ static void move_outside(struct mcs_msg_tile_result *r)
     r->tile.x = SIDE; /* past the right edge of the frame */
 }
 
+/* state: the decode_on_pool setting (tile results on the thread pool or on the loop). */
 static void test_bad_results(void **state)
 {
-    (void)state;
-    const char *const sets[] = {"tile_size=32", NULL};
-    start(sets);
+    const char *mode = *state;
+    const char *const sets[] = {"tile_size=32", mode, NULL};
+    peer_daemon_start(&dmn, mcs_test_tmp_path(mode), sets); /* no job of another test */
     struct peer client, a, b;
     peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
     fresh(&a);
@@ -388,7 +389,9 @@ int main(void)
         setrlimit(RLIMIT_NOFILE, &rl);
     }
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_framing_errors),   cmocka_unit_test(test_bad_results),
+        cmocka_unit_test(test_framing_errors),
+        cmocka_unit_test_prestate(test_bad_results, (void *)"decode_on_pool=1"),
+        cmocka_unit_test_prestate(test_bad_results, (void *)"decode_on_pool=0"),
         cmocka_unit_test(test_expired_lease),    cmocka_unit_test(test_slow_and_half_open),
         cmocka_unit_test(test_connection_flood), cmocka_unit_test(test_lease_release),
     };

@@ -208,6 +208,29 @@ static void test_release_of_no_lease(void **state)
     free(f.p);
 }
 
+/* The head a daemon peeks at before the full decode: what the decode gives, and a short
+ * payload is truncated. */
+static void test_peek_tile_result(void **state)
+{
+    (void)state;
+    char err[MCS_ERR_LEN];
+    struct frame f;
+    make_frame(MCS_MSG_TILE_RESULT, &f);
+    struct mcs_msg m;
+    assert_int_equal(mcs_wire_decode(f.h.type, payload(&f), f.h.payload_len, &m, err), MCS_OK);
+    struct mcs_msg_tile_result head;
+    memset(&head, 0, sizeof head);
+    assert_int_equal(mcs_wire_peek_tile_result(payload(&f), f.h.payload_len, &head, err), MCS_OK);
+    assert_memory_equal(&head.tile, &m.u.tile_result.tile, sizeof head.tile);
+    assert_int_equal(head.job_id, m.u.tile_result.job_id);
+    assert_int_equal(head.lease_id, m.u.tile_result.lease_id);
+    assert_int_equal(head.iteration, m.u.tile_result.iteration);
+    assert_int_equal(mcs_wire_peek_tile_result(payload(&f), RESULT_LAYOUT_LEN_OFF - 1, &head, err),
+                     MCS_ERR_PROTO_TRUNCATED);
+    mcs_msg_free(&m);
+    free(f.p);
+}
+
 /* Find the numeric block header (codec, elem, 0, 0, nelem) in a payload; NULL when absent. */
 static uint8_t *find_block(struct frame *f, uint8_t codec, uint8_t elem, uint32_t nelem)
 {
@@ -288,6 +311,7 @@ int main(void)
         cmocka_unit_test(test_unknown_type),
         cmocka_unit_test(test_limits),
         cmocka_unit_test(test_release_of_no_lease),
+        cmocka_unit_test(test_peek_tile_result),
         cmocka_unit_test(test_inconsistent_sizes),
         cmocka_unit_test(test_nan_is_not_the_codecs_concern),
     };
