@@ -61,7 +61,8 @@ struct integrator {
                           instead of one at a time (integrator_sample, the default): the same
                           bits; faster only where Embree's 16-wide kernels are (RESULTS.md) */
     bool wave;         /* render_tile traces a tile's samples in waves (integrator_sample_wave;
-                          takes precedence over packets): the same bits */
+                          takes precedence over packets): the same bits; 1.0-1.1x single rays
+                          on AVX2 (RESULTS.md), so not the default */
 };
 
 /** Rays traced, per kind (summed per thread, never shared). */
