@@ -88,10 +88,10 @@ static void render_pixel(const struct render_job *job, uint32_t x, uint32_t y, u
 
 /* ---- waves: a tile's samples in batches of INTEGRATOR_WAVE, across pixels ----------------- */
 
-/** The samples gathered for one wave, in the reference's order (pixel by pixel, in sample order). */
+/** The samples of one wave, in the reference's order (pixel by pixel, in sample order). */
 struct render_wave {
     uint32_t n;
-    uint32_t tx[INTEGRATOR_WAVE], ty[INTEGRATOR_WAVE];   /* tile pixel of each lane */
+    uint32_t tx[INTEGRATOR_WAVE], ty[INTEGRATOR_WAVE];        /* tile pixel of each lane */
     uint32_t pixel[INTEGRATOR_WAVE], sample[INTEGRATOR_WAVE]; /* frame pixel, sample index */
     struct rng_stream rng[INTEGRATOR_WAVE];
     struct mcs_sample out[INTEGRATOR_WAVE];
@@ -114,8 +114,8 @@ static void render_wave_run(const struct render_job *job, struct render_wave *wv
         struct mcs_sample *o = &wv->out[i];
         o->u = rng_float(&wv->rng[i], INTEGRATOR_DIM_PIXEL_X);
         o->v = rng_float(&wv->rng[i], INTEGRATOR_DIM_PIXEL_Y);
-        camera_ray(&job->camera, (float)(wv->pixel[i] % w) + o->u,
-                   (float)(wv->pixel[i] / w) + o->v, &wv->org[i], &wv->dir[i]);
+        camera_ray(&job->camera, (float)(wv->pixel[i] % w) + o->u, (float)(wv->pixel[i] / w) + o->v,
+                   &wv->org[i], &wv->dir[i]);
     }
     integrator_sample_wave(&job->integ, wv->n, wv->org, wv->dir, wv->rng, wv->out, ic);
     for (uint32_t i = 0; i < wv->n; i++)

@@ -13,7 +13,7 @@
 
 /* Lanes computed per pass: the SoA scratch lives on the stack. */
 #define RNG_LANES_CHUNK 64
-#define RNG_AVX2_LANES  8 /* 32-bit lanes of a __m256i */
+#define RNG_AVX2_LANES  8    /* 32-bit lanes of a __m256i */
 #define RNG_HI_LANES    0xAA /* _mm256_blend_epi32 mask of the odd 32-bit lanes */
 #define RNG_HALF_BITS   32
 
@@ -40,9 +40,10 @@ __attribute__((target("avx2"))) static inline __m256i rng_mul_hilo(__m256i x, __
 }
 
 /* rng_philox4x32 on 8 lanes at a time: the same rounds (rng_philox_round) on vectors. */
-__attribute__((target("avx2"))) static void
-rng_philox_soa_avx2(uint32_t n, const uint32_t *c0, const uint32_t *c1, uint32_t c2, uint32_t c3,
-                    const uint32_t key[2], uint32_t **o)
+__attribute__((target("avx2"))) static void rng_philox_soa_avx2(uint32_t n, const uint32_t *c0,
+                                                                const uint32_t *c1, uint32_t c2,
+                                                                uint32_t c3, const uint32_t key[2],
+                                                                uint32_t **o)
 {
     const __m256i m0 = _mm256_set1_epi32((int)RNG_PHILOX_M0);
     const __m256i m1 = _mm256_set1_epi32((int)RNG_PHILOX_M1);
@@ -74,14 +75,11 @@ rng_philox_soa_avx2(uint32_t n, const uint32_t *c0, const uint32_t *c1, uint32_t
     rng_philox_soa_scalar(i, n, c0, c1, c2, c3, key, o);
 }
 
-/* Chosen once: the AVX2 kernel where the CPU has it. */
+/* The AVX2 kernel where the CPU has it (the check reads libgcc's CPU model: a load and a test). */
 static void rng_philox_soa(uint32_t n, const uint32_t *c0, const uint32_t *c1, uint32_t c2,
                            uint32_t c3, const uint32_t key[2], uint32_t **o)
 {
-    static int avx2 = -1; /* racy but idempotent: every thread computes the same value */
-    if (avx2 < 0)
-        avx2 = __builtin_cpu_supports("avx2") ? 1 : 0;
-    if (avx2)
+    if (__builtin_cpu_supports("avx2"))
         rng_philox_soa_avx2(n, c0, c1, c2, c3, key, o);
     else
         rng_philox_soa_scalar(0, n, c0, c1, c2, c3, key, o);

@@ -23,8 +23,8 @@
  * process (CLOCK_PROCESS_CPUTIME_ID), which a shared machine disturbs much less; the ratios
  * and the statistics share are computed from CPU time.
  * Usage: bench_render [runs [threads [scene]]]   (default RUNS_DEFAULT, all online cores, all
- * three scenes; `scene` keeps those whose directory starts with it); the shared data is found through
- * $MCSTAT_SHARED_DIR, else ../shared; absent → a message and exit 0.
+ * three scenes; `scene` keeps those whose directory starts with it); the shared data is found
+ * through $MCSTAT_SHARED_DIR, else ../shared; absent → a message and exit 0.
  */
 #include <math.h>
 #include <pthread.h>

@@ -162,10 +162,8 @@ static void test_loop_from_environment(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_packet_cornell),
-        cmocka_unit_test(test_packet_caustic),
-        cmocka_unit_test(test_packet_furnace),
-        cmocka_unit_test(test_packet_envsphere),
+        cmocka_unit_test(test_packet_cornell),        cmocka_unit_test(test_packet_caustic),
+        cmocka_unit_test(test_packet_furnace),        cmocka_unit_test(test_packet_envsphere),
         cmocka_unit_test(test_loop_from_environment),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
