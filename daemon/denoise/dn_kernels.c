@@ -133,13 +133,13 @@ int dn_kernels_window_slots(void)
 }
 
 /* The build-time constants, from lib/mcs_denoise.h: one source of truth for both sides. */
-static int prelude(char *buf, size_t size)
+static int prelude(char *buf, size_t size, uint32_t vec)
 {
     return snprintf(buf, size,
-                    "#define MCS_R %d\n#define MCS_NOFF2 %d\n#define MCS_VEC %d\n"
+                    "#define MCS_R %d\n#define MCS_NOFF2 %d\n#define MCS_VEC %u\n"
                     "#define MCS_NFEAT %d\n#define MCS_EXP_FLOOR (%.9g)\n",
-                    MCS_DENOISE_RADIUS, dn_kernels_window_slots(), MCS_DENOISE_VEC,
-                    MCS_DENOISE_MAX_FEATURES, (double)MCS_DENOISE_EXP_FLOOR);
+                    MCS_DENOISE_RADIUS, dn_kernels_window_slots(), vec, MCS_DENOISE_MAX_FEATURES,
+                    (double)MCS_DENOISE_EXP_FLOOR);
 }
 
 static const char undef_block[] = "#undef MCS_FNAME\n#undef MCS_NT\n#undef MCS_NACC\n"
@@ -178,7 +178,8 @@ static void program_add(struct program_text *pt, const char *text, size_t length
 }
 
 static mcs_result compose(struct program_text *pt, const struct dn_sources *s,
-                          const uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+                          const uint8_t used[DN_KERNELS_FILTERS], uint32_t vec,
+                          char err[MCS_ERR_LEN])
 {
     const int common = source_index(s, "common.cl");
     const int pixel = source_index(s, "pixel.cl");
@@ -188,7 +189,7 @@ static mcs_result compose(struct program_text *pt, const struct dn_sources *s,
         return MCS_ERR_NOT_FOUND;
     }
     pt->count = 0;
-    const int n = prelude(pt->prelude, sizeof pt->prelude);
+    const int n = prelude(pt->prelude, sizeof pt->prelude, vec);
     program_add(pt, pt->prelude, (size_t)n);
     program_add(pt, s->text[common], s->length[common]);
     program_add(pt, s->text[pixel], s->length[pixel]);
@@ -310,12 +311,23 @@ static mcs_result warm_up(struct dn_kernels *kn, const uint8_t used[DN_KERNELS_F
     return rc;
 }
 
+/* The filter's lanes per work-item: `want` when it is a width the kernels know, else 16.
+ * Not the device's native width: on AVX2 (native 8) float16 is still faster, because each
+ * work-item then runs two independent halves of its long dependent chains (exponential,
+ * feature sum) side by side; measured on the Cornell box 1024², MCL passes, one thread:
+ * float8 1.20x the CPU time of float16 (kernels/README.md, "Vector width"). */
+static uint32_t kernel_vec(uint32_t want)
+{
+    return want == DN_KERNELS_VEC_NARROW ? DN_KERNELS_VEC_NARROW : DN_KERNELS_VEC_WIDE;
+}
+
 mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, const char *kernel_dir,
-                            const char *extra_options, char err[MCS_ERR_LEN])
+                            const char *extra_options, uint32_t vec, char err[MCS_ERR_LEN])
 {
     memset(kn, 0, sizeof *kn);
     kn->dev = dev;
+    kn->vec = kernel_vec(vec);
     uint8_t used[DN_KERNELS_FILTERS] = {0};
     for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
         if (v == MCS_VARIANT_NOISY || !(variant_mask & (1u << v)))
@@ -330,7 +342,7 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
         return rc;
     snprintf(kn->source_hash, sizeof kn->source_hash, "%s", src.hash);
     static struct program_text pt; /* start-up only, single-threaded: keeps 8 KB off stacks */
-    rc = compose(&pt, &src, used, err);
+    rc = compose(&pt, &src, used, kn->vec, err);
     char options[BUILD_OPTIONS_BYTES];
     snprintf(options, sizeof options, "-cl-std=CL1.2%s%s", extra_options ? " " : "",
              extra_options ? extra_options : "");
@@ -350,9 +362,9 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
     unsigned nbuilt = 0;
     for (int i = 0; i < DN_KERNELS_FILTERS; i++)
         nbuilt += used[i];
-    mcs_log_debug("OpenCL program %s: %u filter configurations + 2 pixel kernels in %.0f ms "
-                  "(%.0f ms of it the warm-up launches)",
-                  kn->source_hash, nbuilt, kn->build_ms, kn->warm_ms);
+    mcs_log_debug("OpenCL program %s: %u filter configurations (%u lanes) + 2 pixel kernels in "
+                  "%.0f ms (%.0f ms of it the warm-up launches)",
+                  kn->source_hash, nbuilt, kn->vec, kn->build_ms, kn->warm_ms);
     return MCS_OK;
 }
 
@@ -476,10 +488,10 @@ mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame 
         ARG(f->data),  ARG(table),    ARG(f->pstride),  ARG(f->pitch), ARG(f->origin),
         ARG(rx0),      ARG(ry0),      ARG(rx1),         ARG(f->es),    ARG(f->delta),
         ARG(f->flags), ARG(f->width), ARG(centre_flags)};
-    /* One work-item per MCS_DENOISE_VEC centres; work-groups of STRIP_RUNS items, one strip
-     * row each, strips swept top to bottom. Always that local size (unused items return at
+    /* One work-item per kn->vec centres; work-groups of STRIP_RUNS items, one strip row
+     * each, strips swept top to bottom. Always that local size (unused items return at
      * once): PoCL compiles one variant per local size. */
-    const size_t runs = (r.x1 - r.x0 + MCS_DENOISE_VEC - 1) / MCS_DENOISE_VEC;
+    const size_t runs = (r.x1 - r.x0 + kn->vec - 1) / kn->vec;
     const size_t global[3] = {STRIP_RUNS, r.y1 - r.y0, (runs + STRIP_RUNS - 1) / STRIP_RUNS};
     const size_t local[3] = {STRIP_RUNS, 1, 1};
     return launch(kn, kn->filter[i], args, NARGS(args), 3, global, local);

@@ -19,6 +19,10 @@
 
 #define DN_KERNELS_FILTERS   15 /* filter configurations in the table (dn_kernels.c) */
 #define DN_KERNELS_TABLE_MAX 96 /* ints of the longest pass table: ≥ 2 + 4·K + 2·accum */
+/* Centres per filter work-item (float8 or float16 lanes); both divide MCS_DENOISE_VEC, the
+ * packed geometry's alignment, and compute the same bits. */
+#define DN_KERNELS_VEC_NARROW 8
+#define DN_KERNELS_VEC_WIDE   16
 
 /**
  * The engine's program and its kernels on one device (borrowed: it outlives them); a kernel
@@ -31,6 +35,7 @@ struct dn_kernels {
     cl_kernel disc;                       /* mcs_disc */
     cl_kernel pad;                        /* mcs_pad */
     char source_hash[DN_HASH_MAX];        /* the sources' hash (struct dn_sources.hash) */
+    uint32_t vec;                         /* centres per filter work-item (MCS_VEC) */
     double build_ms;                      /* clBuildProgram, kernels and warm-up launches */
     double warm_ms;                       /* of which the warm-up (PoCL compiles per kernel) */
 };
@@ -57,12 +62,14 @@ struct dn_rect {
  * Build the program for the variants in variant_mask (bit 1u << enum mcs_variant) with the
  * given pass options: the configurations their plans use (on each variant's own layout),
  * plus the per-pixel kernels; create the kernels. Sources from kernel_dir when not NULL/"".
- * extra_options are appended to the build options (NULL: none). On failure the build log
+ * extra_options are appended to the build options (NULL: none). vec: centres per filter
+ * work-item, DN_KERNELS_VEC_NARROW, or anything else for DN_KERNELS_VEC_WIDE (the faster on
+ * AVX2 and AVX-512 alike, kernels/README.md). On failure the build log
  * has been printed; MCS_ERR_UNSUPPORTED when a plan needs a configuration the table lacks.
  */
 mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, const char *kernel_dir,
-                            const char *extra_options, char err[MCS_ERR_LEN]);
+                            const char *extra_options, uint32_t vec, char err[MCS_ERR_LEN]);
 
 /** Offsets of the circular window (1257 for r = 20). */
 int dn_kernels_window_offsets(void);

@@ -151,7 +151,7 @@ static mcs_result open_opencl(struct mcs_denoise_engine *e, const struct device_
     }
     if (rc == MCS_OK)
         rc = dn_kernels_build(&e->kern, e->dev, e->variants, &e->dopts, o->kernel_dir,
-                              o->build_options, why);
+                              o->build_options, o->kernel_vec, why);
     if (rc != MCS_OK) {
         dn_device_errf(err, "%s%s", why,
                        rc == MCS_ERR_CL_PLATFORM && d->kind == ENGINE_AUTO
@@ -582,8 +582,8 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
     /* The result image holds variances ÷ s² (struct mcs_result_image): s² itself leaves
      * float32 for radiance beyond about 1e±19, so the variance is never multiplied back. */
     if (rc == MCS_OK && out->denoised_variance)
-        rc = mcs_denoise_ref_store_variance(&pk, 0, 0, f->width, f->height,
-                                            out->denoised_variance, NULL);
+        rc = mcs_denoise_ref_store_variance(&pk, 0, 0, f->width, f->height, out->denoised_variance,
+                                            NULL);
     mcs_denoise_packed_fini(&pk);
     if (rc != MCS_OK)
         return rc;

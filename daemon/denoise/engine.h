@@ -44,6 +44,8 @@ struct mcs_denoise_engine_options {
     bool guard_off;            /* runs without the guard (lib/DENOISE.md "Guard"); false, the
                                   default: guarded. mcs_denoise_engine_set_guard changes it */
     const char *build_options; /* extra OpenCL build options (benchmarks); NULL: none */
+    uint32_t kernel_vec;       /* centres per filter work-item, 8 or 16 (benchmarks); 0: 16.
+                                  Same bits either way */
 };
 
 /** Where the time of one run went, in milliseconds. */
@@ -96,9 +98,9 @@ const struct mcs_denoise_engine_info *mcs_denoise_engine_info(const struct mcs_d
  * mcs_result_image_init for f's size: writes out->rgb (required), out->denoised_variance when
  * non-NULL (the λ = 1 variance, denoised by pass U when the plan runs it, else the noisy s²;
  * divided by s² = f->scale² as struct mcs_result_image holds it, so it survives float32 at
- * any radiance), out->nonfinite, out->variant, out->device and out->denoise_seconds; other layers untouched.
- * t (may be NULL) receives the timings. Errors: MCS_ERR_LAYOUT (f's layout cannot serve v),
- * MCS_ERR_MISMATCH (out's size), MCS_ERR_UNSUPPORTED (v was not in the engine's variants),
+ * any radiance), out->nonfinite, out->variant, out->device and out->denoise_seconds; other layers
+ * untouched. t (may be NULL) receives the timings. Errors: MCS_ERR_LAYOUT (f's layout cannot serve
+ * v), MCS_ERR_MISMATCH (out's size), MCS_ERR_UNSUPPORTED (v was not in the engine's variants),
  * MCS_ERR_CL_* (device), MCS_ERR_OUT_OF_MEMORY, errors of mcs_denoise_pack.
  */
 mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs_frame *f,

@@ -12,12 +12,16 @@
  *             megapixel per pass (median of the timed runs), the floating-point operations the
  *             kernels execute (counted from kernels/filter.cl), their share of the FMA peak, the
  *             reference/OpenCL ratio, and a bit-for-bit check of the two outputs;
- *   sweep     (--sweep) the same MCL run with other OpenCL build options.
+ *   sweep     (--sweep) the same MCL run with other OpenCL build options;
+ *   A/B       (--ab-vec N and/or --ab-kernel-dir DIR) MCL and StatMC on two OpenCL engines,
+ *             the default one (A) and one with N lanes per work-item or kernels from DIR (B),
+ *             run after run interleaved: median process CPU and wall ms per megapixel of the
+ *             passes, B/A, and how many output values differ.
  *
  * Wall-clock times: the engine uses every core. The machine is shared, so medians and ratios
  * within one run are what to quote. Usage:
  *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
- *                 [--no-startup] [--kernel-dir DIR]
+ *                 [--no-startup] [--kernel-dir DIR] [--ab-vec N] [--ab-kernel-dir DIR]
  *   bench_denoise --alternatives WORKDIR --shared SHARED_DIR     (ALGORITHM.md §12.1 study)
  */
 #include <errno.h>
@@ -674,6 +678,8 @@ struct args {
     const char *alt_work;   /* --alternatives: the study's render directory */
     const char *shared;     /* --shared: the shared scenes' parent directory */
     int no_startup;         /* skip the fresh-process start-up figures */
+    uint32_t ab_vec;        /* --ab-vec: B's lanes per work-item (0: A's) */
+    const char *ab_dir;     /* --ab-kernel-dir: B's kernels (NULL: A's) */
 };
 
 static int parse_args(int argc, char **argv, struct args *a)
@@ -701,6 +707,11 @@ static int parse_args(int argc, char **argv, struct args *a)
             a->shared = argv[++i];
         } else if (strcmp(argv[i], "--kernel-dir") == 0 && more) {
             a->kernel_dir = argv[++i];
+        } else if (strcmp(argv[i], "--ab-vec") == 0 && more && (v == 8 || v == 16)) {
+            a->ab_vec = (uint32_t)v;
+            i++;
+        } else if (strcmp(argv[i], "--ab-kernel-dir") == 0 && more) {
+            a->ab_dir = argv[++i];
         } else if (strcmp(argv[i], "--no-startup") == 0) {
             a->no_startup = 1;
         } else if (strcmp(argv[i], "--no-ref") == 0) {
@@ -710,7 +721,8 @@ static int parse_args(int argc, char **argv, struct args *a)
         } else {
             fprintf(stderr, "usage: bench_denoise [--size N | --input STATS.exr] [--runs R] "
                             "[--ref-runs R] [--no-ref] [--sweep] [--no-startup] "
-                            "[--kernel-dir DIR]\n       bench_denoise --alternatives WORKDIR "
+                            "[--kernel-dir DIR] [--ab-vec 8|16] [--ab-kernel-dir DIR]\n"
+                            "       bench_denoise --alternatives WORKDIR "
                             "--shared SHARED_DIR\n");
             return -1;
         }
@@ -772,6 +784,73 @@ static void sweep(const struct mcs_frame *f, const struct peak *pk, int threads,
     free(out);
 }
 
+/* Engine B of the A/B runs: A's but with `vec` lanes or kernels from `dir`. */
+static struct mcs_denoise_engine *engine_open_b(uint32_t variants, uint32_t vec, const char *dir)
+{
+    const struct mcs_denoise_engine_options o = {.device = "opencl",
+                                                 .variants = variants,
+                                                 .kernel_vec = vec,
+                                                 .kernel_dir = dir ? dir : kernel_dir};
+    struct mcs_denoise_engine *e = NULL;
+    char err[MCS_ERR_LEN] = "";
+    if (mcs_denoise_engine_create(&o, &e, err) != MCS_OK) {
+        fprintf(stderr, "bench_denoise: engine B: %s\n", err);
+        return NULL;
+    }
+    return e;
+}
+
+/* v on engines A and B, run after run interleaved (one untimed run each first). */
+static void ab_variant(struct mcs_denoise_engine *ea, struct mcs_denoise_engine *eb,
+                       const struct mcs_frame *f, enum mcs_variant v, int runs)
+{
+    const size_t n = (size_t)MCS_CHANNELS * f->width * f->height;
+    float *oa = malloc(n * sizeof *oa), *ob = malloc(n * sizeof *ob);
+    if (!oa || !ob)
+        exit(EXIT_FAILURE);
+    double cpu[2][RUNS_MAX + 1], wall[2][RUNS_MAX + 1];
+    for (int i = 0; i <= runs; i++) {
+        struct run_figures ra = {0}, rb = {0};
+        time_runs(ea, f, v, 0, oa, &ra);
+        time_runs(eb, f, v, 0, ob, &rb);
+        if (i == 0)
+            continue;
+        cpu[0][i - 1] = passes_cpu(&ra);
+        cpu[1][i - 1] = passes_cpu(&rb);
+        wall[0][i - 1] = passes_wall(&ra);
+        wall[1][i - 1] = passes_wall(&rb);
+    }
+    const double mpx = (double)f->width * f->height / PX_PER_MPX;
+    const double ca = mcs_bench_summarise(cpu[0], runs).median / mpx;
+    const double cb = mcs_bench_summarise(cpu[1], runs).median / mpx;
+    const double wa = mcs_bench_summarise(wall[0], runs).median / mpx;
+    const double wb = mcs_bench_summarise(wall[1], runs).median / mpx;
+    printf("| %s | %.0f | %.0f | %.0f | %.0f | %.3f | %zu of %zu |\n", mcs_variant_name(v), ca, cb,
+           wa, wb, cb / ca, count_diff(ob, oa, n), n);
+    free(oa);
+    free(ob);
+}
+
+static int ab_compare(const struct mcs_frame *f, const struct args *a)
+{
+    const uint32_t want = (1u << MCS_VARIANT_MCL) | (1u << MCS_VARIANT_STATMC);
+    struct mcs_denoise_engine *ea = engine_open("opencl", want, NULL);
+    struct mcs_denoise_engine *eb = engine_open_b(want, a->ab_vec, a->ab_dir);
+    if (!ea || !eb)
+        return EXIT_FAILURE;
+    printf("\nA: %s (default lanes, %s)\nB: %s lanes, %s\n\n| variant | A CPU ms / Mpx | "
+           "B CPU ms / Mpx | A wall ms / Mpx | B wall ms / Mpx | B / A (CPU) | outputs "
+           "differing |\n|---|---|---|---|---|---|---|\n",
+           mcs_denoise_engine_info(ea)->device, kernel_dir ? kernel_dir : "embedded kernels",
+           a->ab_vec ? (a->ab_vec == 8 ? "8" : "16") : "default",
+           a->ab_dir ? a->ab_dir : "A's kernels");
+    ab_variant(ea, eb, f, MCS_VARIANT_MCL, a->runs);
+    ab_variant(ea, eb, f, MCS_VARIANT_STATMC, a->runs);
+    mcs_denoise_engine_destroy(&ea);
+    mcs_denoise_engine_destroy(&eb);
+    return EXIT_SUCCESS;
+}
+
 int main(int argc, char **argv)
 {
     if (argc == 3 && strcmp(argv[1], "--startup-only") == 0)
@@ -817,6 +896,11 @@ int main(int argc, char **argv)
     } else {
         frame_make(&f, a.size);
         printf("\ninput: synthetic %u x %u, %d spp\n", a.size, a.size, SPP);
+    }
+    if (a.ab_vec || a.ab_dir) {
+        const int rc = ab_compare(&f, &a);
+        mcs_frame_fini(&f);
+        return rc;
     }
     const uint32_t want = (1u << MCS_VARIANT_MCL) | (1u << MCS_VARIANT_STATMC);
     struct mcs_denoise_engine *dev = engine_open("opencl", want, NULL);

@@ -40,15 +40,15 @@
 
 /* x = es − Σ_f (F_f,i − F_f,j)² of the offset `off`, in the reference's order (it starts from
  * g = 0; 0 + d² is d² exactly, d² is never −0). */
-inline float16 MCS_LOCAL(range)(__global const float *feat, long pstride, long off,
-                                const float16 *fj, float es)
+inline mcs_fv MCS_LOCAL(range)(__global const float *feat, long pstride, long off, const mcs_fv *fj,
+                               float es)
 {
-    const float16 d0 = MCS_LD(feat + off) - fj[0];
-    float16 g = d0 * d0;
+    const mcs_fv d0 = MCS_LD(feat + off) - fj[0];
+    mcs_fv g = d0 * d0;
 #pragma unroll
     for (int f = 1; f < MCS_NFEAT; f++) {
-        const float16 d = MCS_LD(feat + f * pstride + off) - fj[f];
-        const float16 dd = d * d;
+        const mcs_fv d = MCS_LD(feat + f * pstride + off) - fj[f];
+        const mcs_fv dd = d * d;
         g = g + dd;
     }
     return es - g;
@@ -57,42 +57,42 @@ inline float16 MCS_LOCAL(range)(__global const float *feat, long pstride, long o
 /* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j
  * (the centre's cap C_j; the reference's a < b ? a : b, one vminps), then AND over tests, or test
  * k* = first argmin JB_k,i + JB_k,j only (strict <: the first on ties). */
-inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
-                              __global const float *const *cap, __global const float *const *jbp,
-                              long pstride, long off, const float16 (*vj)[3],
-                              const float16 (*tj)[3], const float16 (*cj)[3], const float16 *jbj)
+inline mcs_iv MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
+                               __global const float *const *cap, __global const float *const *jbp,
+                               long pstride, long off, const mcs_fv (*vj)[3], const mcs_fv (*tj)[3],
+                               const mcs_fv (*cj)[3], const mcs_fv *jbj)
 {
-    int16 okk[MCS_NT];
+    mcs_iv okk[MCS_NT];
 #pragma unroll
     for (int k = 0; k < MCS_NT; k++) {
-        okk[k] = (int16)(-1);
+        okk[k] = (mcs_iv)(-1);
 #pragma unroll
         for (int c = 0; c < 3; c++) {
-            const float16 d = MCS_LD(val[k] + c * pstride + off) - vj[k][c];
-            const float16 dd = d * d;
+            const mcs_fv d = MCS_LD(val[k] + c * pstride + off) - vj[k][c];
+            const mcs_fv dd = d * d;
 #if MCS_NB
-            const float16 ti = MCS_LD(thr[k] + c * pstride + off);
-            const float16 mi = select(cj[k][c], ti, ti < cj[k][c]);
-            const float16 lim = mi + tj[k][c];
+            const mcs_fv ti = MCS_LD(thr[k] + c * pstride + off);
+            const mcs_fv mi = select(cj[k][c], ti, ti < cj[k][c]);
+            const mcs_fv lim = mi + tj[k][c];
 #else
-            const float16 lim = tj[k][c];
+            const mcs_fv lim = tj[k][c];
 #endif
             okk[k] &= dd <= lim;
         }
     }
 #if MCS_SEL_JB
-    float16 best = MCS_LD(jbp[0] + off) + jbj[0];
-    int16 ok = okk[0];
+    mcs_fv best = MCS_LD(jbp[0] + off) + jbj[0];
+    mcs_iv ok = okk[0];
 #pragma unroll
     for (int k = 1; k < MCS_NT; k++) {
-        const float16 s = MCS_LD(jbp[k] + off) + jbj[k];
-        const int16 better = s < best;
+        const mcs_fv s = MCS_LD(jbp[k] + off) + jbj[k];
+        const mcs_iv better = s < best;
         ok = select(ok, okk[k], better);
         best = select(best, s, better);
     }
     return ok;
 #else
-    int16 ok = okk[0];
+    mcs_iv ok = okk[0];
 #pragma unroll
     for (int k = 1; k < MCS_NT; k++)
         ok &= okk[k];
@@ -102,9 +102,9 @@ inline int16 MCS_LOCAL(tests)(__global const float *const *val, __global const f
 
 /* The sample-count factor of the pair: the reference's ai < aj ? ai : aj (one vminps;
  * fmin's NaN rules cost three), or the neighbour's own. */
-inline float16 MCS_LOCAL(factor)(__global const float *fac, long off, float16 aj)
+inline mcs_fv MCS_LOCAL(factor)(__global const float *fac, long off, mcs_fv aj)
 {
-    const float16 ai = MCS_LD(fac + off);
+    const mcs_fv ai = MCS_LD(fac + off);
 #if MCS_FAC_MIN
     return select(aj, ai, ai < aj);
 #else
@@ -130,10 +130,10 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     __global const float *fac = data + (long)pl[MCS_PL_FACTOR] * pstride + cj;
     __global const float *val[MCS_NT], *thr[MCS_NT], *cap[MCS_NT];
     __global const float *src[MCS_NACC];
-    float16 fj[MCS_NFEAT], vj[MCS_NT][3], tj[MCS_NT][3], capj[MCS_NT][3];
+    mcs_fv fj[MCS_NFEAT], vj[MCS_NT][3], tj[MCS_NT][3], capj[MCS_NT][3];
     __global const float *jbp[MCS_NT]; /* read only with the JB choice */
-    float16 jbj[MCS_NT];
-    const float16 aj = MCS_LD(fac);
+    mcs_fv jbj[MCS_NT];
+    const mcs_fv aj = MCS_LD(fac);
 
     /* Centre values, loaded once */
 #pragma unroll
@@ -157,43 +157,43 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     for (int q = 0; q < MCS_NACC; q++)
         src[q] = data + (long)pl[MCS_PL_SRC + q] * pstride + cj;
 
-    float16 wsum = 0.0f;
-    float16 acc[MCS_NACC];
+    mcs_fv wsum = 0.0f;
+    mcs_fv acc[MCS_NACC];
 #pragma unroll
     for (int q = 0; q < MCS_NACC; q++)
         acc[q] = 0.0f;
 
     /* Window: the reference's order (dy outer, dx inner) flattened into MCS_NOFF2 slots,
      * delta[o] = dy·pitch + dx, taken two at a time so that two independent exponential chains
-     * are in flight (mcs_exp16x2); the sums still add slot o before slot o + 1. The last slot
+     * are in flight (mcs_exp2v); the sums still add slot o before slot o + 1. The last slot
      * pads an odd window with es = −1e30, which no pair passes. The centre is one of the
      * offsets, (0, 0). */
     for (int o = 0; o < MCS_NOFF2; o += 2) {
         const long offa = delta[o], offb = delta[o + 1];
-        const float16 xa = MCS_LOCAL(range)(feat, pstride, offa, fj, es[o]);
-        const float16 xb = MCS_LOCAL(range)(feat, pstride, offb, fj, es[o + 1]);
-        int16 oka = xa >= (float16)MCS_EXP_FLOOR;
-        int16 okb = xb >= (float16)MCS_EXP_FLOOR;
+        const mcs_fv xa = MCS_LOCAL(range)(feat, pstride, offa, fj, es[o]);
+        const mcs_fv xb = MCS_LOCAL(range)(feat, pstride, offb, fj, es[o + 1]);
+        mcs_iv oka = xa >= (mcs_fv)MCS_EXP_FLOOR;
+        mcs_iv okb = xb >= (mcs_fv)MCS_EXP_FLOOR;
         /* Work avoidance, exact: a pair below the floor or rejected adds +0 to every sum, so
-         * 16 centres none of which accepts either offset skip the rest. */
+         * MCS_VEC centres none of which accepts either offset skip the rest. */
         if (!MCS_ANY(oka | okb))
             continue;
         oka &= MCS_LOCAL(tests)(val, thr, cap, jbp, pstride, offa, vj, tj, capj, jbj);
         okb &= MCS_LOCAL(tests)(val, thr, cap, jbp, pstride, offb, vj, tj, capj, jbj);
         if (!MCS_ANY(oka | okb))
             continue;
-        const float16 aa = MCS_LOCAL(factor)(fac, offa, aj);
-        const float16 ab = MCS_LOCAL(factor)(fac, offb, aj);
-        float16 ea, eb;
-        mcs_exp16x2(xa, xb, &ea, &eb);
-        const float16 wa = select((float16)0.0f, ea * aa, oka);
-        const float16 wb = select((float16)0.0f, eb * ab, okb);
+        const mcs_fv aa = MCS_LOCAL(factor)(fac, offa, aj);
+        const mcs_fv ab = MCS_LOCAL(factor)(fac, offb, aj);
+        mcs_fv ea, eb;
+        mcs_exp2v(xa, xb, &ea, &eb);
+        const mcs_fv wa = select((mcs_fv)0.0f, ea * aa, oka);
+        const mcs_fv wb = select((mcs_fv)0.0f, eb * ab, okb);
         wsum = wsum + wa;
         wsum = wsum + wb;
 #pragma unroll
         for (int q = 0; q < MCS_NACC; q++) {
-            const float16 xwa = wa * MCS_LD(src[q] + offa);
-            const float16 xwb = wb * MCS_LD(src[q] + offb);
+            const mcs_fv xwa = wa * MCS_LD(src[q] + offa);
+            const mcs_fv xwb = wb * MCS_LD(src[q] + offb);
             acc[q] = acc[q] + xwa;
             acc[q] = acc[q] + xwb;
         }
@@ -202,8 +202,8 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     /* Output: S_q / W, or the centre's own value when it is flagged */
     const int nlanes = min(MCS_VEC, rx1 - x0);
     if (nlanes == MCS_VEC) {
-        const int16 keep =
-            (convert_int16(vload16(0, flags + (long)y * width + x0)) & centre_flags) != 0;
+        const mcs_iv keep =
+            (MCS_CONVERT_IV(MCS_VLOAD_UC(0, flags + (long)y * width + x0)) & centre_flags) != 0;
 #pragma unroll
         for (int q = 0; q < MCS_NACC; q++) {
             __global float *dst = data + (long)pl[MCS_PL_DST + q] * pstride + cj;
@@ -215,9 +215,9 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
 #pragma unroll
     for (int q = 0; q < MCS_NACC; q++) {
         __global float *dst = data + (long)pl[MCS_PL_DST + q] * pstride + cj;
-        const float16 y16 = acc[q] / wsum;
+        const mcs_fv yvec = acc[q] / wsum;
         float yv[MCS_VEC];
-        vstore16(y16, 0, yv);
+        MCS_VSTORE_F(yvec, 0, yv);
         for (int l = 0; l < nlanes; l++)
             dst[l] = (flags[(long)y * width + x0 + l] & centre_flags) ? src[q][l] : yv[l];
     }
