@@ -232,6 +232,15 @@ static bool frame_complete(const struct mcs_frame *f)
     return ok && (!(l->features & MCS_FEATURE_DEPTH) || f->depth);
 }
 
+/*
+ * The statistics file's compression, chosen by measurement (tests/bench/bench_exr --frame,
+ * RESULTS.md "Denoise"): on a Cornell-box mt5 file ZIP saves 12 % of NONE's bytes (ZIPS the
+ * same, RLE 7 %) for 35x the write CPU and 5x the read CPU: finalized Monte Carlo statistics
+ * carry noise in every mantissa. So NONE, unless the caller asks for another codec.
+ */
+static const struct mcs_exr_write_opts stats_write_defaults = {.compression =
+                                                                   MCS_EXR_COMPRESSION_NONE};
+
 mcs_result mcs_exr_schema_write_frame(const char *path, const struct mcs_frame *f,
                                       const struct mcs_exr_write_opts *opts, char err[MCS_ERR_LEN])
 {
@@ -247,7 +256,7 @@ mcs_result mcs_exr_schema_write_frame(const char *path, const struct mcs_frame *
     if (r == MCS_OK)
         r = frame_attrs(&img, f, err);
     if (r == MCS_OK)
-        r = mcs_exr_write(path, &img, opts, err);
+        r = mcs_exr_write(path, &img, opts ? opts : &stats_write_defaults, err);
     mcs_exr_image_fini(&img);
     return r;
 }

@@ -32,7 +32,8 @@
 /* ---- statistics EXR ------------------------------------------------------------------- */
 
 /**
- * Write frame f (borrowed, unchanged) as a statistics EXR at path (opts NULL: scanline, ZIP).
+ * Write frame f (borrowed, unchanged) as a statistics EXR at path (opts NULL: scanline, NONE,
+ * the measured choice: see mcs_exr_schema.c).
  * Every plane the frame's layout carries must be non-NULL. MCS_ERR_INVALID_ARGUMENT otherwise;
  * errors of mcs_exr_write.
  */

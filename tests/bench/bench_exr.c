@@ -14,6 +14,12 @@
  * threads: the work itself, which a busy shared machine does not inflate). The file lives in
  * $TMPDIR (default /tmp), so reads come from the page cache: this measures the codec, not the disk.
  * Usage: bench_exr [runs]  (default 5).
+ *
+ * bench_exr --frame STATS.exr [runs]: the statistics file's compression chosen by measurement
+ * on a real file (DESIGN.md: ZIP unless another measures better). The frame is read once, then
+ * written as a statistics EXR (mcs_exr_schema_write_frame) with ZIP, ZIPS, RLE and NONE, one
+ * thread and all, and read back (mcs_exr_schema_read_frame, what `mcstat denoise` does):
+ * size, write and read time, interleaved run by run.
  */
 #include <math.h>
 #include <stdio.h>
@@ -25,6 +31,8 @@
 
 #include "mcs_bench.h"
 #include "mcs_exr.h"
+#include "mcs_exr_schema.h"
+#include "mcs_frame.h"
 
 #define RUNS_DEFAULT   5
 #define RUNS_MAX       51
@@ -151,8 +159,90 @@ static void bench_compression(const char *path, struct mcs_exr_image *img,
     report("read", threads, &trn, runs, raw_mb);
 }
 
+/* ---- a real statistics frame ---- */
+
+#define FRAME_CODECS 4
+
+static const enum mcs_exr_compression frame_codecs[FRAME_CODECS] = {
+    MCS_EXR_COMPRESSION_ZIP, MCS_EXR_COMPRESSION_ZIPS, MCS_EXR_COMPRESSION_RLE,
+    MCS_EXR_COMPRESSION_NONE};
+
+static void frame_write(const char *path, const struct mcs_frame *f, enum mcs_exr_compression c,
+                        uint32_t threads, struct timings *t, int i)
+{
+    const struct mcs_exr_write_opts o = {.compression = c, .threads = threads};
+    char err[MCS_ERR_LEN];
+    const double w0 = mcs_bench_wall_s(), c0 = process_cpu_s();
+    if (mcs_exr_schema_write_frame(path, f, &o, err) != MCS_OK)
+        bench_die(err);
+    t->wall[i] = mcs_bench_wall_s() - w0;
+    t->cpu[i] = process_cpu_s() - c0;
+}
+
+static void frame_read(const char *path, uint32_t threads, struct timings *t, int i)
+{
+    const struct mcs_exr_limits lim = {.max_threads = threads};
+    struct mcs_frame f;
+    char err[MCS_ERR_LEN];
+    const double w0 = mcs_bench_wall_s(), c0 = process_cpu_s();
+    if (mcs_exr_schema_read_frame(path, &lim, &f, err) != MCS_OK)
+        bench_die(err);
+    t->wall[i] = mcs_bench_wall_s() - w0;
+    t->cpu[i] = process_cpu_s() - c0;
+    mcs_frame_fini(&f);
+}
+
+static int frame_bench(const char *in, const char *path, int runs)
+{
+    struct mcs_frame f;
+    char err[MCS_ERR_LEN];
+    if (mcs_exr_schema_read_frame(in, NULL, &f, err) != MCS_OK)
+        bench_die(err);
+    const long cpus = sysconf(_SC_NPROCESSORS_ONLN);
+    const uint32_t nthr[2] = {1, cpus > 1 ? (uint32_t)cpus : 1};
+    static struct timings tw[FRAME_CODECS][2], tr[FRAME_CODECS][2];
+    double mb[FRAME_CODECS] = {0};
+    for (int i = 0; i <= runs; i++) { /* run 0 warms up */
+        for (int c = 0; c < FRAME_CODECS; c++) {
+            for (int h = 0; h < 2; h++) {
+                frame_write(path, &f, frame_codecs[c], nthr[h], &tw[c][h], i > 0 ? i - 1 : 0);
+                frame_read(path, nthr[h], &tr[c][h], i > 0 ? i - 1 : 0);
+            }
+            struct stat sb;
+            mb[c] = stat(path, &sb) == 0 ? (double)sb.st_size / BYTES_PER_MB : 0.0;
+        }
+    }
+    printf("bench_exr --frame %s: %ux%u, layout %s, %d runs interleaved (medians; CPU: all "
+           "threads)\n\n| compression | file MB | write 1 thr wall / CPU s | write %u thr wall "
+           "| read 1 thr wall / CPU s | read %u thr wall |\n|---|---|---|---|---|---|\n",
+           in, f.width, f.height, f.layout.name, runs, nthr[1], nthr[1]);
+    for (int c = 0; c < FRAME_CODECS; c++) {
+        const double w1 = mcs_bench_summarise(tw[c][0].wall, runs).median;
+        const double c1 = mcs_bench_summarise(tw[c][0].cpu, runs).median;
+        const double wn = mcs_bench_summarise(tw[c][1].wall, runs).median;
+        const double r1 = mcs_bench_summarise(tr[c][0].wall, runs).median;
+        const double rc1 = mcs_bench_summarise(tr[c][0].cpu, runs).median;
+        const double rn = mcs_bench_summarise(tr[c][1].wall, runs).median;
+        printf("| %s | %.1f | %.2f / %.2f | %.2f | %.2f / %.2f | %.2f |\n",
+               mcs_exr_compression_name(frame_codecs[c]), mb[c], w1, c1, wn, r1, rc1, rn);
+    }
+    unlink(path);
+    mcs_frame_fini(&f);
+    return EXIT_SUCCESS;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc >= 3 && strcmp(argv[1], "--frame") == 0) {
+        int fruns = RUNS_DEFAULT;
+        if (argc > 3 && !mcs_bench_runs(argc - 2, argv + 2, RUNS_DEFAULT, RUNS_MAX, &fruns))
+            return EXIT_FAILURE;
+        const char *tmp = getenv("TMPDIR");
+        char path[PATH_BYTES];
+        snprintf(path, sizeof path, "%s/bench_exr_%ld.exr", tmp && *tmp ? tmp : "/tmp",
+                 (long)getpid());
+        return frame_bench(argv[2], path, fruns);
+    }
     int runs;
     if (!mcs_bench_runs(argc, argv, RUNS_DEFAULT, RUNS_MAX, &runs))
         return EXIT_FAILURE;
