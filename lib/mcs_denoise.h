@@ -264,6 +264,11 @@ struct mcs_denoise_opts {
                           (statmc's, mt1's, mt2's own) have neither: the variance is 0 */
     bool guard_off;    /* true: no guard (every cap is MCS_DENOISE_NO_CAP), the method without
                           it bit for bit; false (the default, also with opts NULL): guarded */
+    bool budget_only;  /* pack only for mcs_denoise_plan_variance_only (the budget's pass U):
+                          the mean test's caps P_DCAP keep their per-pixel values, without the
+                          3×3 floor, the largest share of pack's work, which no pass of that
+                          plan reads. Every plane pass U reads, and the flags, are the same
+                          bits as without it. Not for running the whole plan */
 };
 
 /**

@@ -521,7 +521,7 @@ mcs_result mcs_denoise_pack(const struct mcs_frame *f, enum mcs_variant v,
     out->scale = f->scale;
     pack_factors(out, f->n);
     pack_counts(out);
-    rc = pack_cap_floor(out);
+    rc = opts && opts->budget_only ? MCS_OK : pack_cap_floor(out);
     if (rc != MCS_OK) {
         mcs_denoise_packed_fini(out);
         return rc;

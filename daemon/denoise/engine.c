@@ -542,16 +542,19 @@ static mcs_result check_request(const struct mcs_denoise_engine *e, const struct
     return MCS_OK;
 }
 
-/* Check the request, then pack f for v; *pack_ms receives the time packing took. */
+/* Check the request, then pack f for v (budget: for the budget's variance pass only);
+ * *pack_ms receives the time packing took. */
 static mcs_result pack_request(const struct mcs_denoise_engine *e, const struct mcs_frame *f,
-                               enum mcs_variant v, struct mcs_denoise_packed *pk, double *pack_ms,
-                               char err[MCS_ERR_LEN])
+                               enum mcs_variant v, bool budget, struct mcs_denoise_packed *pk,
+                               double *pack_ms, char err[MCS_ERR_LEN])
 {
     mcs_result rc = check_request(e, f, v, err);
     if (rc != MCS_OK)
         return rc;
+    struct mcs_denoise_opts o = e->dopts;
+    o.budget_only = budget;
     const double t0 = dn_device_now_ms();
-    rc = mcs_denoise_pack(f, v, &e->dopts, pk);
+    rc = mcs_denoise_pack(f, v, &o, pk);
     if (rc != MCS_OK)
         dn_device_errf(err, "packing the frame failed: %s", mcs_strerror(rc));
     *pack_ms = dn_device_now_ms() - t0;
@@ -573,7 +576,7 @@ mcs_result mcs_denoise_engine_run(struct mcs_denoise_engine *e, const struct mcs
     const double t0 = dn_device_now_ms();
     struct mcs_denoise_packed pk;
     double pack_ms = 0.0;
-    mcs_result rc = pack_request(e, f, v, &pk, &pack_ms, err);
+    mcs_result rc = pack_request(e, f, v, false, &pk, &pack_ms, err);
     if (rc != MCS_OK)
         return rc;
     struct mcs_denoise_counts cn;
@@ -622,7 +625,7 @@ mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struc
     const double t0 = dn_device_now_ms();
     struct mcs_denoise_packed pk;
     double pack_ms = 0.0;
-    mcs_result rc = pack_request(e, f, v, &pk, &pack_ms, err);
+    mcs_result rc = pack_request(e, f, v, true, &pk, &pack_ms, err);
     if (rc != MCS_OK)
         return rc;
     rc = variance_plan(&pk, err);

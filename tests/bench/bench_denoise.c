@@ -22,6 +22,7 @@
  * within one run are what to quote. Usage:
  *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
  *                 [--no-startup] [--kernel-dir DIR] [--ab-vec N] [--ab-kernel-dir DIR]
+ *                 [--budget]
  *   bench_denoise --alternatives WORKDIR --shared SHARED_DIR     (ALGORITHM.md §12.1 study)
  */
 #include <errno.h>
@@ -680,6 +681,7 @@ struct args {
     int no_startup;         /* skip the fresh-process start-up figures */
     uint32_t ab_vec;        /* --ab-vec: B's lanes per work-item (0: A's) */
     const char *ab_dir;     /* --ab-kernel-dir: B's kernels (NULL: A's) */
+    int budget;             /* --budget: the variance entry's figures only */
 };
 
 static int parse_args(int argc, char **argv, struct args *a)
@@ -712,6 +714,8 @@ static int parse_args(int argc, char **argv, struct args *a)
             i++;
         } else if (strcmp(argv[i], "--ab-kernel-dir") == 0 && more) {
             a->ab_dir = argv[++i];
+        } else if (strcmp(argv[i], "--budget") == 0) {
+            a->budget = 1;
         } else if (strcmp(argv[i], "--no-startup") == 0) {
             a->no_startup = 1;
         } else if (strcmp(argv[i], "--no-ref") == 0) {
@@ -782,6 +786,56 @@ static void sweep(const struct mcs_frame *f, const struct peak *pk, int threads,
     }
     free(exact);
     free(out);
+}
+
+/* Milliseconds of one pack of f for asm+mcl, whole pipeline or the budget's. */
+static double pack_ms(const struct mcs_frame *f, bool budget)
+{
+    const struct mcs_denoise_opts o = {.budget_only = budget};
+    struct mcs_denoise_packed pk;
+    const double t0 = mcs_bench_wall_s();
+    if (mcs_denoise_pack(f, MCS_VARIANT_ASM_MCL, &o, &pk) != MCS_OK)
+        exit(EXIT_FAILURE);
+    const double ms = (mcs_bench_wall_s() - t0) * MS_PER_S;
+    mcs_denoise_packed_fini(&pk);
+    return ms;
+}
+
+static int budget_figures(const struct mcs_frame *f, int runs)
+{
+    struct mcs_denoise_engine *e = engine_open("opencl", 1u << MCS_VARIANT_ASM_MCL, NULL);
+    float *vd = malloc(sizeof *vd * MCS_CHANNELS * f->width * f->height);
+    if (!e || !vd)
+        return EXIT_FAILURE;
+    double full[RUNS_MAX + 1], bud[RUNS_MAX + 1], pk[RUNS_MAX + 1], pu[RUNS_MAX + 1];
+    double tot[RUNS_MAX + 1];
+    char err[MCS_ERR_LEN] = "";
+    for (int i = 0; i <= runs; i++) {
+        struct mcs_denoise_timings t;
+        if (mcs_denoise_engine_variance(e, f, MCS_VARIANT_ASM_MCL, vd, &t, err) != MCS_OK) {
+            fprintf(stderr, "bench_denoise: %s\n", err);
+            return EXIT_FAILURE;
+        }
+        const double a = pack_ms(f, false), b = pack_ms(f, true);
+        if (i == 0)
+            continue;
+        full[i - 1] = a;
+        bud[i - 1] = b;
+        pk[i - 1] = t.pack_ms;
+        pu[i - 1] = t.pass_ms[0];
+        tot[i - 1] = t.total_ms;
+    }
+    const double mpx = (double)f->width * f->height / PX_PER_MPX;
+    printf("\nmcs_denoise_engine_variance (asm+mcl), wall ms / Mpx, medians of %d: pack %.0f, "
+           "pass U %.0f, total %.0f\npack alone, interleaved: whole pipeline %.0f, budget's "
+           "(budget_only) %.0f\n",
+           runs, mcs_bench_summarise(pk, runs).median / mpx,
+           mcs_bench_summarise(pu, runs).median / mpx, mcs_bench_summarise(tot, runs).median / mpx,
+           mcs_bench_summarise(full, runs).median / mpx,
+           mcs_bench_summarise(bud, runs).median / mpx);
+    free(vd);
+    mcs_denoise_engine_destroy(&e);
+    return EXIT_SUCCESS;
 }
 
 /* Engine B of the A/B runs: A's but with `vec` lanes or kernels from `dir`. */
@@ -896,6 +950,11 @@ int main(int argc, char **argv)
     } else {
         frame_make(&f, a.size);
         printf("\ninput: synthetic %u x %u, %d spp\n", a.size, a.size, SPP);
+    }
+    if (a.budget) {
+        const int rc = budget_figures(&f, a.runs);
+        mcs_frame_fini(&f);
+        return rc;
     }
     if (a.ab_vec || a.ab_dir) {
         const int rc = ab_compare(&f, &a);

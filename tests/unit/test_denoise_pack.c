@@ -7,6 +7,7 @@
  */
 #include <float.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "denoise_fixture.h"
 #include "mcs_tdist.h"
@@ -28,7 +29,8 @@
 #define OWN_TOL                                                                                    \
     0.03 /* relative: what a denoised pixel may miss the region's mean by (Moon's centre-only      \
             interval keeps a far-off centre near its own mean) */
-#define OWN_GAIN 5.0 /* the denoised mean error is this many times below the noisy one */
+#define OWN_GAIN   5.0 /* the denoised mean error is this many times below the noisy one */
+#define RGB_PLANES 3   /* planes of an RGB role */
 
 static void test_expf(void **state)
 {
@@ -209,6 +211,50 @@ static void test_pack_values(void **state)
     check_close_f(packed_at(&pk, pk.plan.plane[MCS_DENOISE_P_MVAL][0], 3, 4),
                   fx_plane(&f, (uint32_t)kh, MCS_STAT_MEAN, 0)[4 * W + 3], "no correction");
     mcs_denoise_packed_fini(&pk);
+    mcs_frame_fini(&f);
+}
+
+/* The budget's pack (budget_only) leaves the mean test's caps unfloored, and only them: every
+ * other input plane and every flag is the full pack's, bit for bit; the caps differ where the
+ * 3×3 floor raises them (so the option does skip the work). */
+static void test_budget_pack(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    fx_frame_init(&f, W, H);
+    struct fx_rng r = {SEED};
+    for (uint32_t y = 0; y < H; y++)
+        for (uint32_t x = 0; x < W; x++) {
+            struct fx_pixel p = fx_pixel_gray(8 + (uint32_t)(fx_next(&r) % 50),
+                                              0.5 + fx_uniform(&r), 0.2 * fx_uniform(&r));
+            fx_set_pixel(&f, x, y, &p);
+        }
+    struct mcs_denoise_packed full, budget;
+    const struct mcs_denoise_opts bo = {.budget_only = true};
+    assert_int_equal(mcs_denoise_pack(&f, MCS_VARIANT_ASM_MCL, NULL, &full), MCS_OK);
+    assert_int_equal(mcs_denoise_pack(&f, MCS_VARIANT_ASM_MCL, &bo, &budget), MCS_OK);
+    const struct mcs_denoise_plan *p = &full.plan;
+    assert_true(p->guard);
+    assert_int_equal(memcmp(full.flags, budget.flags, (size_t)W * H), 0);
+    size_t caps_differ = 0;
+    for (uint32_t q = 0; q < p->ninput; q++) {
+        bool dcap = false;
+        for (uint32_t k = 0; k < p->ntests; k++)
+            dcap = dcap || (q >= (uint32_t)p->plane[MCS_DENOISE_P_DCAP][k] &&
+                            q < (uint32_t)p->plane[MCS_DENOISE_P_DCAP][k] + RGB_PLANES);
+        const size_t bytes = full.geom.plane_stride * sizeof(float);
+        const int same = memcmp(mcs_denoise_plane(&full, (int32_t)q),
+                                mcs_denoise_plane(&budget, (int32_t)q), bytes) == 0;
+        if (dcap)
+            caps_differ += !same;
+        else
+            assert_true(same);
+    }
+    printf("  budget pack: %zu of %u cap planes unfloored, every other input plane equal\n",
+           caps_differ, p->ntests * RGB_PLANES);
+    assert_true(caps_differ > 0);
+    mcs_denoise_packed_fini(&full);
+    mcs_denoise_packed_fini(&budget);
     mcs_frame_fini(&f);
 }
 
@@ -523,6 +569,7 @@ int main(void)
         cmocka_unit_test(test_pack_values),    cmocka_unit_test(test_nonfinite),
         cmocka_unit_test(test_small_n),        cmocka_unit_test(test_tiles_bitexact),
         cmocka_unit_test(test_adaptive_twins), cmocka_unit_test(test_own_layouts),
+        cmocka_unit_test(test_budget_pack),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
