@@ -62,7 +62,7 @@ static const struct config_row config_table[] = {
     ROW_INT(max_pixels, 1, INT64_C(1) << 28, INT64_C(64) << 20),
     ROW_INT(engine_build_delay_ms, 0, MS_PER_DAY, 0),
     ROW_INT(compress_local, 0, 1, 0),
-    ROW_INT(decode_on_pool, 0, 1, 1),
+    ROW_INT(decode_on_pool, 0, 1, 0),
 };
 #define CONFIG_ROWS (sizeof config_table / sizeof config_table[0])
 

@@ -448,7 +448,7 @@ struct ingest {
     uint32_t *want;                  /* the lease's budgets, tile-local (owned) */
     struct ingest_pool *pool;
     double decode_ms, merge_ms;
-    bool queued, done;
+    bool done;
     mcs_result rc;
     char err[MCS_ERR_LEN];
     struct ingest *next;
@@ -568,11 +568,16 @@ static mcs_result ingest_queue(struct mcstatd *d, struct ingest *g, const struct
         return MCS_ERR_OUT_OF_MEMORY;
     memcpy(g->payload, payload, g->payload_len);
     g->req.data = g;
-    if (uv_queue_work(d->loop, &g->req, ingest_work, ingest_after) != 0)
-        return MCS_ERR_INTERNAL;
-    g->queued = true;
-    d->ingest_inflight++;
+    /* Everything the pool thread reads or writes is set before it can start: from
+     * uv_queue_work on, g belongs to it until ingest_after. */
+    enum tile_state was = g->j->tiles[g->tile].state;
     g->j->tiles[g->tile].state = TILE_DONE;
+    d->ingest_inflight++;
+    if (uv_queue_work(d->loop, &g->req, ingest_work, ingest_after) != 0) {
+        d->ingest_inflight--;
+        g->j->tiles[g->tile].state = was;
+        return MCS_ERR_INTERNAL;
+    }
     return MCS_OK;
 }
 
@@ -599,8 +604,11 @@ static void ingest_frame(struct conn *c, const struct mcs_proto_header *h, const
     g->lease_id = g->head.lease_id;
     struct lease *l = NULL;
     g->verdict = judge_result(c, &g->head, &l);
-    if (g->verdict != VERDICT_MERGE || (g->rc = ingest_queue(d, g, l, payload)) != MCS_OK)
+    mcs_result qrc = g->verdict == VERDICT_MERGE ? ingest_queue(d, g, l, payload) : MCS_OK;
+    if (g->verdict != VERDICT_MERGE || qrc != MCS_OK) { /* never queued: g is still ours */
+        g->rc = qrc;
         g->done = true; /* answered in order by ingest_drain */
+    }
     if (c->ingest_tail)
         c->ingest_tail->next = g;
     else

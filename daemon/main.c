@@ -13,6 +13,7 @@
  */
 #include <dirent.h>
 #include <getopt.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -287,6 +288,9 @@ int main(int argc, char **argv)
         return 1;
     int rc = parse_args(argc, argv, &d.cfg);
     if (rc == 0) {
+        /* A write to a peer that has gone (workers that say BYE and close at once) must fail
+         * with EPIPE and close that connection, not end the daemon by SIGPIPE without a word. */
+        signal(SIGPIPE, SIG_IGN);
         raise_nofile(&d.cfg);
         d.loop = uv_default_loop();
         d.started_ms = mcstatd_now_ms(&d);

@@ -21,7 +21,8 @@
  * times decode on the loop thread or on the thread pool (decode_on_pool). The raw loopback
  * figure is measured beside each iteration, with that configuration's frames.
  *
- * Usage: bench_service_ingest [RUNS]   (measured iterations per configuration, default 5)
+ * Usage: bench_service_ingest [RUNS [CONFIG]]   (measured iterations per configuration, default
+ *        5; CONFIG 1-4 runs only that row of the table below, e.g. under perf)
  */
 #include <pthread.h>
 
@@ -308,14 +309,23 @@ int main(int argc, char **argv)
     int runs;
     if (!mcs_bench_runs(argc, argv, RUNS_DEFAULT, RUNS_MAX, &runs))
         return 2;
+    size_t only = argc > 2 ? strtoul(argv[2], NULL, 10) : 0;
+    if (only > NCONFIGS) {
+        fprintf(stderr, "bench_service_ingest: CONFIG is 1..%zu\n", NCONFIGS);
+        return 2;
+    }
     struct figures f[NCONFIGS];
     for (size_t i = 0; i < NCONFIGS; i++)
-        run_config(&configs[i], runs, &f[i]);
+        if (!only || only == i + 1)
+            run_config(&configs[i], runs, &f[i]);
+        else
+            memset(&f[i], 0, sizeof f[i]);
     printf("\nsummary (medians; GB/s of statistics unless said):\n");
     printf("%-34s %8s %8s %10s %7s %6s %9s %9s\n", "configuration", "wall", "CPU", "raw wire",
            "ratio", "stat/wire", "inproc+m", "inproc");
     for (size_t i = 0; i < NCONFIGS; i++)
-        printf("%-34s %8.3f %8.3f %10.3f %7.2f %6.2f %9.3f %9.3f\n", configs[i].name, f[i].wall,
+        if (!only || only == i + 1)
+            printf("%-34s %8.3f %8.3f %10.3f %7.2f %6.2f %9.3f %9.3f\n", configs[i].name, f[i].wall,
                f[i].cpu, f[i].raw, f[i].ratio, f[i].wire_ratio, f[i].inproc_merge,
                f[i].inproc_decode);
     return 0;

@@ -15,7 +15,8 @@
  * (no tile lost or merged twice); duplicate_results equals the DUPLICATE acks.
  * Reported: daemon peak RSS, lease latency (request → WORK_LEASE) p50/p99, HEALTH p50/p99.
  *
- * Usage: bench_service_swarm [SECONDS [DEVICE]]  (default 60 s, DEVICE default auto)
+ * Usage: bench_service_swarm [SECONDS [DEVICE [KEY=VALUE]]]  (default 60 s, DEVICE default
+ *        auto; KEY=VALUE: one more daemon setting, e.g. decode_on_pool=0)
  */
 #include <pthread.h>
 #include <stdatomic.h>
@@ -38,8 +39,9 @@
 #define P50           0.50
 #define P99           0.99
 
-static const char *const sets[] = {"tile_size=64", "lease_timeout_ms=60000",
-                                   "idle_timeout_ms=600000", "max_connections=1024", NULL};
+#define SET_EXTRA 4 /* index of the optional setting from the command line */
+static const char *sets[] = {"tile_size=64", "lease_timeout_ms=60000", "idle_timeout_ms=600000",
+                             "max_connections=1024", NULL, NULL};
 
 struct cache {
     pthread_mutex_t lock;
@@ -177,6 +179,7 @@ int main(int argc, char **argv)
     if (!mcs_bench_runs(argc, argv, SECONDS_DEF, SECONDS_MAX, &seconds))
         return 2;
     const char *device = argc > 2 ? argv[2] : "auto";
+    sets[SET_EXTRA] = argc > 3 ? argv[3] : NULL;
     struct svc_daemon d;
     struct svc_peer client;
     svc_daemon_start(&d, device, sets);

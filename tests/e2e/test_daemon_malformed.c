@@ -28,6 +28,9 @@
 #define HALF_WAIT_MS    10000
 #define EXPIRE_WAIT_US  600000 /* past the 200 ms lease timeout and a few sweeps */
 #define UNKNOWN_LEASE   999999 /* never granted in a test */
+#define GONE_PINGS      4096   /* pipelined PINGs of a peer that leaves without reading */
+#define GONE_ROUNDS     8
+#define PING_FRAME_MAX  64
 
 static struct peer_daemon dmn;
 
@@ -277,6 +280,33 @@ static void test_lease_release(void **state)
     peer_daemon_stop(&dmn);
 }
 
+/* Peers that pipeline requests and close without reading the replies: the daemon's writes to
+ * them fail (EPIPE), which must close those connections, not kill the daemon (SIGPIPE), as
+ * several workers saying BYE at once could. */
+static void test_peers_gone_mid_reply(void **state)
+{
+    (void)state;
+    start(NULL);
+    uint8_t one[PING_FRAME_MAX];
+    size_t n = ping_frame(one, sizeof one);
+    uint8_t *burst = malloc(n * GONE_PINGS);
+    assert_non_null(burst);
+    for (size_t i = 0; i < GONE_PINGS; i++)
+        memcpy(burst + i * n, one, n);
+    for (int r = 0; r < GONE_ROUNDS; r++) {
+        struct peer p;
+        fresh(&p);
+        peer_send_all(p.fd, burst, n * GONE_PINGS);
+        peer_close(&p);
+    }
+    free(burst);
+    struct peer client;
+    peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
+    peer_health_ok(&client);
+    peer_close(&client);
+    peer_daemon_stop(&dmn); /* exits 0: it was not killed */
+}
+
 /* Wait up to ms for fd to become readable; true when it did. */
 static bool readable(int fd, int ms)
 {
@@ -394,6 +424,7 @@ int main(void)
         cmocka_unit_test_prestate(test_bad_results, (void *)"decode_on_pool=0"),
         cmocka_unit_test(test_expired_lease),    cmocka_unit_test(test_slow_and_half_open),
         cmocka_unit_test(test_connection_flood), cmocka_unit_test(test_lease_release),
+        cmocka_unit_test(test_peers_gone_mid_reply),
     };
     return mcs_test_run_in_tmpdir("daemon_malformed", tests, sizeof tests / sizeof tests[0]);
 }
