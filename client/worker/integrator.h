@@ -58,11 +58,12 @@ struct integrator {
     uint32_t maxdepth; /* bounces (scene Integrator "maxdepth" or --maxdepth) */
     uint32_t features; /* enum mcs_feature mask: which G-buffers to fill */
     bool packets;      /* render_tile traces samples in packets (integrator_sample_packet)
-                          instead of one at a time (integrator_sample, the default): the same
-                          bits; faster only where Embree's 16-wide kernels are (RESULTS.md) */
+                          instead of one at a time (integrator_sample, the reference): the same
+                          bits where Embree's packet kernels find rtcIntersect1's hits (not
+                          always: RESULTS.md); slower on AVX2 */
     bool wave;         /* render_tile traces a tile's samples in waves (integrator_sample_wave;
-                          takes precedence over packets): the same bits; 1.0-1.1x single rays
-                          on AVX2 (RESULTS.md), so not the default */
+                          takes precedence over packets): the same bits, 1.0-1.2x the speed of
+                          single rays (RESULTS.md); render_setup_init's default */
 };
 
 /** Rays traced, per kind (summed per thread, never shared). */

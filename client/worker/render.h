@@ -126,7 +126,7 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
 
 /* The environment variable that picks the integrator loop, and the default loop. */
 #define RENDER_LOOP_ENV     "MCSTAT_RENDER_LOOP"
-#define RENDER_LOOP_DEFAULT "single"
+#define RENDER_LOOP_DEFAULT "wave" /* RESULTS.md "Render": 1.08-1.22x single rays */
 
 /** How to set a job up from a loaded scene (render_setup_init). */
 struct render_params {
@@ -150,8 +150,9 @@ struct render_setup {
  * setup) for the parameters p. A film size other than the scene's keeps the fov on the
  * shorter axis of the new size (the scene's own screen window is used only at its own size).
  * The integrator loop is RENDER_LOOP_DEFAULT's, or the one $MCSTAT_RENDER_LOOP names
- * (RENDER_LOOP_ENV: "single", "packets" or "wave"; all give the same bits, so the variable
- * only chooses a speed, for benchmarks). On failure *rs is zeroed and err (may be NULL) says
+ * (RENDER_LOOP_ENV: "single", "packets" or "wave"; single rays and waves give the same bits,
+ * packets too but for rare hits on shared edges, so the variable chooses a speed, for
+ * benchmarks). On failure *rs is zeroed and err (may be NULL) says
  * why. Errors: those of embree_scene_create, lights_init and camera_init;
  * MCS_ERR_INVALID_ARGUMENT (also an unknown $MCSTAT_RENDER_LOOP).
  */

@@ -135,7 +135,10 @@ static void test_packet_envsphere(void **state)
     packet_scene("envsphere/scene.pbrt");
 }
 
-/* $MCSTAT_RENDER_LOOP picks the loop at set-up; an unknown name is refused and named. */
+/*
+ * $MCSTAT_RENDER_LOOP picks the loop at set-up, RENDER_LOOP_DEFAULT without it; an unknown name
+ * is refused and named.
+ */
 static void test_loop_from_environment(void **state)
 {
     (void)state;
@@ -155,7 +158,8 @@ static void test_loop_from_environment(void **state)
     assert_non_null(strstr(err, RENDER_LOOP_ENV "=wavefront"));
     assert_int_equal(unsetenv(RENDER_LOOP_ENV), 0);
     render_test_setup(&j, PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED, "mcl");
-    assert_false(j.rs.job.integ.wave || j.rs.job.integ.packets); /* RENDER_LOOP_DEFAULT */
+    assert_int_equal(j.rs.job.integ.wave, strcmp(RENDER_LOOP_DEFAULT, "wave") == 0);
+    assert_int_equal(j.rs.job.integ.packets, strcmp(RENDER_LOOP_DEFAULT, "packets") == 0);
     render_test_close(&j);
 }
 
