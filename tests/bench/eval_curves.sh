@@ -46,7 +46,7 @@ rm -f "$sock"
 MCSTAT_CONNECT="unix:$sock"
 export MCSTAT_CONNECT
 
-"$bin/mcstatd" --unix "$sock" --state-dir "$out/state" >"$out/mcstatd.log" 2>&1 &
+"$bin/mcstatd" --listen "" --unix "$sock" --state-dir "$out/state" >"$out/mcstatd.log" 2>&1 &
 daemon=$!
 worker=
 stop() {
