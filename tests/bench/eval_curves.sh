@@ -106,3 +106,5 @@ images=$(awk '/^oidn_compare: .* compare / && index($0, " --image ") {
     print substr($0, i + 1, r - i - 1) }' "$out/oidn.txt")
 # shellcheck disable=SC2086
 "$bin/mcstat" compare $dirs $images --reference "$ref" -o "$out/compare" | tee "$out/compare.txt"
+# The equal-sample table (mean spp: the load-independent axis) beside compare's wall-time one.
+python3 tests/bench/eval_curves.py "$out" | tee "$out/summary.txt"

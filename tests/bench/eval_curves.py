@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""Equal-sample summary of eval_curves.sh's jobs, beside mcstat compare's wall-time table.
+
+usage: eval_curves.py OUT [--spp 64,256,1024]
+
+Reads OUT/*/convergence.csv (every fetched job) and prints, per job: the denoised relMSE at
+the given mean spp (the measured row nearest in log spp, within 5 %), the wall time of its
+last row, and the mean spp at which it first reaches the target, the final noisy relMSE of
+the uniform noisy job (interpolated in log-log between the rows around the crossing). Mean
+spp is the load-independent axis: on a shared machine one job's wall time can be twice
+another's for the same samples. The OIDN images are not here (one image per job: see
+mcstat compare's table).
+"""
+import argparse
+import csv
+import glob
+import math
+import os
+import sys
+
+SPP_TOL = 0.05  # relative distance of a row's spp from the asked spp
+REACH_TOL = 1e-6  # the noisy job's float32 image against its own double relMSE
+
+
+def rows(path):
+    """(mean spp, wall s, denoised relMSE, noisy relMSE) of every measured row."""
+    out = []
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            if r["relmse_denoised"] not in ("", None):
+                out.append((float(r["mean_spp"]), float(r["wall_s"]),
+                            float(r["relmse_denoised"]), float(r["relmse_noisy"])))
+    return out
+
+
+def at_spp(rs, spp):
+    best = min(rs, key=lambda r: abs(math.log(r[0] / spp)), default=None)
+    if best is None or abs(best[0] - spp) > SPP_TOL * spp:
+        return None
+    return best[2]
+
+
+def spp_at_target(rs, target):
+    """First mean spp where relMSE ≤ target, log-log interpolated; None if never."""
+    prev = None
+    for r in rs:
+        if r[2] <= target * (1 + REACH_TOL):
+            if prev is None or prev[2] <= 0 or r[2] <= 0:
+                return r[0]
+            t = (math.log(prev[2]) - math.log(target)) / (math.log(prev[2]) - math.log(r[2]))
+            return math.exp(math.log(prev[0]) + t * (math.log(r[0]) - math.log(prev[0])))
+        prev = r
+    return None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("out")
+    ap.add_argument("--spp", default="64,256,1024")
+    a = ap.parse_args()
+    spps = [float(s) for s in a.spp.split(",")]
+    jobs = {}
+    for p in sorted(glob.glob(os.path.join(a.out, "*", "convergence.csv"))):
+        name = os.path.basename(os.path.dirname(p))
+        if not name.startswith("oidn_"):
+            jobs[name] = rows(p)
+    if "noisy" not in jobs or not jobs["noisy"]:
+        sys.exit("eval_curves.py: %s has no measured noisy job" % a.out)
+    target = jobs["noisy"][-1][3]
+    print("target relMSE %.4g (uniform noisy at %.0f spp)" % (target, jobs["noisy"][-1][0]))
+    head = ["job"] + ["relMSE@%g" % s for s in spps] + ["wall s (last)", "spp@target"]
+    print("| " + " | ".join(head) + " |")
+    print("| --- " * len(head) + "|")
+    for name, rs in jobs.items():
+        if not rs:
+            continue
+        cells = [name]
+        for s in spps:
+            v = at_spp(rs, s)
+            cells.append("-" if v is None else "%.3g" % v)
+        reach = spp_at_target(rs, target)
+        cells += ["%.1f" % rs[-1][1], "never" if reach is None else "%.0f" % reach]
+        print("| " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
