@@ -9,6 +9,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "integrator_simd.h"
 #include "material_eval.h"
 
 /*
@@ -466,9 +467,181 @@ static void integrator_wave_shadows(const struct integrator *it, struct integrat
     }
 }
 
+struct integrator_simd_batch;
+static void integrator_wave_loop(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                                 const struct vec3 *dir, struct rng_stream *rng,
+                                 struct mcs_sample *out, struct integrator_counters *cnt,
+                                 struct integrator_simd_batch *bt);
+
 void integrator_sample_wave(const struct integrator *it, uint32_t n, const struct vec3 *org,
                             const struct vec3 *dir, struct rng_stream *rng, struct mcs_sample *out,
                             struct integrator_counters *cnt)
+{
+    integrator_wave_loop(it, n, org, dir, rng, out, cnt, NULL);
+}
+
+/* ---- the wave loop with SIMD shading -------------------------------------------------------- */
+
+/** The diffuse vertices of a wave queued for integrator_simd_diffuse, and their lanes. */
+struct integrator_simd_batch {
+    struct isimd_diffuse d;
+    uint32_t lane[ISIMD_LANES];
+    uint32_t n;
+};
+
+/* The vertex's BSDF is one Lambert lobe on a triangle without tangent: the SIMD kernel's case. */
+static bool integrator_simd_case(const struct integrator *it, const struct embree_surface *s,
+                                 const struct bsdf *b)
+{
+    return s->geom < it->sc->num_meshes && b->nlobes == 1 && b->lobe[0].kind == BSDF_LOBE_LAMBERT &&
+           v3_is_black(s->dpdu);
+}
+
+static void integrator_simd_put3(float a[3][ISIMD_LANES], uint32_t j, struct vec3 v)
+{
+    a[0][j] = v.x;
+    a[1][j] = v.y;
+    a[2][j] = v.z;
+}
+
+static struct vec3 integrator_simd_get3(float a[3][ISIMD_LANES], uint32_t j)
+{
+    return v3(a[0][j], a[1][j], a[2][j]);
+}
+
+/* Light selection and sampling of vertex `bounce` (scalar), into slot j of the batch. */
+static void integrator_simd_light(const struct integrator *it, struct vec3 p, uint32_t bounce,
+                                  struct rng_stream *rng, struct isimd_diffuse *d, uint32_t j)
+{
+    float pmf;
+    d->lmode[j] = ISIMD_LIGHT_NONE;
+    d->lpdf[j] = 1.0f; /* finite in the lanes without a light */
+    uint32_t li = lights_pick(
+        it->lights, rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_PICK)), &pmf);
+    if (li == LIGHTS_NONE || !(pmf > 0.0f))
+        return;
+    float u[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U)),
+                  rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U + 1))};
+    struct lights_sample ls;
+    if (!lights_sample(it->lights, li, p, u, &ls))
+        return;
+    d->lmode[j] = ls.delta ? ISIMD_LIGHT_DELTA : ISIMD_LIGHT_AREA;
+    integrator_simd_put3(d->lwi, j, ls.wi);
+    integrator_simd_put3(d->lli, j, ls.Li);
+    d->ldist[j] = ls.dist;
+    d->lpdf[j] = pmf * ls.pdf;
+}
+
+/*
+ * The scalar start of a diffuse vertex (emission, G-buffers, light sample) and its queueing
+ * into the batch's next slot. A Lambert lobe's albedo does not depend on wo.
+ */
+static void integrator_simd_queue(const struct integrator *it, struct integrator_packet *pk,
+                                  uint32_t i, uint32_t bounce, struct rng_stream *rng,
+                                  struct mcs_sample *out, const struct bsdf *b,
+                                  struct integrator_simd_batch *bt)
+{
+    const struct embree_surface *s = &pk->surf[i];
+    struct integrator_path *path = &pk->path[i];
+    integrator_add_emitted(it, s, pk->dir[i], path);
+    if (bounce == 0)
+        integrator_features(b, s, s->ns, it->features, out);
+    rng_prefetch2(rng, integrator_dim(bounce, 0));
+    struct isimd_diffuse *d = &bt->d;
+    uint32_t j = bt->n++;
+    bt->lane[j] = i;
+    integrator_simd_put3(d->n, j, s->ns);
+    integrator_simd_put3(d->ng, j, s->ng);
+    integrator_simd_put3(d->p, j, s->p);
+    d->off[j] = s->offset;
+    integrator_simd_put3(d->wo, j, v3_neg(pk->dir[i]));
+    integrator_simd_put3(d->kd, j, b->lobe[0].r);
+    integrator_simd_put3(d->beta, j, path->beta);
+    d->u[0][j] = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U));
+    d->u[1][j] = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U + 1));
+    integrator_simd_light(it, s->p, bounce, rng, d, j);
+}
+
+/* Shade the queued vertices and carry their results into the wave; continuing lanes to next. */
+static void integrator_simd_flush(struct integrator_packet *pk, struct integrator_simd_batch *bt,
+                                  uint32_t bounce, struct rng_stream *rng, uint32_t *next,
+                                  uint32_t *kept)
+{
+    if (bt->n == 0)
+        return;
+    struct isimd_diffuse *d = &bt->d;
+    integrator_simd_diffuse(d);
+    for (uint32_t j = 0; j < bt->n; j++) {
+        uint32_t i = bt->lane[j];
+        struct integrator_path *path = &pk->path[i];
+        if (d->shadow[j]) {
+            pk->shadow_on[i] = EMBREE_LANE_ON;
+            pk->sorg[i] = integrator_simd_get3(d->sorg, j);
+            pk->sdir[i] = integrator_simd_get3(d->lwi, j);
+            pk->stmax[i] = d->stmax[j];
+            pk->scontrib[i] = integrator_simd_get3(d->scontrib, j);
+        }
+        if (!d->cont[j])
+            continue;
+        path->beta = integrator_simd_get3(d->beta, j);
+        path->specular = false;
+        path->bsdf_pdf = d->bsdf_pdf[j];
+        path->prev_p = pk->surf[i].p;
+        pk->dir[i] = integrator_simd_get3(d->dir, j);
+        pk->org[i] = integrator_simd_get3(d->org, j);
+        if (integrator_roulette(bounce, &rng[i], path))
+            next[(*kept)++] = i;
+    }
+    bt->n = 0;
+}
+
+/* Vertex `bounce` of every listed lane: diffuse ones through the batch, others scalar. */
+static uint32_t integrator_simd_shade(const struct integrator *it, struct integrator_packet *pk,
+                                      const uint32_t *lane, uint32_t live, uint32_t bounce,
+                                      struct rng_stream *rng, struct mcs_sample *out,
+                                      struct integrator_simd_batch *bt, uint32_t *next)
+{
+    uint32_t kept = 0;
+    for (uint32_t k = 0; k < live; k++) {
+        uint32_t i = lane[k];
+        if (pk->hit[i] && bounce < it->maxdepth) {
+            struct bsdf b;
+            material_eval(it->sc, pk->surf[i].material, pk->surf[i].uv, &b);
+            if (integrator_simd_case(it, &pk->surf[i], &b)) {
+                integrator_simd_queue(it, pk, i, bounce, &rng[i], &out[i], &b, bt);
+                if (bt->n == ISIMD_LANES)
+                    integrator_simd_flush(pk, bt, bounce, rng, next, &kept);
+                continue;
+            }
+        }
+        if (integrator_packet_vertex(it, pk, i, bounce, &rng[i], &out[i]))
+            next[kept++] = i;
+    }
+    integrator_simd_flush(pk, bt, bounce, rng, next, &kept);
+    return kept;
+}
+
+/* Vertex `bounce` of the listed lanes in the scalar reference code; the lanes that go on to next.
+ */
+static uint32_t integrator_wave_shade(const struct integrator *it, struct integrator_packet *pk,
+                                      const uint32_t *lane, uint32_t live, uint32_t bounce,
+                                      struct rng_stream *rng, struct mcs_sample *out,
+                                      uint32_t *next)
+{
+    uint32_t kept = 0;
+    for (uint32_t k = 0; k < live; k++) {
+        uint32_t i = lane[k];
+        if (integrator_packet_vertex(it, pk, i, bounce, &rng[i], &out[i]))
+            next[kept++] = i;
+    }
+    return kept;
+}
+
+/* The wave loop: shading by the scalar reference (bt NULL) or through the SIMD batch bt. */
+static void integrator_wave_loop(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                                 const struct vec3 *dir, struct rng_stream *rng,
+                                 struct mcs_sample *out, struct integrator_counters *cnt,
+                                 struct integrator_simd_batch *bt)
 {
     struct integrator_packet pk;
     uint32_t lane[INTEGRATOR_WAVE], next[INTEGRATOR_WAVE], live = n;
@@ -485,16 +658,21 @@ void integrator_sample_wave(const struct integrator *it, uint32_t n, const struc
         integrator_wave_hits(it, &pk, lane, live, bounce == 0);
         if (bounce < it->maxdepth)
             integrator_wave_rng(&pk, lane, live, bounce, rng);
-        uint32_t kept = 0;
-        for (uint32_t k = 0; k < live; k++) {
-            uint32_t i = lane[k];
-            if (integrator_packet_vertex(it, &pk, i, bounce, &rng[i], &out[i]))
-                next[kept++] = i;
-        }
+        uint32_t kept = bt ? integrator_simd_shade(it, &pk, lane, live, bounce, rng, out, bt, next)
+                           : integrator_wave_shade(it, &pk, lane, live, bounce, rng, out, next);
         integrator_wave_shadows(it, &pk, lane, live, cnt);
         memcpy(lane, next, kept * sizeof *lane);
         live = kept;
     }
     for (uint32_t i = 0; i < n; i++)
         integrator_path_end(&pk.path[i], &out[i]);
+}
+
+void integrator_sample_wave_simd(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                                 const struct vec3 *dir, struct rng_stream *rng,
+                                 struct mcs_sample *out, struct integrator_counters *cnt)
+{
+    /* Zeroed: the kernel also computes the padding lanes of a short batch. */
+    struct integrator_simd_batch bt = {0};
+    integrator_wave_loop(it, n, org, dir, rng, out, cnt, integrator_simd_available() ? &bt : NULL);
 }

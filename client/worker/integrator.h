@@ -64,6 +64,8 @@ struct integrator {
     bool wave;         /* render_tile traces a tile's samples in waves (integrator_sample_wave;
                           takes precedence over packets): the same bits, 1.0-1.2x the speed of
                           single rays (RESULTS.md); render_setup_init's default */
+    bool wave_simd;    /* with wave: integrator_sample_wave_simd instead of
+                          integrator_sample_wave (not the same bits; same distribution) */
 };
 
 /** Rays traced, per kind (summed per thread, never shared). */
@@ -112,5 +114,18 @@ void integrator_sample_packet(const struct integrator *it, uint32_t n, const str
 void integrator_sample_wave(const struct integrator *it, uint32_t n, const struct vec3 *org,
                             const struct vec3 *dir, struct rng_stream *rng, struct mcs_sample *out,
                             struct integrator_counters *cnt);
+
+/**
+ * integrator_sample_wave with the wave's diffuse vertices shaded eight at a time in AVX2
+ * (integrator_simd.h): every vertex on a triangle whose BSDF is one Lambert lobe (and that has
+ * no tangent, dpdu = 0) below maxdepth; the other vertices run the scalar reference code. The
+ * vector sin/cos is not libm's, so the result differs from integrator_sample in the last bits
+ * (same distribution: test_render_simd); it does not depend on the wave's other lanes, hence
+ * not on thread count or tile split. Without AVX2 it is integrator_sample_wave. Thread-safe for
+ * distinct rng and counters.
+ */
+void integrator_sample_wave_simd(const struct integrator *it, uint32_t n, const struct vec3 *org,
+                                 const struct vec3 *dir, struct rng_stream *rng,
+                                 struct mcs_sample *out, struct integrator_counters *cnt);
 
 #endif

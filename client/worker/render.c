@@ -117,7 +117,10 @@ static void render_wave_run(const struct render_job *job, struct render_wave *wv
         camera_ray(&job->camera, (float)(wv->pixel[i] % w) + o->u, (float)(wv->pixel[i] / w) + o->v,
                    &wv->org[i], &wv->dir[i]);
     }
-    integrator_sample_wave(&job->integ, wv->n, wv->org, wv->dir, wv->rng, wv->out, ic);
+    if (job->integ.wave_simd)
+        integrator_sample_wave_simd(&job->integ, wv->n, wv->org, wv->dir, wv->rng, wv->out, ic);
+    else
+        integrator_sample_wave(&job->integ, wv->n, wv->org, wv->dir, wv->rng, wv->out, ic);
     for (uint32_t i = 0; i < wv->n; i++)
         for (int c = 0; c < MCS_CHANNELS; c++)
             wv->out[i].rgb[c] *= job->film_scale;
@@ -424,11 +427,13 @@ static bool render_pick_loop(struct integrator *it, char err[MCS_ERR_LEN])
     if (!name || !*name)
         name = RENDER_LOOP_DEFAULT;
     it->packets = strcmp(name, "packets") == 0;
-    it->wave = strcmp(name, "wave") == 0;
+    it->wave_simd = strcmp(name, "wave-simd") == 0;
+    it->wave = it->wave_simd || strcmp(name, "wave") == 0;
     if (it->packets || it->wave || strcmp(name, "single") == 0)
         return true;
     if (err)
-        snprintf(err, MCS_ERR_LEN, "%s=%s: unknown integrator loop (single, packets or wave)",
+        snprintf(err, MCS_ERR_LEN,
+                 "%s=%s: unknown integrator loop (single, packets, wave or wave-simd)",
                  RENDER_LOOP_ENV, name);
     return false;
 }

@@ -150,8 +150,9 @@ struct render_setup {
  * setup) for the parameters p. A film size other than the scene's keeps the fov on the
  * shorter axis of the new size (the scene's own screen window is used only at its own size).
  * The integrator loop is RENDER_LOOP_DEFAULT's, or the one $MCSTAT_RENDER_LOOP names
- * (RENDER_LOOP_ENV: "single", "packets" or "wave"; single rays and waves give the same bits,
- * packets too but for rare hits on shared edges, so the variable chooses a speed, for
+ * (RENDER_LOOP_ENV: "single", "packets", "wave" or "wave-simd"; single rays and waves give the
+ * same bits, packets too but for rare hits on shared edges, wave-simd the same distribution
+ * with other last bits (integrator_sample_wave_simd), so the variable chooses a speed, for
  * benchmarks). On failure *rs is zeroed and err (may be NULL) says
  * why. Errors: those of embree_scene_create, lights_init and camera_init;
  * MCS_ERR_INVALID_ARGUMENT (also an unknown $MCSTAT_RENDER_LOOP).

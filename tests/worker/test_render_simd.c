@@ -1,0 +1,175 @@
+/*
+ * test_render_simd: the wave loop with SIMD shading (integrator_sample_wave_simd,
+ * job.integ.wave_simd; "wave-simd" of $MCSTAT_RENDER_LOOP).
+ *
+ * Its vector sin/cos is not libm's, so it is checked against the reference in distribution, not
+ * in bits:
+ *  - the Cornell box's mean image agrees with the single-ray loop's within noise: independent
+ *    seeds, per pixel and channel z = (m1 − m2) / sqrt(s1²/n + s2²/n); the sum of z² over the
+ *    pixels with variance is a chi-square with that many degrees of freedom, and must stay
+ *    below its mean plus SIMD_CHI2_SIGMAS standard deviations; each channel's image mean must
+ *    agree within SIMD_MEAN_SIGMAS of its standard error;
+ *  - its bits do not depend on the tile split or the thread count (render_tile of the whole
+ *    film, render_rect on 2 threads with sub-tiles of 5 and on 3 threads with sub-tiles of 3);
+ *  - where the CPU has AVX2 its bits differ from the scalar wave loop's (the vector kernel ran);
+ *  - $MCSTAT_RENDER_LOOP=wave-simd selects it.
+ * The furnace, light and Tungsten tests also run on it: test_render_*_simd.c.
+ */
+#include <math.h>
+
+#include "integrator_simd.h"
+#include "render_test.h"
+
+#define SIMD_RES         24 /* film side for the mean image, pixels */
+#define SIMD_SPP         (256 / RENDER_TEST_WORK_DIV)
+#define SIMD_DEPTH       5
+#define SIMD_SEED_REF    1
+#define SIMD_SEED_SIMD   2 /* independent of the reference's samples */
+#define SIMD_CHI2_SIGMAS 5.0
+#define SIMD_MEAN_SIGMAS 5.0
+#define SIMD_W           9 /* film of the tile-split check, pixels */
+#define SIMD_H           7
+#define SIMD_NPX         (SIMD_W * SIMD_H)
+#define SIMD_COUNT_MOD   41 /* pixel i renders i * 3 % 41 samples: 0 … 40 */
+#define SIMD_COUNT_MUL   3
+#define SIMD_FIRST_MOD   7
+#define SIMD_SPLIT_SEED  23
+#define SIMD_THREADS_A   2
+#define SIMD_TILE_A      5
+#define SIMD_THREADS_B   3
+#define SIMD_TILE_B      3
+
+static void simd_use(struct render_test_job *j, bool simd)
+{
+    j->rs.job.integ.packets = false;
+    j->rs.job.integ.wave = simd;
+    j->rs.job.integ.wave_simd = simd;
+}
+
+static void test_simd_mean_cornell(void **state)
+{
+    (void)state;
+    struct render_test_job a, b;
+    render_test_open(&a, "cornell-box/scene.pbrt", SIMD_RES, SIMD_RES, SIMD_DEPTH, SIMD_SEED_REF,
+                     "m");
+    render_test_open(&b, "cornell-box/scene.pbrt", SIMD_RES, SIMD_RES, SIMD_DEPTH, SIMD_SEED_SIMD,
+                     "m");
+    simd_use(&a, false);
+    simd_use(&b, true);
+    struct mcs_stats sa, sb;
+    render_test_frame(&a, 0, SIMD_SPP, 0, 0, &sa, NULL);
+    render_test_frame(&b, 0, SIMD_SPP, 0, 0, &sb, NULL);
+    double chi2 = 0.0, dof = 0.0, sum[2][3] = {{0}}, var[2][3] = {{0}};
+    for (uint32_t y = 0; y < SIMD_RES; y++)
+        for (uint32_t x = 0; x < SIMD_RES; x++)
+            for (uint32_t c = 0; c < 3; c++) {
+                struct mcs_moments ma, mb;
+                mcs_stats_moments(&sa, x, y, 0, c, &ma);
+                mcs_stats_moments(&sb, x, y, 0, c, &mb);
+                double v = (ma.var + mb.var) / SIMD_SPP;
+                sum[0][c] += ma.mean;
+                sum[1][c] += mb.mean;
+                var[0][c] += ma.var / SIMD_SPP;
+                var[1][c] += mb.var / SIMD_SPP;
+                if (!(v > 0.0))
+                    continue;
+                chi2 += (ma.mean - mb.mean) * (ma.mean - mb.mean) / v;
+                dof += 1.0;
+            }
+    double bound = dof + SIMD_CHI2_SIGMAS * sqrt(2.0 * dof);
+    printf("cornell-box %d² at %d spp: chi2 %.1f over %.0f pixel-channels (bound %.1f)\n", SIMD_RES,
+           SIMD_SPP, chi2, dof, bound);
+    assert_true(dof > 0.0);
+    assert_true(chi2 <= bound);
+    for (int c = 0; c < 3; c++) {
+        double z = (sum[0][c] - sum[1][c]) / sqrt(var[0][c] + var[1][c]);
+        printf("  %c: single %.5f, wave-simd %.5f (z %+.2f)\n", "RGB"[c],
+               sum[0][c] / (SIMD_RES * SIMD_RES), sum[1][c] / (SIMD_RES * SIMD_RES), z);
+        assert_true(fabs(z) <= SIMD_MEAN_SIGMAS);
+    }
+    mcs_stats_fini(&sa);
+    mcs_stats_fini(&sb);
+    render_test_close(&a);
+    render_test_close(&b);
+}
+
+static void simd_assert_same(const struct mcs_stats *a, const struct mcs_stats *b)
+{
+    size_t npx = (size_t)a->width * a->height;
+    assert_memory_equal(a->acc, b->acc, npx * a->layout.nplanes * sizeof(double));
+    assert_memory_equal(a->count, b->count, npx * sizeof(uint64_t));
+}
+
+static void simd_rect(struct render_test_job *j, const struct render_range *r, uint32_t threads,
+                      uint32_t tile, struct mcs_stats *st)
+{
+    assert_int_equal(mcs_stats_init(st, &j->layout, SIMD_W, SIMD_H), MCS_OK);
+    struct render_options o = {.threads = threads, .tile_size = tile};
+    assert_int_equal(render_rect(&j->rs.job, 0, 0, SIMD_W, SIMD_H, r, &o, st, NULL), MCS_OK);
+}
+
+static void test_simd_tile_split(void **state)
+{
+    (void)state;
+    static uint32_t first[SIMD_NPX], count[SIMD_NPX];
+    for (uint32_t i = 0; i < SIMD_NPX; i++) {
+        first[i] = i % SIMD_FIRST_MOD;
+        count[i] = i * SIMD_COUNT_MUL % SIMD_COUNT_MOD;
+    }
+    struct render_range r = {.first_px = first, .count_px = count};
+    struct render_test_job j;
+    render_test_open(&j, "cornell-box/scene.pbrt", SIMD_W, SIMD_H, SIMD_DEPTH, SIMD_SPLIT_SEED,
+                     "mcl");
+    simd_use(&j, true);
+    struct mcs_stats whole, a, b, scalar;
+    assert_int_equal(mcs_stats_init(&whole, &j.layout, SIMD_W, SIMD_H), MCS_OK);
+    assert_int_equal(render_tile(&j.rs.job, 0, 0, &r, &whole, NULL), MCS_OK);
+    simd_rect(&j, &r, SIMD_THREADS_A, SIMD_TILE_A, &a);
+    simd_rect(&j, &r, SIMD_THREADS_B, SIMD_TILE_B, &b);
+    simd_assert_same(&whole, &a);
+    simd_assert_same(&whole, &b);
+    j.rs.job.integ.wave_simd = false; /* the scalar wave loop */
+    simd_rect(&j, &r, SIMD_THREADS_A, SIMD_TILE_A, &scalar);
+    size_t bytes = (size_t)SIMD_NPX * j.layout.nplanes * sizeof(double);
+    bool differs = memcmp(whole.acc, scalar.acc, bytes) != 0;
+    printf("wave-simd: same bits for 1, %d and %d threads; %s the scalar wave loop's\n",
+           SIMD_THREADS_A, SIMD_THREADS_B, differs ? "other than" : "the same as");
+    if (integrator_simd_available())
+        assert_true(differs);
+    else
+        assert_false(differs); /* without AVX2 it is the scalar wave loop */
+    mcs_stats_fini(&whole);
+    mcs_stats_fini(&a);
+    mcs_stats_fini(&b);
+    mcs_stats_fini(&scalar);
+    render_test_close(&j);
+}
+
+static void test_simd_from_environment(void **state)
+{
+    (void)state;
+    assert_int_equal(setenv(RENDER_LOOP_ENV, "wave-simd", 1), 0);
+    struct render_test_job j;
+    render_test_open(&j, "cornell-box/scene.pbrt", SIMD_W, SIMD_H, SIMD_DEPTH, SIMD_SPLIT_SEED,
+                     "mcl");
+    assert_true(j.rs.job.integ.wave);
+    assert_true(j.rs.job.integ.wave_simd);
+    assert_false(j.rs.job.integ.packets);
+    render_setup_fini(&j.rs);
+    assert_int_equal(setenv(RENDER_LOOP_ENV, "wave", 1), 0);
+    render_test_setup(&j, SIMD_W, SIMD_H, SIMD_DEPTH, SIMD_SPLIT_SEED, "mcl");
+    assert_true(j.rs.job.integ.wave);
+    assert_false(j.rs.job.integ.wave_simd);
+    assert_int_equal(unsetenv(RENDER_LOOP_ENV), 0);
+    render_test_close(&j);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_simd_mean_cornell),
+        cmocka_unit_test(test_simd_tile_split),
+        cmocka_unit_test(test_simd_from_environment),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
