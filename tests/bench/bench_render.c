@@ -18,7 +18,9 @@
  *            rays traced in Embree packets), and their rate against single rays;
  *   waves    the same with job.integ.wave (integrator_sample_wave: the same bits, a tile's
  *            samples in waves of 64 across pixels, Philox vectorised); every round renders
- *            the three loops in turn (interleaved), ratios are medians of per-round ratios.
+ *            the loops in turn (interleaved), ratios are medians of per-round ratios;
+ *   wave-simd the same with job.integ.wave_simd (integrator_sample_wave_simd: the diffuse
+ *            vertices shaded eight at a time in AVX2; same distribution, other last bits).
  * Every rate is given twice: per wall-clock second on all threads, and per CPU second of the
  * process (CLOCK_PROCESS_CPUTIME_ID), which a shared machine disturbs much less; the ratios
  * and the statistics share are computed from CPU time.
@@ -178,13 +180,14 @@ struct bench_result {
     struct mcs_bench_summary sps; /* samples per wall second: median, min, max */
 };
 
-/* The loops compared: the reference, packets, waves (render_job.integ flags). */
-enum bench_mode { BENCH_SINGLE, BENCH_PACKETS, BENCH_WAVE, BENCH_MODES };
+/* The loops compared: the reference, packets, waves, SIMD waves (render_job.integ flags). */
+enum bench_mode { BENCH_SINGLE, BENCH_PACKETS, BENCH_WAVE, BENCH_WAVE_SIMD, BENCH_MODES };
 
 static void bench_set_mode(struct render_setup *rs, enum bench_mode m)
 {
     rs->job.integ.packets = m == BENCH_PACKETS;
-    rs->job.integ.wave = m == BENCH_WAVE;
+    rs->job.integ.wave = m == BENCH_WAVE || m == BENCH_WAVE_SIMD;
+    rs->job.integ.wave_simd = m == BENCH_WAVE_SIMD;
 }
 
 /* One timed render of mode m: samples, rays and the statistics share per wall and CPU second. */
@@ -325,7 +328,8 @@ static int bench_scene(const char *shared, const char *entry, int runs, uint32_t
     printf("  statistics update (mcl): %.1f %% of render CPU time\n",
            BENCH_PERCENT * b.stats_share);
     const char *names[BENCH_MODES] = {"single rays", "packets of 16 (integ.packets)",
-                                      "waves of 64 (integ.wave)"};
+                                      "waves of 64 (integ.wave)",
+                                      "waves of 64, SIMD shading (integ.wave_simd)"};
     for (int m = BENCH_PACKETS; m < BENCH_MODES; m++)
         printf("  %s: %.0f samples/s per CPU s, %.3f x single rays (median of the rounds' "
                "ratios); ratio render/raw rtcIntersect1 %.3f; statistics %.1f %%\n",
