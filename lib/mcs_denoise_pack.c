@@ -362,15 +362,32 @@ static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
     }
 }
 
-/* Value of ascending rank CAP_RANK of the nine (insertion sort: nine is small). */
-static float rank9(float *v)
+/* Value of ascending rank CAP_RANK of the nine: a 25-comparator sorting network for nine
+ * (Knuth, TAOCP 5.3.4; checked on all 2^9 0-1 inputs), each comparator a branch-free
+ * min/max. The sorted values are those of any sort, so the rank is the same float; an
+ * insertion sort's data-dependent branches mispredicted about every other compare and made
+ * this floor the largest part of pack. */
+#if defined(__GNUC__) && !defined(__clang__)
+/* no-trapping-math lets GCC if-convert the comparators into minss/maxss; it changes no value
+ * (IEEE results stay the same; only FP exceptions become unobservable) */
+#define BRANCH_FREE __attribute__((optimize("no-trapping-math")))
+#else
+#define BRANCH_FREE
+#endif
+_Static_assert(CAP_WINDOW == 9, "rank9's network sorts nine values");
+BRANCH_FREE static float rank9(float *v)
 {
-    for (int a = 1; a < CAP_WINDOW; a++) {
-        const float x = v[a];
-        int b = a - 1;
-        for (; b >= 0 && v[b] > x; b--)
-            v[b + 1] = v[b];
-        v[b + 1] = x;
+    static const uint8_t net[][2] = {{0, 3}, {1, 7}, {2, 5}, {4, 8}, {0, 7}, {2, 4}, {3, 8},
+                                     {5, 6}, {0, 2}, {1, 3}, {4, 5}, {7, 8}, {1, 4}, {3, 6},
+                                     {5, 7}, {0, 1}, {2, 4}, {3, 5}, {6, 8}, {2, 3}, {4, 5},
+                                     {6, 7}, {1, 2}, {3, 4}, {5, 6}};
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC unroll 25 /* constant indices: v stays in registers, min/max become minss/maxss */
+#endif
+    for (size_t c = 0; c < sizeof net / sizeof net[0]; c++) {
+        const float a = v[net[c][0]], b = v[net[c][1]];
+        v[net[c][0]] = b < a ? b : a;
+        v[net[c][1]] = a < b ? b : a;
     }
     return v[CAP_RANK];
 }

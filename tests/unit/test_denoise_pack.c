@@ -6,7 +6,9 @@
  * equal to their twins with uniform n.
  */
 #include <float.h>
+#include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "denoise_fixture.h"
@@ -29,8 +31,10 @@
 #define OWN_TOL                                                                                    \
     0.03 /* relative: what a denoised pixel may miss the region's mean by (Moon's centre-only      \
             interval keeps a far-off centre near its own mean) */
-#define OWN_GAIN   5.0 /* the denoised mean error is this many times below the noisy one */
-#define RGB_PLANES 3   /* planes of an RGB role */
+#define OWN_GAIN        5.0 /* the denoised mean error is this many times below the noisy one */
+#define RGB_PLANES      3   /* planes of an RGB role */
+#define CAP_WINDOW_PX   9   /* the guard cap window of pack: 3x3 pixels */
+#define CAP_WINDOW_RANK 5   /* its ascending rank that floors a cap: the 4th largest of nine */
 
 static void test_expf(void **state)
 {
@@ -214,9 +218,32 @@ static void test_pack_values(void **state)
     mcs_frame_fini(&f);
 }
 
+static int cmp_float(const void *a, const void *b)
+{
+    const float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+/* Ascending rank CAP_WINDOW_RANK of the 3×3 window of plane pl around (x, y), clamped to the
+ * image: the guard's cap floor as a plain sort computes it. */
+static float window_rank(const struct mcs_denoise_packed *pk, int32_t pl, int32_t x, int32_t y)
+{
+    float v[CAP_WINDOW_PX];
+    int at = 0;
+    for (int32_t dy = -1; dy <= 1; dy++)
+        for (int32_t dx = -1; dx <= 1; dx++) {
+            const int32_t xx = x + dx < 0 ? 0 : x + dx >= W ? W - 1 : x + dx;
+            const int32_t yy = y + dy < 0 ? 0 : y + dy >= H ? H - 1 : y + dy;
+            v[at++] = packed_at(pk, pl, xx, yy);
+        }
+    qsort(v, CAP_WINDOW_PX, sizeof v[0], cmp_float);
+    return v[CAP_WINDOW_RANK];
+}
+
 /* The budget's pack (budget_only) leaves the mean test's caps unfloored, and only them: every
  * other input plane and every flag is the full pack's, bit for bit; the caps differ where the
- * 3×3 floor raises them (so the option does skip the work). */
+ * 3×3 floor raises them (so the option does skip the work), and the full pack's floor is the
+ * one a plain sort of the window gives. */
 static void test_budget_pack(void **state)
 {
     (void)state;
@@ -253,6 +280,22 @@ static void test_budget_pack(void **state)
     printf("  budget pack: %zu of %u cap planes unfloored, every other input plane equal\n",
            caps_differ, p->ntests * RGB_PLANES);
     assert_true(caps_differ > 0);
+    /* The full pack's caps are the unfloored ones floored by the rank-5 (ascending, of nine)
+     * value of their clamped 3×3 window, recomputed here with qsort. */
+    size_t floored = 0;
+    for (uint32_t k = 0; k < p->ntests; k++)
+        for (int32_t ch = 0; ch < RGB_PLANES; ch++) {
+            const int32_t pl = p->plane[MCS_DENOISE_P_DCAP][k] + ch;
+            for (int32_t y = 0; y < H; y++)
+                for (int32_t x = 0; x < W; x++) {
+                    const float own = packed_at(&budget, pl, x, y);
+                    const float want = fmaxf(own, window_rank(&budget, pl, x, y));
+                    assert_true(packed_at(&full, pl, x, y) == want);
+                    floored += want != own;
+                }
+        }
+    printf("  %zu caps raised by their window's floor, each as a sort gives it\n", floored);
+    assert_true(floored > 0);
     mcs_denoise_packed_fini(&full);
     mcs_denoise_packed_fini(&budget);
     mcs_frame_fini(&f);
