@@ -21,6 +21,7 @@
 
 #include "checkpoint.h"
 #include "engine.h"
+#include "ingest.h"
 #include "iteration.h"
 #include "mcs_clock.h"
 #include "mcs_log.h"
@@ -314,7 +315,7 @@ int main(int argc, char **argv)
     }
     mcs_denoise_engine_destroy(&d.engine);
     mcs_wire_pool_fini(&d.tile_pool);
-    conn_ingest_fini(&d);
+    ingest_fini(&d);
     config_fini(&d.cfg);
     return rc;
 }

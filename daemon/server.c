@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "ingest.h"
 #include "mcs_log.h"
 #include "scheduler.h"
 
@@ -178,7 +179,7 @@ static void process_input(struct conn *c)
         }
         if (flen == 0)
             return;
-        if (conn_must_wait(c, &h)) { /* replies keep request order: after the ingests */
+        if (ingest_must_wait(c, &h)) { /* replies keep request order: after the ingests */
             if (c->reading)
                 uv_read_stop(&c->h.stream);
             c->reading = false;

@@ -45,7 +45,7 @@ struct conn {
     struct ingest *ingest_head, *ingest_tail;
     uint32_t ingest_count;      /* entries in the list */
     bool ingest_paused;         /* reading stopped until the list drains */
-    bool free_when_drained;     /* closed while ingests ran: conn_ingest_drain frees it */
+    bool free_when_drained;     /* closed while ingests ran: the last one frees it */
 };
 
 /** Open the configured listeners; MCS_ERR_CONFIG for a non-loopback address (err says). */
@@ -74,16 +74,10 @@ void server_sweep(struct mcstatd *d, double now_ms);
 /** Handle one verified frame (conn.c). */
 void conn_dispatch(struct conn *c, const struct mcs_proto_header *h, const uint8_t *payload);
 
-/** True when frame h must wait for c's tile results in flight before it is dispatched. */
-bool conn_must_wait(const struct conn *c, const struct mcs_proto_header *h);
-
 /** Dispatch what waited in c's buffer and read again (after its ingests drained). */
 void server_resume(struct conn *c);
 
 /** Free a closed connection's memory (on_close, or the last of its ingests). */
 void server_free(struct conn *c);
-
-/** Free every idle ingest decode pool (at exit). */
-void conn_ingest_fini(struct mcstatd *d);
 
 #endif
