@@ -509,6 +509,37 @@ static struct vec3 integrator_simd_get3(float a[3][ISIMD_LANES], uint32_t j)
     return v3(a[0][j], a[1][j], a[2][j]);
 }
 
+/*
+ * A triangle light of a mesh without shading normals, with an area, into slot j for the kernel
+ * to sample (ISIMD_LIGHT_TRIANGLE); false for any other light.
+ */
+static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, float pmf,
+                                     const float u[2], struct isimd_diffuse *d, uint32_t j)
+{
+    const struct lights_light *l = &it->lights->list[li];
+    if (l->kind != LIGHTS_TRIANGLE || !(l->area > 0.0f))
+        return false;
+    const struct scene_mesh *m = &it->sc->meshes[l->shape];
+    if (m->normals || v3_is_black(m->emission.L))
+        return false;
+    const uint32_t *idx = m->indices + 3 * (size_t)l->prim;
+    for (uint32_t k = 0; k < 3; k++) {
+        struct vec3 v = m->positions[idx[k]];
+        d->tri[k][0][j] = v.x;
+        d->tri[k][1][j] = v.y;
+        d->tri[k][2][j] = v.z;
+    }
+    d->lu[0][j] = u[0];
+    d->lu[1][j] = u[1];
+    d->inv_area[j] = 1.0f / l->area;
+    d->two_sided[j] = m->emission.two_sided ? -1 : 0;
+    d->flip[j] = m->flip_normal ? -1 : 0;
+    integrator_simd_put3(d->lli, j, m->emission.L);
+    d->lmode[j] = ISIMD_LIGHT_TRIANGLE;
+    d->lpdf[j] = pmf;
+    return true;
+}
+
 /* Light selection and sampling of vertex `bounce` (scalar), into slot j of the batch. */
 static void integrator_simd_light(const struct integrator *it, struct vec3 p, uint32_t bounce,
                                   struct rng_stream *rng, struct isimd_diffuse *d, uint32_t j)
@@ -522,6 +553,8 @@ static void integrator_simd_light(const struct integrator *it, struct vec3 p, ui
         return;
     float u[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U)),
                   rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U + 1))};
+    if (integrator_simd_triangle(it, li, pmf, u, d, j))
+        return;
     struct lights_sample ls;
     if (!lights_sample(it->lights, li, p, u, &ls))
         return;

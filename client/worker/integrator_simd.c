@@ -199,6 +199,77 @@ ISIMD_TARGET isimd_v3 isimd_cosine_hemisphere(__m256 u0, __m256 u1)
     return d;
 }
 
+ISIMD_TARGET __m256 isimd_mask(const int32_t *m)
+{
+    return _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)m));
+}
+
+/* Heitz's sample_uniform_triangle: barycentrics (b.x, b.y) of u. */
+ISIMD_TARGET void isimd_uniform_triangle(__m256 u0, __m256 u1, __m256 *bx, __m256 *by)
+{
+    __m256 half = isimd_set(0.5f);
+    __m256 lower = _mm256_cmp_ps(u0, u1, _CMP_LT_OQ);
+    __m256 hx = _mm256_mul_ps(half, u0), hy = _mm256_mul_ps(half, u1);
+    *bx = isimd_sel(lower, hx, _mm256_sub_ps(u0, hy));
+    *by = isimd_sel(lower, _mm256_sub_ps(u1, hx), hy);
+}
+
+/*
+ * lights_sample_triangle for the ISIMD_LIGHT_TRIANGLE lanes, seen from p: their light sample
+ * (lwi, ldist, lpdf = pmf × density) and mode ISIMD_LIGHT_AREA, or ISIMD_LIGHT_NONE when it
+ * carries no light.
+ */
+ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, isimd_v3 p)
+{
+    __m256i mode = _mm256_loadu_si256((const __m256i *)d->lmode);
+    __m256 tri =
+        _mm256_castsi256_ps(_mm256_cmpeq_epi32(mode, _mm256_set1_epi32(ISIMD_LIGHT_TRIANGLE)));
+    if (_mm256_movemask_ps(tri) == 0)
+        return;
+    __m256 z = _mm256_setzero_ps(), one = isimd_set(1.0f);
+    isimd_v3 p0 = isimd_load3(d->tri[0]), p1 = isimd_load3(d->tri[1]), p2 = isimd_load3(d->tri[2]);
+    __m256 bx, by;
+    isimd_uniform_triangle(_mm256_loadu_ps(d->lu[0]), _mm256_loadu_ps(d->lu[1]), &bx, &by);
+    /* embree_surface_triangle(b1 = b.y, b2 = 1 − b.x − b.y) */
+    __m256 b1 = by, b2 = _mm256_sub_ps(_mm256_sub_ps(one, bx), by);
+    __m256 b0 = _mm256_sub_ps(_mm256_sub_ps(one, b1), b2);
+    isimd_v3 q =
+        isimd_add(isimd_add(isimd_scale(p0, b0), isimd_scale(p1, b1)), isimd_scale(p2, b2));
+    isimd_v3 e0 = {_mm256_sub_ps(p0.x, p2.x), _mm256_sub_ps(p0.y, p2.y), _mm256_sub_ps(p0.z, p2.z)};
+    isimd_v3 e1 = {_mm256_sub_ps(p1.x, p2.x), _mm256_sub_ps(p1.y, p2.y), _mm256_sub_ps(p1.z, p2.z)};
+    isimd_v3 ng = {_mm256_sub_ps(_mm256_mul_ps(e0.y, e1.z), _mm256_mul_ps(e0.z, e1.y)),
+                   _mm256_sub_ps(_mm256_mul_ps(e0.z, e1.x), _mm256_mul_ps(e0.x, e1.z)),
+                   _mm256_sub_ps(_mm256_mul_ps(e0.x, e1.y), _mm256_mul_ps(e0.y, e1.x))};
+    __m256 nlen = _mm256_sqrt_ps(isimd_dot(ng, ng));
+    __m256 nscale = _mm256_div_ps(one, nlen);
+    nscale = _mm256_xor_ps(nscale, _mm256_and_ps(isimd_mask(d->flip), isimd_set(-0.0f)));
+    ng = isimd_scale(ng, isimd_sel(isimd_gt(nlen, z), nscale, one));
+    isimd_v3 dv = {_mm256_sub_ps(q.x, p.x), _mm256_sub_ps(q.y, p.y), _mm256_sub_ps(q.z, p.z)};
+    __m256 d2 = isimd_dot(dv, dv), dist = _mm256_sqrt_ps(d2);
+    __m256 ok = _mm256_and_ps(tri, isimd_gt(dist, z));
+    isimd_v3 wi = isimd_scale(dv, _mm256_div_ps(one, dist));
+    __m256 ng_wi = isimd_dot(ng, wi);
+    /* One-sided emitters light only the side ng points to: dot(ng, −wi) > 0. */
+    ok = _mm256_and_ps(ok, _mm256_or_ps(isimd_mask(d->two_sided), isimd_gt(z, ng_wi)));
+    __m256 cos_l = isimd_abs(ng_wi);
+    __m256 pdf = _mm256_div_ps(_mm256_mul_ps(_mm256_loadu_ps(d->inv_area), d2), cos_l);
+    ok = _mm256_and_ps(ok, _mm256_and_ps(isimd_gt(cos_l, z), isimd_gt(pdf, z)));
+    isimd_v3 lwi = isimd_load3(d->lwi);
+    lwi.x = isimd_sel(tri, wi.x, lwi.x);
+    lwi.y = isimd_sel(tri, wi.y, lwi.y);
+    lwi.z = isimd_sel(tri, wi.z, lwi.z);
+    isimd_store3(d->lwi, lwi);
+    _mm256_storeu_ps(d->ldist, isimd_sel(tri, dist, _mm256_loadu_ps(d->ldist)));
+    __m256 lpdf = _mm256_loadu_ps(d->lpdf);
+    _mm256_storeu_ps(d->lpdf, isimd_sel(ok, _mm256_mul_ps(lpdf, pdf), lpdf));
+    __m256i area = _mm256_set1_epi32(ISIMD_LIGHT_AREA), none = _mm256_set1_epi32(ISIMD_LIGHT_NONE);
+    __m256i tmode =
+        _mm256_castps_si256(isimd_sel(ok, _mm256_castsi256_ps(area), _mm256_castsi256_ps(none)));
+    mode =
+        _mm256_castps_si256(isimd_sel(tri, _mm256_castsi256_ps(tmode), _mm256_castsi256_ps(mode)));
+    _mm256_storeu_si256((__m256i *)d->lmode, mode);
+}
+
 /* Next-event estimation's shadow ray and contribution (integrator_nee_prepare). */
 ISIMD_TARGET void isimd_nee(struct isimd_diffuse *d, const struct isimd_frame *fr, isimd_v3 ng,
                             isimd_v3 p, __m256 off, __m256 wo_ng, __m256 wo_lz, __m256 flip,
@@ -241,6 +312,7 @@ __attribute__((target("avx2"))) void integrator_simd_diffuse(struct isimd_diffus
     __m256 flip = _mm256_cmp_ps(wo_l.z, z, _CMP_LT_OQ); /* two-sided: the mirrored lobe */
     __m256 wo_ok = isimd_gt(isimd_abs(wo_l.z), eps);
     __m256 wo_ng = isimd_dot(wo, ng);
+    isimd_sample_triangles(d, p);
     isimd_nee(d, &fr, ng, p, off, wo_ng, wo_l.z, flip, wo_ok, kd, beta);
 
     isimd_v3 wi_l = isimd_cosine_hemisphere(_mm256_loadu_ps(d->u[0]), _mm256_loadu_ps(d->u[1]));

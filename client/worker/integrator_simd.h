@@ -5,13 +5,15 @@
  * One call shades ISIMD_LANES path vertices on a single-lobe Lambert surface, structure of
  * arrays: the shading frame from the shading normal (v3_basis's formulas), next-event
  * estimation's BSDF value, density and power-heuristic MIS weight for a light sample drawn by
- * the caller, Lambert sampling (concentric disk with an 8-wide sin/cos on [-π/4, π/4], Malley
- * lift), the light-leak test against the geometric normal, the throughput update and both
- * rays' spawn origins. It is integrator_sample's arithmetic for these vertices, lane by lane,
- * except that the sin/cos polynomial is not libm's: the results differ from the reference in
- * the last bits, never in distribution (test_render_simd, and the distribution tests run on
- * the loop). Lanes never interact, so a lane's result does not depend on which lanes share its
- * call: the output does not depend on thread count or tile split.
+ * the caller or, for a triangle light of a mesh without shading normals, sampled here by area
+ * (Heitz's uniform triangle warp, the plane's normal, the one-sided emission test, the solid-
+ * angle density: lights.c's lights_sample_triangle), Lambert sampling (concentric disk with an
+ * 8-wide sin/cos on [-π/4, π/4], Malley lift), the light-leak test against the geometric normal,
+ * the throughput update and both rays' spawn origins. It is integrator_sample's arithmetic for
+ * these vertices, lane by lane, except that the sin/cos polynomial is not libm's: the results
+ * differ from the reference in the last bits, never in distribution (test_render_simd, and the
+ * distribution tests run on the loop). Lanes never interact, so a lane's result does not depend on
+ * which lanes share its call: the output does not depend on thread count or tile split.
  *
  * The kernel is compiled with a target attribute (the build has no -march);
  * integrator_simd_available says whether this CPU runs it. Without AVX2 the wave-simd loop
@@ -27,9 +29,12 @@
 
 /* What the caller's light sample is (lmode). */
 enum isimd_light {
-    ISIMD_LIGHT_NONE = 0,  /* no light sample (none picked, or it carries no light) */
-    ISIMD_LIGHT_AREA = 1,  /* area or infinite light: MIS against the BSDF's density */
-    ISIMD_LIGHT_DELTA = 2, /* point, spot, distant: weight 1 */
+    ISIMD_LIGHT_NONE = 0,     /* no light sample (none picked, or it carries no light) */
+    ISIMD_LIGHT_AREA = 1,     /* area or infinite light: MIS against the BSDF's density */
+    ISIMD_LIGHT_DELTA = 2,    /* point, spot, distant: weight 1 */
+    ISIMD_LIGHT_TRIANGLE = 3, /* a triangle for the kernel to sample (tri, lu, inv_area,
+                                 two_sided, flip; lli the emitted L, lpdf the pmf); it becomes
+                                 ISIMD_LIGHT_AREA or ISIMD_LIGHT_NONE */
 };
 
 /** ISIMD_LANES diffuse vertices: inputs, then outputs. Lanes past the caller's count are
@@ -50,6 +55,12 @@ struct isimd_diffuse {
     float ldist[ISIMD_LANES];   /* distance (INFINITY for distant and infinite lights) */
     float lli[3][ISIMD_LANES];  /* incident radiance */
     float lpdf[ISIMD_LANES];    /* selection pmf × solid-angle density (1·pmf for delta) */
+    /* In, ISIMD_LIGHT_TRIANGLE lanes only: the light's triangle and its uniforms. */
+    float tri[3][3][ISIMD_LANES]; /* vertex k's coordinate c at tri[k][c] */
+    float lu[2][ISIMD_LANES];
+    float inv_area[ISIMD_LANES];    /* 1 / world-space area, > 0 */
+    int32_t two_sided[ISIMD_LANES]; /* emits on both sides (−1) or on ng's side (0) */
+    int32_t flip[ISIMD_LANES];      /* −1: ng is the negated plane normal (flip_normal) */
     /* Out: the shadow ray (shadow[i] != 0) and what it adds when unblocked. */
     int32_t shadow[ISIMD_LANES];
     float sorg[3][ISIMD_LANES], stmax[ISIMD_LANES], scontrib[3][ISIMD_LANES];
