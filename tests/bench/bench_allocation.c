@@ -18,7 +18,7 @@
  * Scenes: the repository's Cornell box and caustic (strongly non-uniform variance) and the
  * shared cornell-box, veach-mis, veach-bidir ($MCSTAT_SHARED_DIR, else ../shared). A scene
  * whose file or reference is absent is SKIPPED with the reason.
- * Usage (from the repository root): bench_allocation REFDIR [max_spp [threads]]
+ * Usage (from the repository root): bench_allocation REFDIR [max_spp [threads [seed]]]
  * REFDIR holds the references made by `mcstat reference` at RES² (names in `scenes` below).
  */
 #include <math.h>
@@ -43,7 +43,7 @@
 #define DELTA           MCS_BUDGET_DEFAULT_SPP /* spp per iteration (ALGORITHM.md §7.1) */
 #define MAX_SPP_DEFAULT 256
 #define MAX_SPP_LIMIT   65536
-#define SEED            1 /* job seed; the references use another */
+#define SEED_DEFAULT    1 /* job seed; the references use another */
 #define PATH_LEN        4096
 #define NCH             3
 
@@ -85,7 +85,7 @@ struct ctx {
     struct render_setup rs;
     struct mcs_layout layout;
     float *ref;
-    uint32_t ref_w, ref_h, threads, max_spp;
+    uint32_t ref_w, ref_h, threads, max_spp, seed;
 };
 
 static void die(const char *what, mcs_result rc)
@@ -233,9 +233,11 @@ static void run_mode(const struct ctx *c, enum mode m, struct run *r)
     mcs_stats_fini(&st);
 }
 
-static void print_runs(const struct bench_scene *s, const struct run runs[MODE_COUNT])
+static void print_runs(const struct bench_scene *s, uint32_t seed,
+                       const struct run runs[MODE_COUNT])
 {
-    printf("%s, %dx%d, seed %d, Δ = %d spp per iteration\n", s->name, RES, RES, SEED, DELTA);
+    printf("%s, %dx%d, seed %u, Δ = %d spp per iteration\n", s->name, RES, RES, (unsigned)seed,
+           DELTA);
     printf("  %-18s %6s %12s %12s %9s\n", "mode", "spp", "relMSE noisy", "relMSE dn", "CPU s");
     for (int m = 0; m < MODE_COUNT; m++)
         for (int i = 0; i < runs[m].npt; i++)
@@ -285,7 +287,7 @@ static int scene_setup(const struct bench_scene *s, const char *dir, const char 
     }
     mcs_layout_for_variant(MCS_VARIANT_ASM_MCL, MCS_FEATURES_DEFAULT, &c->layout);
     const struct render_params p = {
-        .width = RES, .height = RES, .maxdepth = -1, .seed = SEED, .layout = &c->layout};
+        .width = RES, .height = RES, .maxdepth = -1, .seed = c->seed, .layout = &c->layout};
     char rerr[MCS_ERR_LEN] = "";
     if (render_setup_init(&c->rs, *sc, &p, rerr) != MCS_OK) {
         printf("%s: SKIPPED (%s)\n", s->name, rerr);
@@ -308,10 +310,12 @@ static int parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out)
 
 int main(int argc, char **argv)
 {
-    struct ctx c = {.threads = render_online_cores(), .max_spp = MAX_SPP_DEFAULT};
+    struct ctx c = {
+        .threads = render_online_cores(), .max_spp = MAX_SPP_DEFAULT, .seed = SEED_DEFAULT};
     if (argc < 2 || (argc > 2 && !parse_u32(argv[2], DELTA, MAX_SPP_LIMIT, &c.max_spp)) ||
-        (argc > 3 && !parse_u32(argv[3], 1, RENDER_THREADS_MAX, &c.threads))) {
-        fprintf(stderr, "usage: %s REFDIR [max_spp %d..%d [threads]]\n", argv[0], DELTA,
+        (argc > 3 && !parse_u32(argv[3], 1, RENDER_THREADS_MAX, &c.threads)) ||
+        (argc > 4 && !parse_u32(argv[4], 0, INT32_MAX, &c.seed))) {
+        fprintf(stderr, "usage: %s REFDIR [max_spp %d..%d [threads [seed]]]\n", argv[0], DELTA,
                 MAX_SPP_LIMIT);
         return 2;
     }
@@ -328,7 +332,7 @@ int main(int argc, char **argv)
         struct run runs[MODE_COUNT];
         for (int m = 0; m < MODE_COUNT; m++)
             run_mode(&c, (enum mode)m, &runs[m]);
-        print_runs(s, runs);
+        print_runs(s, c.seed, runs);
         render_setup_fini(&c.rs);
         scene_destroy(&sc);
         free(c.ref);

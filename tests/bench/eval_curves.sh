@@ -5,7 +5,8 @@
 # then has relMSE at every written image), each fetched; OIDN (oidn_compare.py) on the final
 # uniform noisy and mcl jobs and on short mcl jobs at OIDN_SPP (default "4 16 64 256"); then
 # one `mcstat compare` of every job and OIDN image: OUT/compare.{png,svg,dat}, the table on
-# stdout and in OUT/compare.txt.
+# stdout and in OUT/compare.txt; last, eval_curves.py's equal-sample table (OUT/summary.txt),
+# whose mean-spp axis does not depend on the machine's load.
 #
 # usage: tests/bench/eval_curves.sh SCENE.pbrt REF.exr OUT [MAX_SPP [RES [METHODS]]]
 #   REF.exr   a reference made once by `mcstat reference SCENE --res RES --seed 7 ...`
