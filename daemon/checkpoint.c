@@ -15,14 +15,18 @@
 #include "mcs_outfile.h"
 #include "mcs_wire.h"
 
-#define CKPT_MAGIC      "MCSDCKP1"
-#define CKPT_MAGIC_LEN  8
-#define CKPT_VERSION    4u /* 4: the spec's channel mask and its reason after features_why */
-#define CKPT_VERSION_RGB 3u /* the previous format: no channel fields, every job RGB */
-#define CKPT_HASH_BYTES 8
-#define CKPT_EMPTY_PLANES 0u /* planes field of a job without samples: no counts or records */
-#define CKPT_MAX_FILES  4096 /* checkpoints listed in one job directory */
-#define CKPT_ROW_F64S   15   /* doubles in one convergence row */
+#define CKPT_MAGIC        "MCSDCKP1"
+#define CKPT_MAGIC_LEN    8
+#define CKPT_VERSION      5u /* 5: lagged_budget in the spec, the lag word and ahead budgets */
+#define CKPT_VERSION_SYNC 4u /* the channel mask and its reason; no lag fields */
+#define CKPT_VERSION_RGB  3u /* no channel fields, every job RGB */
+#define CKPT_LAG_NONE     0u /* lag word: nothing follows */
+#define CKPT_LAG_AHEAD    1u /* lag word: u32[P] budgets of the iteration after the next follow */
+#define CKPT_LAG_LAST     2u /* lag word: the next iteration is the last */
+#define CKPT_HASH_BYTES   8
+#define CKPT_EMPTY_PLANES 0u   /* planes field of a job without samples: no counts or records */
+#define CKPT_MAX_FILES    4096 /* checkpoints listed in one job directory */
+#define CKPT_ROW_F64S     15   /* doubles in one convergence row */
 
 /* A cursor over a byte array: writes when w is set, reads otherwise; `bad` once past end. */
 struct cur {
@@ -123,6 +127,8 @@ static void xfer_spec(struct cur *c, bool w, uint32_t version, struct job_spec *
         XFER_U32(c, w, s->channels);
         XFER_STR(c, w, s->channels_why);
     }
+    if (version > CKPT_VERSION_SYNC)
+        XFER_U32(c, w, s->lagged_budget);
     s->features_off &= MCS_FEATURES_DEFAULT;
     s->scene[sizeof s->scene - 1] = '\0';
     s->scene_hash[sizeof s->scene_hash - 1] = '\0';
@@ -157,11 +163,11 @@ static size_t ckpt_size(const struct job *j, bool empty)
     size_t row = 4 + CKPT_ROW_F64S * 8;
     size_t acc = empty ? 0 : 8 + (size_t)j->layout.nplanes * 8;
     return CKPT_MAGIC_LEN + 2 * 4 + sizeof(struct job_spec) + 256 + (size_t)j->nrows * row +
-           npix * (4 + acc) + CKPT_HASH_BYTES;
+           npix * (2 * 4 + acc) + 4 + CKPT_HASH_BYTES;
 }
 
-static void xfer_body(struct cur *c, bool w, uint32_t version, struct job *j,
-                      uint32_t *iteration, uint32_t *state)
+static void xfer_body(struct cur *c, bool w, uint32_t version, struct job *j, uint32_t *iteration,
+                      uint32_t *state)
 {
     xfer_spec(c, w, version, &j->spec);
     XFER_U64(c, w, j->id);
@@ -234,8 +240,8 @@ static bool acc_empty(const struct job *j)
     return true;
 }
 
-mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const uint32_t *budget,
-                            enum job_state state, uint32_t keep, char err[MCS_ERR_LEN])
+mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n, uint32_t keep,
+                            char err[MCS_ERR_LEN])
 {
     bool empty = acc_empty(j);
     size_t cap = ckpt_size(j, empty);
@@ -244,7 +250,7 @@ mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const 
         return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
     size_t npix = (size_t)j->spec.width * j->spec.height;
     struct job copy = *j; /* xfer_body takes a mutable job; writing does not change it */
-    uint32_t it = next_iteration, st = (uint32_t)state;
+    uint32_t it = n->iteration, st = (uint32_t)n->state;
     putbytes(&c, CKPT_MAGIC, CKPT_MAGIC_LEN);
     put32(&c, CKPT_VERSION);
     put32(&c, empty ? CKPT_EMPTY_PLANES : j->layout.nplanes);
@@ -257,11 +263,14 @@ mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const 
     for (size_t i = 0; i < npix * j->layout.nplanes && !empty; i++)
         putf(&c, j->acc.acc[i]);
     for (size_t p = 0; p < npix; p++)
-        put32(&c, budget[p]);
+        put32(&c, n->budget[p]);
+    put32(&c, n->ahead ? CKPT_LAG_AHEAD : n->last ? CKPT_LAG_LAST : CKPT_LAG_NONE);
+    for (size_t p = 0; p < npix && n->ahead; p++)
+        put32(&c, n->ahead[p]);
     put64(&c, XXH3_64bits(c.p, c.pos));
     mcs_result rc = MCS_ERR_INTERNAL;
     char path[MCS_OUTFILE_PATH_MAX];
-    file_name(path, sizeof path, j->dir, next_iteration);
+    file_name(path, sizeof path, j->dir, n->iteration);
     if (!c.bad)
         rc = mcs_outfile_write_all(path, c.p, c.pos, err);
     free(c.p);
@@ -293,6 +302,22 @@ static mcs_result read_file(const char *path, uint8_t **data, size_t *len)
     return rc;
 }
 
+/* The lag word and what follows it (format 5); c.bad on an unknown word or out of memory. */
+static void load_lag(struct cur *c, struct job *j, size_t npix)
+{
+    uint32_t lag = get32(c);
+    if (lag == CKPT_LAG_LAST)
+        j->lag_last = true;
+    else if (lag == CKPT_LAG_AHEAD) {
+        j->budget_ahead = malloc(npix * sizeof *j->budget_ahead);
+        if (!j->budget_ahead)
+            c->bad = true;
+        for (size_t p = 0; p < npix && !c->bad; p++)
+            j->budget_ahead[p] = get32(c);
+    } else if (lag != CKPT_LAG_NONE)
+        c->bad = true;
+}
+
 static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t tile_size,
                         struct job **out, char err[MCS_ERR_LEN])
 {
@@ -305,9 +330,11 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
     memset(&hdr, 0, sizeof hdr);
     uint32_t it = 0, st = 0;
     const uint32_t version = get32(&c);
-    if (version != CKPT_VERSION && version != CKPT_VERSION_RGB)
-        return mcs_fail(err, MCS_ERR_UNSUPPORTED, "checkpoint format version %u (this mcstatd "
-                        "reads %u and %u)", version, CKPT_VERSION_RGB, CKPT_VERSION);
+    if (version < CKPT_VERSION_RGB || version > CKPT_VERSION)
+        return mcs_fail(err, MCS_ERR_UNSUPPORTED,
+                        "checkpoint format version %u (this mcstatd "
+                        "reads %u to %u)",
+                        version, CKPT_VERSION_RGB, CKPT_VERSION);
     uint32_t nplanes = get32(&c);
     xfer_body(&c, false, version, &hdr, &it, &st);
     if (c.bad || job_spec_validate(&hdr.spec, UINT64_MAX, err) != MCS_OK)
@@ -339,6 +366,8 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
         j->acc.acc[i] = getf(&c);
     for (size_t p = 0; p < npix && !c.bad; p++)
         j->budget[p] = get32(&c);
+    if (version > CKPT_VERSION_SYNC && !c.bad)
+        load_lag(&c, j, npix);
     if (c.bad || c.pos != c.len) {
         job_destroy(&j);
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "inconsistent sizes");

@@ -6,7 +6,11 @@
  *   "MCSDCKP1" | u32 format version | spec | job state | convergence rows | layout check
  *   | counts u64[P] | records f64[P·nplanes] | budgets u32[P] | u64 XXH3-64 of all before.
  * Format 4 stores the job's channel mask (R for a grey scene) and its reason after the
- * features; format 3 files, which predate it, still load, as RGB jobs.
+ * features; format 3 files, which predate it, still load, as RGB jobs. Format 5 adds the
+ * spec's lagged_budget after them, and after the budgets a u32 lag word (0: nothing more,
+ * 1: u32[P] budgets of the iteration after the next follow, 2: the next iteration is the
+ * last) — a lagged job resumes with both iterations' budgets (job.h "Lagged budgets");
+ * formats 3 and 4 still load, as synchronous jobs.
  * A job that has merged no sample yet (its first checkpoint, written on submit) stores planes
  * = 0 and no counts or records: loading gives it zeroed accumulators.
  * Written through mcs_outfile (unique temporary, fsync, rename, directory fsync); the newest
@@ -22,12 +26,22 @@
 #define CHECKPOINT_PREFIX "ckpt-"
 #define CHECKPOINT_SUFFIX ".bin"
 
+/** What a checkpoint says comes next (the job's own fields say what has been done). */
+struct checkpoint_next {
+    uint32_t iteration;     /* the next iteration to render */
+    const uint32_t *budget; /* [P] its budgets */
+    const uint32_t *ahead;  /* lagged: [P] budgets of the iteration after it; NULL: none */
+    bool last;              /* lagged: the next iteration is the job's last */
+    enum job_state state;
+};
+
 /**
- * Write j's state with `next_iteration`, budgets `budget` and `state` (the job's own fields
- * are not modified). Removes checkpoints older than the newest `keep`.
+ * Write j's accumulators, spec, counters and rows with what comes next (n); the job's own
+ * fields are not modified. Removes checkpoints older than the newest `keep`. A job loaded from
+ * it has iteration, budget, budget_ahead, lag_last and state from n.
  */
-mcs_result checkpoint_write(const struct job *j, uint32_t next_iteration, const uint32_t *budget,
-                            enum job_state state, uint32_t keep, char err[MCS_ERR_LEN]);
+mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n, uint32_t keep,
+                            char err[MCS_ERR_LEN]);
 
 /**
  * Rebuild a job from the newest good checkpoint in dir (tile_size as configured). *used

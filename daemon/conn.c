@@ -132,8 +132,8 @@ static void on_submit(struct conn *c, uint32_t rid, const struct mcs_msg_job_sub
         double now = mcstatd_now_ms(d);
         j->resumed_at_ms = now;
         job_open_iteration(j, now);
-        rc = checkpoint_write(j, j->iteration, j->budget, JOB_RUNNING,
-                              (uint32_t)d->cfg.checkpoint_keep, err);
+        const struct checkpoint_next next = {j->iteration, j->budget, NULL, false, JOB_RUNNING};
+        rc = checkpoint_write(j, &next, (uint32_t)d->cfg.checkpoint_keep, err);
     }
     if (rc != MCS_OK) {
         job_destroy(&j);

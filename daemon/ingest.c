@@ -153,8 +153,8 @@ struct ingest {
     enum verdict verdict;
     struct mcs_msg_tile_result head; /* the peeked ids, for the ACK */
     uint64_t lease_id;
-    uint8_t *payload;                /* the frame's payload (owned until decoded) */
-    uint32_t *want;                  /* the lease's budgets, tile-local (owned) */
+    uint8_t *payload; /* the frame's payload (owned until decoded) */
+    uint32_t *want;   /* the lease's budgets, tile-local (owned) */
     struct ingest_pool *pool;
     double decode_ms, merge_ms;
     bool done;
@@ -337,4 +337,3 @@ void ingest_fini(struct mcstatd *d)
         free(p);
     }
 }
-

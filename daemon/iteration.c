@@ -1,9 +1,13 @@
 /*
  * iteration: end-of-iteration work on the thread pool, and its hand-back to the loop.
  *
- * The pool owns the job's accumulators and budgets while this runs (the job is
+ * Synchronous: the pool owns the job's accumulators and budgets while this runs (the job is
  * JOB_ITERATING; no lease of it is granted and no result of it is merged). The new budgets
  * go into a fresh array that the loop swaps in, so nothing is shared in between.
+ * Lagged (job.h "Lagged budgets"): the loop opens the next iteration first and the pool works
+ * on a copy of the accumulators; its budgets wait in job.budget_ahead for the iteration after.
+ * Either way the pool reads the job only through w->view, a copy of the job made on the loop
+ * when the iteration ended, so the loop may go on changing the job itself.
  */
 #include "iteration.h"
 
@@ -31,10 +35,15 @@ struct iter_work {
     uv_work_t req;
     struct iter_work *next_waiting; /* d->iter_waiting while the engine warms */
     struct mcstatd *d;
-    struct job *j;
+    struct job *j;         /* the job itself: the loop's (iter_start, after_cb) */
+    struct job view;       /* j when its iteration ended: what the pool reads; its acc is a
+                              copy (lagged, owned) or j's own (synchronous) */
+    bool lagged;           /* the next iteration renders while this runs */
+    bool final;            /* lagged job, not lagged now: this iteration is the job's last */
     uint32_t *budget_next; /* [P] new budgets (owned until handed to the job) */
     struct job_iter_row row;
-    bool finished;
+    bool finished;  /* the job ends with this iteration */
+    bool last_next; /* lagged: a stop condition held, the iteration rendering is the last */
     mcs_result rc;
     char err[MCS_ERR_LEN];
 };
@@ -72,6 +81,12 @@ static bool spp_reached(double mean_spp, uint64_t mark)
     return mean_spp + SPP_MARK_SLACK >= (double)mark;
 }
 
+/* True when the spp stop holds for j's merged samples (loop: j's accumulators are complete). */
+static bool spp_stop_now(const struct job *j)
+{
+    return j->spec.stop_spp && spp_reached(job_mean_spp(j), j->spec.stop_spp);
+}
+
 static bool stop_reached(const struct job *j, double mean_spp, double wall_s, double est)
 {
     const struct job_spec *s = &j->spec;
@@ -85,7 +100,7 @@ static bool stop_reached(const struct job *j, double mean_spp, double wall_s, do
 static struct mcs_denoise_engine *engine_acquire(struct iter_work *w)
 {
     uv_mutex_lock(&w->d->engine_lock);
-    mcs_denoise_engine_set_guard(w->d->engine, !w->j->spec.guard_off);
+    mcs_denoise_engine_set_guard(w->d->engine, !w->view.spec.guard_off);
     return w->d->engine;
 }
 
@@ -99,7 +114,7 @@ static mcs_result run_engine(struct iter_work *w, const struct mcs_frame *f,
                              struct mcs_result_image *img)
 {
     struct mcs_denoise_engine *e = engine_acquire(w);
-    mcs_result rc = mcs_denoise_engine_run(e, f, w->j->spec.variant, img, NULL, w->err);
+    mcs_result rc = mcs_denoise_engine_run(e, f, w->view.spec.variant, img, NULL, w->err);
     engine_release(w);
     return rc;
 }
@@ -110,7 +125,7 @@ static void measure_reference(struct iter_work *w, const struct mcs_result_image
     uint32_t rw = 0, rh = 0;
     struct mcs_metrics mn, md;
     char why[MCS_ERR_LEN];
-    const struct job *j = w->j;
+    const struct job *j = &w->view;
     if (mcs_exr_read_rgb(j->spec.reference, NULL, MCS_EXR_RGB_PLANAR, &ref, &rw, &rh, why) !=
         MCS_OK) {
         mcs_log_warn("job %llu: reference: %s", (unsigned long long)j->id, why);
@@ -138,15 +153,16 @@ static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
                               const struct mcs_result_image *img)
 {
     char path[MCS_OUTFILE_PATH_MAX];
-    mcs_result rc = outputs_path(w->j, OUTPUTS_RESULT, path, sizeof path);
+    const struct job *j = &w->view;
+    mcs_result rc = outputs_path(j, OUTPUTS_RESULT, path, sizeof path);
     if (rc == MCS_OK)
         rc = mcs_exr_schema_write_result(path, img, NULL, w->err);
     if (rc == MCS_OK)
-        rc = outputs_write_preview(w->j, img->rgb, img->width, img->height, w->err);
+        rc = outputs_write_preview(j, img->rgb, img->width, img->height, w->err);
     if (rc == MCS_OK)
-        rc = outputs_write_spp(w->j, w->j->acc.count, f->width, f->height, w->err);
+        rc = outputs_write_spp(j, j->acc.count, f->width, f->height, w->err);
     if (rc == MCS_OK && w->finished) {
-        rc = outputs_path(w->j, OUTPUTS_STATS, path, sizeof path);
+        rc = outputs_path(j, OUTPUTS_STATS, path, sizeof path);
         if (rc == MCS_OK)
             rc = mcs_exr_schema_write_frame(path, f, NULL, w->err);
     }
@@ -158,7 +174,7 @@ static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
  * variance alone; ASM runs the variance passes only (no mean pass). */
 static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
 {
-    const struct job *j = w->j;
+    const struct job *j = &w->view;
     size_t npix = (size_t)f->width * f->height;
     if (!job_is_adaptive(j)) {
         struct job tmp = *j; /* job_uniform_spp reads the counts and the spec only */
@@ -191,7 +207,7 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
 
 static mcs_result end_iteration(struct iter_work *w)
 {
-    struct job *j = w->j;
+    struct job *j = &w->view;
     struct mcs_frame f;
     struct mcs_result_image img;
     memset(&img, 0, sizeof img);
@@ -205,7 +221,9 @@ static mcs_result end_iteration(struct iter_work *w)
     w->row.relmse_est = iter_relmse_estimate(&j->acc);
     w->row.relmse_noisy = w->row.relmse_denoised = -1;
     w->row.mse_noisy = w->row.mse_denoised = w->row.smape_noisy = w->row.smape_denoised = -1;
-    w->finished = stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
+    bool stop = w->final || stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
+    w->finished = stop && !w->lagged;
+    w->last_next = stop && w->lagged; /* its successor already renders: that one ends the job */
     bool image = w->finished || spp_reached(mean_spp, j->next_image_spp);
     bool mean_pass = image || eval_due(j);
     if (rc == MCS_OK)
@@ -223,17 +241,32 @@ static mcs_result end_iteration(struct iter_work *w)
         if (rc == MCS_OK && image)
             rc = write_image(w, &f, &img);
     }
-    if (rc == MCS_OK && !w->finished)
+    if (rc == MCS_OK && !stop)
         rc = next_budget(w, &f);
     mcs_result_image_fini(&img);
     mcs_frame_fini(&f);
     return rc;
 }
 
+/* What the checkpoint of w's iteration says comes next. Synchronous: the next iteration with
+ * the budgets just made. Lagged: the next iteration (already rendering) with its budgets, and
+ * the ones just made for the iteration after it. */
+static struct checkpoint_next next_of(const struct iter_work *w)
+{
+    struct checkpoint_next n = {w->view.iteration + 1, w->budget_next, NULL, false,
+                                w->finished ? JOB_DONE : JOB_RUNNING};
+    if (w->lagged) {
+        n.budget = w->view.budget;
+        n.ahead = w->last_next ? NULL : w->budget_next;
+        n.last = w->last_next;
+    }
+    return n;
+}
+
 static void work_cb(uv_work_t *req)
 {
     struct iter_work *w = req->data;
-    struct job *j = w->j;
+    const struct job *j = &w->view;
     w->rc = end_iteration(w);
     if (w->rc != MCS_OK)
         return;
@@ -252,12 +285,51 @@ static void work_cb(uv_work_t *req)
     snapshot.wall_before_s = w->row.wall_s;
     if (w->finished)
         w->rc = outputs_write_convergence(j, rows, snapshot.nrows, w->err);
+    const struct checkpoint_next next = next_of(w);
     if (w->rc == MCS_OK)
-        w->rc = checkpoint_write(&snapshot, j->iteration + 1, w->budget_next,
-                                 w->finished ? JOB_DONE : JOB_RUNNING,
-                                 (uint32_t)w->d->cfg.checkpoint_keep, w->err);
+        w->rc = checkpoint_write(&snapshot, &next, (uint32_t)w->d->cfg.checkpoint_keep, w->err);
     free(rows);
     w->row.checkpoint_s = (thread_now_ms() - t0) / MS_PER_S;
+}
+
+static void iter_free(struct iter_work *w)
+{
+    if (w->lagged)
+        mcs_stats_fini(&w->view.acc);
+    free(w->budget_next);
+    free(w);
+}
+
+/* The synchronous hand-back: the new budgets open the next iteration (or the job is done). */
+static void open_after_sync(struct job *j, struct iter_work *w, double now)
+{
+    uint32_t *old = j->budget;
+    j->budget = w->budget_next;
+    w->budget_next = NULL;
+    free(old);
+    j->iteration++;
+    j->state = w->finished ? JOB_DONE : JOB_RUNNING;
+    if (!w->finished)
+        job_reset_tiles(j, now);
+}
+
+/* The lagged hand-back: the new budgets wait for the iteration after the one rendering, and
+ * that one's end starts now when its last tile came in while this end ran. */
+static void keep_after_lagged(struct mcstatd *d, struct job *j, struct iter_work *w)
+{
+    j->lag_last = w->last_next;
+    if (!w->last_next) {
+        j->budget_ahead = w->budget_next;
+        w->budget_next = NULL;
+    }
+    if (j->lag_waiting && j->state == JOB_RUNNING) {
+        j->lag_waiting = false;
+        if (iter_start(d, j) != MCS_OK) {
+            j->state = JOB_FAILED;
+            snprintf(j->error, sizeof j->error, "cannot queue the end of iteration %u",
+                     j->iteration);
+        }
+    }
 }
 
 static void after_cb(uv_work_t *req, int status)
@@ -267,30 +339,31 @@ static void after_cb(uv_work_t *req, int status)
     struct mcstatd *d = w->d;
     double now = mcstatd_now_ms(d);
     d->iterations_running--;
+    if (w->lagged)
+        j->lag_end_running = false;
     if (status != 0 && w->rc == MCS_OK)
         w->rc = MCS_ERR_INTERNAL;
     if (w->rc != MCS_OK || job_add_row(j, &w->row) != MCS_OK) {
         j->state = JOB_FAILED;
-        mcs_fail(j->error, w->rc, "iteration %u: %s", j->iteration,
+        mcs_fail(j->error, w->rc, "iteration %u: %s", w->view.iteration,
                  w->err[0] ? w->err : mcs_strerror(w->rc));
         mcs_log_error("job %llu failed: %s", (unsigned long long)j->id, j->error);
-        free(w->budget_next);
     } else {
         d->count.iterations_done++;
         while (spp_reached(w->row.mean_spp, j->next_image_spp))
             j->next_image_spp *= 2;
-        uint32_t *old = j->budget;
-        j->budget = w->budget_next;
-        free(old);
-        j->iteration++;
-        j->state = w->finished ? JOB_DONE : JOB_RUNNING;
-        if (!w->finished)
-            job_reset_tiles(j, now);
-        mcs_log_info("job %llu: iteration %u done, %.1f mean spp, relMSE estimate %.3g%s",
+        mcs_log_info("job %llu: iteration %u done, %.1f mean spp, relMSE estimate %.3g%s%s",
                      (unsigned long long)j->id, w->row.iteration, w->row.mean_spp,
-                     w->row.relmse_est, w->finished ? " (finished)" : "");
+                     w->row.relmse_est, w->lagged ? " (lagged)" : "",
+                     w->finished    ? " (finished)"
+                     : w->last_next ? " (the next is the last)"
+                                    : "");
+        if (w->lagged)
+            keep_after_lagged(d, j, w);
+        else
+            open_after_sync(j, w, now);
     }
-    free(w);
+    iter_free(w);
     mcstatd_maybe_exit(d);
 }
 
@@ -331,8 +404,58 @@ void iter_engine_settled(struct mcstatd *d)
     }
 }
 
+/* A copy of src's accumulators into dst (an initialised-nothing struct): the lagged end's. */
+static mcs_result stats_copy(struct mcs_stats *dst, const struct mcs_stats *src)
+{
+    mcs_result rc = mcs_stats_init_like(dst, src, src->width, src->height);
+    if (rc != MCS_OK)
+        return rc;
+    size_t npix = (size_t)src->width * src->height;
+    memcpy(dst->count, src->count, npix * sizeof *dst->count);
+    memcpy(dst->acc, src->acc, npix * src->layout.nplanes * sizeof *dst->acc);
+    memcpy(dst->rejected, src->rejected, sizeof dst->rejected);
+    if (src->grey)
+        memcpy(dst->grey, src->grey, npix * sizeof *dst->grey);
+    return MCS_OK;
+}
+
+/* Lagged: copy j's accumulators for w's end and open j's next iteration now, with the budgets
+ * the previous end made (uniform when there is none: after the uniform first iteration). */
+static mcs_result open_lagged(struct mcstatd *d, struct job *j, struct iter_work *w)
+{
+    size_t npix = (size_t)j->spec.width * j->spec.height;
+    uint32_t *next = j->budget_ahead;
+    if (!next) {
+        next = malloc(npix * sizeof *next);
+        if (!next)
+            return MCS_ERR_OUT_OF_MEMORY;
+        uint32_t spp = job_uniform_spp(j, j->iteration + 1);
+        for (size_t p = 0; p < npix; p++)
+            next[p] = spp;
+    }
+    mcs_result rc = stats_copy(&w->view.acc, &j->acc);
+    if (rc != MCS_OK) {
+        if (next != j->budget_ahead)
+            free(next);
+        return rc;
+    }
+    w->lagged = true;
+    free(j->budget);
+    j->budget = next;
+    j->budget_ahead = NULL;
+    w->view.budget = next; /* freed only when the iteration after it opens: after this end */
+    j->iteration++;
+    j->lag_end_running = true;
+    job_reset_tiles(j, mcstatd_now_ms(d));
+    return MCS_OK;
+}
+
 mcs_result iter_start(struct mcstatd *d, struct job *j)
 {
+    if (job_is_lagged(j) && j->lag_end_running) { /* after_cb of that end starts this one */
+        j->lag_waiting = true;
+        return MCS_OK;
+    }
     struct iter_work *w = calloc(1, sizeof *w);
     size_t npix = (size_t)j->spec.width * j->spec.height;
     if (w)
@@ -345,11 +468,21 @@ mcs_result iter_start(struct mcstatd *d, struct job *j)
     w->req.data = w;
     w->d = d;
     w->j = j;
+    w->view = *j;
     w->row.wall_s = job_wall_s(j, now);
     w->row.render_s = (j->last_tile_ms - j->iter_open_ms) / MS_PER_S;
     w->row.transfer_s = j->transfer_ms / MS_PER_S;
     w->row.merge_s = j->merge_ms / MS_PER_S;
-    j->state = JOB_ITERATING;
+    if (job_is_lagged(j) && d->engine_state != ENGINE_FAILED) {
+        w->final = j->lag_last || spp_stop_now(j);
+        mcs_result rc = w->final ? MCS_OK : open_lagged(d, j, w);
+        if (rc != MCS_OK) {
+            iter_free(w);
+            return rc;
+        }
+    }
+    if (!w->lagged)
+        j->state = JOB_ITERATING;
     if (d->engine_state == ENGINE_FAILED) {
         fail_without_engine(d, w);
         return MCS_OK;
@@ -362,13 +495,15 @@ mcs_result iter_start(struct mcstatd *d, struct job *j)
         d->iter_waiting_tail = w;
         d->iterations_running++;
         mcs_log_info("job %llu: iteration %u waits for the denoise engine",
-                     (unsigned long long)j->id, j->iteration);
+                     (unsigned long long)j->id, w->view.iteration);
         return MCS_OK;
     }
     if (queue_work(d, w) != MCS_OK) {
-        j->state = JOB_RUNNING;
-        free(w->budget_next);
-        free(w);
+        if (!w->lagged)
+            j->state = JOB_RUNNING;
+        else
+            j->lag_end_running = false; /* the caller fails the job */
+        iter_free(w);
         return MCS_ERR_INTERNAL;
     }
     return MCS_OK;

@@ -29,6 +29,11 @@ bool job_is_adaptive(const struct job *j)
     return vi && vi->adaptive != MCS_ADAPTIVE_NONE;
 }
 
+bool job_is_lagged(const struct job *j)
+{
+    return j->spec.lagged_budget && job_is_adaptive(j);
+}
+
 mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char err[MCS_ERR_LEN])
 {
     if (!mcs_variant_info(s->variant))
@@ -51,6 +56,10 @@ mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char
         s->channels != MCS_LAYOUT_CHANNELS_RGB)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "channel mask %u is neither %u nor %u",
                         s->channels, MCS_LAYOUT_CHANNELS_R, MCS_LAYOUT_CHANNELS_RGB);
+    if (s->lagged_budget > 1)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "option " JOB_OPTION_LAGGED_BUDGET " %u is neither 0 nor 1",
+                        s->lagged_budget);
     if (s->eval_every > JOB_EVAL_EVERY_MAX)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "option " JOB_OPTION_EVAL_EVERY " %u outside 1..%u", s->eval_every,
@@ -62,9 +71,8 @@ static mcs_result option_u64(const struct mcs_msg_option *o, uint64_t max, uint3
                              char err[MCS_ERR_LEN])
 {
     if (o->type != MCS_OPT_U64 || o->u64 < 1 || o->u64 > max)
-        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
-                        "option %s: expected an integer in 1..%llu", o->key,
-                        (unsigned long long)max);
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected an integer in 1..%llu",
+                        o->key, (unsigned long long)max);
     *out = (uint32_t)o->u64;
     return MCS_OK;
 }
@@ -75,6 +83,19 @@ static mcs_result option_string(const struct mcs_msg_option *o, char out[JOB_WHY
     if (o->type != MCS_OPT_STRING)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected a string", o->key);
     snprintf(out, JOB_WHY_MAX, "%s", o->str);
+    return MCS_OK;
+}
+
+/* A 0/1 option: a bool, or a u64 0 or 1. */
+static mcs_result option_flag(const struct mcs_msg_option *o, uint32_t *out, char err[MCS_ERR_LEN])
+{
+    if (o->type == MCS_OPT_BOOL) {
+        *out = o->b ? 1 : 0;
+        return MCS_OK;
+    }
+    if (o->type != MCS_OPT_U64 || o->u64 > 1)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected 0 or 1", o->key);
+    *out = (uint32_t)o->u64;
     return MCS_OK;
 }
 
@@ -120,6 +141,8 @@ mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
         return option_channels(o, &s->channels, err);
     if (strcmp(o->key, JOB_OPTION_CHANNELS_WHY) == 0)
         return option_string(o, s->channels_why, err);
+    if (strcmp(o->key, JOB_OPTION_LAGGED_BUDGET) == 0)
+        return option_flag(o, &s->lagged_budget, err);
     return mcs_fail(err, MCS_ERR_UNSUPPORTED, "unknown job option '%s'", o->key);
 }
 
@@ -280,6 +303,7 @@ void job_destroy(struct job **jp)
     struct job *j = *jp;
     mcs_stats_fini(&j->acc);
     free(j->budget);
+    free(j->budget_ahead);
     free(j->tiles);
     free(j->rows);
     free(j);

@@ -14,6 +14,15 @@
  *   - While state is JOB_ITERATING the end-of-iteration work owns acc and budget (it runs on
  *     libuv's thread pool); the loop reads only the scalar fields.
  * The loop thread owns everything else.
+ *
+ * Lagged budgets (spec.lagged_budget = 1, adaptive variants): iteration k + 1 is leased as soon
+ * as iteration k's last tile is merged, with budgets computed at the end of iteration k − 1,
+ * while the end of k runs on the pool on a copy of the accumulators (the job stays
+ * JOB_RUNNING and keeps merging k + 1's tiles into acc). The budget of every iteration is
+ * fixed by its number, never by timing: iterations 1 and 2 are uniform (JOB_ADAPTIVE_SPP; 2
+ * has no finished adaptive end before it), iteration i ≥ 3 renders mcs_budget of the
+ * statistics after iteration i − 2. An iteration whose last tile arrives while the previous
+ * end still runs waits for it (lag_waiting). Non-adaptive variants ignore the option.
  */
 #ifndef JOB_H
 #define JOB_H
@@ -68,6 +77,8 @@ struct job_spec {
                                       MCS_LAYOUT_CHANNELS_RGB all three, MCS_LAYOUT_CHANNELS_R
                                       channel 0 for all three (a grey scene; option channels) */
     char channels_why[JOB_WHY_MAX]; /* why colour is left out (option channels_why); "" none */
+    uint32_t lagged_budget;        /* 1: the lagged-budget schedule (see "Lagged budgets"
+                                      below; option lagged_budget); 0: synchronous */
 };
 
 enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
@@ -120,6 +131,12 @@ struct job {
     uint64_t duplicates;            /* results dropped as duplicates */
     uint64_t wire_bytes;            /* TILE_RESULT payload bytes of the merged results */
     uint64_t wire_pixel_results;    /* pixels those results covered (one per pixel and merge) */
+    uint32_t *budget_ahead;         /* lagged: budgets of iteration + 1, made by the end of
+                                       iteration − 1; NULL until that end is done (owned) */
+    bool lag_last;                  /* lagged: a stop condition held at the end of iteration − 1,
+                                       so this iteration is the last */
+    bool lag_end_running;           /* lagged: the end of iteration − 1 runs on the pool */
+    bool lag_waiting;               /* lagged: every tile is in; the end waits for that one */
     struct job_iter_row *rows;      /* finished iterations (owned) */
     uint32_t nrows, rows_cap;
     struct job *next;               /* in struct mcstatd's job list */
@@ -148,6 +165,7 @@ void job_destroy(struct job **j);
 #define JOB_OPTION_CHANNELS          "channels"          /* u64 channel mask: 1 R alone (a
                                                             grey scene), 7 R, G, B */
 #define JOB_OPTION_CHANNELS_WHY      "channels_why"      /* string: why colour is left out */
+#define JOB_OPTION_LAGGED_BUDGET     "lagged_budget"     /* bool or u64 0/1: spec.lagged_budget */
 #define JOB_EVAL_EVERY_MAX           1000000 /* a larger K is refused as a mistake */
 
 /**
@@ -173,6 +191,9 @@ mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char
 
 /** True for asm+* and asn+* variants (ALGORITHM.md §7.1 adaptive schedule). */
 bool job_is_adaptive(const struct job *j);
+
+/** True when j runs the lagged-budget schedule: an adaptive variant with spec.lagged_budget. */
+bool job_is_lagged(const struct job *j);
 
 /** Mean spp of the accumulated samples (Σ n / P). */
 double job_mean_spp(const struct job *j);

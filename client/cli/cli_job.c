@@ -255,6 +255,8 @@ static void fill_options(const struct cli_scene *sc, const struct cli_job_spec *
     }
     if (s->guard_off)
         add_option(m, MCS_OPT_BOOL, "guard")->b = false;
+    if (s->lagged_budget)
+        add_option(m, MCS_OPT_BOOL, "lagged_budget")->b = true;
 }
 
 static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,

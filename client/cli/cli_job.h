@@ -56,6 +56,7 @@ struct cli_job_spec {
     uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
     uint64_t eval_every;    /* option eval_every: measure every K-th iteration; 0: at images */
     bool guard_off;         /* option guard = false: the denoiser without its guard */
+    bool lagged_budget;     /* option lagged_budget = true: the lagged-budget schedule */
     bool all_features;      /* --features all: ignore what the scene lets the job leave out
                                (G-buffer features and, on a grey scene, colour) */
 };

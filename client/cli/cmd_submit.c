@@ -34,7 +34,7 @@ static void submit_usage(FILE *f)
             "usage: mcstat submit SCENE.pbrt --variant V [--spp N | --time S | --threshold T]\n"
             "                     [--reference REF.exr] [--seed N] [--res WxH]\n"
             "                     [--spp-per-iteration N] [--eval-every K] [--guard on|off]\n"
-            "                     [--features auto|all]\n"
+            "                     [--features auto|all] [--lagged-budget]\n"
             "                     [--connect ADDR] [--wait]\n\n"
             "Submit a pbrt-v3 scene to mcstatd as a job and print the job id on stdout.\n"
             "The workers render it; 'mcstat status' follows it, 'mcstat fetch' downloads it.\n\n"
@@ -57,6 +57,9 @@ static void submit_usage(FILE *f)
             "                         need: constant G-buffer features, and colour on a\n"
             "                         grey scene (mcstat-render --describe says which and\n"
             "                         why); all: carry every default feature and channel\n"
+            "  --lagged-budget        adaptive variants: lease the next iteration at once,\n"
+            "                         with the budgets of the one before (workers do not\n"
+            "                         wait for the budget; iterations 1 and 2 uniform)\n"
             "  --connect ADDR         HOST:PORT or unix:PATH (default $" CLI_CONN_ENV
             ", else " CLI_CONN_DEFAULT_ADDR ")\n"
             "  --wait                 follow the job until it ends (progress on stderr)\n"
@@ -77,6 +80,7 @@ enum submit_opt {
     OPT_EVAL_EVERY,
     OPT_GUARD,
     OPT_FEATURES,
+    OPT_LAGGED,
     OPT_CONNECT,
     OPT_WAIT,
 };
@@ -141,6 +145,9 @@ static int take_option(int ch, const char *v, struct submit_opts *o)
         return parse_choice("--guard", v, "on", "off", &s->guard_off);
     case OPT_FEATURES:
         return parse_choice("--features", v, "auto", "all", &s->all_features);
+    case OPT_LAGGED:
+        s->lagged_budget = true;
+        return 0;
     case OPT_SPP:
         o->nstops++;
         s->stop_kind = MCS_STOP_SPP;
@@ -198,6 +205,7 @@ static int parse_args(int argc, char **argv, struct submit_opts *o)
         {"eval-every", required_argument, NULL, OPT_EVAL_EVERY},
         {"guard", required_argument, NULL, OPT_GUARD},
         {"features", required_argument, NULL, OPT_FEATURES},
+        {"lagged-budget", no_argument, NULL, OPT_LAGGED},
         {"connect", required_argument, NULL, OPT_CONNECT},
         {"wait", no_argument, NULL, OPT_WAIT},
         {"help", no_argument, NULL, 'h'},

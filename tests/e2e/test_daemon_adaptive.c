@@ -7,6 +7,11 @@
  * rounding). For a uniform (mcl) and an adaptive (asm+mcl) variant, three simulated workers
  * that take leases together and return them in reverse order give a final statistics EXR
  * equal byte for byte to one worker's.
+ * Lagged budgets (option lagged_budget): iterations 1 and 2 uniform, iteration 3 exactly the
+ * budgets the synchronous schedule gives iteration 2 (both come from the statistics after
+ * iteration 1), three workers byte-identical to one, a SIGKILL of the daemon mid-job and a
+ * restart byte-identical to an uninterrupted run, and iteration 4's budgets differ from the
+ * synchronous iteration 3's (the lag changes which budgets render).
  */
 #include "test_daemon_peer.h"
 
@@ -20,6 +25,8 @@
 #define MAX_WORKERS  3
 #define HASH_MUL     1000003u
 #define BUDGET_SLACK 0.01 /* relative distance of Σ budgets from 32·P */
+#define LAGGED_SPP   128  /* four iterations: two uniform, then budgets of iterations 1 and 2 */
+#define KILL_AFTER   2    /* lagged resume: SIGKILL once this many iterations have ended */
 
 static const char *const sets[] = {"tile_size=32", NULL};
 static struct peer_daemon dmn;
@@ -84,23 +91,30 @@ static bool round_of(struct peer *w, int nw, struct lease_log *g)
     return any;
 }
 
-/* Run variant v to stop_spp with nw workers in state dir; stats EXR path into out. */
-static void run(const char *v, uint64_t stop_spp, int nw, const char *dir, struct lease_log *g,
-                char *out, size_t size)
+/* Submit a synthetic job of variant v to stop_spp, with option lagged_budget when lagged. */
+static uint64_t submit(struct peer *client, const char *v, uint64_t stop_spp, bool lagged)
 {
-    peer_daemon_start(&dmn, dir, sets);
-    struct peer client, w[MAX_WORKERS];
-    peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
-    for (int i = 0; i < nw; i++)
-        peer_open(&w[i], peer_connect_unix(dmn.sock), MCS_ROLE_WORKER);
-    uint64_t id = peer_submit(&client, v, SIDE, stop_spp);
-    memset(g, 0, sizeof *g);
+    struct mcs_msg m;
+    peer_submit_msg(&m, v, SIDE, stop_spp);
+    if (lagged) {
+        struct mcs_msg_option *o = &m.u.job_submit.options[m.u.job_submit.noptions++];
+        snprintf(o->key, sizeof o->key, "lagged_budget");
+        o->type = MCS_OPT_BOOL;
+        o->b = true;
+    }
+    return peer_submit_send(client, &m);
+}
+
+/* Rounds of nw workers on job id until it is done or (iterations > 0) has ended that many. */
+static void drive(struct peer *client, struct peer *w, int nw, uint64_t id, uint32_t iterations,
+                  struct lease_log *g)
+{
     struct timespec nap = {0, PEER_POLL_US * 1000};
     double t = 0;
     for (;;) {
-        struct mcs_msg_job_info info = peer_job_info(&client, id);
+        struct mcs_msg_job_info info = peer_job_info(client, id);
         assert_int_not_equal(info.state, MCS_JOB_FAILED);
-        if (info.state == MCS_JOB_DONE)
+        if (iterations ? info.iteration >= iterations : info.state == MCS_JOB_DONE)
             break;
         if (!round_of(w, nw, g)) {
             nanosleep(&nap, NULL);
@@ -108,11 +122,56 @@ static void run(const char *v, uint64_t stop_spp, int nw, const char *dir, struc
             assert_true(t < PEER_DONE_S);
         }
     }
-    snprintf(out, size, "%s/jobs/%llu/stats.exr", dir, (unsigned long long)id);
+}
+
+static void open_peers(struct peer *client, struct peer *w, int nw)
+{
+    peer_open(client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
+    for (int i = 0; i < nw; i++)
+        peer_open(&w[i], peer_connect_unix(dmn.sock), MCS_ROLE_WORKER);
+}
+
+static void close_peers(struct peer *client, struct peer *w, int nw)
+{
     for (int i = 0; i < nw; i++)
         peer_close(&w[i]);
-    peer_close(&client);
+    peer_close(client);
+}
+
+/* How a run goes: worker count, lagged budgets, a SIGKILL of the daemon and a restart. */
+struct run_mode {
+    int workers;
+    bool lagged;
+    uint32_t kill_after; /* 0: never; else once this many iterations have ended */
+};
+
+/* Run variant v to stop_spp as mode says in state dir; stats EXR path into out. */
+static void run_as(const char *v, uint64_t stop_spp, struct run_mode mode, const char *dir,
+                   struct lease_log *g, char *out, size_t size)
+{
+    peer_daemon_start(&dmn, dir, sets);
+    struct peer client, w[MAX_WORKERS];
+    open_peers(&client, w, mode.workers);
+    uint64_t id = submit(&client, v, stop_spp, mode.lagged);
+    memset(g, 0, sizeof *g);
+    if (mode.kill_after) {
+        drive(&client, w, mode.workers, id, mode.kill_after, g);
+        close_peers(&client, w, mode.workers);
+        kill(dmn.pid, SIGKILL);
+        mcs_test_wait(dmn.pid, PEER_DAEMON_START_S);
+        peer_daemon_start(&dmn, dir, sets);
+        open_peers(&client, w, mode.workers);
+    }
+    drive(&client, w, mode.workers, id, 0, g);
+    snprintf(out, size, "%s/jobs/%llu/stats.exr", dir, (unsigned long long)id);
+    close_peers(&client, w, mode.workers);
     peer_daemon_stop(&dmn);
+}
+
+static void run(const char *v, uint64_t stop_spp, int nw, const char *dir, struct lease_log *g,
+                char *out, size_t size)
+{
+    run_as(v, stop_spp, (struct run_mode){nw, false, 0}, dir, g, out, size);
 }
 
 static void one_vs_three(const char *v, uint64_t stop_spp)
@@ -173,13 +232,41 @@ static void test_adaptive_asn(void **state)
     check_adaptive("asn+mcl");
 }
 
+/* Lagged asm+mcl to 128 spp: one worker, three, one with a SIGKILL of the daemon after
+ * iteration 2 (its checkpoint holds iteration 3's and iteration 4's budgets), and the
+ * synchronous schedule for comparison. */
+static void test_lagged_budget(void **state)
+{
+    (void)state;
+    static const struct run_mode modes[] = {
+        {1, true, 0}, {MAX_WORKERS, true, 0}, {1, true, KILL_AFTER}, {1, false, 0}};
+    enum { LAG_ONE, LAG_THREE, LAG_KILLED, SYNC, NMODES };
+    char stats[NMODES][1400], dir[512], tag[64];
+    struct lease_log g[NMODES];
+    for (int k = 0; k < NMODES; k++) {
+        snprintf(tag, sizeof tag, "lagged-%d", k);
+        snprintf(dir, sizeof dir, "%s", mcs_test_tmp_path(tag));
+        run_as("asm+mcl", LAGGED_SPP, modes[k], dir, &g[k], stats[k], sizeof stats[k]);
+    }
+    const struct lease_log *lag = &g[LAG_ONE], *sync = &g[SYNC];
+    for (uint32_t it = 1; it <= 2; it++) { /* no adaptive end before iteration 2's leases */
+        assert_int_equal(lag->min[it], MEAN_SPP);
+        assert_int_equal(lag->max[it], MEAN_SPP);
+    }
+    assert_true(lag->max[3] > lag->min[3]);
+    assert_true(lag->hash[3] == sync->hash[2]); /* both from the statistics after iteration 1 */
+    assert_true(lag->hash[4] != sync->hash[3]); /* iteration 2 differs between the two */
+    assert_int_equal(lag->seen[LAGGED_SPP / MEAN_SPP + 1], 0);
+    peer_assert_same_file(stats[LAG_ONE], stats[LAG_THREE]);
+    peer_assert_same_file(stats[LAG_ONE], stats[LAG_KILLED]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_adaptive_asm),
-        cmocka_unit_test(test_adaptive_asn),
-        cmocka_unit_test(test_three_workers_uniform),
-        cmocka_unit_test(test_three_workers_adaptive),
+        cmocka_unit_test(test_adaptive_asm),          cmocka_unit_test(test_adaptive_asn),
+        cmocka_unit_test(test_three_workers_uniform), cmocka_unit_test(test_three_workers_adaptive),
+        cmocka_unit_test(test_lagged_budget),
     };
     return mcs_test_run_in_tmpdir("daemon_adaptive", tests, sizeof tests / sizeof tests[0]);
 }

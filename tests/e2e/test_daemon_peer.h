@@ -354,18 +354,25 @@ static inline void peer_submit_msg(struct mcs_msg *m, const char *v, uint32_t si
     s->stop.spp = stop_spp;
 }
 
-/* Submit a side×side synthetic job of variant v stopping at stop_spp mean spp. */
-static inline uint64_t peer_submit(struct peer *client, const char *v, uint32_t side,
-                                   uint64_t stop_spp)
+/* Send JOB_SUBMIT m and return the accepted job's id (fails the test when refused). */
+static inline uint64_t peer_submit_send(struct peer *client, const struct mcs_msg *m)
 {
-    struct mcs_msg m, r;
-    peer_submit_msg(&m, v, side, stop_spp);
-    peer_send(client, &m);
+    struct mcs_msg r;
+    peer_send(client, m);
     struct mcs_proto_header h;
     assert_int_equal(peer_recv(client, &h, &r), 0);
     if (r.type != MCS_MSG_JOB_ACCEPTED)
         fail_msg("submit: %s", r.type == MCS_MSG_ERROR ? r.u.error.text : "?");
     return r.u.job_ref.job_id;
+}
+
+/* Submit a side×side synthetic job of variant v stopping at stop_spp mean spp. */
+static inline uint64_t peer_submit(struct peer *client, const char *v, uint32_t side,
+                                   uint64_t stop_spp)
+{
+    struct mcs_msg m;
+    peer_submit_msg(&m, v, side, stop_spp);
+    return peer_submit_send(client, &m);
 }
 
 static inline struct mcs_msg_job_info peer_job_info(struct peer *client, uint64_t id)
