@@ -18,6 +18,7 @@
 #include <xmmintrin.h>
 
 #include <embree3/rtcore.h>
+#include <immintrin.h>
 
 #include "mcs_log.h"
 
@@ -504,8 +505,8 @@ static void embree_context_init(struct RTCIntersectContext *ctx, bool coherent)
         coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
 }
 
-bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
-                            float tmax, bool coherent, struct embree_surface *s)
+bool embree_scene_intersect_hit(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                                float tmax, bool coherent, struct embree_hit *h)
 {
     struct RTCIntersectContext ctx;
     embree_context_init(&ctx, coherent);
@@ -516,8 +517,21 @@ bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, stru
     rtcIntersect1(es->scene, &ctx, &rh);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID)
         return false;
-    embree_hit_surface(es, org, dir, rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar,
-                       s);
+    *h = (struct embree_hit){.geom = rh.hit.geomID,
+                             .prim = rh.hit.primID,
+                             .u = rh.hit.u,
+                             .v = rh.hit.v,
+                             .t = rh.ray.tfar};
+    return true;
+}
+
+bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                            float tmax, bool coherent, struct embree_surface *s)
+{
+    struct embree_hit h;
+    if (!embree_scene_intersect_hit(es, org, dir, tmax, coherent, &h))
+        return false;
+    embree_hit_surface(es, org, dir, h.geom, h.prim, h.u, h.v, h.t, s);
     return true;
 }
 
@@ -600,4 +614,195 @@ bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struc
     embree_ray_init(&r, org, dir, tmax);
     rtcOccluded1(es->scene, &ctx, &r);
     return r.tfar < 0.0f;
+}
+
+/* ---- surfaces of many hits: triangles eight at a time -------------------------------------- */
+
+#define EMBREE_SIMD_LANES  8 /* floats per AVX2 vector */
+#define EMBREE_SIMD_TARGET __attribute__((target("avx2"))) static inline
+
+/** Eight triangle hits in structure of arrays: the inputs, then the built surface. */
+struct embree_soa {
+    float b1[EMBREE_SIMD_LANES], b2[EMBREE_SIMD_LANES];
+    float p[3][3][EMBREE_SIMD_LANES]; /* vertex k's coordinate c at p[k][c] */
+    float n[3][3][EMBREE_SIMD_LANES]; /* vertex normals (has_n lanes) */
+    float ng[3][EMBREE_SIMD_LANES];   /* the plane's unit normal (mesh_ng) */
+    int32_t has_n[EMBREE_SIMD_LANES]; /* −1: the mesh has vertex normals */
+    int32_t flip[EMBREE_SIMD_LANES];  /* −1: flip_normal */
+    float out_p[3][EMBREE_SIMD_LANES], out_ng[3][EMBREE_SIMD_LANES], out_ns[3][EMBREE_SIMD_LANES];
+    float out_off[EMBREE_SIMD_LANES];
+    uint32_t lane[EMBREE_SIMD_LANES];
+    uint32_t count;
+};
+
+typedef struct {
+    __m256 x, y, z;
+} embree_v8;
+
+EMBREE_SIMD_TARGET embree_v8 embree_v8_load(float a[3][EMBREE_SIMD_LANES])
+{
+    return (embree_v8){_mm256_loadu_ps(a[0]), _mm256_loadu_ps(a[1]), _mm256_loadu_ps(a[2])};
+}
+
+EMBREE_SIMD_TARGET void embree_v8_store(float a[3][EMBREE_SIMD_LANES], embree_v8 v)
+{
+    _mm256_storeu_ps(a[0], v.x);
+    _mm256_storeu_ps(a[1], v.y);
+    _mm256_storeu_ps(a[2], v.z);
+}
+
+/* (a·b0 + c·b1) + d·b2, v3_add(v3_add(v3_scale ...)) of embree_surface_triangle_ng. */
+EMBREE_SIMD_TARGET embree_v8 embree_v8_interp(float v[3][3][EMBREE_SIMD_LANES], __m256 b0,
+                                              __m256 b1, __m256 b2)
+{
+    embree_v8 r;
+    for (int c = 0; c < 3; c++) {
+        __m256 a = _mm256_add_ps(_mm256_mul_ps(_mm256_loadu_ps(v[0][c]), b0),
+                                 _mm256_mul_ps(_mm256_loadu_ps(v[1][c]), b1));
+        __m256 x = _mm256_add_ps(a, _mm256_mul_ps(_mm256_loadu_ps(v[2][c]), b2));
+        if (c == 0)
+            r.x = x;
+        else if (c == 1)
+            r.y = x;
+        else
+            r.z = x;
+    }
+    return r;
+}
+
+EMBREE_SIMD_TARGET __m256 embree_v8_dot(embree_v8 a, embree_v8 b)
+{
+    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(a.x, b.x), _mm256_mul_ps(a.y, b.y)),
+                         _mm256_mul_ps(a.z, b.z));
+}
+
+EMBREE_SIMD_TARGET embree_v8 embree_v8_sel(__m256 mask, embree_v8 a, embree_v8 b)
+{
+    return (embree_v8){_mm256_blendv_ps(b.x, a.x, mask), _mm256_blendv_ps(b.y, a.y, mask),
+                       _mm256_blendv_ps(b.z, a.z, mask)};
+}
+
+/* The unit shading normal: v3_normalize of the interpolated normals, ng where that is black. */
+EMBREE_SIMD_TARGET embree_v8 embree_v8_shading(struct embree_soa *b, __m256 b0, __m256 b1,
+                                               __m256 b2, embree_v8 ng)
+{
+    __m256 z = _mm256_setzero_ps();
+    embree_v8 ns = embree_v8_interp(b->n, b0, b1, b2);
+    __m256 len = _mm256_sqrt_ps(embree_v8_dot(ns, ns));
+    __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), len);
+    __m256 pos = _mm256_cmp_ps(len, z, _CMP_GT_OQ);
+    ns = embree_v8_sel(
+        pos,
+        (embree_v8){_mm256_mul_ps(ns.x, inv), _mm256_mul_ps(ns.y, inv), _mm256_mul_ps(ns.z, inv)},
+        ns);
+    __m256 black = _mm256_and_ps(
+        _mm256_and_ps(_mm256_cmp_ps(ns.x, z, _CMP_EQ_OQ), _mm256_cmp_ps(ns.y, z, _CMP_EQ_OQ)),
+        _mm256_cmp_ps(ns.z, z, _CMP_EQ_OQ));
+    return embree_v8_sel(black, ng, ns);
+}
+
+/* embree_surface_triangle_ng's p, ng, ns (need = 0) and embree_offset for the batch. */
+__attribute__((target("avx2"))) static void embree_build8(const struct embree_scene *es,
+                                                          struct embree_soa *b)
+{
+    __m256 neg = _mm256_set1_ps(-0.0f), z = _mm256_setzero_ps();
+    __m256 b1 = _mm256_loadu_ps(b->b1), b2 = _mm256_loadu_ps(b->b2);
+    __m256 b0 = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0f), b1), b2);
+    embree_v8 p = embree_v8_interp(b->p, b0, b1, b2);
+    embree_v8 ng = embree_v8_load(b->ng);
+    __m256 has_n = _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)b->has_n));
+    __m256 flip = _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)b->flip));
+    embree_v8 ns = embree_v8_shading(b, b0, b1, b2, ng);
+    /* With normals: ng = v3_face_forward(ng, ns); without: negated by flip_normal, ns = ng. */
+    __m256 back = _mm256_cmp_ps(embree_v8_dot(ng, ns), z, _CMP_LT_OQ);
+    __m256 sign = _mm256_and_ps(_mm256_blendv_ps(flip, back, has_n), neg);
+    ng = (embree_v8){_mm256_xor_ps(ng.x, sign), _mm256_xor_ps(ng.y, sign),
+                     _mm256_xor_ps(ng.z, sign)};
+    ns = embree_v8_sel(has_n, ns, ng);
+    __m256 m = _mm256_max_ps(_mm256_andnot_ps(neg, p.x),
+                             _mm256_max_ps(_mm256_andnot_ps(neg, p.y), _mm256_andnot_ps(neg, p.z)));
+    __m256 off = _mm256_mul_ps(_mm256_set1_ps(EMBREE_RAY_OFFSET_REL),
+                               _mm256_max_ps(m, _mm256_set1_ps(es->offset_floor)));
+    embree_v8_store(b->out_p, p);
+    embree_v8_store(b->out_ng, ng);
+    embree_v8_store(b->out_ns, ns);
+    _mm256_storeu_ps(b->out_off, off);
+    _mm256_zeroupper();
+}
+
+/* Triangle hit h of lane i into slot `count` of the batch. */
+static void embree_soa_put(const struct embree_scene *es, struct embree_soa *b, uint32_t i,
+                           const struct embree_hit *h)
+{
+    const struct scene_mesh *m = &es->sc->meshes[h->geom];
+    const uint32_t *idx = m->indices + 3 * (size_t)h->prim;
+    uint32_t j = b->count++;
+    b->lane[j] = i;
+    b->b1[j] = h->u;
+    b->b2[j] = h->v;
+    for (int k = 0; k < 3; k++) {
+        struct vec3 v = m->positions[idx[k]];
+        struct vec3 nv = m->normals ? m->normals[idx[k]] : v3(0, 0, 1);
+        b->p[k][0][j] = v.x;
+        b->p[k][1][j] = v.y;
+        b->p[k][2][j] = v.z;
+        b->n[k][0][j] = nv.x;
+        b->n[k][1][j] = nv.y;
+        b->n[k][2][j] = nv.z;
+    }
+    struct vec3 ng = es->mesh_ng[h->geom][h->prim];
+    b->ng[0][j] = ng.x;
+    b->ng[1][j] = ng.y;
+    b->ng[2][j] = ng.z;
+    b->has_n[j] = m->normals ? -1 : 0;
+    b->flip[j] = m->flip_normal ? -1 : 0;
+}
+
+/* Build the batch's surfaces and write them into s (the fields embree_hit_surface sets). */
+static void embree_soa_flush(const struct embree_scene *es, struct embree_soa *b,
+                             const struct embree_hit *h, struct embree_surface *s)
+{
+    if (b->count == 0)
+        return;
+    embree_build8(es, b);
+    for (uint32_t j = 0; j < b->count; j++) {
+        uint32_t i = b->lane[j];
+        const struct scene_mesh *m = &es->sc->meshes[h[i].geom];
+        struct embree_surface *o = &s[i];
+        o->p = v3(b->out_p[0][j], b->out_p[1][j], b->out_p[2][j]);
+        o->ng = v3(b->out_ng[0][j], b->out_ng[1][j], b->out_ng[2][j]);
+        o->ns = v3(b->out_ns[0][j], b->out_ns[1][j], b->out_ns[2][j]);
+        o->dpdu = v3(0, 0, 0);
+        o->uv.x = o->uv.y = 0.0f;
+        o->material = m->material;
+        o->emission = &m->emission;
+        o->t = h[i].t;
+        o->geom = h[i].geom;
+        o->prim = h[i].prim;
+        o->offset = b->out_off[j];
+    }
+    b->count = 0;
+}
+
+void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint32_t *lane,
+                           const struct vec3 *org, const struct vec3 *dir,
+                           const struct embree_hit *h, const bool *hit, struct embree_surface *s)
+{
+    /* Zeroed: the kernel also builds the padding lanes of a short batch. */
+    struct embree_soa b = {0};
+    bool simd = es->need == 0 && __builtin_cpu_supports("avx2");
+    for (uint32_t k = 0; k < n; k++) {
+        uint32_t i = lane[k];
+        if (!hit[i])
+            continue;
+        if (!simd || h[i].geom >= es->sc->num_meshes) {
+            embree_hit_surface(es, org[i], dir[i], h[i].geom, h[i].prim, h[i].u, h[i].v, h[i].t,
+                               &s[i]);
+            continue;
+        }
+        embree_soa_put(es, &b, i, &h[i]);
+        if (b.count == EMBREE_SIMD_LANES)
+            embree_soa_flush(es, &b, h, s);
+    }
+    embree_soa_flush(es, &b, h, s);
 }

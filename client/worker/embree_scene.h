@@ -78,6 +78,26 @@ void embree_thread_init(void);
 bool embree_scene_intersect(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
                             float tmax, bool coherent, struct embree_surface *s);
 
+/** A closest hit before its surface is built (embree_scene_intersect_hit). */
+struct embree_hit {
+    uint32_t geom, prim; /* as in struct embree_surface */
+    float u, v, t;       /* Embree's barycentrics and distance */
+};
+
+/** embree_scene_intersect's trace without the surface: true and *h on a hit. Thread-safe. */
+bool embree_scene_intersect_hit(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
+                                float tmax, bool coherent, struct embree_hit *h);
+
+/**
+ * The surfaces s[i] of the hits h[i] (rays org[i] + t·dir[i]) of the listed lanes i = lane[k],
+ * k < n, that have hit[i], exactly as embree_scene_intersect fills them, bit for bit: triangle
+ * hits of scenes that need neither uv nor dpdu are built eight at a time with AVX2 (the same
+ * IEEE operations in the same order) where the CPU has it, the others one by one. Thread-safe.
+ */
+void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint32_t *lane,
+                           const struct vec3 *org, const struct vec3 *dir,
+                           const struct embree_hit *h, const bool *hit, struct embree_surface *s);
+
 /** True when anything blocks org + t·dir for t in (0, tmax). Thread-safe. */
 bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
                            float tmax);

@@ -510,7 +510,7 @@ static struct vec3 integrator_simd_get3(float a[3][ISIMD_LANES], uint32_t j)
 }
 
 /*
- * A triangle light of a mesh without shading normals, with an area, into slot j for the kernel
+ * A triangle light with an area and a non-black emission into slot j for the kernel
  * to sample (ISIMD_LIGHT_TRIANGLE); false for any other light.
  */
 static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, float pmf,
@@ -520,7 +520,7 @@ static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, f
     if (l->kind != LIGHTS_TRIANGLE || !(l->area > 0.0f))
         return false;
     const struct scene_mesh *m = &it->sc->meshes[l->shape];
-    if (m->normals || v3_is_black(m->emission.L))
+    if (v3_is_black(m->emission.L))
         return false;
     const uint32_t *idx = m->indices + 3 * (size_t)l->prim;
     for (uint32_t k = 0; k < 3; k++) {
@@ -528,7 +528,12 @@ static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, f
         d->tri[k][0][j] = v.x;
         d->tri[k][1][j] = v.y;
         d->tri[k][2][j] = v.z;
+        struct vec3 nv = m->normals ? m->normals[idx[k]] : v3(0, 0, 1);
+        d->tn[k][0][j] = nv.x;
+        d->tn[k][1][j] = nv.y;
+        d->tn[k][2][j] = nv.z;
     }
+    d->has_n[j] = m->normals ? -1 : 0;
     d->lu[0][j] = u[0];
     d->lu[1][j] = u[1];
     d->inv_area[j] = 1.0f / l->area;
@@ -670,6 +675,19 @@ static uint32_t integrator_wave_shade(const struct integrator *it, struct integr
     return kept;
 }
 
+/* integrator_wave_hits with the surfaces built together (embree_scene_surfaces: same bits). */
+static void integrator_simd_hits(const struct integrator *it, struct integrator_packet *pk,
+                                 const uint32_t *lane, uint32_t live, bool camera)
+{
+    struct embree_hit h[INTEGRATOR_WAVE];
+    for (uint32_t k = 0; k < live; k++) {
+        uint32_t i = lane[k];
+        pk->hit[i] =
+            embree_scene_intersect_hit(it->es, pk->org[i], pk->dir[i], INFINITY, camera, &h[i]);
+    }
+    embree_scene_surfaces(it->es, live, lane, pk->org, pk->dir, h, pk->hit, pk->surf);
+}
+
 /* The wave loop: shading by the scalar reference (bt NULL) or through the SIMD batch bt. */
 static void integrator_wave_loop(const struct integrator *it, uint32_t n, const struct vec3 *org,
                                  const struct vec3 *dir, struct rng_stream *rng,
@@ -688,7 +706,10 @@ static void integrator_wave_loop(const struct integrator *it, uint32_t n, const 
         cnt->rays += live;
         for (uint32_t k = 0; k < live; k++)
             pk.shadow_on[lane[k]] = EMBREE_LANE_OFF;
-        integrator_wave_hits(it, &pk, lane, live, bounce == 0);
+        if (bt)
+            integrator_simd_hits(it, &pk, lane, live, bounce == 0);
+        else
+            integrator_wave_hits(it, &pk, lane, live, bounce == 0);
         if (bounce < it->maxdepth)
             integrator_wave_rng(&pk, lane, live, bounce, rng);
         uint32_t kept = bt ? integrator_simd_shade(it, &pk, lane, live, bounce, rng, out, bt, next)

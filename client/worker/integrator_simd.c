@@ -215,6 +215,34 @@ ISIMD_TARGET void isimd_uniform_triangle(__m256 u0, __m256 u1, __m256 *bx, __m25
 }
 
 /*
+ * The emitter's geometric normal as embree_surface_triangle orients it: towards the
+ * interpolated shading normal where the mesh has vertex normals (v3_face_forward), else negated
+ * by flip_normal.
+ */
+ISIMD_TARGET isimd_v3 isimd_orient(struct isimd_diffuse *d, isimd_v3 ng, __m256 b0, __m256 b1,
+                                   __m256 b2)
+{
+    __m256 neg = isimd_set(-0.0f), z = _mm256_setzero_ps();
+    __m256 has_n = isimd_mask(d->has_n);
+    __m256 flip = _mm256_andnot_ps(has_n, isimd_mask(d->flip));
+    if (_mm256_movemask_ps(has_n) != 0) {
+        isimd_v3 n0 = isimd_load3(d->tn[0]), n1 = isimd_load3(d->tn[1]), n2 = isimd_load3(d->tn[2]);
+        isimd_v3 ns =
+            isimd_add(isimd_add(isimd_scale(n0, b0), isimd_scale(n1, b1)), isimd_scale(n2, b2));
+        __m256 len = _mm256_sqrt_ps(isimd_dot(ns, ns));
+        ns = isimd_scale(
+            ns, isimd_sel(isimd_gt(len, z), _mm256_div_ps(isimd_set(1.0f), len), isimd_set(1.0f)));
+        /* A black ns is replaced by ng itself, which faces ng: no flip. */
+        __m256 back =
+            _mm256_and_ps(isimd_nonblack(ns), _mm256_cmp_ps(isimd_dot(ng, ns), z, _CMP_LT_OQ));
+        flip = _mm256_or_ps(flip, _mm256_and_ps(has_n, back));
+    }
+    __m256 sign = _mm256_and_ps(flip, neg);
+    return (isimd_v3){_mm256_xor_ps(ng.x, sign), _mm256_xor_ps(ng.y, sign),
+                      _mm256_xor_ps(ng.z, sign)};
+}
+
+/*
  * lights_sample_triangle for the ISIMD_LIGHT_TRIANGLE lanes, seen from p: their light sample
  * (lwi, ldist, lpdf = pmf × density) and mode ISIMD_LIGHT_AREA, or ISIMD_LIGHT_NONE when it
  * carries no light.
@@ -242,8 +270,8 @@ ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, isimd_v3 p)
                    _mm256_sub_ps(_mm256_mul_ps(e0.x, e1.y), _mm256_mul_ps(e0.y, e1.x))};
     __m256 nlen = _mm256_sqrt_ps(isimd_dot(ng, ng));
     __m256 nscale = _mm256_div_ps(one, nlen);
-    nscale = _mm256_xor_ps(nscale, _mm256_and_ps(isimd_mask(d->flip), isimd_set(-0.0f)));
     ng = isimd_scale(ng, isimd_sel(isimd_gt(nlen, z), nscale, one));
+    ng = isimd_orient(d, ng, b0, b1, b2);
     isimd_v3 dv = {_mm256_sub_ps(q.x, p.x), _mm256_sub_ps(q.y, p.y), _mm256_sub_ps(q.z, p.z)};
     __m256 d2 = isimd_dot(dv, dv), dist = _mm256_sqrt_ps(d2);
     __m256 ok = _mm256_and_ps(tri, isimd_gt(dist, z));

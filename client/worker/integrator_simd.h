@@ -5,7 +5,7 @@
  * One call shades ISIMD_LANES path vertices on a single-lobe Lambert surface, structure of
  * arrays: the shading frame from the shading normal (v3_basis's formulas), next-event
  * estimation's BSDF value, density and power-heuristic MIS weight for a light sample drawn by
- * the caller or, for a triangle light of a mesh without shading normals, sampled here by area
+ * the caller or, for a triangle light, sampled here by area
  * (Heitz's uniform triangle warp, the plane's normal, the one-sided emission test, the solid-
  * angle density: lights.c's lights_sample_triangle), Lambert sampling (concentric disk with an
  * 8-wide sin/cos on [-π/4, π/4], Malley lift), the light-leak test against the geometric normal,
@@ -60,7 +60,10 @@ struct isimd_diffuse {
     float lu[2][ISIMD_LANES];
     float inv_area[ISIMD_LANES];    /* 1 / world-space area, > 0 */
     int32_t two_sided[ISIMD_LANES]; /* emits on both sides (−1) or on ng's side (0) */
-    int32_t flip[ISIMD_LANES];      /* −1: ng is the negated plane normal (flip_normal) */
+    int32_t flip[ISIMD_LANES];      /* −1: ng is the negated plane normal (flip_normal; only
+                                       without vertex normals) */
+    int32_t has_n[ISIMD_LANES];     /* −1: the mesh has vertex normals, tn */
+    float tn[3][3][ISIMD_LANES];    /* vertex k's unit normal, coordinate c at tn[k][c] */
     /* Out: the shadow ray (shadow[i] != 0) and what it adds when unblocked. */
     int32_t shadow[ISIMD_LANES];
     float sorg[3][ISIMD_LANES], stmax[ISIMD_LANES], scontrib[3][ISIMD_LANES];

@@ -12,6 +12,8 @@
  *  - its bits do not depend on the tile split or the thread count (render_tile of the whole
  *    film, render_rect on 2 threads with sub-tiles of 5 and on 3 threads with sub-tiles of 3);
  *  - where the CPU has AVX2 its bits differ from the scalar wave loop's (the vector kernel ran);
+ *  - its hit surfaces (embree_scene_surfaces: triangles eight at a time) are
+ *    embree_scene_intersect's bit for bit, on scenes with and without vertex normals;
  *  - $MCSTAT_RENDER_LOOP=wave-simd selects it.
  * The furnace, light and Tungsten tests also run on it: test_render_*_simd.c.
  */
@@ -145,6 +147,64 @@ static void test_simd_tile_split(void **state)
     render_test_close(&j);
 }
 
+#define SIMD_RAYS_X 40 /* camera rays of the surface check: a grid over the film */
+#define SIMD_RAYS_Y 30
+#define SIMD_RAYS   (SIMD_RAYS_X * SIMD_RAYS_Y)
+
+static void simd_same_vec3(struct vec3 a, struct vec3 b)
+{
+    assert_memory_equal(&a, &b, sizeof a);
+}
+
+/* embree_scene_surfaces against embree_scene_intersect for a grid of camera rays of one scene. */
+static void simd_surfaces_scene(const char *rel)
+{
+    struct render_test_job j;
+    render_test_open(&j, rel, SIMD_RAYS_X, SIMD_RAYS_Y, SIMD_DEPTH, SIMD_SEED_REF, "mcl");
+    static struct vec3 org[SIMD_RAYS], dir[SIMD_RAYS];
+    static struct embree_hit h[SIMD_RAYS];
+    static struct embree_surface ref[SIMD_RAYS], got[SIMD_RAYS];
+    static bool hit[SIMD_RAYS], hit_ref[SIMD_RAYS];
+    static uint32_t lane[SIMD_RAYS];
+    uint32_t hits = 0;
+    for (uint32_t i = 0; i < SIMD_RAYS; i++) {
+        camera_ray(&j.rs.job.camera, (float)(i % SIMD_RAYS_X) + 0.5f,
+                   (float)(i / SIMD_RAYS_X) + 0.5f, &org[i], &dir[i]);
+        hit_ref[i] = embree_scene_intersect(j.rs.es, org[i], dir[i], INFINITY, true, &ref[i]);
+        hit[i] = embree_scene_intersect_hit(j.rs.es, org[i], dir[i], INFINITY, true, &h[i]);
+        lane[i] = SIMD_RAYS - 1 - i; /* any order of lanes */
+        hits += hit[i];
+    }
+    embree_scene_surfaces(j.rs.es, SIMD_RAYS, lane, org, dir, h, hit, got);
+    for (uint32_t i = 0; i < SIMD_RAYS; i++) {
+        assert_int_equal(hit[i], hit_ref[i]);
+        if (!hit[i])
+            continue;
+        simd_same_vec3(got[i].p, ref[i].p);
+        simd_same_vec3(got[i].ng, ref[i].ng);
+        simd_same_vec3(got[i].ns, ref[i].ns);
+        simd_same_vec3(got[i].dpdu, ref[i].dpdu);
+        assert_memory_equal(&got[i].uv, &ref[i].uv, sizeof got[i].uv);
+        assert_memory_equal(&got[i].t, &ref[i].t, sizeof got[i].t);
+        assert_memory_equal(&got[i].offset, &ref[i].offset, sizeof got[i].offset);
+        assert_int_equal(got[i].geom, ref[i].geom);
+        assert_int_equal(got[i].prim, ref[i].prim);
+        assert_int_equal(got[i].material, ref[i].material);
+        assert_ptr_equal(got[i].emission, ref[i].emission);
+    }
+    printf("%s: %u of %d camera rays hit, surfaces identical\n", rel, (unsigned)hits, SIMD_RAYS);
+    assert_true(hits > 0);
+    render_test_close(&j);
+}
+
+static void test_simd_surfaces(void **state)
+{
+    (void)state;
+    simd_surfaces_scene("cornell-box/scene.pbrt"); /* no vertex normals */
+    simd_surfaces_scene("caustic/scene.pbrt");     /* vertex normals */
+    simd_surfaces_scene("envsphere/scene.pbrt");
+}
+
 static void test_simd_from_environment(void **state)
 {
     (void)state;
@@ -169,6 +229,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_simd_mean_cornell),
         cmocka_unit_test(test_simd_tile_split),
+        cmocka_unit_test(test_simd_surfaces),
         cmocka_unit_test(test_simd_from_environment),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
