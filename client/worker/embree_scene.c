@@ -18,9 +18,9 @@
 #include <xmmintrin.h>
 
 #include <embree3/rtcore.h>
-#include <immintrin.h>
 
 #include "mcs_log.h"
+#include "simd8.h"
 
 #define EMBREE_CONFIG_MAX    64          /* bytes of the rtcNewDevice configuration string */
 #define EMBREE_MASK_ALL      0xFFFFFFFFu /* ray mask that sees every geometry */
@@ -635,27 +635,11 @@ struct embree_soa {
     uint32_t count;
 };
 
-typedef struct {
-    __m256 x, y, z;
-} embree_v8;
-
-EMBREE_SIMD_TARGET embree_v8 embree_v8_load(float a[3][EMBREE_SIMD_LANES])
-{
-    return (embree_v8){_mm256_loadu_ps(a[0]), _mm256_loadu_ps(a[1]), _mm256_loadu_ps(a[2])};
-}
-
-EMBREE_SIMD_TARGET void embree_v8_store(float a[3][EMBREE_SIMD_LANES], embree_v8 v)
-{
-    _mm256_storeu_ps(a[0], v.x);
-    _mm256_storeu_ps(a[1], v.y);
-    _mm256_storeu_ps(a[2], v.z);
-}
-
 /* (a·b0 + c·b1) + d·b2, v3_add(v3_add(v3_scale ...)) of embree_surface_triangle_ng. */
-EMBREE_SIMD_TARGET embree_v8 embree_v8_interp(float v[3][3][EMBREE_SIMD_LANES], __m256 b0,
-                                              __m256 b1, __m256 b2)
+EMBREE_SIMD_TARGET s8_v3 embree_interp8(float v[3][3][EMBREE_SIMD_LANES], __m256 b0, __m256 b1,
+                                        __m256 b2)
 {
-    embree_v8 r;
+    s8_v3 r;
     for (int c = 0; c < 3; c++) {
         __m256 a = _mm256_add_ps(_mm256_mul_ps(_mm256_loadu_ps(v[0][c]), b0),
                                  _mm256_mul_ps(_mm256_loadu_ps(v[1][c]), b1));
@@ -670,35 +654,22 @@ EMBREE_SIMD_TARGET embree_v8 embree_v8_interp(float v[3][3][EMBREE_SIMD_LANES], 
     return r;
 }
 
-EMBREE_SIMD_TARGET __m256 embree_v8_dot(embree_v8 a, embree_v8 b)
-{
-    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(a.x, b.x), _mm256_mul_ps(a.y, b.y)),
-                         _mm256_mul_ps(a.z, b.z));
-}
-
-EMBREE_SIMD_TARGET embree_v8 embree_v8_sel(__m256 mask, embree_v8 a, embree_v8 b)
-{
-    return (embree_v8){_mm256_blendv_ps(b.x, a.x, mask), _mm256_blendv_ps(b.y, a.y, mask),
-                       _mm256_blendv_ps(b.z, a.z, mask)};
-}
-
 /* The unit shading normal: v3_normalize of the interpolated normals, ng where that is black. */
-EMBREE_SIMD_TARGET embree_v8 embree_v8_shading(struct embree_soa *b, __m256 b0, __m256 b1,
-                                               __m256 b2, embree_v8 ng)
+EMBREE_SIMD_TARGET s8_v3 embree_shading8(struct embree_soa *b, __m256 b0, __m256 b1, __m256 b2,
+                                         s8_v3 ng)
 {
     __m256 z = _mm256_setzero_ps();
-    embree_v8 ns = embree_v8_interp(b->n, b0, b1, b2);
-    __m256 len = _mm256_sqrt_ps(embree_v8_dot(ns, ns));
+    s8_v3 ns = embree_interp8(b->n, b0, b1, b2);
+    __m256 len = _mm256_sqrt_ps(s8_dot(ns, ns));
     __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), len);
     __m256 pos = _mm256_cmp_ps(len, z, _CMP_GT_OQ);
-    ns = embree_v8_sel(
-        pos,
-        (embree_v8){_mm256_mul_ps(ns.x, inv), _mm256_mul_ps(ns.y, inv), _mm256_mul_ps(ns.z, inv)},
+    ns = s8_sel3(
+        pos, (s8_v3){_mm256_mul_ps(ns.x, inv), _mm256_mul_ps(ns.y, inv), _mm256_mul_ps(ns.z, inv)},
         ns);
     __m256 black = _mm256_and_ps(
         _mm256_and_ps(_mm256_cmp_ps(ns.x, z, _CMP_EQ_OQ), _mm256_cmp_ps(ns.y, z, _CMP_EQ_OQ)),
         _mm256_cmp_ps(ns.z, z, _CMP_EQ_OQ));
-    return embree_v8_sel(black, ng, ns);
+    return s8_sel3(black, ng, ns);
 }
 
 /* embree_surface_triangle_ng's p, ng, ns (need = 0) and embree_offset for the batch. */
@@ -708,24 +679,23 @@ __attribute__((target("avx2"))) static void embree_build8(const struct embree_sc
     __m256 neg = _mm256_set1_ps(-0.0f), z = _mm256_setzero_ps();
     __m256 b1 = _mm256_loadu_ps(b->b1), b2 = _mm256_loadu_ps(b->b2);
     __m256 b0 = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0f), b1), b2);
-    embree_v8 p = embree_v8_interp(b->p, b0, b1, b2);
-    embree_v8 ng = embree_v8_load(b->ng);
+    s8_v3 p = embree_interp8(b->p, b0, b1, b2);
+    s8_v3 ng = s8_load3(b->ng);
     __m256 has_n = _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)b->has_n));
     __m256 flip = _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)b->flip));
-    embree_v8 ns = embree_v8_shading(b, b0, b1, b2, ng);
+    s8_v3 ns = embree_shading8(b, b0, b1, b2, ng);
     /* With normals: ng = v3_face_forward(ng, ns); without: negated by flip_normal, ns = ng. */
-    __m256 back = _mm256_cmp_ps(embree_v8_dot(ng, ns), z, _CMP_LT_OQ);
+    __m256 back = _mm256_cmp_ps(s8_dot(ng, ns), z, _CMP_LT_OQ);
     __m256 sign = _mm256_and_ps(_mm256_blendv_ps(flip, back, has_n), neg);
-    ng = (embree_v8){_mm256_xor_ps(ng.x, sign), _mm256_xor_ps(ng.y, sign),
-                     _mm256_xor_ps(ng.z, sign)};
-    ns = embree_v8_sel(has_n, ns, ng);
+    ng = (s8_v3){_mm256_xor_ps(ng.x, sign), _mm256_xor_ps(ng.y, sign), _mm256_xor_ps(ng.z, sign)};
+    ns = s8_sel3(has_n, ns, ng);
     __m256 m = _mm256_max_ps(_mm256_andnot_ps(neg, p.x),
                              _mm256_max_ps(_mm256_andnot_ps(neg, p.y), _mm256_andnot_ps(neg, p.z)));
     __m256 off = _mm256_mul_ps(_mm256_set1_ps(EMBREE_RAY_OFFSET_REL),
                                _mm256_max_ps(m, _mm256_set1_ps(es->offset_floor)));
-    embree_v8_store(b->out_p, p);
-    embree_v8_store(b->out_ng, ng);
-    embree_v8_store(b->out_ns, ns);
+    s8_store3(b->out_p, p);
+    s8_store3(b->out_ng, ng);
+    s8_store3(b->out_ns, ns);
     _mm256_storeu_ps(b->out_off, off);
     _mm256_zeroupper();
 }

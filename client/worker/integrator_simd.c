@@ -14,6 +14,7 @@
 
 #include "bsdf_internal.h"
 #include "embree_scene.h"
+#include "simd8.h"
 #include "vecmath.h"
 
 #define ISIMD_TARGET __attribute__((target("avx2"))) static inline
@@ -28,10 +29,6 @@
 
 #define ISIMD_PI_OVER_4 ((float)(VM_PI / 4.0))
 #define ISIMD_INV_PI    ((float)VM_INV_PI)
-
-typedef struct {
-    __m256 x, y, z;
-} isimd_v3;
 
 bool integrator_simd_available(void)
 {
@@ -59,41 +56,23 @@ ISIMD_TARGET __m256 isimd_gt(__m256 a, __m256 b)
     return _mm256_cmp_ps(a, b, _CMP_GT_OQ);
 }
 
-ISIMD_TARGET isimd_v3 isimd_load3(float a[3][ISIMD_LANES])
+ISIMD_TARGET s8_v3 isimd_scale(s8_v3 a, __m256 s)
 {
-    return (isimd_v3){_mm256_loadu_ps(a[0]), _mm256_loadu_ps(a[1]), _mm256_loadu_ps(a[2])};
+    return (s8_v3){_mm256_mul_ps(a.x, s), _mm256_mul_ps(a.y, s), _mm256_mul_ps(a.z, s)};
 }
 
-ISIMD_TARGET void isimd_store3(float a[3][ISIMD_LANES], isimd_v3 v)
+ISIMD_TARGET s8_v3 isimd_mul(s8_v3 a, s8_v3 b)
 {
-    _mm256_storeu_ps(a[0], v.x);
-    _mm256_storeu_ps(a[1], v.y);
-    _mm256_storeu_ps(a[2], v.z);
+    return (s8_v3){_mm256_mul_ps(a.x, b.x), _mm256_mul_ps(a.y, b.y), _mm256_mul_ps(a.z, b.z)};
 }
 
-ISIMD_TARGET __m256 isimd_dot(isimd_v3 a, isimd_v3 b)
+ISIMD_TARGET s8_v3 isimd_add(s8_v3 a, s8_v3 b)
 {
-    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(a.x, b.x), _mm256_mul_ps(a.y, b.y)),
-                         _mm256_mul_ps(a.z, b.z));
-}
-
-ISIMD_TARGET isimd_v3 isimd_scale(isimd_v3 a, __m256 s)
-{
-    return (isimd_v3){_mm256_mul_ps(a.x, s), _mm256_mul_ps(a.y, s), _mm256_mul_ps(a.z, s)};
-}
-
-ISIMD_TARGET isimd_v3 isimd_mul(isimd_v3 a, isimd_v3 b)
-{
-    return (isimd_v3){_mm256_mul_ps(a.x, b.x), _mm256_mul_ps(a.y, b.y), _mm256_mul_ps(a.z, b.z)};
-}
-
-ISIMD_TARGET isimd_v3 isimd_add(isimd_v3 a, isimd_v3 b)
-{
-    return (isimd_v3){_mm256_add_ps(a.x, b.x), _mm256_add_ps(a.y, b.y), _mm256_add_ps(a.z, b.z)};
+    return (s8_v3){_mm256_add_ps(a.x, b.x), _mm256_add_ps(a.y, b.y), _mm256_add_ps(a.z, b.z)};
 }
 
 /* Lanes where any component is non-zero (!v3_is_black). */
-ISIMD_TARGET __m256 isimd_nonblack(isimd_v3 a)
+ISIMD_TARGET __m256 isimd_nonblack(s8_v3 a)
 {
     __m256 z = _mm256_setzero_ps();
     return _mm256_or_ps(
@@ -116,10 +95,10 @@ ISIMD_TARGET void isimd_sincos(__m256 x, __m256 *s, __m256 *c)
 
 /** The shading frame of v3_basis: s, t around the unit normal n. */
 struct isimd_frame {
-    isimd_v3 s, t, n;
+    s8_v3 s, t, n;
 };
 
-ISIMD_TARGET struct isimd_frame isimd_basis(isimd_v3 n)
+ISIMD_TARGET struct isimd_frame isimd_basis(s8_v3 n)
 {
     __m256 one = isimd_set(1.0f);
     __m256 sign = _mm256_or_ps(_mm256_and_ps(n.z, isimd_set(-0.0f)), one);
@@ -136,31 +115,30 @@ ISIMD_TARGET struct isimd_frame isimd_basis(isimd_v3 n)
     return f;
 }
 
-ISIMD_TARGET isimd_v3 isimd_to_local(const struct isimd_frame *f, isimd_v3 v)
+ISIMD_TARGET s8_v3 isimd_to_local(const struct isimd_frame *f, s8_v3 v)
 {
-    return (isimd_v3){isimd_dot(v, f->s), isimd_dot(v, f->t), isimd_dot(v, f->n)};
+    return (s8_v3){s8_dot(v, f->s), s8_dot(v, f->t), s8_dot(v, f->n)};
 }
 
-ISIMD_TARGET isimd_v3 isimd_to_world(const struct isimd_frame *f, isimd_v3 v)
+ISIMD_TARGET s8_v3 isimd_to_world(const struct isimd_frame *f, s8_v3 v)
 {
     return isimd_add(isimd_add(isimd_scale(f->s, v.x), isimd_scale(f->t, v.y)),
                      isimd_scale(f->n, v.z));
 }
 
 /* integrator_sides_agree: geometric and shading normals agree on reflect vs transmit. */
-ISIMD_TARGET __m256 isimd_sides_agree(__m256 wo_ng, isimd_v3 ng, isimd_v3 wi, __m256 wo_lz,
-                                      __m256 wi_lz)
+ISIMD_TARGET __m256 isimd_sides_agree(__m256 wo_ng, s8_v3 ng, s8_v3 wi, __m256 wo_lz, __m256 wi_lz)
 {
     __m256 z = _mm256_setzero_ps();
-    __m256 geo = isimd_gt(_mm256_mul_ps(wo_ng, isimd_dot(wi, ng)), z);
+    __m256 geo = isimd_gt(_mm256_mul_ps(wo_ng, s8_dot(wi, ng)), z);
     __m256 shade = isimd_gt(_mm256_mul_ps(wo_lz, wi_lz), z);
     return _mm256_cmp_ps(_mm256_xor_ps(geo, shade), z, _CMP_EQ_OQ);
 }
 
 /* embree_spawn_origin: p pushed by off to w's side of ng. */
-ISIMD_TARGET isimd_v3 isimd_spawn(isimd_v3 p, isimd_v3 ng, __m256 off, isimd_v3 w)
+ISIMD_TARGET s8_v3 isimd_spawn(s8_v3 p, s8_v3 ng, __m256 off, s8_v3 w)
 {
-    __m256 front = _mm256_cmp_ps(isimd_dot(w, ng), _mm256_setzero_ps(), _CMP_GE_OQ);
+    __m256 front = _mm256_cmp_ps(s8_dot(w, ng), _mm256_setzero_ps(), _CMP_GE_OQ);
     __m256 side = isimd_sel(front, off, _mm256_xor_ps(off, isimd_set(-0.0f)));
     return isimd_add(p, isimd_scale(ng, side));
 }
@@ -177,7 +155,7 @@ ISIMD_TARGET __m256 isimd_power_heuristic(__m256 f, __m256 g)
 }
 
 /* The Lambert lobe's cosine-weighted direction in the (mirrored) local frame: z ≥ 0. */
-ISIMD_TARGET isimd_v3 isimd_cosine_hemisphere(__m256 u0, __m256 u1)
+ISIMD_TARGET s8_v3 isimd_cosine_hemisphere(__m256 u0, __m256 u1)
 {
     __m256 one = isimd_set(1.0f), two = isimd_set(2.0f), z = _mm256_setzero_ps();
     __m256 ox = _mm256_sub_ps(_mm256_mul_ps(two, u0), one);
@@ -191,7 +169,7 @@ ISIMD_TARGET isimd_v3 isimd_cosine_hemisphere(__m256 u0, __m256 u1)
     isimd_sincos(a, &sa, &ca);
     __m256 centre =
         _mm256_and_ps(_mm256_cmp_ps(ox, z, _CMP_EQ_OQ), _mm256_cmp_ps(oy, z, _CMP_EQ_OQ));
-    isimd_v3 d;
+    s8_v3 d;
     d.x = isimd_sel(centre, z, _mm256_mul_ps(r, isimd_sel(big_x, ca, sa)));
     d.y = isimd_sel(centre, z, _mm256_mul_ps(r, isimd_sel(big_x, sa, ca)));
     __m256 l2 = _mm256_sub_ps(_mm256_sub_ps(one, _mm256_mul_ps(d.x, d.x)), _mm256_mul_ps(d.y, d.y));
@@ -219,27 +197,25 @@ ISIMD_TARGET void isimd_uniform_triangle(__m256 u0, __m256 u1, __m256 *bx, __m25
  * interpolated shading normal where the mesh has vertex normals (v3_face_forward), else negated
  * by flip_normal.
  */
-ISIMD_TARGET isimd_v3 isimd_orient(struct isimd_diffuse *d, isimd_v3 ng, __m256 b0, __m256 b1,
-                                   __m256 b2)
+ISIMD_TARGET s8_v3 isimd_orient(struct isimd_diffuse *d, s8_v3 ng, __m256 b0, __m256 b1, __m256 b2)
 {
     __m256 neg = isimd_set(-0.0f), z = _mm256_setzero_ps();
     __m256 has_n = isimd_mask(d->has_n);
     __m256 flip = _mm256_andnot_ps(has_n, isimd_mask(d->flip));
     if (_mm256_movemask_ps(has_n) != 0) {
-        isimd_v3 n0 = isimd_load3(d->tn[0]), n1 = isimd_load3(d->tn[1]), n2 = isimd_load3(d->tn[2]);
-        isimd_v3 ns =
+        s8_v3 n0 = s8_load3(d->tn[0]), n1 = s8_load3(d->tn[1]), n2 = s8_load3(d->tn[2]);
+        s8_v3 ns =
             isimd_add(isimd_add(isimd_scale(n0, b0), isimd_scale(n1, b1)), isimd_scale(n2, b2));
-        __m256 len = _mm256_sqrt_ps(isimd_dot(ns, ns));
+        __m256 len = _mm256_sqrt_ps(s8_dot(ns, ns));
         ns = isimd_scale(
             ns, isimd_sel(isimd_gt(len, z), _mm256_div_ps(isimd_set(1.0f), len), isimd_set(1.0f)));
         /* A black ns is replaced by ng itself, which faces ng: no flip. */
         __m256 back =
-            _mm256_and_ps(isimd_nonblack(ns), _mm256_cmp_ps(isimd_dot(ng, ns), z, _CMP_LT_OQ));
+            _mm256_and_ps(isimd_nonblack(ns), _mm256_cmp_ps(s8_dot(ng, ns), z, _CMP_LT_OQ));
         flip = _mm256_or_ps(flip, _mm256_and_ps(has_n, back));
     }
     __m256 sign = _mm256_and_ps(flip, neg);
-    return (isimd_v3){_mm256_xor_ps(ng.x, sign), _mm256_xor_ps(ng.y, sign),
-                      _mm256_xor_ps(ng.z, sign)};
+    return (s8_v3){_mm256_xor_ps(ng.x, sign), _mm256_xor_ps(ng.y, sign), _mm256_xor_ps(ng.z, sign)};
 }
 
 /*
@@ -247,7 +223,7 @@ ISIMD_TARGET isimd_v3 isimd_orient(struct isimd_diffuse *d, isimd_v3 ng, __m256 
  * (lwi, ldist, lpdf = pmf × density) and mode ISIMD_LIGHT_AREA, or ISIMD_LIGHT_NONE when it
  * carries no light.
  */
-ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, isimd_v3 p)
+ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, s8_v3 p)
 {
     __m256i mode = _mm256_loadu_si256((const __m256i *)d->lmode);
     __m256 tri =
@@ -255,38 +231,35 @@ ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, isimd_v3 p)
     if (_mm256_movemask_ps(tri) == 0)
         return;
     __m256 z = _mm256_setzero_ps(), one = isimd_set(1.0f);
-    isimd_v3 p0 = isimd_load3(d->tri[0]), p1 = isimd_load3(d->tri[1]), p2 = isimd_load3(d->tri[2]);
+    s8_v3 p0 = s8_load3(d->tri[0]), p1 = s8_load3(d->tri[1]), p2 = s8_load3(d->tri[2]);
     __m256 bx, by;
     isimd_uniform_triangle(_mm256_loadu_ps(d->lu[0]), _mm256_loadu_ps(d->lu[1]), &bx, &by);
     /* embree_surface_triangle(b1 = b.y, b2 = 1 − b.x − b.y) */
     __m256 b1 = by, b2 = _mm256_sub_ps(_mm256_sub_ps(one, bx), by);
     __m256 b0 = _mm256_sub_ps(_mm256_sub_ps(one, b1), b2);
-    isimd_v3 q =
-        isimd_add(isimd_add(isimd_scale(p0, b0), isimd_scale(p1, b1)), isimd_scale(p2, b2));
-    isimd_v3 e0 = {_mm256_sub_ps(p0.x, p2.x), _mm256_sub_ps(p0.y, p2.y), _mm256_sub_ps(p0.z, p2.z)};
-    isimd_v3 e1 = {_mm256_sub_ps(p1.x, p2.x), _mm256_sub_ps(p1.y, p2.y), _mm256_sub_ps(p1.z, p2.z)};
-    isimd_v3 ng = {_mm256_sub_ps(_mm256_mul_ps(e0.y, e1.z), _mm256_mul_ps(e0.z, e1.y)),
-                   _mm256_sub_ps(_mm256_mul_ps(e0.z, e1.x), _mm256_mul_ps(e0.x, e1.z)),
-                   _mm256_sub_ps(_mm256_mul_ps(e0.x, e1.y), _mm256_mul_ps(e0.y, e1.x))};
-    __m256 nlen = _mm256_sqrt_ps(isimd_dot(ng, ng));
+    s8_v3 q = isimd_add(isimd_add(isimd_scale(p0, b0), isimd_scale(p1, b1)), isimd_scale(p2, b2));
+    s8_v3 e0 = {_mm256_sub_ps(p0.x, p2.x), _mm256_sub_ps(p0.y, p2.y), _mm256_sub_ps(p0.z, p2.z)};
+    s8_v3 e1 = {_mm256_sub_ps(p1.x, p2.x), _mm256_sub_ps(p1.y, p2.y), _mm256_sub_ps(p1.z, p2.z)};
+    s8_v3 ng = {_mm256_sub_ps(_mm256_mul_ps(e0.y, e1.z), _mm256_mul_ps(e0.z, e1.y)),
+                _mm256_sub_ps(_mm256_mul_ps(e0.z, e1.x), _mm256_mul_ps(e0.x, e1.z)),
+                _mm256_sub_ps(_mm256_mul_ps(e0.x, e1.y), _mm256_mul_ps(e0.y, e1.x))};
+    __m256 nlen = _mm256_sqrt_ps(s8_dot(ng, ng));
     __m256 nscale = _mm256_div_ps(one, nlen);
     ng = isimd_scale(ng, isimd_sel(isimd_gt(nlen, z), nscale, one));
     ng = isimd_orient(d, ng, b0, b1, b2);
-    isimd_v3 dv = {_mm256_sub_ps(q.x, p.x), _mm256_sub_ps(q.y, p.y), _mm256_sub_ps(q.z, p.z)};
-    __m256 d2 = isimd_dot(dv, dv), dist = _mm256_sqrt_ps(d2);
+    s8_v3 dv = {_mm256_sub_ps(q.x, p.x), _mm256_sub_ps(q.y, p.y), _mm256_sub_ps(q.z, p.z)};
+    __m256 d2 = s8_dot(dv, dv), dist = _mm256_sqrt_ps(d2);
     __m256 ok = _mm256_and_ps(tri, isimd_gt(dist, z));
-    isimd_v3 wi = isimd_scale(dv, _mm256_div_ps(one, dist));
-    __m256 ng_wi = isimd_dot(ng, wi);
+    s8_v3 wi = isimd_scale(dv, _mm256_div_ps(one, dist));
+    __m256 ng_wi = s8_dot(ng, wi);
     /* One-sided emitters light only the side ng points to: dot(ng, −wi) > 0. */
     ok = _mm256_and_ps(ok, _mm256_or_ps(isimd_mask(d->two_sided), isimd_gt(z, ng_wi)));
     __m256 cos_l = isimd_abs(ng_wi);
     __m256 pdf = _mm256_div_ps(_mm256_mul_ps(_mm256_loadu_ps(d->inv_area), d2), cos_l);
     ok = _mm256_and_ps(ok, _mm256_and_ps(isimd_gt(cos_l, z), isimd_gt(pdf, z)));
-    isimd_v3 lwi = isimd_load3(d->lwi);
-    lwi.x = isimd_sel(tri, wi.x, lwi.x);
-    lwi.y = isimd_sel(tri, wi.y, lwi.y);
-    lwi.z = isimd_sel(tri, wi.z, lwi.z);
-    isimd_store3(d->lwi, lwi);
+    s8_v3 lwi = s8_load3(d->lwi);
+    lwi = s8_sel3(tri, wi, lwi);
+    s8_store3(d->lwi, lwi);
     _mm256_storeu_ps(d->ldist, isimd_sel(tri, dist, _mm256_loadu_ps(d->ldist)));
     __m256 lpdf = _mm256_loadu_ps(d->lpdf);
     _mm256_storeu_ps(d->lpdf, isimd_sel(ok, _mm256_mul_ps(lpdf, pdf), lpdf));
@@ -299,9 +272,9 @@ ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, isimd_v3 p)
 }
 
 /* Next-event estimation's shadow ray and contribution (integrator_nee_prepare). */
-ISIMD_TARGET void isimd_nee(struct isimd_diffuse *d, const struct isimd_frame *fr, isimd_v3 ng,
-                            isimd_v3 p, __m256 off, __m256 wo_ng, __m256 wo_lz, __m256 flip,
-                            __m256 wo_ok, isimd_v3 kd, isimd_v3 beta)
+ISIMD_TARGET void isimd_nee(struct isimd_diffuse *d, const struct isimd_frame *fr, s8_v3 ng,
+                            s8_v3 p, __m256 off, __m256 wo_ng, __m256 wo_lz, __m256 flip,
+                            __m256 wo_ok, s8_v3 kd, s8_v3 beta)
 {
     __m256 z = _mm256_setzero_ps(), eps = isimd_set(BSDF_COS_EPS);
     __m256i mode = _mm256_loadu_si256((const __m256i *)d->lmode);
@@ -309,19 +282,19 @@ ISIMD_TARGET void isimd_nee(struct isimd_diffuse *d, const struct isimd_frame *f
         _mm256_cmpeq_epi32(mode, _mm256_set1_epi32(ISIMD_LIGHT_NONE)), _mm256_set1_epi32(-1)));
     __m256 delta =
         _mm256_castsi256_ps(_mm256_cmpeq_epi32(mode, _mm256_set1_epi32(ISIMD_LIGHT_DELTA)));
-    isimd_v3 wi = isimd_load3(d->lwi);
-    __m256 wi_lz = isimd_dot(wi, fr->n);
+    s8_v3 wi = s8_load3(d->lwi);
+    __m256 wi_lz = s8_dot(wi, fr->n);
     __m256 wiz = isimd_sel(flip, _mm256_xor_ps(wi_lz, isimd_set(-0.0f)), wi_lz);
     on = _mm256_and_ps(on, _mm256_and_ps(wo_ok, isimd_gt(wiz, eps)));
     on = _mm256_and_ps(on, isimd_sides_agree(wo_ng, ng, wi, wo_lz, wi_lz));
-    isimd_v3 f = isimd_scale(isimd_scale(kd, isimd_set(ISIMD_INV_PI)), isimd_abs(wi_lz));
+    s8_v3 f = isimd_scale(isimd_scale(kd, isimd_set(ISIMD_INV_PI)), isimd_abs(wi_lz));
     on = _mm256_and_ps(on, isimd_nonblack(f));
     __m256 lpdf = _mm256_loadu_ps(d->lpdf);
     __m256 pdf_bsdf = isimd_sel(isimd_gt(wiz, z), _mm256_mul_ps(wiz, isimd_set(ISIMD_INV_PI)), z);
     __m256 weight = isimd_sel(delta, isimd_set(1.0f), isimd_power_heuristic(lpdf, pdf_bsdf));
-    isimd_v3 c = isimd_scale(isimd_mul(f, isimd_load3(d->lli)), _mm256_div_ps(weight, lpdf));
-    isimd_store3(d->scontrib, isimd_mul(beta, c));
-    isimd_store3(d->sorg, isimd_spawn(p, ng, off, wi));
+    s8_v3 c = isimd_scale(isimd_mul(f, s8_load3(d->lli)), _mm256_div_ps(weight, lpdf));
+    s8_store3(d->scontrib, isimd_mul(beta, c));
+    s8_store3(d->sorg, isimd_spawn(p, ng, off, wi));
     __m256 dist = _mm256_loadu_ps(d->ldist);
     __m256 tmax = _mm256_mul_ps(dist, isimd_set(1.0f - EMBREE_SHADOW_SHORTEN));
     _mm256_storeu_ps(d->stmax,
@@ -332,29 +305,29 @@ ISIMD_TARGET void isimd_nee(struct isimd_diffuse *d, const struct isimd_frame *f
 __attribute__((target("avx2"))) void integrator_simd_diffuse(struct isimd_diffuse *d)
 {
     __m256 z = _mm256_setzero_ps(), eps = isimd_set(BSDF_COS_EPS);
-    isimd_v3 ng = isimd_load3(d->ng), p = isimd_load3(d->p), wo = isimd_load3(d->wo);
-    isimd_v3 kd = isimd_load3(d->kd), beta = isimd_load3(d->beta);
+    s8_v3 ng = s8_load3(d->ng), p = s8_load3(d->p), wo = s8_load3(d->wo);
+    s8_v3 kd = s8_load3(d->kd), beta = s8_load3(d->beta);
     __m256 off = _mm256_loadu_ps(d->off);
-    struct isimd_frame fr = isimd_basis(isimd_load3(d->n));
-    isimd_v3 wo_l = isimd_to_local(&fr, wo);
+    struct isimd_frame fr = isimd_basis(s8_load3(d->n));
+    s8_v3 wo_l = isimd_to_local(&fr, wo);
     __m256 flip = _mm256_cmp_ps(wo_l.z, z, _CMP_LT_OQ); /* two-sided: the mirrored lobe */
     __m256 wo_ok = isimd_gt(isimd_abs(wo_l.z), eps);
-    __m256 wo_ng = isimd_dot(wo, ng);
+    __m256 wo_ng = s8_dot(wo, ng);
     isimd_sample_triangles(d, p);
     isimd_nee(d, &fr, ng, p, off, wo_ng, wo_l.z, flip, wo_ok, kd, beta);
 
-    isimd_v3 wi_l = isimd_cosine_hemisphere(_mm256_loadu_ps(d->u[0]), _mm256_loadu_ps(d->u[1]));
+    s8_v3 wi_l = isimd_cosine_hemisphere(_mm256_loadu_ps(d->u[0]), _mm256_loadu_ps(d->u[1]));
     __m256 pdf = _mm256_mul_ps(wi_l.z, isimd_set(ISIMD_INV_PI));
     __m256 ok = _mm256_and_ps(wo_ok, _mm256_and_ps(isimd_gt(wi_l.z, eps), isimd_gt(pdf, z)));
     wi_l.z = isimd_sel(flip, _mm256_xor_ps(wi_l.z, isimd_set(-0.0f)), wi_l.z);
-    isimd_v3 wi = isimd_to_world(&fr, wi_l);
+    s8_v3 wi = isimd_to_world(&fr, wi_l);
     ok = _mm256_and_ps(ok, isimd_sides_agree(wo_ng, ng, wi, wo_l.z, wi_l.z));
-    isimd_v3 f = isimd_scale(kd, isimd_set(ISIMD_INV_PI));
+    s8_v3 f = isimd_scale(kd, isimd_set(ISIMD_INV_PI));
     beta = isimd_mul(beta, isimd_scale(f, _mm256_div_ps(isimd_abs(wi_l.z), pdf)));
     ok = _mm256_and_ps(ok, isimd_nonblack(beta));
-    isimd_store3(d->beta, beta);
-    isimd_store3(d->dir, wi);
-    isimd_store3(d->org, isimd_spawn(p, ng, off, wi));
+    s8_store3(d->beta, beta);
+    s8_store3(d->dir, wi);
+    s8_store3(d->org, isimd_spawn(p, ng, off, wi));
     _mm256_storeu_ps(d->bsdf_pdf, pdf);
     _mm256_storeu_si256((__m256i *)d->cont, _mm256_castps_si256(ok));
     _mm256_zeroupper(); /* the scalar code after this call must not pay for dirty upper halves */

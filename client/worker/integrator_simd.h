@@ -25,7 +25,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#define ISIMD_LANES 8 /* floats per AVX2 vector */
+#define ISIMD_LANES 8 /* floats per AVX2 vector (S8_LANES of simd8.h) */
 
 /* What the caller's light sample is (lmode). */
 enum isimd_light {
