@@ -143,7 +143,7 @@ double cli_curve_time_to(const double *t, const double *e, uint32_t n, double ta
     for (uint32_t i = 0; i < n; i++) {
         if (e[i] < 0)
             continue;
-        if (e[i] <= target) {
+        if (e[i] <= target * (1 + CLI_CURVE_REACH_RTOL)) {
             if (prev < 0 || t[prev] <= 0 || t[i] <= 0 || e[i] <= 0 || e[prev] <= e[i])
                 return t[i];
             /* log-log straight line between the last point above and this one */

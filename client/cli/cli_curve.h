@@ -39,8 +39,15 @@ void cli_curve_free(struct cli_curve *c);
 int cli_curve_remeasure(const char *dir, const char *reference, struct cli_curve_row *last,
                         char *variant, size_t variant_size);
 
+/*
+ * Relative slack of "reaches the target": the same error measured twice (convergence.csv's
+ * row, written with 9 digits from one measurement, against a remeasurement of result.exr)
+ * differs in its last digits, and the baseline must reach its own final error.
+ */
+#define CLI_CURVE_REACH_RTOL 1e-6
+
 /**
- * Time at which the series (t[i], e[i]), i < n, first reaches err ≤ target, interpolated
+ * Time at which the series (t[i], e[i]), i < n, first reaches err ≤ target·(1 + RTOL), interpolated
  * log-log between the two points around the crossing (a point at or below the target at
  * the first measurement gives its own time). Points with e < 0 are skipped. −1: never.
  */

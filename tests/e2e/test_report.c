@@ -170,6 +170,42 @@ static void test_compare(void **state)
     free(svg);
 }
 
+/* relMSE of a's result.exr (its denoised image) against the reference, as mcstat metrics gives it.
+ */
+static double final_relmse(void)
+{
+    char result[PEER_PATH_MAX];
+    snprintf(result, sizeof result, "%s", mcs_test_tmp_path("a/result.exr"));
+    const char *args[] = {"metrics", "--json", result, reference, NULL};
+    char *out = mcstat(0, args);
+    const char *key = strstr(out, "\"relmse\": ");
+    assert_non_null(key);
+    double v = strtod(key + strlen("\"relmse\": "), NULL);
+    free(out);
+    return v;
+}
+
+/*
+ * A target a hair (1e-7 relative) below the baseline's final relMSE counts as reached: the
+ * same error written by the daemon (9 digits) and measured again differs in its last digits.
+ */
+static void test_compare_target_slack(void **state)
+{
+    (void)state;
+    char target[64];
+    snprintf(target, sizeof target, "%.12g", final_relmse() * (1 - 1e-7));
+    const char *args[] = {"compare", mcs_test_tmp_path("a"),     "--target-relmse", target,
+                          "-o",      mcs_test_tmp_path("slack"), "--reference",     reference,
+                          NULL};
+    char *out = mcstat(0, args);
+    const char *row = strstr(out, "\na ");
+    assert_non_null(row);
+    const char *end = strchr(row + 1, '\n');
+    /* t@target is a number and the speed-up over itself is exactly 1 */
+    assert_true(end - row > 2 && strncmp(end - 2, " 1", 2) == 0);
+    free(out);
+}
+
 static void test_errors(void **state)
 {
     (void)state;
@@ -209,9 +245,8 @@ int main(void)
     if (system("command -v gnuplot >/dev/null 2>&1") != 0)
         mcs_test_skip("gnuplot is not installed (config/deps.sh installs gnuplot-nox)");
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_outputs),
-        cmocka_unit_test(test_report),
-        cmocka_unit_test(test_compare),
+        cmocka_unit_test(test_outputs), cmocka_unit_test(test_report),
+        cmocka_unit_test(test_compare), cmocka_unit_test(test_compare_target_slack),
         cmocka_unit_test(test_errors),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
