@@ -184,10 +184,15 @@ static void ingest_work(uv_work_t *req)
     if (g->rc != MCS_OK)
         return;
     const struct tile *tl = &g->j->tiles[g->tile];
-    uv_mutex_lock(&d->merge_lock);
-    g->rc = mcs_stats_merge_checked(&g->j->acc, tl->x0, tl->y0, &m.u.tile_result.stats, g->want,
-                                    g->err);
-    uv_mutex_unlock(&d->merge_lock);
+    /* The tile's own checks read only the tile: outside the lock, so ingests validate in
+     * parallel and hold the lock for the checks against the frame and the merge alone. */
+    g->rc = mcs_stats_validate(&m.u.tile_result.stats, g->want, g->err);
+    if (g->rc == MCS_OK) {
+        uv_mutex_lock(&d->merge_lock);
+        g->rc = mcs_stats_merge_validated(&g->j->acc, tl->x0, tl->y0, &m.u.tile_result.stats,
+                                          g->err);
+        uv_mutex_unlock(&d->merge_lock);
+    }
     mcs_msg_recycle(&m, &g->pool->pool);
     g->merge_ms = mcs_clock_now_ms() - t1;
 }

@@ -988,9 +988,10 @@ static mcs_result check_merge_sums(const struct mcs_stats *dst, uint32_t x0, uin
     return MCS_OK;
 }
 
-mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
-                                   const struct mcs_stats *src, const uint32_t *expected_count,
-                                   char err[MCS_ERR_LEN])
+/* The checks of a merge that need no value of src: both present, distinct, same layout, src
+ * inside dst at (x0, y0). */
+static mcs_result check_placement(const struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                  const struct mcs_stats *src, char *err)
 {
     if (!dst || !src)
         return mcs_fail(err, MCS_ERR_MISSING_CONTEXT, "merge: NULL statistics");
@@ -1003,12 +1004,28 @@ mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t 
         return mcs_fail(err, MCS_ERR_MISMATCH,
                         "merge: %ux%u tile at (%u, %u) leaves the %ux%u frame", src->width,
                         src->height, x0, y0, dst->width, dst->height);
-    mcs_result r = mcs_stats_validate(src, expected_count, err);
+    return MCS_OK;
+}
+
+mcs_result mcs_stats_merge_validated(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                     const struct mcs_stats *src, char err[MCS_ERR_LEN])
+{
+    mcs_result r = check_placement(dst, x0, y0, src, err);
     if (r == MCS_OK)
         r = check_merge_sums(dst, x0, y0, src, err);
-    if (r != MCS_OK)
-        return r;
-    return mcs_stats_merge(dst, x0, y0, src);
+    return r == MCS_OK ? mcs_stats_merge(dst, x0, y0, src) : r;
+}
+
+mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                   const struct mcs_stats *src, const uint32_t *expected_count,
+                                   char err[MCS_ERR_LEN])
+{
+    mcs_result r = check_placement(dst, x0, y0, src, err);
+    if (r == MCS_OK)
+        r = mcs_stats_validate(src, expected_count, err);
+    if (r == MCS_OK)
+        r = check_merge_sums(dst, x0, y0, src, err);
+    return r == MCS_OK ? mcs_stats_merge(dst, x0, y0, src) : r;
 }
 
 /* ---------------------------------------------------------------- finalize */

@@ -228,6 +228,16 @@ mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t 
                                    const struct mcs_stats *src, const uint32_t *expected_count,
                                    char err[MCS_ERR_LEN]);
 
+/**
+ * The second half of mcs_stats_merge_checked, for a src that already passed
+ * mcs_stats_validate (the half that reads only src, so it can run outside a lock on dst):
+ * layouts equal and src inside dst (MCS_ERR_MISMATCH), the per-pixel count sums and the
+ * rejected counters (MCS_ERR_TOO_BIG), then the merge; all or nothing, the same bits as
+ * mcs_stats_merge_checked. src must not change between its validation and this call.
+ */
+mcs_result mcs_stats_merge_validated(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                     const struct mcs_stats *src, char err[MCS_ERR_LEN]);
+
 /** Finalized statistics of one transform and one channel of one pixel (§2.5), in double. */
 struct mcs_moments {
     double mean;  /* μ (transformed units) */

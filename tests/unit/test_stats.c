@@ -1195,6 +1195,38 @@ static void run_bad_case(const struct bad_case *bc, const struct mcs_stats *fram
     mcs_stats_fini(&before);
 }
 
+/* The validated half gives the checked merge's bits, and still refuses what depends on the
+ * frame (placement, count sums), leaving the frame unchanged. */
+static void test_merge_validated(void **state)
+{
+    (void)state;
+    unsigned short seed[3] = {9, 2, 6};
+    const struct mcs_layout l = layout_named("mcl");
+    struct mcs_stats a, b, tile;
+    uint32_t counts[CK_TW * CK_TH];
+    char err[MCS_ERR_LEN] = "";
+    stats_init(&a, &l, CK_W, CK_H);
+    stats_init(&tile, &l, CK_TW, CK_TH);
+    fill_random(&a, seed, NULL);
+    fill_random(&tile, seed, counts);
+    stats_copy(&b, &a);
+    assert_int_equal(mcs_stats_validate(&tile, counts, err), MCS_OK);
+    assert_int_equal(mcs_stats_merge_validated(&a, CK_X0, CK_Y0, &tile, err), MCS_OK);
+    assert_int_equal(mcs_stats_merge_checked(&b, CK_X0, CK_Y0, &tile, counts, err), MCS_OK);
+    assert_stats_equal(&a, &b);
+    assert_int_equal(mcs_stats_merge_validated(&a, CK_W - 2, 0, &tile, err), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge_validated(&a, 0, 0, &a, err), MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(mcs_stats_merge_validated(&a, 0, 0, NULL, err), MCS_ERR_MISSING_CONTEXT);
+    a.count[CK_Y0 * CK_W + CK_X0] = MCS_STATS_COUNT_MAX; /* one more sample would pass 2^53 */
+    mcs_stats_fini(&b);
+    stats_copy(&b, &a);
+    assert_int_equal(mcs_stats_merge_validated(&a, CK_X0, CK_Y0, &tile, err), MCS_ERR_TOO_BIG);
+    assert_stats_equal(&a, &b);
+    mcs_stats_fini(&a);
+    mcs_stats_fini(&b);
+    mcs_stats_fini(&tile);
+}
+
 static void test_merge_checked_refuses(void **state)
 {
     (void)state;
@@ -1259,6 +1291,7 @@ int main(void)
         cmocka_unit_test(test_merge_checked_identical_bits),
         cmocka_unit_test(test_validate_accepts_extremes),
         cmocka_unit_test(test_merge_checked_refuses),
+        cmocka_unit_test(test_merge_validated),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
