@@ -50,6 +50,7 @@ static json_t *job_json(struct mcstatd *d, const struct job *j)
     json_object_set_new(o, "state", json_string(job_state_name(j->state)));
     json_object_set_new(o, "variant", json_string(info.variant));
     json_object_set_new(o, "guard", json_boolean(!j->spec.guard_off));
+    json_object_set_new(o, "lagged_budget", json_boolean(j->spec.lagged_budget));
     json_object_set_new(o, "width", json_integer(j->spec.width));
     json_object_set_new(o, "height", json_integer(j->spec.height));
     json_object_set_new(o, "iterations_done", json_integer(j->nrows));

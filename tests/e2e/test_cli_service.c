@@ -16,12 +16,13 @@
 
 #include "test_daemon_peer.h"
 
-#define SCENE_REL "tests/scenes/cornell-box/scene.pbrt"
-#define RUN_S     60.0 /* one command, --wait included */
-#define JOB_RES   "32x32"
-#define JOB_SPP   "8"
-#define EXIT_HELP "exit status: 0 success, 1 "
-#define NO_DAEMON "unix:/nonexistent/mcstatd.sock"
+#define SCENE_REL  "tests/scenes/cornell-box/scene.pbrt"
+#define RUN_S      60.0 /* one command, --wait included */
+#define JOB_RES    "32x32"
+#define JOB_SPP    "8"
+#define LAGGED_SPP "96" /* three adaptive iterations: uniform, uniform, lagged budgets */
+#define EXIT_HELP  "exit status: 0 success, 1 "
+#define NO_DAEMON  "unix:/nonexistent/mcstatd.sock"
 
 static struct peer_farm farm;
 static char scene[PEER_PATH_MAX];
@@ -113,6 +114,36 @@ static void test_guard_option(void **state)
     const struct cmd_case cases[] = {
         {{"status", id, "--json", "--connect", farm.unix_addr, NULL}, 0, "\"guard\":false", NULL},
         {{"status", on, "--json", "--connect", farm.unix_addr, NULL}, 0, "\"guard\":true", NULL},
+    };
+    run_cases(cases, sizeof cases / sizeof cases[0]);
+}
+
+/* --lagged-budget travels as a job option: an adaptive job submitted with it runs to its end
+ * and says so in STATUS; the default job is synchronous. */
+static void test_lagged_budget_option(void **state)
+{
+    (void)state;
+    const struct cmd_case submit = {{"submit", scene, "--variant", "asm+mcl", "--res", JOB_RES,
+                                     "--spp", LAGGED_SPP, "--lagged-budget", "--wait", "--connect",
+                                     farm.unix_addr, NULL},
+                                    0,
+                                    NULL,
+                                    NULL};
+    char *out = run_case(&submit);
+    char id[32], sync[32];
+    snprintf(id, sizeof id, "%llu", strtoull(out, NULL, 10));
+    free(out);
+    snprintf(sync, sizeof sync, "%llu", job_id); /* test_submit_wait_status_fetch's job */
+    const struct cmd_case cases[] = {
+        {{"status", id, "--json", "--connect", farm.unix_addr, NULL},
+         0,
+         "\"lagged_budget\":true",
+         NULL},
+        {{"status", id, "--connect", farm.unix_addr, NULL}, 0, "done", NULL},
+        {{"status", sync, "--json", "--connect", farm.unix_addr, NULL},
+         0,
+         "\"lagged_budget\":false",
+         NULL},
     };
     run_cases(cases, sizeof cases / sizeof cases[0]);
 }
@@ -232,6 +263,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_submit_wait_status_fetch),
         cmocka_unit_test(test_guard_option),
+        cmocka_unit_test(test_lagged_budget_option),
         cmocka_unit_test(test_usage_errors),
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_daemon_and_worker_run),
