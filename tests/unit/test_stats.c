@@ -1015,7 +1015,7 @@ static void test_merge_checked_identical_bits(void **state)
                                          layout_named("noisy"), layout_generic()};
     for (size_t i = 0; i < sizeof layouts / sizeof layouts[0]; i++) {
         unsigned short seed[3] = {4, 5, (unsigned short)i};
-        struct mcs_stats a, b, tile;
+        struct mcs_stats a, b, c, tile;
         uint32_t counts[CK_TW * CK_TH];
         char err[MCS_ERR_LEN] = "";
         stats_init(&a, &layouts[i], CK_W, CK_H);
@@ -1025,12 +1025,18 @@ static void test_merge_checked_identical_bits(void **state)
         memset(mcs_stats_record(&a, CK_X0 + 2, CK_Y0 + 2), 0, layouts[i].nplanes * sizeof(double));
         fill_random(&tile, seed, counts);
         stats_copy(&b, &a);
+        stats_copy(&c, &a);
         assert_int_equal(mcs_stats_merge(&a, CK_X0, CK_Y0, &tile), MCS_OK);
         const mcs_result r = mcs_stats_merge_checked(&b, CK_X0, CK_Y0, &tile, counts, err);
         if (r != MCS_OK)
             print_error("%s: %s\n", layouts[i].name, err);
         assert_int_equal(r, MCS_OK);
         assert_stats_equal(&a, &b);
+        /* the two halves, as the pooled ingest runs them (validation outside its lock) */
+        assert_int_equal(mcs_stats_validate(&tile, counts, err), MCS_OK);
+        assert_int_equal(mcs_stats_merge_validated(&c, CK_X0, CK_Y0, &tile, err), MCS_OK);
+        assert_stats_equal(&a, &c);
+        mcs_stats_fini(&c);
         assert_int_equal(mcs_stats_validate(&b, NULL, err), MCS_OK); /* merged frames pass too */
         mcs_stats_fini(&a);
         mcs_stats_fini(&b);
@@ -1195,38 +1201,6 @@ static void run_bad_case(const struct bad_case *bc, const struct mcs_stats *fram
     mcs_stats_fini(&before);
 }
 
-/* The validated half gives the checked merge's bits, and still refuses what depends on the
- * frame (placement, count sums), leaving the frame unchanged. */
-static void test_merge_validated(void **state)
-{
-    (void)state;
-    unsigned short seed[3] = {9, 2, 6};
-    const struct mcs_layout l = layout_named("mcl");
-    struct mcs_stats a, b, tile;
-    uint32_t counts[CK_TW * CK_TH];
-    char err[MCS_ERR_LEN] = "";
-    stats_init(&a, &l, CK_W, CK_H);
-    stats_init(&tile, &l, CK_TW, CK_TH);
-    fill_random(&a, seed, NULL);
-    fill_random(&tile, seed, counts);
-    stats_copy(&b, &a);
-    assert_int_equal(mcs_stats_validate(&tile, counts, err), MCS_OK);
-    assert_int_equal(mcs_stats_merge_validated(&a, CK_X0, CK_Y0, &tile, err), MCS_OK);
-    assert_int_equal(mcs_stats_merge_checked(&b, CK_X0, CK_Y0, &tile, counts, err), MCS_OK);
-    assert_stats_equal(&a, &b);
-    assert_int_equal(mcs_stats_merge_validated(&a, CK_W - 2, 0, &tile, err), MCS_ERR_MISMATCH);
-    assert_int_equal(mcs_stats_merge_validated(&a, 0, 0, &a, err), MCS_ERR_INVALID_ARGUMENT);
-    assert_int_equal(mcs_stats_merge_validated(&a, 0, 0, NULL, err), MCS_ERR_MISSING_CONTEXT);
-    a.count[CK_Y0 * CK_W + CK_X0] = MCS_STATS_COUNT_MAX; /* one more sample would pass 2^53 */
-    mcs_stats_fini(&b);
-    stats_copy(&b, &a);
-    assert_int_equal(mcs_stats_merge_validated(&a, CK_X0, CK_Y0, &tile, err), MCS_ERR_TOO_BIG);
-    assert_stats_equal(&a, &b);
-    mcs_stats_fini(&a);
-    mcs_stats_fini(&b);
-    mcs_stats_fini(&tile);
-}
-
 static void test_merge_checked_refuses(void **state)
 {
     (void)state;
@@ -1257,6 +1231,16 @@ static void test_merge_checked_refuses(void **state)
     assert_int_equal(mcs_stats_merge_checked(&frame, 0, 0, NULL, NULL, NULL),
                      MCS_ERR_MISSING_CONTEXT);
     assert_int_equal(mcs_stats_validate(NULL, NULL, NULL), MCS_ERR_MISSING_CONTEXT);
+    /* the validated half still refuses what depends on the frame */
+    assert_int_equal(mcs_stats_merge_validated(&frame, CK_W - 2, 0, &tile, err), MCS_ERR_MISMATCH);
+    assert_int_equal(mcs_stats_merge_validated(&frame, 0, 0, &frame, err),
+                     MCS_ERR_INVALID_ARGUMENT);
+    assert_int_equal(mcs_stats_merge_validated(&frame, 0, 0, NULL, err), MCS_ERR_MISSING_CONTEXT);
+    assert_stats_equal(&frame, &before);
+    frame.count[0] = MCS_STATS_COUNT_MAX; /* one more sample at (0, 0) would pass 2^53 */
+    mcs_stats_fini(&before);
+    stats_copy(&before, &frame);
+    assert_int_equal(mcs_stats_merge_validated(&frame, 0, 0, &tile, err), MCS_ERR_TOO_BIG);
     assert_stats_equal(&frame, &before);
     /* the empty tile pixel (0, 1) must stay all zero: a stray value there is refused too */
     stats_copy(&t, &tile);
@@ -1291,7 +1275,6 @@ int main(void)
         cmocka_unit_test(test_merge_checked_identical_bits),
         cmocka_unit_test(test_validate_accepts_extremes),
         cmocka_unit_test(test_merge_checked_refuses),
-        cmocka_unit_test(test_merge_validated),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
