@@ -217,10 +217,10 @@ static inline long long svc_json_int(const char *text, const char *key)
     return at ? strtoll(at + strlen(pat), NULL, 10) : -1;
 }
 
-/* A side_w × side_h synthetic job of variant v: fixed_spp per iteration (0: the variant's
- * schedule), stopping at stop_spp mean spp. Returns its id. */
-static inline uint64_t svc_submit(struct svc_peer *client, const char *v, uint32_t side,
-                                  uint32_t fixed_spp, uint64_t stop_spp)
+/* A side × side synthetic job of variant v: fixed_spp per iteration (0: the variant's
+ * schedule), stopping at stop_spp mean spp, with option lagged_budget when lagged. Its id. */
+static inline uint64_t svc_submit_lagged(struct svc_peer *client, const char *v, uint32_t side,
+                                         uint32_t fixed_spp, uint64_t stop_spp, bool lagged)
 {
     static struct mcs_msg m; /* large (paths, options): not on the stack */
     struct mcs_msg r;
@@ -238,8 +238,18 @@ static inline uint64_t svc_submit(struct svc_peer *client, const char *v, uint32
         .noptions = fixed_spp ? 1 : 0,
         .options = {{.type = MCS_OPT_U64, .key = "spp_per_iteration", .u64 = fixed_spp}}};
     snprintf(m.u.job_submit.variant, sizeof m.u.job_submit.variant, "%s", v);
+    if (lagged)
+        m.u.job_submit.options[m.u.job_submit.noptions++] =
+            (struct mcs_msg_option){.type = MCS_OPT_BOOL, .key = "lagged_budget", .b = true};
     svc_call(client, &m, MCS_MSG_JOB_ACCEPTED, &r, NULL);
     return r.u.job_ref.job_id;
+}
+
+/* svc_submit_lagged of a synchronous job. */
+static inline uint64_t svc_submit(struct svc_peer *client, const char *v, uint32_t side,
+                                  uint32_t fixed_spp, uint64_t stop_spp)
+{
+    return svc_submit_lagged(client, v, side, fixed_spp, stop_spp, false);
 }
 
 static inline struct mcs_msg_job_info svc_job_info(struct svc_peer *client, uint64_t id)
