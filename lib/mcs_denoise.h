@@ -355,6 +355,18 @@ mcs_result mcs_denoise_plan_init(enum mcs_variant v, const struct mcs_layout *la
 mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p);
 
 /**
+ * Whether passes q and q + 1 of plan p may run as one sweep over the window (passes U and L:
+ * ALGORITHM.md §4.4 gives them the same range weight, the same JB choice, the same thresholds,
+ * caps and factor; only the tested values and the sums differ). True when both are filter
+ * passes with equal margins and equal tests, selection, thresholds, caps, JB planes, nb,
+ * factor, factor mode and centre flags, and pass q + 1 reads no plane pass q writes and
+ * writes none pass q reads or writes. A fused sweep adds to each pass's sums exactly the
+ * terms that pass alone would add, in the same order, so it gives the same bits as the two
+ * passes one after the other. False for NULL or q + 1 ≥ npasses.
+ */
+bool mcs_denoise_plan_fusable(const struct mcs_denoise_plan *p, uint32_t q);
+
+/**
  * Pack frame f for variant v: allocate *out (mcs_denoise_packed_fini is then mandatory; on
  * failure nothing stays allocated and *out is zeroed), compute the per-pixel terms in double,
  * divide by f->scale (already applied to the frame's planes), round to float32, flag and zero

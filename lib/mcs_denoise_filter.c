@@ -9,6 +9,11 @@
  * The loop is specialised at compile time for the shapes the variants use (sweep_offset) and
  * built for several instruction sets. Per-centre sums live in a small per-thread scratch.
  * Nothing depends on the block's position, so any tiling gives the same bits.
+ *
+ * Fused passes (mcs_denoise_plan_fusable: U and L): one sweep computes the shared range
+ * weight, JB choice, thresholds and factor once and each pass's test on its own values; each
+ * pass's sums get exactly the terms of its own sweep, in the same order, so the bits are those
+ * of the two passes run one after the other.
  */
 #include <stdlib.h>
 #include <string.h>
@@ -78,10 +83,11 @@ float mcs_denoise_expf(float x)
     return expf_inline(x);
 }
 
-/** One filter pass bound to its planes. */
+/** One filter pass, or two fused ones, bound to their planes. */
 struct filter {
     const struct mcs_denoise_packed *pk;
     const struct mcs_denoise_pass *ps;
+    const struct mcs_denoise_pass *ps2; /* the fused second pass (its values and sums), or NULL */
     const float *feat[MCS_DENOISE_MAX_FEATURES];
     const float *val[MCS_DENOISE_MAX_TESTS][RGB];
     const float *thr[MCS_DENOISE_MAX_TESTS][RGB];
@@ -90,24 +96,33 @@ struct filter {
     const float *fac;
     const float *src[MCS_DENOISE_MAX_ACCUM];
     float *dst[MCS_DENOISE_MAX_ACCUM];
+    const float *val2[MCS_DENOISE_MAX_TESTS][RGB]; /* the second pass's V (fused) */
+    const float *src2[MCS_DENOISE_MAX_ACCUM];
+    float *dst2[MCS_DENOISE_MAX_ACCUM];
     ptrdiff_t *delta; /* [noffsets] index offset of each window offset */
 };
 
-/** Per-thread scratch: the block's per-centre sums. */
+/** Per-thread scratch: the block's per-centre sums (of the second pass too, when fused). */
 struct scratch {
     float wsum[BLOCK];
     float sum[MCS_DENOISE_MAX_ACCUM][BLOCK];
+    float wsum2[BLOCK];
+    float sum2[MCS_DENOISE_MAX_ACCUM][BLOCK];
 };
+
+/* The value planes of one pass: val[k][c]. */
+typedef const float *const (*value_planes)[RGB];
 
 /* (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j for R, G and B of test k, centre t,
  * neighbour t + d (without the guard C = NO_CAP and the limit is nb·T_i + T_j). */
-static inline __attribute__((always_inline)) bool pair_test(const struct filter *f, uint32_t k,
-                                                            int t, ptrdiff_t d, float nb)
+static inline __attribute__((always_inline)) bool pair_test(const struct filter *f, value_planes val,
+                                                            uint32_t k, int t, ptrdiff_t d,
+                                                            float nb)
 {
     bool pass = true;
     UNROLL(RGB)
     for (uint32_t c = 0; c < RGB; c++) {
-        const float *restrict v = f->val[k][c], *restrict th = f->thr[k][c];
+        const float *restrict v = val[k][c], *restrict th = f->thr[k][c];
         const float *restrict cp = f->cap[k][c];
         const float dv = v[t + d] - v[t];
         const float ti = th[t + d], tj = th[t], cj = cp[t];
@@ -119,19 +134,21 @@ static inline __attribute__((always_inline)) bool pair_test(const struct filter 
 
 /*
  * One window offset for the whole block, fused into one loop over centres t (neighbour
- * t + d): range weight, tests, factor, sums. The shape (nfeat, ntests, jb, ntriples) is a
- * compile-time constant in the specialised instances below (the inner loops unroll and the
- * loop vectorises) and a runtime value in the generic one.
+ * t + d): range weight, tests, factor, sums. The shape (nfeat, ntests, jb, ntriples, and
+ * ntriples2 > 0 for a fused second pass) is a compile-time constant in the specialised
+ * instances below (the inner loops unroll and the loop vectorises) and a runtime value in the
+ * generic one.
  */
-static inline __attribute__((always_inline)) void sweep_offset(const struct filter *f, ptrdiff_t d,
-                                                               float es, int len, struct scratch *s,
-                                                               uint32_t nfeat, uint32_t ntests,
-                                                               bool jb, uint32_t ntriples)
+static inline __attribute__((always_inline)) void
+sweep_offset(const struct filter *f, ptrdiff_t d, float es, int len, struct scratch *s,
+             uint32_t nfeat, uint32_t ntests, bool jb, uint32_t ntriples, uint32_t ntriples2)
 {
     const float nb = f->ps->nb;
     const bool min = f->ps->factor_mode == MCS_DENOISE_FACTOR_MIN;
     const float *restrict a = f->fac;
     float *restrict wsum = s->wsum;
+    float *restrict wsum2 = s->wsum2;
+    const bool two = ntriples2 > 0;
 #pragma omp simd
     for (int t = 0; t < len; t++) {
         float e = 0.0f;
@@ -141,54 +158,73 @@ static inline __attribute__((always_inline)) void sweep_offset(const struct filt
             e = e + df * df;
         }
         const float w = expf_inline(es - e);
-        /* ALL: every test passes. JB: the test of the first least JB_i + JB_j passes. */
+        /* ALL: every test passes. JB: the test of the first least JB_i + JB_j passes (the
+         * same k for both passes of a fused sweep). */
         /* ok is 1/0 as a float: float selects vectorise in every ISA clone (ntests ≥ 1) */
-        float ok = pair_test(f, 0, t, d, nb) ? 1.0f : 0.0f;
+        float ok = pair_test(f, f->val, 0, t, d, nb) ? 1.0f : 0.0f;
+        float ok2 = two && pair_test(f, f->val2, 0, t, d, nb) ? 1.0f : 0.0f;
         float best = jb ? f->jb[0][t + d] + f->jb[0][t] : 0.0f;
         UNROLL(MCS_DENOISE_MAX_TESTS)
         for (uint32_t k = 1; k < ntests; k++) {
-            const float pass = pair_test(f, k, t, d, nb) ? 1.0f : 0.0f;
+            const float pass = pair_test(f, f->val, k, t, d, nb) ? 1.0f : 0.0f;
+            const float pass2 = two && pair_test(f, f->val2, k, t, d, nb) ? 1.0f : 0.0f;
             if (!jb) {
                 ok = pass != 0.0f ? ok : 0.0f;
+                ok2 = pass2 != 0.0f ? ok2 : 0.0f;
                 continue;
             }
             const float sc = f->jb[k][t + d] + f->jb[k][t];
             const bool better = sc < best;
             best = better ? sc : best;
             ok = better ? pass : ok;
+            ok2 = better ? pass2 : ok2;
         }
         const float ai = a[t + d], aj = a[t];
         const float fac = min && aj < ai ? aj : ai;
-        const float wp = ok != 0.0f ? w * fac : 0.0f;
+        const float wf = w * fac;
+        const float wp = ok != 0.0f ? wf : 0.0f;
         wsum[t] = wsum[t] + wp;
         UNROLL(MCS_DENOISE_MAX_ACCUM)
         for (uint32_t q = 0; q < RGB * ntriples; q++)
             s->sum[q][t] = s->sum[q][t] + wp * f->src[q][t + d];
+        if (!two)
+            continue;
+        const float wp2 = ok2 != 0.0f ? wf : 0.0f;
+        wsum2[t] = wsum2[t] + wp2;
+        UNROLL(MCS_DENOISE_MAX_ACCUM)
+        for (uint32_t q = 0; q < RGB * ntriples2; q++)
+            s->sum2[q][t] = s->sum2[q][t] + wp2 * f->src2[q][t + d];
     }
 }
 
 /* Every window offset, in order, for one block. */
-static inline __attribute__((always_inline)) void block_offsets(const struct filter *b, int len,
-                                                                struct scratch *s, uint32_t nfeat,
-                                                                uint32_t ntests, bool jb,
-                                                                uint32_t ntriples)
+static inline __attribute__((always_inline)) void
+block_offsets(const struct filter *b, int len, struct scratch *s, uint32_t nfeat, uint32_t ntests,
+              bool jb, uint32_t ntriples, uint32_t ntriples2)
 {
     const struct mcs_denoise_packed *pk = b->pk;
     for (uint32_t o = 0; o < pk->noffsets; o++)
-        sweep_offset(b, b->delta[o], pk->es[o], len, s, nfeat, ntests, jb, ntriples);
+        sweep_offset(b, b->delta[o], pk->es[o], len, s, nfeat, ntests, jb, ntriples, ntriples2);
+}
+
+/* RGB triples the fused second pass sums (0: not fused). */
+static uint32_t triples2(const struct filter *f)
+{
+    return f->ps2 ? f->ps2->naccum / RGB : 0;
 }
 
 static void block_generic(const struct filter *b, int len, struct scratch *s)
 {
     const struct mcs_denoise_pass *ps = b->ps;
     block_offsets(b, len, s, b->pk->plan.nfeat, ps->ntests, ps->select == MCS_DENOISE_SELECT_JB,
-                  ps->naccum / RGB);
+                  ps->naccum / RGB, triples2(b));
 }
 
 /*
  * The shapes the variants use with the default features (albedo + normal), as (K, JB
- * choice, accumulated RGB triples): mean passes (K, ALL or JB, 1), variance passes
- * (K, JB, 1 for λ = 1 only or K for every transform). Each is compiled for AVX-512, AVX2 and
+ * choice, accumulated RGB triples, triples of a fused second pass): mean passes
+ * (K, ALL or JB, 1, 0), variance passes (K, JB, 1 for λ = 1 only or K for every transform, 0),
+ * fused passes U and L (K, JB, 1, K). Each is compiled for AVX-512, AVX2 and
  * the baseline, picked at load time (no -march flag needed); contraction stays off, so every
  * clone computes the same bits.
  */
@@ -198,22 +234,26 @@ static void block_generic(const struct filter *b, int len, struct scratch *s)
 #define SWEEP_CLONES
 #endif
 #define SWEEP_SHAPES(X)                                                                            \
-    X(1, false, 1)                                                                                 \
-    X(2, false, 1)                                                                                 \
-    X(2, true, 1)                                                                                  \
-    X(2, true, 2)                                                                                  \
-    X(4, false, 1)                                                                                 \
-    X(4, true, 1)                                                                                  \
-    X(4, true, 4)                                                                                  \
-    X(6, false, 1)                                                                                 \
-    X(6, true, 1)                                                                                  \
-    X(6, true, 6)
+    X(1, false, 1, 0)                                                                              \
+    X(2, false, 1, 0)                                                                              \
+    X(2, true, 1, 0)                                                                               \
+    X(2, true, 2, 0)                                                                               \
+    X(4, false, 1, 0)                                                                              \
+    X(4, true, 1, 0)                                                                               \
+    X(4, true, 4, 0)                                                                               \
+    X(6, false, 1, 0)                                                                              \
+    X(6, true, 1, 0)                                                                               \
+    X(6, true, 6, 0)                                                                               \
+    X(1, false, 1, 1)                                                                              \
+    X(2, true, 1, 2)                                                                               \
+    X(4, true, 1, 4)                                                                               \
+    X(6, true, 1, 6)
 
-#define SWEEP_DEFINE(k, jb, tr)                                                                    \
-    SWEEP_CLONES static void block_##k##_##jb##_##tr(const struct filter *b, int len,              \
-                                                     struct scratch *s)                            \
+#define SWEEP_DEFINE(k, jb, tr, tr2)                                                               \
+    SWEEP_CLONES static void block_##k##_##jb##_##tr##_##tr2(const struct filter *b, int len,      \
+                                                             struct scratch *s)                    \
     {                                                                                              \
-        block_offsets(b, len, s, MCS_DENOISE_MAX_FEATURES, k, jb, tr);                             \
+        block_offsets(b, len, s, MCS_DENOISE_MAX_FEATURES, k, jb, tr, tr2);                        \
     }
 SWEEP_SHAPES(SWEEP_DEFINE)
 #undef SWEEP_DEFINE
@@ -225,12 +265,12 @@ static block_fn block_pick(const struct filter *f)
 {
     const struct mcs_denoise_pass *ps = f->ps;
     const bool jb = ps->select == MCS_DENOISE_SELECT_JB;
-    const uint32_t tr = ps->naccum / RGB;
+    const uint32_t tr = ps->naccum / RGB, tr2 = triples2(f);
     if (f->pk->plan.nfeat != MCS_DENOISE_MAX_FEATURES)
         return block_generic;
-#define SWEEP_MATCH(k, j, t)                                                                       \
-    if (ps->ntests == k && jb == j && tr == t)                                                     \
-        return block_##k##_##j##_##t;
+#define SWEEP_MATCH(k, j, t, t2)                                                                   \
+    if (ps->ntests == k && jb == j && tr == t && tr2 == t2)                                        \
+        return block_##k##_##j##_##t##_##t2;
     SWEEP_SHAPES(SWEEP_MATCH)
 #undef SWEEP_MATCH
     return block_generic;
@@ -257,6 +297,15 @@ static struct filter filter_at(const struct filter *f, ptrdiff_t j0)
         b.src[q] += j0;
         b.dst[q] += j0;
     }
+    if (!f->ps2)
+        return b;
+    for (uint32_t k = 0; k < ps->ntests; k++)
+        for (uint32_t c = 0; c < RGB; c++)
+            b.val2[k][c] += j0;
+    for (uint32_t q = 0; q < f->ps2->naccum; q++) {
+        b.src2[q] += j0;
+        b.dst2[q] += j0;
+    }
     return b;
 }
 
@@ -268,6 +317,9 @@ static void block_store(const struct filter *b, const uint8_t *flags, int len,
     for (uint32_t q = 0; q < b->ps->naccum; q++)
         for (int t = 0; t < len; t++)
             b->dst[q][t] = (flags[t] & bad) ? b->src[q][t] : s->sum[q][t] / s->wsum[t];
+    for (uint32_t q = 0; b->ps2 && q < b->ps2->naccum; q++)
+        for (int t = 0; t < len; t++)
+            b->dst2[q][t] = (flags[t] & bad) ? b->src2[q][t] : s->sum2[q][t] / s->wsum2[t];
 }
 
 static void filter_block(const struct filter *f, block_fn fn, int32_t x, int32_t y, int len,
@@ -278,12 +330,31 @@ static void filter_block(const struct filter *f, block_fn fn, int32_t x, int32_t
     memset(s->wsum, 0, sizeof s->wsum);
     for (uint32_t q = 0; q < f->ps->naccum; q++)
         memset(s->sum[q], 0, sizeof s->sum[q]);
+    if (f->ps2) {
+        memset(s->wsum2, 0, sizeof s->wsum2);
+        for (uint32_t q = 0; q < f->ps2->naccum; q++)
+            memset(s->sum2[q], 0, sizeof s->sum2[q]);
+    }
     fn(&b, len, s);
     block_store(&b, pk->flags + (size_t)y * pk->geom.width + x, len, s);
 }
 
+/* The second pass's own planes: its values and sums. */
+static void filter_bind2(struct filter *f, const struct mcs_denoise_pass *ps2)
+{
+    const struct mcs_denoise_packed *pk = f->pk;
+    f->ps2 = ps2;
+    for (uint32_t k = 0; k < ps2->ntests; k++)
+        for (uint32_t c = 0; c < RGB; c++)
+            f->val2[k][c] = mcs_denoise_plane(pk, ps2->value[k] + (int32_t)c);
+    for (uint32_t q = 0; q < ps2->naccum; q++) {
+        f->src2[q] = mcs_denoise_plane(pk, ps2->accum_src[q]);
+        f->dst2[q] = mcs_denoise_plane(pk, ps2->accum_dst[q]);
+    }
+}
+
 static void filter_bind(struct filter *f, const struct mcs_denoise_packed *pk,
-                        const struct mcs_denoise_pass *ps)
+                        const struct mcs_denoise_pass *ps, const struct mcs_denoise_pass *ps2)
 {
     memset(f, 0, sizeof *f);
     f->pk = pk;
@@ -304,13 +375,16 @@ static void filter_bind(struct filter *f, const struct mcs_denoise_packed *pk,
         f->src[q] = mcs_denoise_plane(pk, ps->accum_src[q]);
         f->dst[q] = mcs_denoise_plane(pk, ps->accum_dst[q]);
     }
+    if (ps2)
+        filter_bind2(f, ps2);
 }
 
 static mcs_result filter_run(const struct mcs_denoise_packed *pk, const struct mcs_denoise_pass *ps,
-                             uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1)
+                             const struct mcs_denoise_pass *ps2, uint32_t x0, uint32_t y0,
+                             uint32_t x1, uint32_t y1)
 {
     struct filter f;
-    filter_bind(&f, pk, ps);
+    filter_bind(&f, pk, ps, ps2);
     ptrdiff_t delta[(2 * MCS_DENOISE_RADIUS + 1) * (2 * MCS_DENOISE_RADIUS + 1)];
     for (uint32_t o = 0; o < pk->noffsets; o++)
         delta[o] = (ptrdiff_t)pk->off_dy[o] * pk->geom.pitch + pk->off_dx[o];
@@ -364,6 +438,14 @@ static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoi
     }
 }
 
+/* Refill the padding of the planes a filter pass wrote. */
+static void filter_pad(struct mcs_denoise_packed *pk, const struct mcs_denoise_pass *ps,
+                       uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1)
+{
+    for (uint32_t q = 0; q < ps->naccum; q++)
+        mcs_denoise_pad_fill(pk, ps->accum_dst[q], x0, y0, x1, y1);
+}
+
 mcs_result mcs_denoise_ref_pass(struct mcs_denoise_packed *pk, const struct mcs_denoise_pass *ps,
                                 uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1)
 {
@@ -378,8 +460,25 @@ mcs_result mcs_denoise_ref_pass(struct mcs_denoise_packed *pk, const struct mcs_
                 mcs_denoise_pad_fill(pk, ps->disc[k] + c, x0, y0, x1, y1);
         return MCS_OK;
     }
-    const mcs_result rc = filter_run(pk, ps, x0, y0, x1, y1);
-    for (uint32_t q = 0; q < ps->naccum && rc == MCS_OK; q++)
-        mcs_denoise_pad_fill(pk, ps->accum_dst[q], x0, y0, x1, y1);
+    const mcs_result rc = filter_run(pk, ps, NULL, x0, y0, x1, y1);
+    if (rc == MCS_OK)
+        filter_pad(pk, ps, x0, y0, x1, y1);
+    return rc;
+}
+
+mcs_result mcs_denoise_ref_pass_fused(struct mcs_denoise_packed *pk, uint32_t q, uint32_t x0,
+                                      uint32_t y0, uint32_t x1, uint32_t y1)
+{
+    if (!pk || !mcs_denoise_plan_fusable(&pk->plan, q) || x1 > pk->geom.width ||
+        y1 > pk->geom.height)
+        return MCS_ERR_INVALID_ARGUMENT;
+    if (x1 <= x0 || y1 <= y0)
+        return MCS_OK;
+    const struct mcs_denoise_pass *a = &pk->plan.pass[q], *b = &pk->plan.pass[q + 1];
+    const mcs_result rc = filter_run(pk, a, b, x0, y0, x1, y1);
+    if (rc == MCS_OK) {
+        filter_pad(pk, a, x0, y0, x1, y1);
+        filter_pad(pk, b, x0, y0, x1, y1);
+    }
     return rc;
 }

@@ -310,3 +310,64 @@ mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p)
     p->halo = MCS_DENOISE_RADIUS;
     return MCS_OK;
 }
+
+/* Whether ps writes plane `plane`. */
+static bool pass_writes(const struct mcs_denoise_pass *ps, int32_t plane)
+{
+    for (uint32_t q = 0; q < ps->naccum; q++)
+        if (ps->accum_dst[q] == plane)
+            return true;
+    return false;
+}
+
+/* Whether any of the RGB planes from `first` is written by ps. */
+static bool pass_writes_rgb(const struct mcs_denoise_pass *ps, int32_t first)
+{
+    for (int32_t c = 0; c < RGB; c++)
+        if (pass_writes(ps, first + c))
+            return true;
+    return false;
+}
+
+/* The shared inputs of the two passes: tests, selection, limits, factor, flags. */
+static bool pass_same_shared(const struct mcs_denoise_pass *a, const struct mcs_denoise_pass *b)
+{
+    if (a->ntests != b->ntests || a->select != b->select || a->nb != b->nb ||
+        a->factor != b->factor || a->factor_mode != b->factor_mode ||
+        a->centre_flags != b->centre_flags)
+        return false;
+    for (uint32_t k = 0; k < a->ntests; k++)
+        if (a->thresh[k] != b->thresh[k] || a->cap[k] != b->cap[k] || a->jb[k] != b->jb[k])
+            return false;
+    return true;
+}
+
+/* Whether b reads or writes a plane a writes, or writes one a reads (RGB triples and JB). */
+static bool pass_depends(const struct mcs_denoise_pass *a, const struct mcs_denoise_pass *b)
+{
+    for (uint32_t k = 0; k < a->ntests; k++)
+        if (pass_writes_rgb(a, b->value[k]) || pass_writes_rgb(b, a->value[k]) ||
+            pass_writes_rgb(a, a->thresh[k]) || pass_writes_rgb(a, a->cap[k]) ||
+            pass_writes_rgb(b, a->thresh[k]) || pass_writes_rgb(b, a->cap[k]) ||
+            pass_writes(a, a->jb[k]) || pass_writes(b, a->jb[k]))
+            return true;
+    if (pass_writes(a, a->factor) || pass_writes(b, a->factor))
+        return true;
+    for (uint32_t q = 0; q < b->naccum; q++)
+        if (pass_writes(a, b->accum_src[q]) || pass_writes(a, b->accum_dst[q]))
+            return true;
+    for (uint32_t q = 0; q < a->naccum; q++)
+        if (pass_writes(b, a->accum_src[q]))
+            return true;
+    return false;
+}
+
+bool mcs_denoise_plan_fusable(const struct mcs_denoise_plan *p, uint32_t q)
+{
+    if (!p || q + 1 >= p->npasses)
+        return false;
+    const struct mcs_denoise_pass *a = &p->pass[q], *b = &p->pass[q + 1];
+    const bool filters = a->kind != MCS_DENOISE_PASS_DISC && b->kind != MCS_DENOISE_PASS_DISC;
+    return filters && p->margin[q] == p->margin[q + 1] && pass_same_shared(a, b) &&
+           !pass_depends(a, b);
+}

@@ -112,9 +112,13 @@ mcs_result mcs_denoise_ref_tile(struct mcs_denoise_packed *pk, uint32_t x0, uint
     const struct rect tile = {x0, y0, x1, y1};
     for (uint32_t q = 0; q < p->npasses; q++) {
         const struct rect r = rect_grow(tile, p->margin[q], &pk->geom);
-        const mcs_result rc = mcs_denoise_ref_pass(pk, &p->pass[q], r.x0, r.y0, r.x1, r.y1);
+        const bool fused = mcs_denoise_plan_fusable(p, q);
+        const mcs_result rc =
+            fused ? mcs_denoise_ref_pass_fused(pk, q, r.x0, r.y0, r.x1, r.y1)
+                  : mcs_denoise_ref_pass(pk, &p->pass[q], r.x0, r.y0, r.x1, r.y1);
         if (rc != MCS_OK)
             return rc;
+        q += fused; /* pass q + 1 ran in the same sweep */
     }
     tile_store(pk, tile, rgb, var, pk->scale * pk->scale, counts);
     return MCS_OK;

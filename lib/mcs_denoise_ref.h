@@ -50,8 +50,18 @@ mcs_result mcs_denoise_ref_pass(struct mcs_denoise_packed *pk, const struct mcs_
                                 uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1);
 
 /**
+ * Passes q and q + 1 of pk's plan (mcs_denoise_plan_fusable, e.g. U then L) in one sweep over
+ * the centres of [x0, x1) × [y0, y1), padding refilled as mcs_denoise_ref_pass does: the same
+ * bits as mcs_denoise_ref_pass of pass q and then of pass q + 1 on that rectangle, for the
+ * shared range weight, JB choice and factor once per pair. MCS_ERR_INVALID_ARGUMENT when the
+ * passes are not fusable or the rectangle leaves the image; MCS_ERR_OUT_OF_MEMORY.
+ */
+mcs_result mcs_denoise_ref_pass_fused(struct mcs_denoise_packed *pk, uint32_t q, uint32_t x0,
+                                      uint32_t y0, uint32_t x1, uint32_t y1);
+
+/**
  * Denoise the tile [x0, x1) × [y0, y1): run the plan's passes (each on the tile widened by its
- * margin, clipped to the image) and write the tile's pixels of
+ * margin, clipped to the image; fusable pairs in one sweep, mcs_denoise_ref_pass_fused) and write the tile's pixels of
  *   rgb  [3·w·h, planar R, G, B]: the denoised image, unscaled (× s);
  *   var  [3·w·h] (may be NULL): the untransformed per-sample variance, denoised by pass U when
  *        plan.var_denoised (uncorrected varD), else the noisy s²; unscaled (× s²);

@@ -265,8 +265,11 @@ static void log_timings(const struct mcs_denoise_engine_info *info,
     int used = snprintf(line, sizeof line, "read %.0f ms | engine start %.0f ms | pack %.0f ms",
                         read_ms, start_ms, t->pack_ms);
     for (uint32_t p = 0; p < t->npasses && used >= 0 && (size_t)used < sizeof line; p++)
-        used += snprintf(line + used, sizeof line - (size_t)used, " | %s %.0f ms",
-                         pass_name(t->pass_kind[p]), t->pass_ms[p]);
+        used += t->pass_fused[p] /* its time is the next pass's */
+                    ? snprintf(line + used, sizeof line - (size_t)used, " | %s +",
+                               pass_name(t->pass_kind[p]))
+                    : snprintf(line + used, sizeof line - (size_t)used, " | %s %.0f ms",
+                               pass_name(t->pass_kind[p]), t->pass_ms[p]);
     if (used >= 0 && (size_t)used < sizeof line)
         snprintf(line + used, sizeof line - (size_t)used, " | store %.0f ms | write %.0f ms",
                  t->store_ms, write_ms);

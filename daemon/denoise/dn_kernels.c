@@ -25,30 +25,35 @@
  * The table: every filter configuration the variants' plans use (tests K, accumulated planes,
  * JB choice, min factor, Welch/Bonett limit). Variance passes accumulate each test's three
  * planes (L, MC's U) or only λ = 1's (U for adaptive sampling and the result EXR); mean passes
- * accumulate the image. A K = 1 pass never chooses by JB.
+ * accumulate the image. A K = 1 pass never chooses by JB. The fused configurations run passes
+ * U (λ = 1's three planes) and L (every test's) in one sweep (nacc2: L's planes).
  */
 struct filter_config {
     const char *name;
-    uint8_t nt, nacc, sel_jb, fac_min, nb;
+    uint8_t nt, nacc, sel_jb, fac_min, nb, nacc2;
 };
 
 static const struct filter_config filter_table[DN_KERNELS_FILTERS] = {
-    {"mcs_filter_var_k1_a3", 1, 3, 0, 0, 1},   {"mcs_filter_var_k2_a3", 2, 3, 1, 0, 1},
-    {"mcs_filter_var_k2_a6", 2, 6, 1, 0, 1},   {"mcs_filter_var_k4_a3", 4, 3, 1, 0, 1},
-    {"mcs_filter_var_k4_a12", 4, 12, 1, 0, 1}, {"mcs_filter_var_k6_a3", 6, 3, 1, 0, 1},
-    {"mcs_filter_var_k6_a18", 6, 18, 1, 0, 1}, {"mcs_filter_mean_moon", 1, 3, 0, 1, 0},
-    {"mcs_filter_mean_k1", 1, 3, 0, 1, 1},     {"mcs_filter_mean_k2", 2, 3, 0, 1, 1},
-    {"mcs_filter_mean_k2_jb", 2, 3, 1, 1, 1},  {"mcs_filter_mean_k4", 4, 3, 0, 1, 1},
-    {"mcs_filter_mean_k4_jb", 4, 3, 1, 1, 1},  {"mcs_filter_mean_k6", 6, 3, 0, 1, 1},
-    {"mcs_filter_mean_k6_jb", 6, 3, 1, 1, 1},
+    {"mcs_filter_var_k1_a3", 1, 3, 0, 0, 1, 0},   {"mcs_filter_var_k2_a3", 2, 3, 1, 0, 1, 0},
+    {"mcs_filter_var_k2_a6", 2, 6, 1, 0, 1, 0},   {"mcs_filter_var_k4_a3", 4, 3, 1, 0, 1, 0},
+    {"mcs_filter_var_k4_a12", 4, 12, 1, 0, 1, 0}, {"mcs_filter_var_k6_a3", 6, 3, 1, 0, 1, 0},
+    {"mcs_filter_var_k6_a18", 6, 18, 1, 0, 1, 0}, {"mcs_filter_mean_moon", 1, 3, 0, 1, 0, 0},
+    {"mcs_filter_mean_k1", 1, 3, 0, 1, 1, 0},     {"mcs_filter_mean_k2", 2, 3, 0, 1, 1, 0},
+    {"mcs_filter_mean_k2_jb", 2, 3, 1, 1, 1, 0},  {"mcs_filter_mean_k4", 4, 3, 0, 1, 1, 0},
+    {"mcs_filter_mean_k4_jb", 4, 3, 1, 1, 1, 0},  {"mcs_filter_mean_k6", 6, 3, 0, 1, 1, 0},
+    {"mcs_filter_mean_k6_jb", 6, 3, 1, 1, 1, 0},  {"mcs_filter_var_ul_k1", 1, 3, 0, 0, 1, 3},
+    {"mcs_filter_var_ul_k2", 2, 3, 1, 0, 1, 6}, {"mcs_filter_var_ul_k4", 4, 3, 1, 0, 1, 12},
+    {"mcs_filter_var_ul_k6", 6, 3, 1, 0, 1, 18},
 };
 
 /* Matching a pass to its configuration */
 
-int dn_kernels_filter_index(const struct mcs_denoise_pass *ps)
+/* Table index of pass ps, fused with ps2 (NULL: alone), or -1. */
+static int config_index(const struct mcs_denoise_pass *ps, const struct mcs_denoise_pass *ps2)
 {
     if (ps->kind == MCS_DENOISE_PASS_DISC)
         return -1;
+    const uint32_t nacc2 = ps2 ? ps2->naccum : 0;
     const int sel_jb = ps->select == MCS_DENOISE_SELECT_JB;
     const int fac_min = ps->factor_mode == MCS_DENOISE_FACTOR_MIN;
     const int nb = ps->nb != 0.0f;
@@ -57,10 +62,29 @@ int dn_kernels_filter_index(const struct mcs_denoise_pass *ps)
     for (int i = 0; i < DN_KERNELS_FILTERS; i++) {
         const struct filter_config *c = &filter_table[i];
         if (c->nt == ps->ntests && c->nacc == ps->naccum && c->sel_jb == sel_jb &&
-            c->fac_min == fac_min && c->nb == nb)
+            c->fac_min == fac_min && c->nb == nb && c->nacc2 == nacc2)
             return i;
     }
     return -1;
+}
+
+int dn_kernels_filter_index(const struct mcs_denoise_pass *ps)
+{
+    return config_index(ps, NULL);
+}
+
+int dn_kernels_fused_index(const struct mcs_denoise_plan *plan, uint32_t q)
+{
+    if (!mcs_denoise_plan_fusable(plan, q))
+        return -1;
+    return config_index(&plan->pass[q], &plan->pass[q + 1]);
+}
+
+bool dn_kernels_fused_ready(const struct dn_kernels *kn, const struct mcs_denoise_plan *plan,
+                            uint32_t q)
+{
+    const int i = dn_kernels_fused_index(plan, q);
+    return i >= 0 && kn->filter[i] != NULL;
 }
 
 const char *dn_kernels_filter_name(int i)
@@ -68,22 +92,21 @@ const char *dn_kernels_filter_name(int i)
     return i >= 0 && i < DN_KERNELS_FILTERS ? filter_table[i].name : "?";
 }
 
-/* Mark the configurations of variant v's plan on one layout; MCS_ERR_UNSUPPORTED when the
- * table lacks one. */
-static mcs_result mark_plan(enum mcs_variant v, const struct mcs_layout *layout,
-                            const struct mcs_denoise_opts *opts, uint8_t used[DN_KERNELS_FILTERS],
-                            char err[MCS_ERR_LEN])
+/* Mark the configurations plan's passes run on (fusable pairs as one when `fuse` and the
+ * table has it); MCS_ERR_UNSUPPORTED when the table lacks one. */
+static mcs_result mark_passes(const struct mcs_denoise_plan *plan, enum mcs_variant v, bool fuse,
+                              uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
 {
-    struct mcs_denoise_plan plan;
-    mcs_result rc = mcs_denoise_plan_init(v, layout, opts, &plan);
-    if (rc != MCS_OK) {
-        dn_device_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
-        return rc;
-    }
-    for (uint32_t p = 0; p < plan.npasses; p++) {
-        const struct mcs_denoise_pass *ps = &plan.pass[p];
+    for (uint32_t p = 0; p < plan->npasses; p++) {
+        const struct mcs_denoise_pass *ps = &plan->pass[p];
         if (ps->kind == MCS_DENOISE_PASS_DISC)
             continue;
+        const int f = fuse ? dn_kernels_fused_index(plan, p) : -1;
+        if (f >= 0) {
+            used[f] = 1;
+            p++; /* pass p + 1 runs in the same kernel */
+            continue;
+        }
         const int i = dn_kernels_filter_index(ps);
         if (i < 0) {
             snprintf(err, MCS_ERR_LEN,
@@ -96,23 +119,41 @@ static mcs_result mark_plan(enum mcs_variant v, const struct mcs_layout *layout,
     return MCS_OK;
 }
 
+/* Mark the configurations of variant v's plan on one layout, and of its budget plan. */
+static mcs_result mark_plan(enum mcs_variant v, const struct mcs_layout *layout,
+                            const struct mcs_denoise_opts *opts, bool fuse,
+                            uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+{
+    struct mcs_denoise_plan plan;
+    mcs_result rc = mcs_denoise_plan_init(v, layout, opts, &plan);
+    if (rc != MCS_OK) {
+        dn_device_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
+        return rc;
+    }
+    rc = mark_passes(&plan, v, fuse, used, err);
+    /* The budget's plan runs pass U alone (mcs_denoise_engine_variance). */
+    if (rc == MCS_OK && mcs_denoise_plan_variance_only(&plan) == MCS_OK)
+        rc = mark_passes(&plan, v, fuse, used, err);
+    return rc;
+}
+
 /*
  * Mark every configuration variant v can need. A plan's passes depend on the file's layout
  * only through whether transform 0 carries M2 (then pass U can denoise the untransformed
  * variance, e.g. statmc or mt2 on an mt5 file), so both forms of v's own layout are marked.
  */
-static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts *opts,
+static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts *opts, bool fuse,
                                uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
 {
     struct mcs_layout layout;
     mcs_result rc = mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &layout);
     if (rc == MCS_OK)
-        rc = mark_plan(v, &layout, opts, used, err);
+        rc = mark_plan(v, &layout, opts, fuse, used, err);
     if (rc != MCS_OK || v == MCS_VARIANT_NOISY || (layout.stats[0] & MCS_STAT_BIT(MCS_STAT_M2)))
         return rc;
     layout.stats[0] |= MCS_STATS_MEAN_M2;
     rc = mcs_layout_finish(&layout, err);
-    return rc == MCS_OK ? mark_plan(v, &layout, opts, used, err) : rc;
+    return rc == MCS_OK ? mark_plan(v, &layout, opts, fuse, used, err) : rc;
 }
 
 /* Composing and building the program */
@@ -143,14 +184,16 @@ static int prelude(char *buf, size_t size, uint32_t vec)
 }
 
 static const char undef_block[] = "#undef MCS_FNAME\n#undef MCS_NT\n#undef MCS_NACC\n"
-                                  "#undef MCS_SEL_JB\n#undef MCS_FAC_MIN\n#undef MCS_NB\n";
+                                  "#undef MCS_SEL_JB\n#undef MCS_FAC_MIN\n#undef MCS_NB\n"
+                                  "#undef MCS_NACC2\n";
 
 static int define_block(const struct filter_config *c, char *buf, size_t size)
 {
     return snprintf(buf, size,
                     "#define MCS_FNAME %s\n#define MCS_NT %u\n#define MCS_NACC %u\n"
-                    "#define MCS_SEL_JB %u\n#define MCS_FAC_MIN %u\n#define MCS_NB %u\n",
-                    c->name, c->nt, c->nacc, c->sel_jb, c->fac_min, c->nb);
+                    "#define MCS_SEL_JB %u\n#define MCS_FAC_MIN %u\n#define MCS_NB %u\n"
+                    "#define MCS_NACC2 %u\n",
+                    c->name, c->nt, c->nacc, c->sel_jb, c->fac_min, c->nb, c->nacc2);
 }
 
 static int source_index(const struct dn_sources *s, const char *name)
@@ -238,6 +281,8 @@ static mcs_result create_kernels(struct dn_kernels *kn, const uint8_t used[DN_KE
 
 static mcs_result pad_band(const struct dn_kernels *kn, const struct dn_frame *f, cl_mem planes,
                            uint32_t nplanes, cl_int bx0, cl_int by0, cl_int bw, cl_int bh);
+static mcs_result filter_launch(const struct dn_kernels *kn, int i, const struct dn_frame *f,
+                                cl_int centre_flags, cl_mem table, struct dn_rect r);
 
 static mcs_result warm_buffer(struct dn_kernels *kn, size_t bytes, cl_mem *out)
 {
@@ -260,18 +305,9 @@ static mcs_result warm_launches(struct dn_kernels *kn, const uint8_t used[DN_KER
     struct mcs_denoise_pass ps;
     memset(&ps, 0, sizeof ps);
     mcs_result rc = MCS_OK;
-    for (int i = 0; i < DN_KERNELS_FILTERS && rc == MCS_OK; i++) {
-        if (!used[i])
-            continue;
-        const struct filter_config *c = &filter_table[i];
-        ps.kind = c->fac_min ? MCS_DENOISE_PASS_MEAN : MCS_DENOISE_PASS_VAR_U;
-        ps.ntests = c->nt;
-        ps.naccum = c->nacc;
-        ps.select = c->sel_jb ? MCS_DENOISE_SELECT_JB : MCS_DENOISE_SELECT_ALL;
-        ps.factor_mode = c->fac_min ? MCS_DENOISE_FACTOR_MIN : MCS_DENOISE_FACTOR_NEIGHBOUR;
-        ps.nb = c->nb;
-        rc = dn_kernels_filter(kn, f, &ps, table, one);
-    }
+    for (int i = 0; i < DN_KERNELS_FILTERS && rc == MCS_OK; i++)
+        if (used[i])
+            rc = filter_launch(kn, i, f, 0, table, one);
     ps.kind = MCS_DENOISE_PASS_DISC;
     ps.ntests = 1;
     if (rc == MCS_OK)
@@ -322,7 +358,7 @@ static uint32_t kernel_vec(uint32_t want)
 }
 
 mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
-                            const struct mcs_denoise_opts *opts, const char *kernel_dir,
+                            const struct mcs_denoise_opts *opts, bool fuse, const char *kernel_dir,
                             const char *extra_options, uint32_t vec, char err[MCS_ERR_LEN])
 {
     memset(kn, 0, sizeof *kn);
@@ -332,7 +368,7 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
     for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
         if (v == MCS_VARIANT_NOISY || !(variant_mask & (1u << v)))
             continue;
-        mcs_result rc = mark_variant((enum mcs_variant)v, opts, used, err);
+        mcs_result rc = mark_variant((enum mcs_variant)v, opts, fuse, used, err);
         if (rc != MCS_OK)
             return rc;
     }
@@ -428,6 +464,24 @@ uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
     return at;
 }
 
+uint32_t dn_kernels_fused_table(const struct mcs_denoise_plan *plan, uint32_t q, cl_int *out,
+                                uint32_t cap)
+{
+    if (dn_kernels_fused_index(plan, q) < 0)
+        return 0;
+    const struct mcs_denoise_pass *b = &plan->pass[q + 1];
+    uint32_t at = filter_table_of(plan, &plan->pass[q], out, cap);
+    if (at == 0 || at + b->ntests + 2 * b->naccum > cap)
+        return 0;
+    for (uint32_t k = 0; k < b->ntests; k++)
+        out[at++] = b->value[k];
+    for (uint32_t i = 0; i < b->naccum; i++)
+        out[at++] = b->accum_src[i];
+    for (uint32_t i = 0; i < b->naccum; i++)
+        out[at++] = b->accum_dst[i];
+    return at;
+}
+
 uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap)
 {
     uint32_t at = 0;
@@ -474,16 +528,15 @@ static size_t round_up(size_t v, size_t m)
     return (v + m - 1) / m * m;
 }
 
-mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame *f,
-                             const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r)
+/* Enqueue filter configuration i over the centres of r. */
+static mcs_result filter_launch(const struct dn_kernels *kn, int i, const struct dn_frame *f,
+                                cl_int centre_flags, cl_mem table, struct dn_rect r)
 {
-    const int i = dn_kernels_filter_index(ps);
     if (i < 0 || !kn->filter[i])
         return MCS_ERR_UNSUPPORTED;
     if (r.x1 <= r.x0 || r.y1 <= r.y0)
         return MCS_OK;
     const cl_int rx0 = (cl_int)r.x0, ry0 = (cl_int)r.y0, rx1 = (cl_int)r.x1;
-    const cl_int centre_flags = ps->centre_flags;
     const struct kernel_arg args[] = {
         ARG(f->data),  ARG(table),    ARG(f->pstride),  ARG(f->pitch), ARG(f->origin),
         ARG(rx0),      ARG(ry0),      ARG(rx1),         ARG(f->es),    ARG(f->delta),
@@ -495,6 +548,20 @@ mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame 
     const size_t global[3] = {STRIP_RUNS, r.y1 - r.y0, (runs + STRIP_RUNS - 1) / STRIP_RUNS};
     const size_t local[3] = {STRIP_RUNS, 1, 1};
     return launch(kn, kn->filter[i], args, NARGS(args), 3, global, local);
+}
+
+mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame *f,
+                             const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r)
+{
+    return filter_launch(kn, dn_kernels_filter_index(ps), f, ps->centre_flags, table, r);
+}
+
+mcs_result dn_kernels_filter_fused(const struct dn_kernels *kn, const struct dn_frame *f,
+                                   const struct mcs_denoise_plan *plan, uint32_t q, cl_mem table,
+                                   struct dn_rect r)
+{
+    return filter_launch(kn, dn_kernels_fused_index(plan, q), f, plan->pass[q].centre_flags, table,
+                         r);
 }
 
 mcs_result dn_kernels_disc(const struct dn_kernels *kn, const struct dn_frame *f,

@@ -10,6 +10,7 @@
 #ifndef DN_KERNELS_H
 #define DN_KERNELS_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #include "dn_device.h"
@@ -17,7 +18,7 @@
 #include "mcs_denoise.h"
 #include "mcs_result.h"
 
-#define DN_KERNELS_FILTERS   15 /* filter configurations in the table (dn_kernels.c) */
+#define DN_KERNELS_FILTERS   19 /* filter configurations in the table (dn_kernels.c) */
 #define DN_KERNELS_TABLE_MAX 96 /* ints of the longest pass table: ≥ 2 + 4·K + 2·accum */
 /* Centres per filter work-item (float8 or float16 lanes); both divide MCS_DENOISE_VEC, the
  * packed geometry's alignment, and compute the same bits. */
@@ -60,15 +61,16 @@ struct dn_rect {
 
 /**
  * Build the program for the variants in variant_mask (bit 1u << enum mcs_variant) with the
- * given pass options: the configurations their plans use (on each variant's own layout),
- * plus the per-pixel kernels; create the kernels. Sources from kernel_dir when not NULL/"".
+ * given pass options: the configurations their plans use (on each variant's own layout, and
+ * the budget's plan of the adaptive ones; with `fuse`, fusable pass pairs as one fused
+ * configuration, dn_kernels_fused_index), plus the per-pixel kernels; create the kernels. Sources from kernel_dir when not NULL/"".
  * extra_options are appended to the build options (NULL: none). vec: centres per filter
  * work-item, DN_KERNELS_VEC_NARROW, or anything else for DN_KERNELS_VEC_WIDE (the faster on
  * AVX2 and AVX-512 alike, kernels/README.md). On failure the build log
  * has been printed; MCS_ERR_UNSUPPORTED when a plan needs a configuration the table lacks.
  */
 mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
-                            const struct mcs_denoise_opts *opts, const char *kernel_dir,
+                            const struct mcs_denoise_opts *opts, bool fuse, const char *kernel_dir,
                             const char *extra_options, uint32_t vec, char err[MCS_ERR_LEN]);
 
 /** Offsets of the circular window (1257 for r = 20). */
@@ -86,6 +88,16 @@ void dn_kernels_release(struct dn_kernels *k);
 /** Table index of the configuration that runs filter pass ps, or -1 when none does. */
 int dn_kernels_filter_index(const struct mcs_denoise_pass *ps);
 
+/**
+ * Table index of the fused configuration that runs passes q and q + 1 of plan in one kernel
+ * (mcs_denoise_plan_fusable and a matching entry: passes U and L), or -1.
+ */
+int dn_kernels_fused_index(const struct mcs_denoise_plan *plan, uint32_t q);
+
+/** Whether kn holds the fused kernel of passes q and q + 1 of plan. */
+bool dn_kernels_fused_ready(const struct dn_kernels *kn, const struct mcs_denoise_plan *plan,
+                            uint32_t q);
+
 /** Name of filter configuration i ("?" when out of range). */
 const char *dn_kernels_filter_name(int i);
 
@@ -98,6 +110,14 @@ const char *dn_kernels_filter_name(int i);
 uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
                                const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
 
+/**
+ * Plane table of the fused kernel of passes q and q + 1: pass q's filter table, then pass
+ * q + 1's V_k…, X_q…, Y_q…. Writes at most `cap` ints; returns the count (0 when cap is too
+ * small or the passes have no fused configuration).
+ */
+uint32_t dn_kernels_fused_table(const struct mcs_denoise_plan *plan, uint32_t q, cl_int *out,
+                                uint32_t cap);
+
 /** Planes a pass writes (filter: Y_q; discriminator: each disc triple), for the
  * padding. */
 uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out, uint32_t cap);
@@ -108,6 +128,14 @@ uint32_t dn_kernels_pass_outputs(const struct mcs_denoise_pass *ps, cl_int *out,
  */
 mcs_result dn_kernels_filter(const struct dn_kernels *kn, const struct dn_frame *f,
                              const struct mcs_denoise_pass *ps, cl_mem table, struct dn_rect r);
+
+/**
+ * Enqueue passes q and q + 1 of plan as their fused kernel over the centres of r; `table`
+ * holds dn_kernels_fused_table's ints. MCS_ERR_UNSUPPORTED when that kernel was not built.
+ */
+mcs_result dn_kernels_filter_fused(const struct dn_kernels *kn, const struct dn_frame *f,
+                                   const struct mcs_denoise_plan *plan, uint32_t q, cl_mem table,
+                                   struct dn_rect r);
 
 /** Enqueue the discriminator pass (all ps->ntests tests) over r. */
 mcs_result dn_kernels_disc(const struct dn_kernels *kn, const struct dn_frame *f,

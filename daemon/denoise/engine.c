@@ -34,6 +34,7 @@ struct mcs_denoise_engine {
     struct mcs_denoise_opts dopts; /* options of every plan this engine runs */
     uint32_t variants;             /* what the program was built for */
     uint32_t tile;                 /* px; 0 = whole frame */
+    bool fuse;                     /* fusable pass pairs in one sweep (both backends) */
     struct dn_device *dev;         /* NULL: the C reference (heap: the notify callback
                                       holds its address) */
     struct dn_kernels kern;        /* the program on dev (zeroed without one) */
@@ -150,7 +151,7 @@ static mcs_result open_opencl(struct mcs_denoise_engine *e, const struct device_
         return MCS_OK;
     }
     if (rc == MCS_OK)
-        rc = dn_kernels_build(&e->kern, e->dev, e->variants, &e->dopts, o->kernel_dir,
+        rc = dn_kernels_build(&e->kern, e->dev, e->variants, &e->dopts, e->fuse, o->kernel_dir,
                               o->build_options, o->kernel_vec, why);
     if (rc != MCS_OK) {
         dn_device_errf(err, "%s%s", why,
@@ -182,6 +183,7 @@ mcs_result mcs_denoise_engine_create(const struct mcs_denoise_engine_options *op
         return MCS_ERR_OUT_OF_MEMORY;
     e->variants = o->variants ? o->variants : MCS_DENOISE_ENGINE_ALL_VARIANTS;
     e->tile = o->tile;
+    e->fuse = !o->no_fuse;
     e->dopts.variance_out = o->variance_out;
     e->dopts.guard_off = o->guard_off;
     bool fallback = d.kind == ENGINE_CPU;
@@ -287,19 +289,34 @@ static mcs_result window_tables(struct dn_device *dev, const struct mcs_denoise_
     return rc;
 }
 
-static mcs_result dn_run_tables(struct dn_device *dev, const struct mcs_denoise_packed *pk,
-                                struct dn_run *r)
+/* Whether engine e runs passes p and p + 1 of plan in one sweep: fusable, and on OpenCL the
+ * fused kernel was built. */
+static bool fused_at(const struct mcs_denoise_engine *e, const struct mcs_denoise_plan *plan,
+                     uint32_t p)
+{
+    if (!e->fuse || !mcs_denoise_plan_fusable(plan, p))
+        return false;
+    return !e->dev || dn_kernels_fused_ready(&e->kern, plan, p);
+}
+
+/* Each pass's plane table (a fused pair's first pass: the fused kernel's) and outputs. */
+static mcs_result dn_run_tables(const struct mcs_denoise_engine *e,
+                                const struct mcs_denoise_packed *pk, struct dn_run *r)
 {
     const struct mcs_denoise_plan *plan = &pk->plan;
     for (uint32_t p = 0; p < plan->npasses; p++) {
         cl_int t[DN_KERNELS_TABLE_MAX];
-        const uint32_t n = dn_kernels_pass_table(plan, &plan->pass[p], t, DN_KERNELS_TABLE_MAX);
+        const uint32_t n =
+            fused_at(e, plan, p)
+                ? dn_kernels_fused_table(plan, p, t, DN_KERNELS_TABLE_MAX)
+                : dn_kernels_pass_table(plan, &plan->pass[p], t, DN_KERNELS_TABLE_MAX);
         const uint32_t m = dn_kernels_pass_outputs(&plan->pass[p], t + n, DN_KERNELS_TABLE_MAX - n);
         if (n == 0 || m == 0)
             return MCS_ERR_INTERNAL;
-        mcs_result rc = buffer_copy(dev->context, t, n * sizeof *t, &r->table[p]);
+        const cl_context ctx = e->dev->context;
+        mcs_result rc = buffer_copy(ctx, t, n * sizeof *t, &r->table[p]);
         if (rc == MCS_OK)
-            rc = buffer_copy(dev->context, t + n, m * sizeof *t, &r->outputs[p]);
+            rc = buffer_copy(ctx, t + n, m * sizeof *t, &r->outputs[p]);
         if (rc != MCS_OK)
             return rc;
         r->noutputs[p] = m;
@@ -307,9 +324,10 @@ static mcs_result dn_run_tables(struct dn_device *dev, const struct mcs_denoise_
     return MCS_OK;
 }
 
-static mcs_result dn_run_open(struct dn_device *dev, struct mcs_denoise_packed *pk,
+static mcs_result dn_run_open(const struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
                               struct dn_run *r)
 {
+    struct dn_device *dev = e->dev;
     mcs_result rc = MCS_OK;
     cl_int st = CL_SUCCESS;
     const struct mcs_denoise_geom *g = &pk->geom;
@@ -328,7 +346,7 @@ static mcs_result dn_run_open(struct dn_device *dev, struct mcs_denoise_packed *
     if (rc == MCS_OK)
         rc = window_tables(dev, pk, &r->f);
     if (rc == MCS_OK)
-        rc = dn_run_tables(dev, pk, r);
+        rc = dn_run_tables(e, pk, r);
     if (rc != MCS_OK)
         goto fail;
     return MCS_OK;
@@ -373,18 +391,22 @@ static struct dn_rect pass_rect(struct dn_rect t, uint32_t margin, const struct 
                             widen(t.x1, m, g->width), widen(t.y1, m, g->height)};
 }
 
-/* One pass over r on the engine's backend, its padding refilled. */
+/* One pass over r on the engine's backend (with pass p + 1 when `fused`), its padding
+ * refilled. */
 static mcs_result pass_run(struct mcs_denoise_engine *e, struct mcs_denoise_packed *pk,
-                           struct dn_run *run, uint32_t p, struct dn_rect r)
+                           struct dn_run *run, uint32_t p, bool fused, struct dn_rect r)
 {
     const struct mcs_denoise_pass *ps = &pk->plan.pass[p];
     if (!e->dev)
-        return mcs_denoise_ref_pass(pk, ps, r.x0, r.y0, r.x1, r.y1);
-    mcs_result rc = ps->kind == MCS_DENOISE_PASS_DISC
-                        ? dn_kernels_disc(&e->kern, &run->f, ps, run->table[p], r)
-                        : dn_kernels_filter(&e->kern, &run->f, ps, run->table[p], r);
-    if (rc == MCS_OK)
-        rc = dn_kernels_pad(&e->kern, &run->f, run->outputs[p], run->noutputs[p], r);
+        return fused ? mcs_denoise_ref_pass_fused(pk, p, r.x0, r.y0, r.x1, r.y1)
+                     : mcs_denoise_ref_pass(pk, ps, r.x0, r.y0, r.x1, r.y1);
+    const struct dn_kernels *kn = &e->kern;
+    mcs_result rc = fused ? dn_kernels_filter_fused(kn, &run->f, &pk->plan, p, run->table[p], r)
+                    : ps->kind == MCS_DENOISE_PASS_DISC
+                        ? dn_kernels_disc(kn, &run->f, ps, run->table[p], r)
+                        : dn_kernels_filter(kn, &run->f, ps, run->table[p], r);
+    for (uint32_t q = p; q <= p + fused && rc == MCS_OK; q++)
+        rc = dn_kernels_pad(kn, &run->f, run->outputs[q], run->noutputs[q], r);
     if (rc == MCS_OK && atomic_load(&e->dev->dead))
         rc = MCS_ERR_CL_RUNTIME;
     return rc;
@@ -407,11 +429,15 @@ static mcs_result run_tile(struct mcs_denoise_engine *e, struct mcs_denoise_pack
     const struct mcs_denoise_plan *plan = &pk->plan;
     for (uint32_t p = 0; p < plan->npasses; p++) {
         const double t0 = dn_device_now_ms(), c0 = dn_device_cpu_ms();
-        mcs_result rc = pass_run(e, pk, run, p, pass_rect(tile, plan->margin[p], &pk->geom));
+        const bool fused = fused_at(e, plan, p);
+        mcs_result rc =
+            pass_run(e, pk, run, p, fused, pass_rect(tile, plan->margin[p], &pk->geom));
         if (rc == MCS_OK)
             rc = pass_wait(e);
         if (rc != MCS_OK)
             return rc;
+        t->pass_fused[p] = fused;
+        p += fused; /* the time of both goes to the second */
         t->pass_ms[p] += dn_device_now_ms() - t0;
         t->pass_cpu_ms[p] += dn_device_cpu_ms() - c0;
     }
@@ -456,7 +482,7 @@ static mcs_result compute_packed(struct mcs_denoise_engine *e, struct mcs_denois
         if (rc == MCS_OK && pk->plan.nfeat != MCS_DENOISE_MAX_FEATURES)
             rc = MCS_ERR_UNSUPPORTED;
         if (rc == MCS_OK)
-            rc = dn_run_open(e->dev, pk, &run);
+            rc = dn_run_open(e, pk, &run);
         if (rc != MCS_OK)
             return rc;
     }

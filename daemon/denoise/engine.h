@@ -46,6 +46,9 @@ struct mcs_denoise_engine_options {
     const char *build_options; /* extra OpenCL build options (benchmarks); NULL: none */
     uint32_t kernel_vec;       /* centres per filter work-item, 8 or 16 (benchmarks); 0: 16.
                                   Same bits either way */
+    bool no_fuse;              /* run passes U and L as two sweeps (benchmarks); false, the
+                                  default: one fused sweep (mcs_denoise_plan_fusable). Same bits
+                                  either way */
 };
 
 /** Where the time of one run went, in milliseconds. */
@@ -55,6 +58,8 @@ struct mcs_denoise_timings {
     double pass_cpu_ms[MCS_DENOISE_MAX_PASSES]; /* the same in process CPU time (every thread):
                                                    on a shared machine, the work itself */
     enum mcs_denoise_pass_kind pass_kind[MCS_DENOISE_MAX_PASSES];
+    bool pass_fused[MCS_DENOISE_MAX_PASSES]; /* pass p ran in one sweep with pass p + 1: both
+                                                times are counted in p + 1's, p's are 0 */
     uint32_t npasses;
     double store_ms; /* read-back and unscaling */
     double total_ms; /* the whole run */

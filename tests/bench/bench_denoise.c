@@ -16,13 +16,15 @@
  *   A/B       (--ab-vec N and/or --ab-kernel-dir DIR) MCL and StatMC on two OpenCL engines,
  *             the default one (A) and one with N lanes per work-item or kernels from DIR (B),
  *             run after run interleaved: median process CPU and wall ms per megapixel of the
- *             passes, B/A, and how many output values differ.
+ *             passes, B/A, and how many output values differ. --ab-fuse: A runs passes U and
+ *             L as two kernels, B as one fused kernel (the default), both with the result
+ *             EXR's variance (as mcstat denoise and the daemon run them), MCL and asm+mcl.
  *
  * Wall-clock times: the engine uses every core. The machine is shared, so medians and ratios
  * within one run are what to quote. Usage:
  *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
  *                 [--no-startup] [--kernel-dir DIR] [--ab-vec N] [--ab-kernel-dir DIR]
- *                 [--budget]
+ *                 [--budget] [--ab-fuse]
  *   bench_denoise --alternatives WORKDIR --shared SHARED_DIR     (ALGORITHM.md §12.1 study)
  */
 #include <errno.h>
@@ -682,6 +684,7 @@ struct args {
     uint32_t ab_vec;        /* --ab-vec: B's lanes per work-item (0: A's) */
     const char *ab_dir;     /* --ab-kernel-dir: B's kernels (NULL: A's) */
     int budget;             /* --budget: the variance entry's figures only */
+    int ab_fuse;            /* --ab-fuse: A unfused, B fused passes U and L */
 };
 
 static int parse_args(int argc, char **argv, struct args *a)
@@ -714,6 +717,8 @@ static int parse_args(int argc, char **argv, struct args *a)
             i++;
         } else if (strcmp(argv[i], "--ab-kernel-dir") == 0 && more) {
             a->ab_dir = argv[++i];
+        } else if (strcmp(argv[i], "--ab-fuse") == 0) {
+            a->ab_fuse = 1;
         } else if (strcmp(argv[i], "--budget") == 0) {
             a->budget = 1;
         } else if (strcmp(argv[i], "--no-startup") == 0) {
@@ -725,7 +730,8 @@ static int parse_args(int argc, char **argv, struct args *a)
         } else {
             fprintf(stderr, "usage: bench_denoise [--size N | --input STATS.exr] [--runs R] "
                             "[--ref-runs R] [--no-ref] [--sweep] [--no-startup] "
-                            "[--kernel-dir DIR] [--ab-vec 8|16] [--ab-kernel-dir DIR]\n"
+                            "[--kernel-dir DIR] [--ab-vec 8|16] [--ab-kernel-dir DIR] "
+                            "[--ab-fuse] [--budget]\n"
                             "       bench_denoise --alternatives WORKDIR "
                             "--shared SHARED_DIR\n");
             return -1;
@@ -838,13 +844,22 @@ static int budget_figures(const struct mcs_frame *f, int runs)
     return EXIT_SUCCESS;
 }
 
-/* Engine B of the A/B runs: A's but with `vec` lanes or kernels from `dir`. */
-static struct mcs_denoise_engine *engine_open_b(uint32_t variants, uint32_t vec, const char *dir)
+/* An engine of the A/B runs: A's but with `vec` lanes or kernels from `dir`, or with the
+ * result EXR's variance and passes U and L fused or not. */
+struct ab_engine {
+    uint32_t vec;
+    const char *dir;
+    bool variance_out, no_fuse;
+};
+
+static struct mcs_denoise_engine *engine_open_b(uint32_t variants, const struct ab_engine *b)
 {
     const struct mcs_denoise_engine_options o = {.device = "opencl",
                                                  .variants = variants,
-                                                 .kernel_vec = vec,
-                                                 .kernel_dir = dir ? dir : kernel_dir};
+                                                 .kernel_vec = b->vec,
+                                                 .kernel_dir = b->dir ? b->dir : kernel_dir,
+                                                 .variance_out = b->variance_out,
+                                                 .no_fuse = b->no_fuse};
     struct mcs_denoise_engine *e = NULL;
     char err[MCS_ERR_LEN] = "";
     if (mcs_denoise_engine_create(&o, &e, err) != MCS_OK) {
@@ -885,11 +900,34 @@ static void ab_variant(struct mcs_denoise_engine *ea, struct mcs_denoise_engine 
     free(ob);
 }
 
+/* Passes U and L as two kernels (A) against one fused kernel (B), with the variance. */
+static int ab_fuse(const struct mcs_frame *f, int runs)
+{
+    const uint32_t want = (1u << MCS_VARIANT_MCL) | (1u << MCS_VARIANT_ASM_MCL);
+    const struct ab_engine two = {.variance_out = true, .no_fuse = true};
+    const struct ab_engine one = {.variance_out = true};
+    struct mcs_denoise_engine *ea = engine_open_b(want, &two);
+    struct mcs_denoise_engine *eb = engine_open_b(want, &one);
+    if (!ea || !eb)
+        return EXIT_FAILURE;
+    printf("\nA: %s, passes U and L as two kernels\nB: one fused kernel; both with the "
+           "result EXR's variance (pass U)\n\n| variant | A CPU ms / Mpx | B CPU ms / Mpx | "
+           "A wall ms / Mpx | B wall ms / Mpx | B / A (CPU) | outputs differing |\n"
+           "|---|---|---|---|---|---|---|\n",
+           mcs_denoise_engine_info(ea)->device);
+    ab_variant(ea, eb, f, MCS_VARIANT_MCL, runs);
+    ab_variant(ea, eb, f, MCS_VARIANT_ASM_MCL, runs);
+    mcs_denoise_engine_destroy(&ea);
+    mcs_denoise_engine_destroy(&eb);
+    return EXIT_SUCCESS;
+}
+
 static int ab_compare(const struct mcs_frame *f, const struct args *a)
 {
     const uint32_t want = (1u << MCS_VARIANT_MCL) | (1u << MCS_VARIANT_STATMC);
     struct mcs_denoise_engine *ea = engine_open("opencl", want, NULL);
-    struct mcs_denoise_engine *eb = engine_open_b(want, a->ab_vec, a->ab_dir);
+    const struct ab_engine b = {.vec = a->ab_vec, .dir = a->ab_dir};
+    struct mcs_denoise_engine *eb = engine_open_b(want, &b);
     if (!ea || !eb)
         return EXIT_FAILURE;
     printf("\nA: %s (default lanes, %s)\nB: %s lanes, %s\n\n| variant | A CPU ms / Mpx | "
@@ -953,6 +991,11 @@ int main(int argc, char **argv)
     }
     if (a.budget) {
         const int rc = budget_figures(&f, a.runs);
+        mcs_frame_fini(&f);
+        return rc;
+    }
+    if (a.ab_fuse) {
+        const int rc = ab_fuse(&f, a.runs);
         mcs_frame_fini(&f);
         return rc;
     }

@@ -456,6 +456,69 @@ static void test_rendered_scenes(void **state)
 
 /* ---- set-up ---- */
 
+/* Run v on engine e with the result-EXR variance (whole frame); its timings in *t. */
+static void run_timed(struct mcs_denoise_engine *e, const struct mcs_frame *f, enum mcs_variant v,
+                      struct mcs_denoise_packed *pk, struct outputs *o,
+                      struct mcs_denoise_timings *t)
+{
+    const struct mcs_denoise_opts opts = {.variance_out = true};
+    assert_int_equal(mcs_denoise_pack(f, v, &opts, pk), MCS_OK);
+    clear_work(pk);
+    outputs_alloc(o, f);
+    char err[MCS_ERR_LEN] = "";
+    if (mcs_denoise_engine_run_packed(e, pk, 0, 0, f->width, f->height, o->rgb, o->var,
+                                      &o->counts, t, err) != MCS_OK)
+        fail_msg("%s: %s", mcs_variant_name(v), err);
+}
+
+/* Passes U and L in one sweep (the default) give the bits of the two sweeps (no_fuse), on
+ * OpenCL and on the reference, and the fused sweep is what ran. */
+static void test_fused_passes(void **state)
+{
+    (void)state;
+    static const enum mcs_variant vs[] = {MCS_VARIANT_MCL, MCS_VARIANT_ASM_MCL, MCS_VARIANT_MT1,
+                                          MCS_VARIANT_MT4, MCS_VARIANT_MT5, MCS_VARIANT_MT5_JB};
+    static const char *const devices[] = {"opencl", "cpu"};
+    struct mcs_frame f;
+    frame_scene(&f, W, H, NULL, 1.0);
+    make_heavy(&f);
+    for (size_t d = 0; d < sizeof devices / sizeof devices[0]; d++) {
+        struct mcs_denoise_engine *two = NULL;
+        char err[MCS_ERR_LEN] = "";
+        const struct mcs_denoise_engine_options o = {
+            .device = devices[d], .variance_out = true, .no_fuse = true};
+        assert_int_equal(mcs_denoise_engine_create(&o, &two, err), MCS_OK);
+        struct mcs_denoise_engine *one = eng_cl[1];
+        if (d == 1)
+            one = eng_ref[1];
+        for (size_t i = 0; i < sizeof vs / sizeof vs[0]; i++) {
+            struct mcs_denoise_packed pa, pb;
+            struct outputs oa, ob;
+            struct mcs_denoise_timings ta, tb;
+            run_timed(one, &f, vs[i], &pa, &oa, &ta);
+            run_timed(two, &f, vs[i], &pb, &ob, &tb);
+            assert_true(mcs_denoise_plan_fusable(&pa.plan, 0));
+            assert_true(ta.pass_fused[0]);
+            assert_false(tb.pass_fused[0]);
+            struct diff df = {0};
+            diff_work(&df, &pa, &pb);
+            const size_t n = (size_t)FX_RGB * f.width * f.height;
+            diff_add(&df, oa.rgb, ob.rgb, n);
+            diff_add(&df, oa.var, ob.var, n);
+            char what[LABEL_BYTES];
+            snprintf(what, sizeof what, "fused %s %s", devices[d], mcs_variant_name(vs[i]));
+            diff_print(what, &df);
+            assert_int_equal(df.mismatched, 0);
+            mcs_denoise_packed_fini(&pa);
+            mcs_denoise_packed_fini(&pb);
+            outputs_free(&oa);
+            outputs_free(&ob);
+        }
+        mcs_denoise_engine_destroy(&two);
+    }
+    mcs_frame_fini(&f);
+}
+
 /* LeakSanitizer: PoCL 3.1 keeps what LLVM allocates while it compiles a kernel (a cold cache
  * only; a warm one reports nothing). Those allocations are PoCL's and LLVM's, not ours. */
 const char *__lsan_default_suppressions(void);
@@ -501,6 +564,7 @@ int main(void)
         cmocka_unit_test(test_adaptive_counts),  cmocka_unit_test(test_scaled),
         cmocka_unit_test(test_nonfinite),        cmocka_unit_test(test_tiled),
         cmocka_unit_test(test_rendered_scenes),  cmocka_unit_test(test_single_variant_engines),
+        cmocka_unit_test(test_fused_passes),
     };
     const int failed = cmocka_run_group_tests(tests, NULL, NULL);
     for (int i = 0; i < 2; i++) {

@@ -473,6 +473,56 @@ static void test_jb_choice(void **state)
     }
 }
 
+/* ---- passes U and L fused into one sweep: the bits of the two sweeps ---- */
+
+/* Pack f for v with the result-EXR variance, work planes zeroed (both copies alike). */
+static void pack_zeroed(const struct mcs_frame *f, enum mcs_variant v, struct mcs_denoise_packed *pk)
+{
+    const struct mcs_denoise_opts opts = {.variance_out = true};
+    assert_int_equal(mcs_denoise_pack(f, v, &opts, pk), MCS_OK);
+    const size_t at = (size_t)pk->plan.ninput * pk->geom.plane_stride;
+    const size_t n = (size_t)(pk->plan.nplanes - pk->plan.ninput) * pk->geom.plane_stride;
+    memset(pk->data + at, 0, n * sizeof *pk->data);
+}
+
+static void test_fused_passes(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    fx_frame_sampled(&f, W, H, NULL, FX_SPP, sample_step, NULL, 1.0, SEED + 4);
+    static const enum mcs_variant vs[] = {MCS_VARIANT_MCL, MCS_VARIANT_ASM_MCL, MCS_VARIANT_MT1,
+                                          MCS_VARIANT_MT5_JB};
+    for (size_t i = 0; i < sizeof vs / sizeof vs[0]; i++) {
+        struct mcs_denoise_packed a, b;
+        pack_zeroed(&f, vs[i], &a);
+        pack_zeroed(&f, vs[i], &b);
+        assert_int_equal(a.plan.pass[0].kind, MCS_DENOISE_PASS_VAR_U);
+        assert_true(mcs_denoise_plan_fusable(&a.plan, 0));
+        assert_false(mcs_denoise_plan_fusable(&a.plan, 1)); /* L, then the discriminator */
+        for (uint32_t q = 0; q < 2; q++)
+            assert_int_equal(mcs_denoise_ref_pass(&a, &a.plan.pass[q], 0, 0, W, H), MCS_OK);
+        assert_int_equal(mcs_denoise_ref_pass_fused(&b, 0, 0, 0, W, H), MCS_OK);
+        assert_int_equal(mcs_denoise_ref_pass_fused(&b, 1, 0, 0, W, H), MCS_ERR_INVALID_ARGUMENT);
+        const size_t at = (size_t)a.plan.ninput * a.geom.plane_stride;
+        const size_t n = (size_t)(a.plan.nplanes - a.plan.ninput) * a.geom.plane_stride;
+        assert_memory_equal(a.data + at, b.data + at, n * sizeof *a.data);
+        printf("  %s: U and L fused, %zu work values bit for bit\n", mcs_variant_name(vs[i]), n);
+        /* The budget's plan is pass U alone: nothing to fuse. */
+        if (vs[i] == MCS_VARIANT_ASM_MCL) {
+            assert_int_equal(mcs_denoise_plan_variance_only(&a.plan), MCS_OK);
+            assert_false(mcs_denoise_plan_fusable(&a.plan, 0));
+        }
+        mcs_denoise_packed_fini(&a);
+        mcs_denoise_packed_fini(&b);
+    }
+    /* Without the result-EXR variance MCL has no pass U: L is first and stays alone. */
+    struct mcs_denoise_plan p;
+    assert_int_equal(mcs_denoise_plan_init(MCS_VARIANT_MCL, &f.layout, NULL, &p), MCS_OK);
+    assert_false(mcs_denoise_plan_fusable(&p, 0));
+    assert_false(mcs_denoise_plan_fusable(NULL, 0));
+    mcs_frame_fini(&f);
+}
+
 /* ---- zero variance: exact rules, no epsilon (§4.3, §9, §12.1) ---- */
 
 static void test_zero_variance(void **state)
@@ -630,6 +680,7 @@ int main(void)
         cmocka_unit_test(test_lev_ramp),
         cmocka_unit_test(test_firefly),
         cmocka_unit_test(test_jb_choice),
+        cmocka_unit_test(test_fused_passes),
         cmocka_unit_test(test_zero_variance),
         cmocka_unit_test(test_scale_invariance),
         cmocka_unit_test(test_scale_invariance_unscaled),

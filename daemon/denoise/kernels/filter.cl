@@ -6,6 +6,11 @@
  *   MCS_NACC     accumulated planes     MCS_SEL_JB 1: only test k* = first argmin JB_k,i+JB_k,j
  *   MCS_FAC_MIN  1: factor min(A_i,A_j) (means), 0: A_i (variances)
  *   MCS_NB       1: Welch/Bonett limit T_i + T_j, 0: Moon (T_j only)
+ *   MCS_NACC2    planes a fused second pass accumulates (0: one pass). A fused instance runs
+ *                two passes that share everything but their tested values V2_k and their sums
+ *                (passes U and L, mcs_denoise_plan_fusable): g, x, the factor, the JB choice
+ *                and e^x once per pair, the tests once per pass; each pass's sums get exactly
+ *                the terms its own instance would add, in the same order (the same bits)
  *
  * and undefines them after. Per centre j and window offset (dy, dx in the reference's order):
  *
@@ -23,7 +28,8 @@
  * Plane table `pl` (plane indices of the packed frame, R plane of an RGB triple):
  *   [0] first feature plane (MCS_NFEAT consecutive), [1] factor A, [2, 2+K) V_k,
  *   [2+K, 2+2K) T_k, [2+2K, 2+3K) JB_k, [2+3K, 2+4K) C_k, then MCS_NACC sources X_q, then
- *   MCS_NACC outputs Y_q.
+ *   MCS_NACC outputs Y_q; when fused, then K second values V2_k, MCS_NACC2 sources X2_q and
+ *   MCS_NACC2 outputs Y2_q.
  *
  * Work: one work-item = MCS_VEC consecutive centres of one row of the region
  * [rx0, rx1) × [ry0, ry1) (image coordinates); global size (runs per strip, ny, strips).
@@ -37,6 +43,9 @@
 #define MCS_PL_CAP    (2 + 3 * MCS_NT)
 #define MCS_PL_SRC    (2 + 4 * MCS_NT)
 #define MCS_PL_DST    (2 + 4 * MCS_NT + MCS_NACC)
+#define MCS_PL_V2     (2 + 4 * MCS_NT + 2 * MCS_NACC)
+#define MCS_PL_SRC2   (2 + 5 * MCS_NT + 2 * MCS_NACC)
+#define MCS_PL_DST2   (2 + 5 * MCS_NT + 2 * MCS_NACC + MCS_NACC2)
 
 /* x = es − Σ_f (F_f,i − F_f,j)² of the offset `off`, in the reference's order (it starts from
  * g = 0; 0 + d² is d² exactly, d² is never −0). */
@@ -54,15 +63,13 @@ inline mcs_fv MCS_LOCAL(range)(__global const float *feat, long pstride, long of
     return es - g;
 }
 
-/* The pair decision of the offset: AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j
- * (the centre's cap C_j; the reference's a < b ? a : b, one vminps), then AND over tests, or test
- * k* = first argmin JB_k,i + JB_k,j only (strict <: the first on ties). */
-inline mcs_iv MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
-                               __global const float *const *cap, __global const float *const *jbp,
-                               long pstride, long off, const mcs_fv (*vj)[3], const mcs_fv (*tj)[3],
-                               const mcs_fv (*cj)[3], const mcs_fv *jbj)
+/* Per test k, the AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j (the centre's
+ * cap C_j; the reference's a < b ? a : b, one vminps). */
+inline void MCS_LOCAL(test_masks)(__global const float *const *val,
+                                  __global const float *const *thr, long pstride, long off,
+                                  const mcs_fv (*vj)[3], const mcs_fv (*tj)[3],
+                                  const mcs_fv (*cj)[3], mcs_iv *okk)
 {
-    mcs_iv okk[MCS_NT];
 #pragma unroll
     for (int k = 0; k < MCS_NT; k++) {
         okk[k] = (mcs_iv)(-1);
@@ -80,24 +87,85 @@ inline mcs_iv MCS_LOCAL(tests)(__global const float *const *val, __global const 
             okk[k] &= dd <= lim;
         }
     }
+}
+
+/* The pair decision of the offset: AND over tests, or test k* = first argmin JB_k,i + JB_k,j
+ * only (strict <: the first on ties). With a fused second pass, *ok2 gets its decision from
+ * its own masks okk2 and the same k*. */
+inline mcs_iv MCS_LOCAL(tests)(__global const float *const *val, __global const float *const *thr,
+                               __global const float *const *jbp, long pstride, long off,
+                               const mcs_fv (*vj)[3], const mcs_fv (*tj)[3], const mcs_fv (*cj)[3],
+                               const mcs_fv *jbj, __global const float *const *val2,
+                               const mcs_fv (*vj2)[3], mcs_iv *ok2)
+{
+    mcs_iv okk[MCS_NT];
+    MCS_LOCAL(test_masks)(val, thr, pstride, off, vj, tj, cj, okk);
+#if MCS_NACC2
+    mcs_iv okk2[MCS_NT];
+    MCS_LOCAL(test_masks)(val2, thr, pstride, off, vj2, tj, cj, okk2);
+#else
+    (void)val2;
+    (void)vj2;
+    (void)ok2;
+#endif
 #if MCS_SEL_JB
     mcs_fv best = MCS_LD(jbp[0] + off) + jbj[0];
     mcs_iv ok = okk[0];
+#if MCS_NACC2
+    mcs_iv o2 = okk2[0];
+#endif
 #pragma unroll
     for (int k = 1; k < MCS_NT; k++) {
         const mcs_fv s = MCS_LD(jbp[k] + off) + jbj[k];
         const mcs_iv better = s < best;
         ok = select(ok, okk[k], better);
+#if MCS_NACC2
+        o2 = select(o2, okk2[k], better);
+#endif
         best = select(best, s, better);
     }
-    return ok;
 #else
     mcs_iv ok = okk[0];
-#pragma unroll
-    for (int k = 1; k < MCS_NT; k++)
-        ok &= okk[k];
-    return ok;
+#if MCS_NACC2
+    mcs_iv o2 = okk2[0];
 #endif
+#pragma unroll
+    for (int k = 1; k < MCS_NT; k++) {
+        ok &= okk[k];
+#if MCS_NACC2
+        o2 &= okk2[k];
+#endif
+    }
+#endif
+#if MCS_NACC2
+    *ok2 = o2;
+#endif
+    return ok;
+}
+
+/* One pass's sums of a slot pair: W += w_a, then w_b; S_q += w·X_q,i, slot a before slot b
+ * (a macro, so the sums stay the kernel's own private variables). */
+#define MCS_SUMS(WA, WB, SRC, NACC, WSUM, ACC)                                                     \
+    do {                                                                                           \
+        WSUM = WSUM + (WA);                                                                        \
+        WSUM = WSUM + (WB);                                                                        \
+        _Pragma("unroll") for (int q = 0; q < (NACC); q++)                                         \
+        {                                                                                          \
+            const mcs_fv xwa = (WA) * MCS_LD(SRC[q] + offa);                                       \
+            const mcs_fv xwb = (WB) * MCS_LD(SRC[q] + offb);                                       \
+            ACC[q] = ACC[q] + xwa;                                                                 \
+            ACC[q] = ACC[q] + xwb;                                                                 \
+        }                                                                                          \
+    } while (0)
+
+/* The last partial run of a row: lanes at or beyond rx1 belong to no one here. */
+inline void MCS_LOCAL(store_part)(__global float *dst, mcs_fv yvec, __global const float *src,
+                                  __global const uchar *fl, int nlanes, int centre_flags)
+{
+    float yv[MCS_VEC];
+    MCS_VSTORE_F(yvec, 0, yv);
+    for (int l = 0; l < nlanes; l++)
+        dst[l] = (fl[l] & centre_flags) ? src[l] : yv[l];
 }
 
 /* The sample-count factor of the pair: the reference's ai < aj ? ai : aj (one vminps;
@@ -163,6 +231,29 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
     for (int q = 0; q < MCS_NACC; q++)
         acc[q] = 0.0f;
 
+    /* The fused second pass: its values at the centre, its sources and sums */
+#if MCS_NACC2
+    __global const float *val2[MCS_NT], *src2[MCS_NACC2];
+    mcs_fv vj2[MCS_NT][3], acc2[MCS_NACC2];
+    mcs_fv wsum2 = 0.0f;
+#pragma unroll
+    for (int k = 0; k < MCS_NT; k++) {
+        val2[k] = data + (long)pl[MCS_PL_V2 + k] * pstride + cj;
+#pragma unroll
+        for (int c = 0; c < 3; c++)
+            vj2[k][c] = MCS_LD(val2[k] + c * pstride);
+    }
+#pragma unroll
+    for (int q = 0; q < MCS_NACC2; q++) {
+        src2[q] = data + (long)pl[MCS_PL_SRC2 + q] * pstride + cj;
+        acc2[q] = 0.0f;
+    }
+#else
+    __global const float *const *val2 = val; /* unread */
+    const mcs_fv(*vj2)[3] = vj;
+#endif
+    mcs_iv ok2a = 0, ok2b = 0;
+
     /* Window: the reference's order (dy outer, dx inner) flattened into MCS_NOFF2 slots,
      * delta[o] = dy·pitch + dx, taken two at a time so that two independent exponential chains
      * are in flight (mcs_exp2v); the sums still add slot o before slot o + 1. The last slot
@@ -178,25 +269,31 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
          * MCS_VEC centres none of which accepts either offset skip the rest. */
         if (!MCS_ANY(oka | okb))
             continue;
-        oka &= MCS_LOCAL(tests)(val, thr, cap, jbp, pstride, offa, vj, tj, capj, jbj);
-        okb &= MCS_LOCAL(tests)(val, thr, cap, jbp, pstride, offb, vj, tj, capj, jbj);
-        if (!MCS_ANY(oka | okb))
+        const mcs_iv ta =
+            MCS_LOCAL(tests)(val, thr, jbp, pstride, offa, vj, tj, capj, jbj, val2, vj2, &ok2a);
+        const mcs_iv tb =
+            MCS_LOCAL(tests)(val, thr, jbp, pstride, offb, vj, tj, capj, jbj, val2, vj2, &ok2b);
+#if MCS_NACC2
+        ok2a &= oka;
+        ok2b &= okb;
+#endif
+        oka &= ta;
+        okb &= tb;
+        if (!MCS_ANY(oka | okb | ok2a | ok2b))
             continue;
         const mcs_fv aa = MCS_LOCAL(factor)(fac, offa, aj);
         const mcs_fv ab = MCS_LOCAL(factor)(fac, offb, aj);
         mcs_fv ea, eb;
         mcs_exp2v(xa, xb, &ea, &eb);
-        const mcs_fv wa = select((mcs_fv)0.0f, ea * aa, oka);
-        const mcs_fv wb = select((mcs_fv)0.0f, eb * ab, okb);
-        wsum = wsum + wa;
-        wsum = wsum + wb;
-#pragma unroll
-        for (int q = 0; q < MCS_NACC; q++) {
-            const mcs_fv xwa = wa * MCS_LD(src[q] + offa);
-            const mcs_fv xwb = wb * MCS_LD(src[q] + offb);
-            acc[q] = acc[q] + xwa;
-            acc[q] = acc[q] + xwb;
-        }
+        const mcs_fv wfa = ea * aa, wfb = eb * ab;
+        const mcs_fv wa = select((mcs_fv)0.0f, wfa, oka);
+        const mcs_fv wb = select((mcs_fv)0.0f, wfb, okb);
+        MCS_SUMS(wa, wb, src, MCS_NACC, wsum, acc);
+#if MCS_NACC2
+        const mcs_fv w2a = select((mcs_fv)0.0f, wfa, ok2a);
+        const mcs_fv w2b = select((mcs_fv)0.0f, wfb, ok2b);
+        MCS_SUMS(w2a, w2b, src2, MCS_NACC2, wsum2, acc2);
+#endif
     }
 
     /* Output: S_q / W, or the centre's own value when it is flagged */
@@ -209,18 +306,26 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
             __global float *dst = data + (long)pl[MCS_PL_DST + q] * pstride + cj;
             MCS_ST(dst, select(acc[q] / wsum, MCS_LD(src[q]), keep));
         }
+#if MCS_NACC2
+#pragma unroll
+        for (int q = 0; q < MCS_NACC2; q++) {
+            __global float *dst = data + (long)pl[MCS_PL_DST2 + q] * pstride + cj;
+            MCS_ST(dst, select(acc2[q] / wsum2, MCS_LD(src2[q]), keep));
+        }
+#endif
         return;
     }
-    /* Last partial run of the row: lanes at or beyond rx1 belong to no one here */
+    __global const uchar *fl = flags + (long)y * width + x0;
 #pragma unroll
-    for (int q = 0; q < MCS_NACC; q++) {
-        __global float *dst = data + (long)pl[MCS_PL_DST + q] * pstride + cj;
-        const mcs_fv yvec = acc[q] / wsum;
-        float yv[MCS_VEC];
-        MCS_VSTORE_F(yvec, 0, yv);
-        for (int l = 0; l < nlanes; l++)
-            dst[l] = (flags[(long)y * width + x0 + l] & centre_flags) ? src[q][l] : yv[l];
-    }
+    for (int q = 0; q < MCS_NACC; q++)
+        MCS_LOCAL(store_part)(data + (long)pl[MCS_PL_DST + q] * pstride + cj, acc[q] / wsum,
+                              src[q], fl, nlanes, centre_flags);
+#if MCS_NACC2
+#pragma unroll
+    for (int q = 0; q < MCS_NACC2; q++)
+        MCS_LOCAL(store_part)(data + (long)pl[MCS_PL_DST2 + q] * pstride + cj, acc2[q] / wsum2,
+                              src2[q], fl, nlanes, centre_flags);
+#endif
 }
 
 #undef MCS_PL_FEAT
@@ -231,3 +336,7 @@ __kernel void MCS_FNAME(__global float *data, __constant int *pl, long pstride, 
 #undef MCS_PL_CAP
 #undef MCS_PL_SRC
 #undef MCS_PL_DST
+#undef MCS_PL_V2
+#undef MCS_PL_SRC2
+#undef MCS_PL_DST2
+#undef MCS_SUMS
