@@ -62,7 +62,7 @@ add_test(NAME test_asset_sky
 set_tests_properties(test_asset_sky PROPERTIES LABELS unit)
 
 # Long renders: left out of CI's sanitizer run (ctest -LE long).
-foreach(name test_render_cornell test_render_cornell_simd)
+foreach(name test_render_cornell test_render_cornell_single)
   if(TEST ${name})
     get_test_property(${name} LABELS labels)
     set_tests_properties(${name} PROPERTIES LABELS "${labels};long")

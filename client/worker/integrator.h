@@ -63,9 +63,10 @@ struct integrator {
                           always: RESULTS.md); slower on AVX2 */
     bool wave;         /* render_tile traces a tile's samples in waves (integrator_sample_wave;
                           takes precedence over packets): the same bits, 1.0-1.2x the speed of
-                          single rays (RESULTS.md); render_setup_init's default */
+                          single rays (RESULTS.md) */
     bool wave_simd;    /* with wave: integrator_sample_wave_simd instead of
-                          integrator_sample_wave (not the same bits; same distribution) */
+                          integrator_sample_wave (not the same bits; same distribution):
+                          1.4-1.8x single rays (RESULTS.md); render_setup_init's default */
 };
 
 /** Rays traced, per kind (summed per thread, never shared). */

@@ -126,7 +126,7 @@ mcs_result render_frame(const struct render_job *job, uint32_t first, uint32_t c
 
 /* The environment variable that picks the integrator loop, and the default loop. */
 #define RENDER_LOOP_ENV     "MCSTAT_RENDER_LOOP"
-#define RENDER_LOOP_DEFAULT "wave" /* RESULTS.md "Render": 1.08-1.22x single rays */
+#define RENDER_LOOP_DEFAULT "wave-simd" /* RESULTS.md "Render": 1.4-1.8x single rays */
 
 /** How to set a job up from a loaded scene (render_setup_init). */
 struct render_params {

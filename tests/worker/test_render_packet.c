@@ -56,6 +56,7 @@ static void packet_set_mode(struct render_test_job *j, enum packet_mode m)
 {
     j->rs.job.integ.packets = m == PACKET_PACKETS;
     j->rs.job.integ.wave = m == PACKET_WAVE;
+    j->rs.job.integ.wave_simd = false; /* not the same bits: test_render_simd */
 }
 
 /* One render_tile of the whole film with the given path, into fresh accumulators. */
@@ -158,7 +159,9 @@ static void test_loop_from_environment(void **state)
     assert_non_null(strstr(err, RENDER_LOOP_ENV "=wavefront"));
     assert_int_equal(unsetenv(RENDER_LOOP_ENV), 0);
     render_test_setup(&j, PACKET_W, PACKET_H, PACKET_DEPTH, PACKET_SEED, "mcl");
-    assert_int_equal(j.rs.job.integ.wave, strcmp(RENDER_LOOP_DEFAULT, "wave") == 0);
+    assert_int_equal(j.rs.job.integ.wave,
+                     strncmp(RENDER_LOOP_DEFAULT, "wave", strlen("wave")) == 0);
+    assert_int_equal(j.rs.job.integ.wave_simd, strcmp(RENDER_LOOP_DEFAULT, "wave-simd") == 0);
     assert_int_equal(j.rs.job.integ.packets, strcmp(RENDER_LOOP_DEFAULT, "packets") == 0);
     render_test_close(&j);
 }

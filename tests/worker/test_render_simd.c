@@ -15,7 +15,8 @@
  *  - its hit surfaces (embree_scene_surfaces: triangles eight at a time) are
  *    embree_scene_intersect's bit for bit, on scenes with and without vertex normals;
  *  - $MCSTAT_RENDER_LOOP=wave-simd selects it.
- * The furnace, light and Tungsten tests also run on it: test_render_*_simd.c.
+ * The furnace, light and Tungsten tests run on it as the default loop (RENDER_LOOP_DEFAULT), and
+ * on the single-ray reference in test_render_*_single.c.
  */
 #include <math.h>
 
