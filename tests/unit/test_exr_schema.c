@@ -7,7 +7,9 @@
  * inconsistent one, give MCS_ERR_FILE_FORMAT naming it. Result images round-trip with any set
  * of layers; non-finite values are written as 0 and counted. A uint32 Z is refused. Results of
  * radiance 1e30 and 1e-30, assembled by mcs_result_image_copy_frame, keep their variances
- * (stored divided by mcstat.scale²).
+ * (stored divided by mcstat.scale²). A statistics file written with default options carries
+ * compression NONE (the measured choice), read from the file's own header bytes; asked for ZIP,
+ * it carries ZIP.
  */
 #include "mcs_test.h"
 
@@ -138,6 +140,51 @@ static void test_frame_variants(void **state)
         MCS_OK);
     assert_true(mt5.ntransforms > 2);
     frame_roundtrip(&mt5);
+}
+
+/* The header's "compression" attribute, from the file's bytes (OpenEXR: name, type, int32
+ * size, value; one byte of the codec number), independent of the library's reader. */
+#define HEADER_BYTES      65536 /* the test frames' headers are far shorter */
+#define EXR_CODEC_NONE    0     /* OpenEXR's compression numbers */
+#define EXR_CODEC_ZIP     3
+#define ATTR_SIZE_BYTES   4
+static int file_compression(const char *path)
+{
+    static const char key[] = "compression\0compression"; /* name, then type, NUL-ended */
+    static unsigned char buf[HEADER_BYTES];
+    FILE *fp = fopen(path, "rb");
+    assert_non_null(fp);
+    const size_t n = fread(buf, 1, sizeof buf, fp);
+    fclose(fp);
+    for (size_t i = 0; i + sizeof key + ATTR_SIZE_BYTES < n; i++) {
+        if (memcmp(buf + i, key, sizeof key) != 0)
+            continue;
+        const unsigned char *size = buf + i + sizeof key;
+        assert_int_equal(size[0], 1); /* little-endian int32 1 */
+        assert_int_equal(size[1] | size[2] | size[3], 0);
+        return size[ATTR_SIZE_BYTES];
+    }
+    fail_msg("%s: no compression attribute", path);
+    return -1;
+}
+
+/* The statistics file defaults to NONE (measured: RESULTS.md "Denoise"); ZIP on request. */
+static void test_frame_compression(void **state)
+{
+    (void)state;
+    struct mcs_layout l;
+    assert_int_equal(mcs_layout_from_name("mcl", &l), MCS_OK);
+    struct mcs_frame f;
+    char err[MCS_ERR_LEN] = "";
+    assert_int_equal(mcs_frame_init(&f, &l, TEST_W, TEST_H), MCS_OK);
+    fill_frame(&f);
+    const char *path = mcs_test_tmp_path("stats_codec.exr");
+    assert_int_equal(mcs_exr_schema_write_frame(path, &f, NULL, err), MCS_OK);
+    assert_int_equal(file_compression(path), EXR_CODEC_NONE);
+    const struct mcs_exr_write_opts zip = {.compression = MCS_EXR_COMPRESSION_ZIP};
+    assert_int_equal(mcs_exr_schema_write_frame(path, &f, &zip, err), MCS_OK);
+    assert_int_equal(file_compression(path), EXR_CODEC_ZIP);
+    mcs_frame_fini(&f);
 }
 
 /* A hand-made layout: an empty middle transform, λ with long decimal forms, normals only. */
@@ -477,7 +524,7 @@ int main(void)
         cmocka_unit_test(test_frame_variants),       cmocka_unit_test(test_frame_custom),
         cmocka_unit_test(test_frame_damaged),        cmocka_unit_test(test_result_roundtrip),
         cmocka_unit_test(test_result_nonfinite),     cmocka_unit_test(test_result_damaged),
-        cmocka_unit_test(test_result_extreme_scale),
+        cmocka_unit_test(test_result_extreme_scale), cmocka_unit_test(test_frame_compression),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
