@@ -15,9 +15,12 @@
 #include "mcs_outfile.h"
 #include "mcs_wire.h"
 
-#define CKPT_MAGIC        "MCSDCKP1"
-#define CKPT_MAGIC_LEN    8
-#define CKPT_VERSION      5u /* 5: lagged_budget in the spec, the lag word and ahead budgets */
+#define CKPT_MAGIC     "MCSDCKP1"
+#define CKPT_MAGIC_LEN 8
+#define CKPT_VERSION   6u /* 6: the allocation rule in the spec */
+#define CKPT_VERSION_LAG                                                                           \
+    5u                       /* lagged_budget in the spec, the lag word and ahead budgets; every   \
+                                job allocated by the absolute rule */
 #define CKPT_VERSION_SYNC 4u /* the channel mask and its reason; no lag fields */
 #define CKPT_VERSION_RGB  3u /* no channel fields, every job RGB */
 #define CKPT_LAG_NONE     0u /* lag word: nothing follows */
@@ -129,6 +132,10 @@ static void xfer_spec(struct cur *c, bool w, uint32_t version, struct job_spec *
     }
     if (version > CKPT_VERSION_SYNC)
         XFER_U32(c, w, s->lagged_budget);
+    if (version > CKPT_VERSION_LAG)
+        XFER_U32(c, w, s->allocation);
+    else
+        s->allocation = JOB_ALLOCATION_ABSOLUTE; /* what the daemon that wrote it used */
     s->features_off &= MCS_FEATURES_DEFAULT;
     s->scene[sizeof s->scene - 1] = '\0';
     s->scene_hash[sizeof s->scene_hash - 1] = '\0';

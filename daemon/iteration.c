@@ -171,7 +171,8 @@ static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
 
 /* The budget's variances on one scale: the frame's noisy plane and the engine's variance
  * passes both come divided by s² (only ratios matter to mcs_budget). ASN uses the noisy
- * variance alone; ASM runs the variance passes only (no mean pass). */
+ * variance alone; ASM runs the variance passes only (no mean pass). The relative allocation
+ * (the default, spec.allocation) also weighs each pixel by its noisy mean. */
 static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
 {
     const struct job *j = &w->view;
@@ -197,9 +198,13 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
     double t1 = thread_now_ms();
     w->row.denoise_s += (t1 - t0) / MS_PER_S;
     struct mcs_budget_report rep;
-    if (rc == MCS_OK)
+    if (rc == MCS_OK && j->spec.allocation == JOB_ALLOCATION_ABSOLUTE)
         rc = mcs_budget_compute(NULL, j->acc.count, f->plane[0][MCS_STAT_M2], den, npix, npix,
                                 w->budget_next, &rep);
+    else if (rc == MCS_OK) /* the mean on the variances' scale, and ε with it */
+        rc = mcs_budget_compute_relative(
+            NULL, j->acc.count, f->plane[0][MCS_STAT_M2], den, f->plane[0][MCS_STAT_MEAN],
+            MCS_BUDGET_RELATIVE_EPS / (f->scale * f->scale), npix, npix, w->budget_next, &rep);
     w->row.budget_s = (thread_now_ms() - t1) / MS_PER_S;
     free(den);
     return rc;

@@ -29,6 +29,12 @@ bool job_is_adaptive(const struct job *j)
     return vi && vi->adaptive != MCS_ADAPTIVE_NONE;
 }
 
+const char *job_allocation_name(enum job_allocation a)
+{
+    return a == JOB_ALLOCATION_ABSOLUTE ? JOB_ALLOCATION_NAME_ABSOLUTE
+                                        : JOB_ALLOCATION_NAME_RELATIVE;
+}
+
 bool job_is_lagged(const struct job *j)
 {
     return j->spec.lagged_budget && job_is_adaptive(j);
@@ -60,6 +66,8 @@ mcs_result job_spec_validate(const struct job_spec *s, uint64_t max_pixels, char
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "option " JOB_OPTION_LAGGED_BUDGET " %u is neither 0 nor 1",
                         s->lagged_budget);
+    if (s->allocation != JOB_ALLOCATION_RELATIVE && s->allocation != JOB_ALLOCATION_ABSOLUTE)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "unknown allocation %u", s->allocation);
     if (s->eval_every > JOB_EVAL_EVERY_MAX)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "option " JOB_OPTION_EVAL_EVERY " %u outside 1..%u", s->eval_every,
@@ -96,6 +104,22 @@ static mcs_result option_flag(const struct mcs_msg_option *o, uint32_t *out, cha
     if (o->type != MCS_OPT_U64 || o->u64 > 1)
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "option %s: expected 0 or 1", o->key);
     *out = (uint32_t)o->u64;
+    return MCS_OK;
+}
+
+/* Option allocation: the name of a rule of lib/mcs_budget.h. */
+static mcs_result option_allocation(const struct mcs_msg_option *o, uint32_t *out,
+                                    char err[MCS_ERR_LEN])
+{
+    if (o->type == MCS_OPT_STRING && strcmp(o->str, JOB_ALLOCATION_NAME_RELATIVE) == 0)
+        *out = JOB_ALLOCATION_RELATIVE;
+    else if (o->type == MCS_OPT_STRING && strcmp(o->str, JOB_ALLOCATION_NAME_ABSOLUTE) == 0)
+        *out = JOB_ALLOCATION_ABSOLUTE;
+    else
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "option %s: expected the string \"" JOB_ALLOCATION_NAME_RELATIVE
+                        "\" or \"" JOB_ALLOCATION_NAME_ABSOLUTE "\"",
+                        o->key);
     return MCS_OK;
 }
 
@@ -143,6 +167,8 @@ mcs_result job_spec_option(struct job_spec *s, const struct mcs_msg_option *o,
         return option_string(o, s->channels_why, err);
     if (strcmp(o->key, JOB_OPTION_LAGGED_BUDGET) == 0)
         return option_flag(o, &s->lagged_budget, err);
+    if (strcmp(o->key, JOB_OPTION_ALLOCATION) == 0)
+        return option_allocation(o, &s->allocation, err);
     return mcs_fail(err, MCS_ERR_UNSUPPORTED, "unknown job option '%s'", o->key);
 }
 

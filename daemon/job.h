@@ -37,11 +37,11 @@
 #include "mcs_wire.h"
 #include "mcs_variant.h"
 
-#define JOB_PATH_MAX        1024 /* bytes of a path in a job spec, NUL included */
+#define JOB_PATH_MAX        1024                /* bytes of a path in a job spec, NUL included */
 #define JOB_HASH_MAX        MCS_PROTO_HASH_SIZE /* bytes of a scene content hash, NUL included */
-#define JOB_ADAPTIVE_SPP    32   /* spp of the uniform first iteration and mean per later one */
-#define JOB_EXP_FIRST_SPP   4    /* first iteration of the exponential schedule (§7.1) */
-#define JOB_IMAGE_FIRST_SPP 32   /* images are written at 32·2^k mean spp (§7.1) */
+#define JOB_ADAPTIVE_SPP    32 /* spp of the uniform first iteration and mean per later one */
+#define JOB_EXP_FIRST_SPP   4  /* first iteration of the exponential schedule (§7.1) */
+#define JOB_IMAGE_FIRST_SPP 32 /* images are written at 32·2^k mean spp (§7.1) */
 #define JOB_WHY_MAX         MCS_PROTO_OPTION_STR_MAX /* bytes of features_why, NUL included */
 
 enum job_state {
@@ -58,51 +58,63 @@ struct job_spec {
     char scene_hash[JOB_HASH_MAX]; /* content hash workers verify */
     char reference[JOB_PATH_MAX];  /* reference EXR for convergence.csv; "" none */
     enum mcs_variant variant;
-    uint32_t width, height;        /* pixels */
+    uint32_t width, height; /* pixels */
     uint32_t maxdepth;
     double film_scale;
     uint64_t seed;
-    uint64_t stop_spp;             /* stop at this mean spp; 0: no limit */
-    double stop_seconds;           /* stop after this wall time; 0: no limit */
-    double stop_threshold;         /* stop when the estimated relMSE falls below; 0: none */
-    uint32_t fixed_spp;            /* non-adaptive: spp per iteration; 0: exponential */
-    uint32_t eval_every;           /* with a reference, also measure every K-th iteration (a
-                                      mean pass each); 0: only where an image is written */
-    uint32_t guard_off;            /* 1: the denoiser without its guard (lib/DENOISE.md
-                                      "Guard"); 0: guarded, the default */
-    uint32_t features_off;         /* MCS_FEATURES_DEFAULT bits the job leaves out (option
-                                      features); 0: every default feature */
+    uint64_t stop_spp;              /* stop at this mean spp; 0: no limit */
+    double stop_seconds;            /* stop after this wall time; 0: no limit */
+    double stop_threshold;          /* stop when the estimated relMSE falls below; 0: none */
+    uint32_t fixed_spp;             /* non-adaptive: spp per iteration; 0: exponential */
+    uint32_t eval_every;            /* with a reference, also measure every K-th iteration (a
+                                       mean pass each); 0: only where an image is written */
+    uint32_t guard_off;             /* 1: the denoiser without its guard (lib/DENOISE.md
+                                       "Guard"); 0: guarded, the default */
+    uint32_t features_off;          /* MCS_FEATURES_DEFAULT bits the job leaves out (option
+                                       features); 0: every default feature */
     char features_why[JOB_WHY_MAX]; /* why they are left out (option features_why); "" none */
-    uint32_t channels;             /* radiance channels the workers compute and send: 0 or
-                                      MCS_LAYOUT_CHANNELS_RGB all three, MCS_LAYOUT_CHANNELS_R
-                                      channel 0 for all three (a grey scene; option channels) */
+    uint32_t channels;              /* radiance channels the workers compute and send: 0 or
+                                       MCS_LAYOUT_CHANNELS_RGB all three, MCS_LAYOUT_CHANNELS_R
+                                       channel 0 for all three (a grey scene; option channels) */
     char channels_why[JOB_WHY_MAX]; /* why colour is left out (option channels_why); "" none */
-    uint32_t lagged_budget;        /* 1: the lagged-budget schedule (see "Lagged budgets"
-                                      below; option lagged_budget); 0: synchronous */
+    uint32_t lagged_budget;         /* 1: the lagged-budget schedule (see "Lagged budgets"
+                                       below; option lagged_budget); 0: synchronous */
+    uint32_t allocation;            /* enum job_allocation (option allocation) */
+};
+
+/*
+ * How an adaptive job spreads an iteration's samples (lib/mcs_budget.h). Relative is the
+ * default: measured with tests/bench/bench_allocation.c (RESULTS.md "Error against time",
+ * allocation study) it gave the lower denoised relMSE on 3 of 5 scenes with both seeds
+ * (0.54x the absolute rule's on veach-mis, where the absolute rule is worse than uniform).
+ */
+enum job_allocation {
+    JOB_ALLOCATION_RELATIVE = 0, /* σ_j weighted by 1/(μ_j² + ε): the metric's own weights */
+    JOB_ALLOCATION_ABSOLUTE = 1, /* the paper's σ_j (ALGORITHM.md §7.2) */
 };
 
 enum tile_state { TILE_PENDING = 0, TILE_LEASED, TILE_DONE };
 
 struct tile {
-    uint32_t x0, y0, w, h;  /* rectangle in pixels */
+    uint32_t x0, y0, w, h; /* rectangle in pixels */
     enum tile_state state;
-    uint32_t holders;       /* live leases on it */
-    uint64_t leased_at_ms;  /* when its oldest live lease was granted */
+    uint32_t holders;      /* live leases on it */
+    uint64_t leased_at_ms; /* when its oldest live lease was granted */
 };
 
 /** Figures of one finished iteration (one convergence.csv row). */
 struct job_iter_row {
     uint32_t iteration;
-    double wall_s;          /* job wall time at the end of the iteration */
-    double render_s;        /* iteration opened → last tile in */
-    double transfer_s;      /* receiving and decoding its tile results, summed */
-    double merge_s;         /* validating and merging them, summed */
-    double denoise_s;       /* variance (and, at image points, mean) passes */
-    double budget_s;        /* mcs_budget */
+    double wall_s;     /* job wall time at the end of the iteration */
+    double render_s;   /* iteration opened → last tile in */
+    double transfer_s; /* receiving and decoding its tile results, summed */
+    double merge_s;    /* validating and merging them, summed */
+    double denoise_s;  /* variance (and, at image points, mean) passes */
+    double budget_s;   /* mcs_budget */
     double checkpoint_s;
     double mean_spp;
-    double relmse_est;      /* estimated relMSE of the noisy mean (the threshold's measure) */
-    double relmse_noisy;    /* against the reference; < 0 when not measured */
+    double relmse_est;   /* estimated relMSE of the noisy mean (the threshold's measure) */
+    double relmse_noisy; /* against the reference; < 0 when not measured */
     double relmse_denoised;
     double mse_noisy, mse_denoised;     /* radiance², against the reference; < 0: not measured */
     double smape_noisy, smape_denoised; /* against the reference; < 0 when not measured */
@@ -114,32 +126,32 @@ struct job {
     struct mcs_layout layout;
     enum job_state state;
     char error[MCS_ERR_LEN];
-    char dir[JOB_PATH_MAX];         /* job directory under the state directory */
-    uint32_t iteration;             /* current iteration, 1-based */
-    struct mcs_stats acc;           /* frame accumulators */
-    uint32_t *budget;               /* [w·h] new samples this iteration */
-    uint64_t iter_samples;          /* Σ budget */
+    char dir[JOB_PATH_MAX]; /* job directory under the state directory */
+    uint32_t iteration;     /* current iteration, 1-based */
+    struct mcs_stats acc;   /* frame accumulators */
+    uint32_t *budget;       /* [w·h] new samples this iteration */
+    uint64_t iter_samples;  /* Σ budget */
     struct tile *tiles;
     uint32_t ntiles, tiles_done, tile_size, tiles_x;
-    uint32_t leases_out;            /* live leases of this job (current iteration) */
-    uint64_t sched_seq;             /* when the scheduler last served it (fair share) */
-    uint64_t next_image_spp;        /* write an image when the mean spp reaches this */
-    double wall_before_s;           /* wall time spent before this daemon process resumed it */
-    double resumed_at_ms;           /* mcs clock when this process started or resumed it */
+    uint32_t leases_out;     /* live leases of this job (current iteration) */
+    uint64_t sched_seq;      /* when the scheduler last served it (fair share) */
+    uint64_t next_image_spp; /* write an image when the mean spp reaches this */
+    double wall_before_s;    /* wall time spent before this daemon process resumed it */
+    double resumed_at_ms;    /* mcs clock when this process started or resumed it */
     double iter_open_ms, last_tile_ms;
-    double transfer_ms, merge_ms;   /* current iteration, summed */
-    uint64_t duplicates;            /* results dropped as duplicates */
-    uint64_t wire_bytes;            /* TILE_RESULT payload bytes of the merged results */
-    uint64_t wire_pixel_results;    /* pixels those results covered (one per pixel and merge) */
-    uint32_t *budget_ahead;         /* lagged: budgets of iteration + 1, made by the end of
-                                       iteration − 1; NULL until that end is done (owned) */
-    bool lag_last;                  /* lagged: a stop condition held at the end of iteration − 1,
-                                       so this iteration is the last */
-    bool lag_end_running;           /* lagged: the end of iteration − 1 runs on the pool */
-    bool lag_waiting;               /* lagged: every tile is in; the end waits for that one */
-    struct job_iter_row *rows;      /* finished iterations (owned) */
+    double transfer_ms, merge_ms; /* current iteration, summed */
+    uint64_t duplicates;          /* results dropped as duplicates */
+    uint64_t wire_bytes;          /* TILE_RESULT payload bytes of the merged results */
+    uint64_t wire_pixel_results;  /* pixels those results covered (one per pixel and merge) */
+    uint32_t *budget_ahead;       /* lagged: budgets of iteration + 1, made by the end of
+                                     iteration − 1; NULL until that end is done (owned) */
+    bool lag_last;                /* lagged: a stop condition held at the end of iteration − 1,
+                                     so this iteration is the last */
+    bool lag_end_running;         /* lagged: the end of iteration − 1 runs on the pool */
+    bool lag_waiting;             /* lagged: every tile is in; the end waits for that one */
+    struct job_iter_row *rows;    /* finished iterations (owned) */
     uint32_t nrows, rows_cap;
-    struct job *next;               /* in struct mcstatd's job list */
+    struct job *next; /* in struct mcstatd's job list */
 };
 
 /**
@@ -149,8 +161,8 @@ struct job {
  * Errors: MCS_ERR_INVALID_ARGUMENT (err says which field), MCS_ERR_OUT_OF_MEMORY, MCS_ERR_TOO_BIG.
  * On success job_destroy is mandatory.
  */
-mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_size,
-                      const char *dir, struct job **out, char err[MCS_ERR_LEN]);
+mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_size, const char *dir,
+                      struct job **out, char err[MCS_ERR_LEN]);
 
 /** Free a job and set *j to NULL; NULL is a no-op. */
 void job_destroy(struct job **j);
@@ -159,13 +171,18 @@ void job_destroy(struct job **j);
 #define JOB_OPTION_SPP_PER_ITERATION "spp_per_iteration" /* u64 ≥ 1: spec.fixed_spp */
 #define JOB_OPTION_EVAL_EVERY        "eval_every"        /* u64 ≥ 1: spec.eval_every */
 #define JOB_OPTION_GUARD             "guard"             /* bool: the denoiser's guard */
-#define JOB_OPTION_FEATURES          "features"          /* u64 ⊆ MCS_FEATURES_DEFAULT: the
-                                                            G-buffer features the job carries */
-#define JOB_OPTION_FEATURES_WHY      "features_why"      /* string: why the others are left out */
-#define JOB_OPTION_CHANNELS          "channels"          /* u64 channel mask: 1 R alone (a
-                                                            grey scene), 7 R, G, B */
-#define JOB_OPTION_CHANNELS_WHY      "channels_why"      /* string: why colour is left out */
-#define JOB_OPTION_LAGGED_BUDGET     "lagged_budget"     /* bool or u64 0/1: spec.lagged_budget */
+#define JOB_OPTION_FEATURES                                                                        \
+    "features"                                 /* u64 ⊆ MCS_FEATURES_DEFAULT: the                \
+                                                  G-buffer features the job carries */
+#define JOB_OPTION_FEATURES_WHY "features_why" /* string: why the others are left out */
+#define JOB_OPTION_CHANNELS                                                                        \
+    "channels"                                       /* u64 channel mask: 1 R alone (a             \
+                                                        grey scene), 7 R, G, B */
+#define JOB_OPTION_CHANNELS_WHY      "channels_why"  /* string: why colour is left out */
+#define JOB_OPTION_LAGGED_BUDGET     "lagged_budget" /* bool or u64 0/1: spec.lagged_budget */
+#define JOB_OPTION_ALLOCATION        "allocation"    /* string relative|absolute */
+#define JOB_ALLOCATION_NAME_RELATIVE "relative"
+#define JOB_ALLOCATION_NAME_ABSOLUTE "absolute"
 #define JOB_EVAL_EVERY_MAX           1000000 /* a larger K is refused as a mistake */
 
 /**
@@ -221,5 +238,8 @@ mcs_result job_add_row(struct job *j, const struct job_iter_row *row);
 
 /** Name of a state for STATUS ("running", ...). */
 const char *job_state_name(enum job_state s);
+
+/** "relative" or "absolute" (STATUS, bytes.json). */
+const char *job_allocation_name(enum job_allocation a);
 
 #endif

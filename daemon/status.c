@@ -20,10 +20,14 @@ static uint8_t proto_state(enum job_state s)
 {
     switch (s) {
     case JOB_RUNNING:
-    case JOB_ITERATING: return MCS_JOB_RUNNING;
-    case JOB_DONE: return MCS_JOB_DONE;
-    case JOB_CANCELLED: return MCS_JOB_CANCELLED;
-    default: return MCS_JOB_FAILED;
+    case JOB_ITERATING:
+        return MCS_JOB_RUNNING;
+    case JOB_DONE:
+        return MCS_JOB_DONE;
+    case JOB_CANCELLED:
+        return MCS_JOB_CANCELLED;
+    default:
+        return MCS_JOB_FAILED;
     }
 }
 
@@ -51,6 +55,7 @@ static json_t *job_json(struct mcstatd *d, const struct job *j)
     json_object_set_new(o, "variant", json_string(info.variant));
     json_object_set_new(o, "guard", json_boolean(!j->spec.guard_off));
     json_object_set_new(o, "lagged_budget", json_boolean(j->spec.lagged_budget));
+    json_object_set_new(o, "allocation", json_string(job_allocation_name(j->spec.allocation)));
     json_object_set_new(o, "width", json_integer(j->spec.width));
     json_object_set_new(o, "height", json_integer(j->spec.height));
     json_object_set_new(o, "iterations_done", json_integer(j->nrows));
@@ -73,7 +78,8 @@ static json_t *job_json(struct mcstatd *d, const struct job *j)
 static json_t *counters_json(const struct mcstatd *d)
 {
     json_t *o = json_object();
-#define STATUS_COUNTER(name, what) json_object_set_new(o, #name, json_integer((json_int_t)d->count.name));
+#define STATUS_COUNTER(name, what)                                                                 \
+    json_object_set_new(o, #name, json_integer((json_int_t)d->count.name));
     MCSTATD_COUNTERS(STATUS_COUNTER)
 #undef STATUS_COUNTER
     return o;
@@ -154,8 +160,8 @@ void status_send_file(struct conn *c, uint32_t rid, const struct mcs_msg_result_
     struct mcs_msg m;
     memset(&m, 0, sizeof m);
     m.type = MCS_MSG_RESULT_DATA;
-    m.u.result_data = (struct mcs_msg_result_data){f->job_id, f->file, f->offset,
-                                                   (uint64_t)total, len, data};
+    m.u.result_data =
+        (struct mcs_msg_result_data){f->job_id, f->file, f->offset, (uint64_t)total, len, data};
     server_send(c, rid, 0, &m);
     free(data);
 }

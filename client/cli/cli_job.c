@@ -168,7 +168,8 @@ static int parse_describe(const char *text, struct cli_scene *out)
              json_is_number(scale) && json_is_string(hash) &&
              strlen(json_string_value(hash)) < sizeof out->hash;
     /* Older renderers do not describe features: then the job carries every default one. */
-    json_t *needed = json_object_get(o, "features_needed"), *why = json_object_get(o, "features_why");
+    json_t *needed = json_object_get(o, "features_needed"),
+           *why = json_object_get(o, "features_why");
     out->features = MCS_FEATURES_DEFAULT;
     if (ok && json_is_integer(needed)) {
         out->features = (uint64_t)json_integer_value(needed) & MCS_FEATURES_DEFAULT;
@@ -257,6 +258,8 @@ static void fill_options(const struct cli_scene *sc, const struct cli_job_spec *
         add_option(m, MCS_OPT_BOOL, "guard")->b = false;
     if (s->lagged_budget)
         add_option(m, MCS_OPT_BOOL, "lagged_budget")->b = true;
+    if (s->absolute_allocation)
+        add_string(m, "allocation", "absolute");
 }
 
 static int fill_submit(const struct cli_scene *sc, const struct cli_job_spec *s,

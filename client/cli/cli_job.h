@@ -52,13 +52,14 @@ struct cli_job_spec {
     double stop_value;     /* MCS_STOP_WALL seconds or MCS_STOP_THRESHOLD T */
     const char *reference; /* reference EXR (made absolute here) or NULL */
     uint64_t seed;
-    uint32_t width, height; /* 0: the scene's film */
-    uint64_t spp_per_iter;  /* option spp_per_iteration; 0: the daemon's schedule */
-    uint64_t eval_every;    /* option eval_every: measure every K-th iteration; 0: at images */
-    bool guard_off;         /* option guard = false: the denoiser without its guard */
-    bool lagged_budget;     /* option lagged_budget = true: the lagged-budget schedule */
-    bool all_features;      /* --features all: ignore what the scene lets the job leave out
-                               (G-buffer features and, on a grey scene, colour) */
+    uint32_t width, height;   /* 0: the scene's film */
+    uint64_t spp_per_iter;    /* option spp_per_iteration; 0: the daemon's schedule */
+    uint64_t eval_every;      /* option eval_every: measure every K-th iteration; 0: at images */
+    bool guard_off;           /* option guard = false: the denoiser without its guard */
+    bool lagged_budget;       /* option lagged_budget = true: the lagged-budget schedule */
+    bool absolute_allocation; /* option allocation = "absolute": the paper's budget rule */
+    bool all_features;        /* --features all: ignore what the scene lets the job leave out
+                                 (G-buffer features and, on a grey scene, colour) */
 };
 
 #define CLI_JOB_EVAL_EVERY_MAX 1000000 /* the daemon's limit on eval_every */

@@ -35,6 +35,7 @@ static void submit_usage(FILE *f)
             "                     [--reference REF.exr] [--seed N] [--res WxH]\n"
             "                     [--spp-per-iteration N] [--eval-every K] [--guard on|off]\n"
             "                     [--features auto|all] [--lagged-budget]\n"
+            "                     [--allocation relative|absolute]\n"
             "                     [--connect ADDR] [--wait]\n\n"
             "Submit a pbrt-v3 scene to mcstatd as a job and print the job id on stdout.\n"
             "The workers render it; 'mcstat status' follows it, 'mcstat fetch' downloads it.\n\n"
@@ -60,6 +61,9 @@ static void submit_usage(FILE *f)
             "  --lagged-budget        adaptive variants: lease the next iteration at once,\n"
             "                         with the budgets of the one before (workers do not\n"
             "                         wait for the budget; iterations 1 and 2 uniform)\n"
+            "  --allocation R         adaptive variants: relative (default; samples where\n"
+            "                         the relative error gains most) or absolute (the\n"
+            "                         paper's rule, on the absolute variance)\n"
             "  --connect ADDR         HOST:PORT or unix:PATH (default $" CLI_CONN_ENV
             ", else " CLI_CONN_DEFAULT_ADDR ")\n"
             "  --wait                 follow the job until it ends (progress on stderr)\n"
@@ -81,6 +85,7 @@ enum submit_opt {
     OPT_GUARD,
     OPT_FEATURES,
     OPT_LAGGED,
+    OPT_ALLOCATION,
     OPT_CONNECT,
     OPT_WAIT,
 };
@@ -145,6 +150,8 @@ static int take_option(int ch, const char *v, struct submit_opts *o)
         return parse_choice("--guard", v, "on", "off", &s->guard_off);
     case OPT_FEATURES:
         return parse_choice("--features", v, "auto", "all", &s->all_features);
+    case OPT_ALLOCATION:
+        return parse_choice("--allocation", v, "relative", "absolute", &s->absolute_allocation);
     case OPT_LAGGED:
         s->lagged_budget = true;
         return 0;
@@ -206,6 +213,7 @@ static int parse_args(int argc, char **argv, struct submit_opts *o)
         {"guard", required_argument, NULL, OPT_GUARD},
         {"features", required_argument, NULL, OPT_FEATURES},
         {"lagged-budget", no_argument, NULL, OPT_LAGGED},
+        {"allocation", required_argument, NULL, OPT_ALLOCATION},
         {"connect", required_argument, NULL, OPT_CONNECT},
         {"wait", no_argument, NULL, OPT_WAIT},
         {"help", no_argument, NULL, 'h'},

@@ -12,6 +12,7 @@
  * iteration 1), three workers byte-identical to one, a SIGKILL of the daemon mid-job and a
  * restart byte-identical to an uninterrupted run, and iteration 4's budgets differ from the
  * synchronous iteration 3's (the lag changes which budgets render).
+ * Option allocation: relative by default, absolute on request (other budgets), others refused.
  */
 #include "test_daemon_peer.h"
 
@@ -91,8 +92,19 @@ static bool round_of(struct peer *w, int nw, struct lease_log *g)
     return any;
 }
 
-/* Submit a synthetic job of variant v to stop_spp, with option lagged_budget when lagged. */
-static uint64_t submit(struct peer *client, const char *v, uint64_t stop_spp, bool lagged)
+/* A string option key = v appended to JOB_SUBMIT m. */
+static void add_string_option(struct mcs_msg *m, const char *key, const char *v)
+{
+    struct mcs_msg_option *o = &m->u.job_submit.options[m->u.job_submit.noptions++];
+    snprintf(o->key, sizeof o->key, "%s", key);
+    o->type = MCS_OPT_STRING;
+    snprintf(o->str, sizeof o->str, "%s", v);
+}
+
+/* Submit a synthetic job of variant v to stop_spp, with option lagged_budget when lagged and
+ * option allocation when allocation is not NULL. */
+static uint64_t submit(struct peer *client, const char *v, uint64_t stop_spp, bool lagged,
+                       const char *allocation)
 {
     struct mcs_msg m;
     peer_submit_msg(&m, v, SIDE, stop_spp);
@@ -102,6 +114,8 @@ static uint64_t submit(struct peer *client, const char *v, uint64_t stop_spp, bo
         o->type = MCS_OPT_BOOL;
         o->b = true;
     }
+    if (allocation)
+        add_string_option(&m, "allocation", allocation);
     return peer_submit_send(client, &m);
 }
 
@@ -138,11 +152,13 @@ static void close_peers(struct peer *client, struct peer *w, int nw)
     peer_close(client);
 }
 
-/* How a run goes: worker count, lagged budgets, a SIGKILL of the daemon and a restart. */
+/* How a run goes: worker count, lagged budgets, a SIGKILL of the daemon and a restart, the
+ * allocation option. */
 struct run_mode {
     int workers;
     bool lagged;
-    uint32_t kill_after; /* 0: never; else once this many iterations have ended */
+    uint32_t kill_after;    /* 0: never; else once this many iterations have ended */
+    const char *allocation; /* option allocation; NULL: the daemon's default */
 };
 
 /* Run variant v to stop_spp as mode says in state dir; stats EXR path into out. */
@@ -152,7 +168,7 @@ static void run_as(const char *v, uint64_t stop_spp, struct run_mode mode, const
     peer_daemon_start(&dmn, dir, sets);
     struct peer client, w[MAX_WORKERS];
     open_peers(&client, w, mode.workers);
-    uint64_t id = submit(&client, v, stop_spp, mode.lagged);
+    uint64_t id = submit(&client, v, stop_spp, mode.lagged, mode.allocation);
     memset(g, 0, sizeof *g);
     if (mode.kill_after) {
         drive(&client, w, mode.workers, id, mode.kill_after, g);
@@ -171,7 +187,7 @@ static void run_as(const char *v, uint64_t stop_spp, struct run_mode mode, const
 static void run(const char *v, uint64_t stop_spp, int nw, const char *dir, struct lease_log *g,
                 char *out, size_t size)
 {
-    run_as(v, stop_spp, (struct run_mode){nw, false, 0}, dir, g, out, size);
+    run_as(v, stop_spp, (struct run_mode){nw, false, 0, NULL}, dir, g, out, size);
 }
 
 static void one_vs_three(const char *v, uint64_t stop_spp)
@@ -238,8 +254,10 @@ static void test_adaptive_asn(void **state)
 static void test_lagged_budget(void **state)
 {
     (void)state;
-    static const struct run_mode modes[] = {
-        {1, true, 0}, {MAX_WORKERS, true, 0}, {1, true, KILL_AFTER}, {1, false, 0}};
+    static const struct run_mode modes[] = {{1, true, 0, NULL},
+                                            {MAX_WORKERS, true, 0, NULL},
+                                            {1, true, KILL_AFTER, NULL},
+                                            {1, false, 0, NULL}};
     enum { LAG_ONE, LAG_THREE, LAG_KILLED, SYNC, NMODES };
     char stats[NMODES][1400], dir[512], tag[64];
     struct lease_log g[NMODES];
@@ -261,12 +279,48 @@ static void test_lagged_budget(void **state)
     peer_assert_same_file(stats[LAG_ONE], stats[LAG_KILLED]);
 }
 
+/*
+ * Option allocation: the default is the relative rule (its budgets equal those of an explicit
+ * "relative"), "absolute" gives other budgets with the same total; any other value is refused.
+ */
+static void test_allocation(void **state)
+{
+    (void)state;
+    static const char *const rule[] = {NULL, "relative", "absolute"};
+    enum { DEFAULT, RELATIVE, ABSOLUTE, NRULES };
+    char stats[1400], dir[512], tag[64];
+    struct lease_log g[NRULES];
+    for (int k = 0; k < NRULES; k++) {
+        snprintf(tag, sizeof tag, "allocation-%d", k);
+        snprintf(dir, sizeof dir, "%s", mcs_test_tmp_path(tag));
+        run_as("asm+mcl", ADAPTIVE_SPP, (struct run_mode){1, false, 0, rule[k]}, dir, &g[k], stats,
+               sizeof stats);
+    }
+    const double want = (double)MEAN_SPP * SIDE * SIDE;
+    for (uint32_t it = 2; it <= ADAPTIVE_SPP / MEAN_SPP; it++) {
+        assert_true(g[DEFAULT].hash[it] == g[RELATIVE].hash[it]);
+        assert_true(g[ABSOLUTE].hash[it] != g[RELATIVE].hash[it]);
+        assert_true(fabs((double)g[ABSOLUTE].samples[it] - want) <= BUDGET_SLACK * want);
+    }
+    snprintf(dir, sizeof dir, "%s", mcs_test_tmp_path("allocation-bad"));
+    peer_daemon_start(&dmn, dir, sets);
+    struct peer client;
+    peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);
+    static struct mcs_msg m; /* too large for a small stack frame */
+    peer_submit_msg(&m, "asm+mcl", SIDE, ADAPTIVE_SPP);
+    add_string_option(&m, "allocation", "uniform");
+    peer_send(&client, &m);
+    peer_expect_error(&client, MCS_ERR_INVALID_ARGUMENT);
+    peer_close(&client);
+    peer_daemon_stop(&dmn);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_adaptive_asm),          cmocka_unit_test(test_adaptive_asn),
         cmocka_unit_test(test_three_workers_uniform), cmocka_unit_test(test_three_workers_adaptive),
-        cmocka_unit_test(test_lagged_budget),
+        cmocka_unit_test(test_lagged_budget),         cmocka_unit_test(test_allocation),
     };
     return mcs_test_run_in_tmpdir("daemon_adaptive", tests, sizeof tests / sizeof tests[0]);
 }
