@@ -25,7 +25,7 @@ DRJIT_LIBLLVM_PATH. When Mitsuba cannot be installed the script says so and exit
 
 usage: bench_mitsuba.py [--render PATH/mcstat-render] [--scene SCENE.pbrt] [--rounds N]
                         [--spp N] [--res N] [--maxdepth D] [--layout NAME] [--variants a,b]
-                        [--loops single,wave]
+                        [--loops single,wave,wave-simd]
 --loops runs mcstat once per integrator loop named (MCSTAT_RENDER_LOOP) in every round.
 Environment: MCSTAT_SHARED_DIR (default /work/shared) for the scene.
 """
