@@ -760,7 +760,7 @@ void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint
 {
     /* Zeroed: the kernel also builds the padding lanes of a short batch. */
     struct embree_soa b = {0};
-    bool simd = es->need == 0 && __builtin_cpu_supports("avx2");
+    bool simd = es->need == 0 && s8_cpu_has_avx2();
     for (uint32_t k = 0; k < n; k++) {
         uint32_t i = lane[k];
         if (!hit[i])

@@ -32,7 +32,7 @@
 
 bool integrator_simd_available(void)
 {
-    return __builtin_cpu_supports("avx2");
+    return s8_cpu_has_avx2();
 }
 
 ISIMD_TARGET __m256 isimd_set(float a)

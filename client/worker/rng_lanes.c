@@ -4,12 +4,14 @@
  * Eight lanes per AVX2 vector (GCC does not vectorise the 32 × 32 → 64-bit products of the
  * scalar rounds itself: written with intrinsics, two vpmuludq per product). The build has no
  * -march: the AVX2 kernel is compiled with a target attribute and chosen at run time by
- * __builtin_cpu_supports, so the binary still runs where AVX2 is absent. Integer arithmetic
+ * s8_cpu_has_avx2 (simd8.h), so the binary still runs where AVX2 is absent. Integer arithmetic
  * only: both kernels give rng_philox4x32's bits.
  */
 #include "rng.h"
 
 #include <immintrin.h>
+
+#include "simd8.h"
 
 /* Lanes computed per pass: the SoA scratch lives on the stack. */
 #define RNG_LANES_CHUNK 64
@@ -75,11 +77,11 @@ __attribute__((target("avx2"))) static void rng_philox_soa_avx2(uint32_t n, cons
     rng_philox_soa_scalar(i, n, c0, c1, c2, c3, key, o);
 }
 
-/* The AVX2 kernel where the CPU has it (the check reads libgcc's CPU model: a load and a test). */
+/* The AVX2 kernel where the CPU has it. */
 static void rng_philox_soa(uint32_t n, const uint32_t *c0, const uint32_t *c1, uint32_t c2,
                            uint32_t c3, const uint32_t key[2], uint32_t **o)
 {
-    if (__builtin_cpu_supports("avx2"))
+    if (s8_cpu_has_avx2())
         rng_philox_soa_avx2(n, c0, c1, c2, c3, key, o);
     else
         rng_philox_soa_scalar(0, n, c0, c1, c2, c3, key, o);

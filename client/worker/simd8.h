@@ -2,17 +2,25 @@
  * simd8: eight-lane float vectors of three components (AVX2), shared by the worker's SIMD
  * kernels (integrator_simd.c, embree_scene.c's surface builder).
  *
- * Every function carries target("avx2"): include this only in code that is itself compiled
- * for AVX2 through the same attribute and run after __builtin_cpu_supports("avx2") (the build
- * has no -march). Arrays are structure of arrays: a[c][lane], component c of lane `lane`.
+ * Every function but s8_cpu_has_avx2 carries target("avx2"): include this only in code that is
+ * itself compiled for AVX2 through the same attribute and run after s8_cpu_has_avx2() (the
+ * build has no -march). Arrays are structure of arrays: a[c][lane], component c of lane `lane`.
  */
 #ifndef MCS_WORKER_SIMD8_H
 #define MCS_WORKER_SIMD8_H
 
 #include <immintrin.h>
+#include <stdbool.h>
 
 #define S8_LANES  8 /* floats per AVX2 vector */
 #define S8_TARGET __attribute__((target("avx2"))) static inline
+
+/** True when this CPU runs AVX2 code: the one test every SIMD path of the worker makes (it
+    reads libgcc's CPU model: a load and a test, cheap enough to make per call). */
+static inline bool s8_cpu_has_avx2(void)
+{
+    return __builtin_cpu_supports("avx2");
+}
 
 /** Eight 3-vectors, one __m256 per component. */
 typedef struct {
