@@ -2,9 +2,10 @@
  * simd8: eight-lane float vectors of three components (AVX2), shared by the worker's SIMD
  * kernels (integrator_simd.c, embree_scene.c's surface builder).
  *
- * Every function but s8_cpu_has_avx2 carries target("avx2"): include this only in code that is
- * itself compiled for AVX2 through the same attribute and run after s8_cpu_has_avx2() (the
- * build has no -march). Arrays are structure of arrays: a[c][lane], component c of lane `lane`.
+ * Every function but s8_cpu_has_avx2 and s8_force_scalar carries target("avx2"): include this
+ * only in code that is itself compiled for AVX2 through the same attribute and run after
+ * s8_cpu_has_avx2() (the build has no -march). Arrays are structure of arrays: a[c][lane],
+ * component c of lane `lane`.
  */
 #ifndef MCS_WORKER_SIMD8_H
 #define MCS_WORKER_SIMD8_H
@@ -15,12 +16,19 @@
 #define S8_LANES  8 /* floats per AVX2 vector */
 #define S8_TARGET __attribute__((target("avx2"))) static inline
 
-/** True when this CPU runs AVX2 code: the one test every SIMD path of the worker makes (it
-    reads libgcc's CPU model: a load and a test, cheap enough to make per call). */
-static inline bool s8_cpu_has_avx2(void)
-{
-    return __builtin_cpu_supports("avx2");
-}
+/* Set (neither empty nor "0") at the first call of s8_cpu_has_avx2: the scalar fallback runs
+   even where the CPU has AVX2 (its bits are the scalar reference's: integrator_simd.h). */
+#define S8_NO_AVX2_ENV "MCSTAT_NO_AVX2"
+
+/** True when the SIMD paths run: this CPU has AVX2, $MCSTAT_NO_AVX2 was unset at the first call
+    and s8_force_scalar(true) is not in effect. The one test every SIMD path of the worker makes
+    (simd8.c; an atomic load once decided, cheap enough to make per call). Thread-safe. */
+bool s8_cpu_has_avx2(void);
+
+/** true: every later s8_cpu_has_avx2 answers false (the scalar fallback, for tests); false: the
+    next call decides again from the CPU and the environment. Not while a render runs: a render
+    that saw both answers would mix the two paths' bits. */
+void s8_force_scalar(bool scalar);
 
 /** Eight 3-vectors, one __m256 per component. */
 typedef struct {
