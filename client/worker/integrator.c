@@ -7,6 +7,7 @@
 #include "integrator.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "integrator_simd.h"
@@ -489,6 +490,39 @@ struct integrator_simd_batch {
     uint32_t n;
 };
 
+mcs_result integrator_lambert_table(const struct scene *sc, struct bsdf **out)
+{
+    if (!sc || !out)
+        return MCS_ERR_INVALID_ARGUMENT;
+    *out = NULL;
+    if (sc->num_materials == 0)
+        return MCS_OK;
+    struct bsdf *t = calloc(sc->num_materials, sizeof *t);
+    if (!t)
+        return MCS_ERR_OUT_OF_MEMORY;
+    for (uint32_t m = 0; m < sc->num_materials; m++) {
+        const struct scene_material *mat = &sc->materials[m];
+        if (mat->type != SCENE_MATERIAL_MATTE || mat->kd.texture >= 0)
+            continue; /* no lobes: material_eval at every hit */
+        material_eval(sc, m, (struct vec2){0.0f, 0.0f}, &t[m]);
+        if (t[m].nlobes != 1 || t[m].lobe[0].kind != BSDF_LOBE_LAMBERT)
+            t[m].nlobes = 0;
+    }
+    *out = t;
+    return MCS_OK;
+}
+
+/* The constant Lambert BSDF of a triangle hit without tangent, or NULL (integrator.lambert). */
+static const struct bsdf *integrator_simd_lambert(const struct integrator *it,
+                                                  const struct embree_surface *s)
+{
+    if (!it->lambert || s->material >= it->sc->num_materials || s->geom >= it->sc->num_meshes ||
+        !v3_is_black(s->dpdu))
+        return NULL;
+    const struct bsdf *b = &it->lambert[s->material];
+    return b->nlobes == 1 ? b : NULL;
+}
+
 /* The vertex's BSDF is one Lambert lobe on a triangle without tangent: the SIMD kernel's case. */
 static bool integrator_simd_case(const struct integrator *it, const struct embree_surface *s,
                                  const struct bsdf *b)
@@ -643,10 +677,12 @@ static uint32_t integrator_simd_shade(const struct integrator *it, struct integr
     for (uint32_t k = 0; k < live; k++) {
         uint32_t i = lane[k];
         if (pk->hit[i] && bounce < it->maxdepth) {
+            const struct bsdf *cl = integrator_simd_lambert(it, &pk->surf[i]);
             struct bsdf b;
-            material_eval(it->sc, pk->surf[i].material, pk->surf[i].uv, &b);
-            if (integrator_simd_case(it, &pk->surf[i], &b)) {
-                integrator_simd_queue(it, pk, i, bounce, &rng[i], &out[i], &b, bt);
+            if (!cl)
+                material_eval(it->sc, pk->surf[i].material, pk->surf[i].uv, &b);
+            if (cl || integrator_simd_case(it, &pk->surf[i], &b)) {
+                integrator_simd_queue(it, pk, i, bounce, &rng[i], &out[i], cl ? cl : &b, bt);
                 if (bt->n == ISIMD_LANES)
                     integrator_simd_flush(pk, bt, bounce, rng, next, &kept);
                 continue;

@@ -27,6 +27,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "bsdf.h"
 #include "embree_scene.h"
 #include "lights.h"
 #include "mcs_stats.h"
@@ -67,7 +68,19 @@ struct integrator {
     bool wave_simd;    /* with wave: integrator_sample_wave_simd instead of
                           integrator_sample_wave (not the same bits; same distribution):
                           1.4-1.8x single rays (RESULTS.md); render_setup_init's default */
+    const struct bsdf *lambert; /* NULL, or per material (sc->num_materials entries): the BSDF
+                                   material_eval gives at every hit where that is one constant
+                                   Lambert lobe, else nlobes = 0 (integrator_lambert_table); the
+                                   wave-simd loop then skips material_eval there (same bits) */
 };
+
+/**
+ * The table of integrator.lambert for sc: *out (the caller's, free()) holds num_materials
+ * entries, NULL when the scene has none. A material's entry is its material_eval result when it
+ * is a matte material with a constant Kd that gives one Lambert lobe, else a BSDF without lobes.
+ * Errors: MCS_ERR_INVALID_ARGUMENT (NULL), MCS_ERR_OUT_OF_MEMORY.
+ */
+mcs_result integrator_lambert_table(const struct scene *sc, struct bsdf **out);
 
 /** Rays traced, per kind (summed per thread, never shared). */
 struct integrator_counters {

@@ -270,9 +270,7 @@ uint32_t lights_pick(const struct lights *L, float u, float *pmf)
     }
     uint32_t i;
     if (L->use_table) {
-        size_t cell = 0;
-        distrib1d_sample(&L->select, u, NULL, &cell);
-        i = (uint32_t)cell;
+        i = (uint32_t)distrib1d_cell(&L->select, u);
     } else {
         i = (uint32_t)(u * (float)L->count);
         if (i >= L->count)

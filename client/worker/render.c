@@ -478,6 +478,15 @@ mcs_result render_setup_init(struct render_setup *rs, const struct scene *sc,
         embree_scene_destroy(&rs->es);
         return r;
     }
+    r = integrator_lambert_table(sc, &rs->lambert);
+    if (r != MCS_OK) {
+        if (err)
+            snprintf(err, MCS_ERR_LEN, "building the material table: %s", mcs_strerror(r));
+        lights_fini(&rs->lights);
+        embree_scene_destroy(&rs->es);
+        return r;
+    }
+    job->integ.lambert = rs->lambert;
     job->integ.sc = sc;
     job->integ.es = rs->es;
     job->integ.lights = &rs->lights;
@@ -495,6 +504,7 @@ void render_setup_fini(struct render_setup *rs)
 {
     if (!rs)
         return;
+    free(rs->lambert);
     lights_fini(&rs->lights);
     embree_scene_destroy(&rs->es);
     memset(rs, 0, sizeof *rs);

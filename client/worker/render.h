@@ -142,6 +142,7 @@ struct render_params {
 struct render_setup {
     struct embree_scene *es; /* owned */
     struct lights lights;    /* owned */
+    struct bsdf *lambert;    /* owned: job.integ.lambert (integrator_lambert_table) */
     struct render_job job;   /* points into the above and the borrowed scene */
 };
 

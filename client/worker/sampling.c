@@ -145,10 +145,9 @@ static float build_cdf(const float *func, float *cdf, size_t n)
 }
 
 /* Inverse-CDF sample of one step function; *cell and *pdf as distrib1d_sample. */
-static float sample_steps(const float *func, const float *cdf, size_t n, float integral, float u,
-                          float *pdf, size_t *cell)
+/* The last i < n with cdf[i] <= u: never a zero-width (zero-valued) cell. */
+static inline size_t sample_steps_cell(const float *cdf, size_t n, float u)
 {
-    /* The last i with cdf[i] <= u: never a zero-width (zero-valued) cell. */
     size_t lo = 0, hi = n;
     while (hi - lo > 1) {
         size_t mid = lo + (hi - lo) / 2;
@@ -157,6 +156,13 @@ static float sample_steps(const float *func, const float *cdf, size_t n, float i
         else
             hi = mid;
     }
+    return lo;
+}
+
+static float sample_steps(const float *func, const float *cdf, size_t n, float integral, float u,
+                          float *pdf, size_t *cell)
+{
+    size_t lo = sample_steps_cell(cdf, n, u);
     float width = cdf[lo + 1] - cdf[lo];
     float du = u - cdf[lo];
     if (width > 0.0f)
@@ -221,6 +227,11 @@ void distrib1d_fini(struct distrib1d *d)
 float distrib1d_sample(const struct distrib1d *d, float u, float *pdf, size_t *cell)
 {
     return sample_steps(d->func, d->cdf, d->n, d->integral, u, pdf, cell);
+}
+
+size_t distrib1d_cell(const struct distrib1d *d, float u)
+{
+    return sample_steps_cell(d->cdf, d->n, u);
 }
 
 float distrib1d_pdf(const struct distrib1d *d, float x)

@@ -77,6 +77,9 @@ void distrib1d_fini(struct distrib1d *d);
  * *cell = the cell index (may be NULL). Cells of zero value are never returned.
  */
 float distrib1d_sample(const struct distrib1d *d, float u, float *pdf, size_t *cell);
+/** The cell distrib1d_sample(d, u, ...) falls in, without the position in it or the pdf (light
+    selection needs only the index). */
+size_t distrib1d_cell(const struct distrib1d *d, float u);
 /** The pdf of distrib1d_sample at x in [0, 1) (0 outside). */
 float distrib1d_pdf(const struct distrib1d *d, float x);
 
