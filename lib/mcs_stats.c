@@ -248,6 +248,14 @@ typedef int64_t lane2i __attribute__((vector_size(2 * sizeof(int64_t))));
  * that is what removes their branches (-O2's inliner declines some of them otherwise). */
 #define HOT static inline __attribute__((always_inline))
 
+/* The ingest's loops (tile screen, tile merge) for AVX2 and the baseline, picked at load time
+ * (no -march flag): both compute the same bits, lane arithmetic being scalar arithmetic. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define INGEST_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define INGEST_CLONES
+#endif
+
 /* One sample's three channels as lanes. */
 struct rgb_lanes {
     lane2 rg; /* R, G */
@@ -618,6 +626,119 @@ static inline void block_merge(double *restrict a, const double *restrict b, con
     }
 }
 
+/*
+ * block_merge for a prefix mask with the three channels of each statistic as the lanes of one
+ * four-lane vector (the fourth is padding, 0, and computes zeros): every lane runs the scalar
+ * formula above operation for operation, with the scalar factors (f_A − f_B, f_A² − f_A·f_B +
+ * f_B², ...) formed once as scalars, exactly as the scalar code forms them, so the bits are
+ * block_merge's (contraction is off). One AVX2 operation (two SSE2 ones on baseline x86-64)
+ * per three scalar ones: the merge had become the ingest's largest compute cost once validation
+ * was a screen (tests/bench/RESULTS.md "Service"). Vectors travel by pointer only (a 32-byte
+ * vector passed by value changes the ABI between the clones).
+ */
+typedef double chan_v __attribute__((vector_size(4 * sizeof(double))));
+typedef int64_t chan_m __attribute__((vector_size(4 * sizeof(int64_t))));
+
+HOT void chan_get(chan_v *v, const double *p)
+{
+    *v = (chan_v){p[0], p[1], p[2], 0.0};
+}
+
+HOT void chan_put(double *p, const chan_v *v)
+{
+    p[0] = (*v)[0];
+    p[1] = (*v)[1];
+    p[2] = (*v)[2];
+}
+
+/* |v| lane by lane, as fabs: the sign bit cleared. */
+HOT void chan_abs(chan_v *out, const chan_v *v)
+{
+    chan_m bits;
+    memcpy(&bits, v, sizeof bits);
+    bits &= (chan_m){INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+    memcpy(out, &bits, sizeof bits);
+}
+
+/* merged_mean lane by lane. */
+HOT void chan_mean(chan_v *out, const chan_v *mu_a, const chan_v *mu_b, const chan_v *delta,
+                   const struct merge_ctx *m)
+{
+    if (m->b_heavier)
+        *out = *mu_b - *delta * m->fa;
+    else
+        *out = *mu_a + *delta * m->fb;
+}
+
+HOT void block_merge_lanes(double *restrict a, const double *restrict b, uint32_t mask,
+                           const struct merge_ctx *m)
+{
+    const uint32_t *off = prefix_offsets;
+    chan_v mu_a, mu_b, mu;
+    chan_get(&mu_a, a + off[MCS_STAT_MEAN]);
+    chan_get(&mu_b, b + off[MCS_STAT_MEAN]);
+    const chan_v delta = mu_b - mu_a;
+    const chan_v d2 = delta * delta;
+    chan_mean(&mu, &mu_a, &mu_b, &delta, m);
+    chan_put(a + off[MCS_STAT_MEAN], &mu);
+    if (has(mask, MCS_STAT_M2)) {
+        chan_v m2a, m2b;
+        chan_get(&m2a, a + off[MCS_STAT_M2]);
+        chan_get(&m2b, b + off[MCS_STAT_M2]);
+        const chan_v m2 = m2a + m2b + d2 * m->nab;
+        chan_put(a + off[MCS_STAT_M2], &m2);
+        if (has(mask, MCS_STAT_M3)) {
+            chan_v m3a, m3b;
+            chan_get(&m3a, a + off[MCS_STAT_M3]);
+            chan_get(&m3b, b + off[MCS_STAT_M3]);
+            const double f3 = m->fa - m->fb;
+            const chan_v m3 = m3a + m3b + d2 * delta * m->nab * f3 +
+                              M3_COEF * delta * (m->fa * m2b - m->fb * m2a);
+            chan_put(a + off[MCS_STAT_M3], &m3);
+            if (has(mask, MCS_STAT_M4)) {
+                const double fa2 = m->fa * m->fa, fb2 = m->fb * m->fb;
+                const double f4 = fa2 - m->fa * m->fb + fb2;
+                chan_v m4a, m4b;
+                chan_get(&m4a, a + off[MCS_STAT_M4]);
+                chan_get(&m4b, b + off[MCS_STAT_M4]);
+                const chan_v m4 = m4a + m4b + d2 * d2 * m->nab * f4 +
+                                  M4_COEF_M2 * d2 * (fa2 * m2b + fb2 * m2a) +
+                                  M4_COEF_M3 * delta * (m->fa * m3b - m->fb * m3a);
+                chan_put(a + off[MCS_STAT_M4], &m4);
+            }
+        }
+    }
+    const enum mcs_stat co[] = {MCS_STAT_CX, MCS_STAT_CY};
+    const double co_k[] = {m->fa * m->su_b - m->fb * m->su_a, m->fa * m->sv_b - m->fb * m->sv_a};
+    for (int i = 0; i < 2; i++)
+        if (has(mask, co[i])) {
+            chan_v ca, cb;
+            chan_get(&ca, a + off[co[i]]);
+            chan_get(&cb, b + off[co[i]]);
+            const chan_v c = ca + (cb + delta * co_k[i]);
+            chan_put(a + off[co[i]], &c);
+        }
+    if (has(mask, MCS_STAT_M1)) {
+        chan_v m1a, m1b, ad;
+        chan_get(&m1a, a + off[MCS_STAT_M1]);
+        chan_get(&m1b, b + off[MCS_STAT_M1]);
+        chan_abs(&ad, &delta);
+        const chan_v m1 = m1a + (m1b + ad * m->sqrt_nab);
+        chan_put(a + off[MCS_STAT_M1], &m1);
+    }
+}
+
+/* Three features (albedo, normal) as lanes: features_merge's arithmetic. */
+HOT void features_merge_lanes(double *a, const double *b, const struct merge_ctx *m)
+{
+    chan_v ga, gb, g;
+    chan_get(&ga, a);
+    chan_get(&gb, b);
+    const chan_v d = gb - ga;
+    chan_mean(&g, &ga, &gb, &d, m);
+    chan_put(a, &g);
+}
+
 /* Features are running means with the pixel's count: g = g_A + (g_B − g_A)·f_B. */
 static inline void features_merge(double *a, const double *b, uint32_t count,
                                   const struct merge_ctx *m)
@@ -627,14 +748,14 @@ static inline void features_merge(double *a, const double *b, uint32_t count,
 }
 
 /* Transform k's block, through the constant-mask instance of its prefix mask if it has one. */
-static inline void transform_merge(double *a, const double *b, const struct mcs_layout *l,
-                                   uint32_t k, const struct merge_ctx *m)
+HOT void transform_merge(double *a, const double *b, const struct mcs_layout *l, uint32_t k,
+                         const struct merge_ctx *m)
 {
     const uint32_t base = l->plane[k][MCS_STAT_MEAN];
     switch (l->stats[k]) {
 #define MERGE_PREFIX(len)                                                                          \
     case PREFIX_MASK(len):                                                                         \
-        block_merge(a + base, b + base, prefix_offsets, PREFIX_MASK(len), m);                      \
+        block_merge_lanes(a + base, b + base, PREFIX_MASK(len), m);                                \
         return;
         PREFIX_LENGTHS(MERGE_PREFIX)
 #undef MERGE_PREFIX
@@ -643,37 +764,55 @@ static inline void transform_merge(double *a, const double *b, const struct mcs_
     }
 }
 
-static void record_merge(const struct mcs_layout *l, double *a, uint64_t na, const double *b,
-                         uint64_t nb)
+/* The weights of A ⊕ B (n_A + n_B > 0) into m. */
+HOT void merge_weights(struct merge_ctx *m, uint64_t na, uint64_t nb)
 {
     const double n = (double)(na + nb);
-    struct merge_ctx m = {.fa = (double)na / n, .fb = (double)nb / n, .b_heavier = nb > na};
-    m.nab = (double)na * m.fb;
-    m.sqrt_nab = sqrt(m.nab);
+    m->fa = (double)na / n;
+    m->fb = (double)nb / n;
+    m->b_heavier = nb > na;
+    m->nab = (double)na * m->fb;
+    m->sqrt_nab = sqrt(m->nab);
+    m->su_a = m->sv_a = m->su_b = m->sv_b = 0.0; /* a layout without positions: unused */
+}
+
+/* a ← a ⊕ b with the weights of m (its position sums are filled here). */
+HOT void record_merge_weighted(const struct mcs_layout *l, double *a, const double *b,
+                               struct merge_ctx *m)
+{
     const int cov = l->plane_su != MCS_LAYOUT_NO_PLANE;
     if (cov) {
-        m.su_a = a[l->plane_su];
-        m.sv_a = a[l->plane_sv];
-        m.su_b = b[l->plane_su];
-        m.sv_b = b[l->plane_sv];
+        m->su_a = a[l->plane_su];
+        m->sv_a = a[l->plane_sv];
+        m->su_b = b[l->plane_su];
+        m->sv_b = b[l->plane_sv];
     }
     for (uint32_t k = 0; k < l->ntransforms; k++)
         if (l->stats[k])
-            transform_merge(a, b, l, k, &m);
+            transform_merge(a, b, l, k, m);
     if (cov) {
-        a[l->plane_su] = m.su_a + m.su_b;
-        a[l->plane_sv] = m.sv_a + m.sv_b;
+        a[l->plane_su] = m->su_a + m->su_b;
+        a[l->plane_sv] = m->sv_a + m->sv_b;
     }
+    _Static_assert(ALBEDO_N == MCS_CHANNELS && NORMAL_N == MCS_CHANNELS, "three lanes");
     if (l->plane_albedo != MCS_LAYOUT_NO_PLANE)
-        features_merge(a + l->plane_albedo, b + l->plane_albedo, ALBEDO_N, &m);
+        features_merge_lanes(a + l->plane_albedo, b + l->plane_albedo, m);
     if (l->plane_normal != MCS_LAYOUT_NO_PLANE)
-        features_merge(a + l->plane_normal, b + l->plane_normal, NORMAL_N, &m);
+        features_merge_lanes(a + l->plane_normal, b + l->plane_normal, m);
     if (l->plane_depth != MCS_LAYOUT_NO_PLANE)
-        features_merge(a + l->plane_depth, b + l->plane_depth, 1, &m);
+        features_merge(a + l->plane_depth, b + l->plane_depth, 1, m);
+}
+
+HOT void record_merge(const struct mcs_layout *l, double *a, uint64_t na, const double *b,
+                      uint64_t nb)
+{
+    struct merge_ctx m;
+    merge_weights(&m, na, nb);
+    record_merge_weighted(l, a, b, &m);
 }
 
 /* Pixel a (count *na) ← a ⊕ b (nb > 0 samples), plain records. */
-static inline void pixel_merge(const struct mcs_layout *l, double *a, uint64_t *na,
+HOT void pixel_merge(const struct mcs_layout *l, double *a, uint64_t *na,
                                const double *b, uint64_t nb)
 {
     if (*na == 0)
@@ -708,6 +847,56 @@ static void pixel_merge_grey(struct mcs_stats *dst, size_t da, const struct mcs_
     pixel_merge(l, a, &dst->count[da], b, src->count[sb]);
 }
 
+/* The pixels of src into dst at (x0, y0), plain records on both sides: the ingest's loop,
+ * compiled for AVX2 and the baseline (the same bits: block_merge_lanes). The weights of a run
+ * of pixels are formed first, in a loop of their own: each pixel's division and square root
+ * start a dependency chain longer than the out-of-order window reaches across one record's
+ * merge, so formed inline they serialised pixel after pixel. */
+#define MERGE_RUN 16 /* pixels whose weights are formed ahead */
+INGEST_CLONES static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                     const struct mcs_stats *src)
+{
+    const struct mcs_layout *l = &dst->layout;
+    const size_t np = l->nplanes;
+    struct merge_ctx w[MERGE_RUN];
+    for (uint32_t y = 0; y < src->height; y++) {
+        const size_t drow = (size_t)(y0 + y) * dst->width + x0;
+        const size_t srow = (size_t)y * src->width;
+        uint64_t *na = dst->count + drow;
+        const uint64_t *nb = src->count + srow;
+        for (uint32_t x = 0; x < src->width; x += MERGE_RUN) {
+            const uint32_t run = src->width - x < MERGE_RUN ? src->width - x : MERGE_RUN;
+            for (uint32_t i = 0; i < run; i++) /* pixels with n = 0 on both sides get NaNs: unused */
+                merge_weights(&w[i], na[x + i], nb[x + i]);
+            for (uint32_t i = 0; i < run; i++) {
+                const size_t px = x + i;
+                if (nb[px] == 0)
+                    continue;
+                double *a = dst->acc + (drow + px) * np;
+                const double *b = src->acc + (srow + px) * np;
+                if (na[px] == 0)
+                    memcpy(a, b, np * sizeof *a);
+                else
+                    record_merge_weighted(l, a, b, &w[i]);
+                na[px] += nb[px];
+            }
+        }
+    }
+}
+
+/* The same where either side is in grey mode. */
+static void merge_rows_grey(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                            const struct mcs_stats *src)
+{
+    for (uint32_t y = 0; y < src->height; y++) {
+        const size_t drow = (size_t)(y0 + y) * dst->width + x0;
+        const size_t srow = (size_t)y * src->width;
+        for (uint32_t x = 0; x < src->width; x++)
+            if (src->count[srow + x])
+                pixel_merge_grey(dst, drow + x, src, srow + x);
+    }
+}
+
 mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
                            const struct mcs_stats *src)
 {
@@ -718,22 +907,10 @@ mcs_result mcs_stats_merge(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
     if (!mcs_layout_equal(&dst->layout, &src->layout) || x0 > dst->width || y0 > dst->height ||
         src->width > dst->width - x0 || src->height > dst->height - y0)
         return MCS_ERR_MISMATCH;
-    const struct mcs_layout *l = &dst->layout;
-    const size_t np = l->nplanes;
-    for (uint32_t y = 0; y < src->height; y++) {
-        const size_t drow = (size_t)(y0 + y) * dst->width + x0;
-        const size_t srow = (size_t)y * src->width;
-        for (uint32_t x = 0; x < src->width; x++) {
-            const uint64_t nb = src->count[srow + x];
-            if (nb == 0)
-                continue;
-            if (dst->grey || src->grey)
-                pixel_merge_grey(dst, drow + x, src, srow + x);
-            else
-                pixel_merge(l, dst->acc + (drow + x) * np, &dst->count[drow + x],
-                            src->acc + (srow + x) * np, nb);
-        }
-    }
+    if (dst->grey || src->grey)
+        merge_rows_grey(dst, x0, y0, src);
+    else
+        merge_rows(dst, x0, y0, src);
     for (int r = 0; r < MCS_REJECT_COUNT; r++)
         dst->rejected[r] += src->rejected[r];
     return MCS_OK;
@@ -944,8 +1121,110 @@ static mcs_result check_rejected(const struct mcs_stats *src, uint64_t samples, 
     return MCS_OK;
 }
 
-mcs_result mcs_stats_validate(const struct mcs_stats *src, const uint32_t *expected_count,
-                              char err[MCS_ERR_LEN])
+/*
+ * The screen: every check above on a whole tile in one branch-free pass over its counts and
+ * records, answering only "all pass" (and the tile's sample sum). It is the ingest's fast path:
+ * the per-pixel walk with early exits and a plane table per element ran at ≈ 90 ns per mcl
+ * pixel, slower than the merge it guards (tests/bench/RESULTS.md "Service"). Each plane uses
+ * plane_ok's arithmetic (hi = c_n·n + c_0·[n > 0], lo = −hi·signed; contraction is off), so
+ * the screen passes exactly the tiles the walk passes; a tile it refuses is walked again to
+ * name the first bad pixel and plane with the walk's own error, so errors do not change. Four
+ * planes per step through the vector extension (SSE2 pairs on baseline x86-64; the AVX2 clone
+ * where the CPU has it), the record's remaining planes one by one.
+ */
+#define SCREEN_LANES 4
+typedef double screen_v __attribute__((vector_size(SCREEN_LANES * sizeof(double))));
+typedef int64_t screen_m __attribute__((vector_size(SCREEN_LANES * sizeof(int64_t))));
+
+/* What one tile screen looks at besides src's own records: the lease's counts (NULL: any) and
+ * the frame it merges into, for the count sums (NULL: no merge). */
+struct screen_ctx {
+    const uint32_t *expected;
+    const struct mcs_stats *dst;
+    uint32_t x0, y0;
+};
+
+/* The bounds of every plane for a pixel of dn samples, as plane_ok forms them. */
+HOT void bounds_fill(const struct check_plan *restrict cp, double dn, double c0_on,
+                     double *restrict lo, double *restrict hi)
+{
+    for (uint32_t p = 0; p < cp->nplanes; p++) {
+        hi[p] = cp->c_n[p] * dn + cp->c_0[p] * c0_on;
+        lo[p] = -hi[p] * cp->signed_[p];
+    }
+}
+
+/* Nonzero when a plane of rec lies outside [lo, hi] (NaN fails both comparisons). */
+HOT int64_t record_bad(const double *restrict rec, const double *restrict lo,
+                       const double *restrict hi, uint32_t np)
+{
+    screen_m bad = {0, 0, 0, 0};
+    uint32_t p = 0;
+    for (; p + SCREEN_LANES <= np; p += SCREEN_LANES) {
+        screen_v v, l, h;
+        memcpy(&v, rec + p, sizeof v);
+        memcpy(&l, lo + p, sizeof l);
+        memcpy(&h, hi + p, sizeof h);
+        bad |= ~((v >= l) & (v <= h));
+    }
+    int64_t any = bad[0] | bad[1] | bad[2] | bad[3];
+    for (; p < np; p++)
+        any |= !((rec[p] >= lo[p]) & (rec[p] <= hi[p]));
+    return any;
+}
+
+/* Nonzero when a count of row `row` (w pixels) is bad: above MCS_STATS_COUNT_MAX, not the
+ * expected one, or summing beyond it with dst's. Adds the counts to *sum (saturating). */
+HOT int64_t counts_bad(const uint64_t *restrict n, const uint32_t *restrict expected,
+                       const uint64_t *restrict dcount, uint32_t w, uint64_t *sum)
+{
+    int64_t bad = 0;
+    uint64_t s = *sum;
+    for (uint32_t x = 0; x < w; x++) {
+        bad |= n[x] > MCS_STATS_COUNT_MAX;
+        if (expected)
+            bad |= n[x] != expected[x];
+        if (dcount)
+            bad |= dcount[x] > MCS_STATS_COUNT_MAX - n[x]; /* wraps only when n is bad */
+        const uint64_t t = s + n[x];
+        s = t < s ? UINT64_MAX : t;
+    }
+    *sum = s;
+    return bad;
+}
+
+/* 1 when every pixel of src passes: count ≤ MCS_STATS_COUNT_MAX, equal to the expected one,
+ * dst's count plus it ≤ MCS_STATS_COUNT_MAX, record inside its bounds; *samples gets Σ n
+ * (saturating, as mcs_stats_validate sums). The bounds are formed once per run of pixels with
+ * one count (every pixel of a uniform lease). Reads only. */
+INGEST_CLONES static int tile_screen(const struct mcs_stats *src, const struct check_plan *cp,
+                                     const struct screen_ctx *sc, uint64_t *samples)
+{
+    const uint32_t np = cp->nplanes;
+    double lo[MAX_RECORD_PLANES], hi[MAX_RECORD_PLANES];
+    uint64_t sum = 0, bounds_n = 0;
+    bounds_fill(cp, 0.0, 0.0, lo, hi);
+    int64_t bad = 0;
+    for (uint32_t y = 0; y < src->height; y++) {
+        const size_t row = (size_t)y * src->width;
+        const uint64_t *n = src->count + row;
+        const uint64_t *dcount =
+            sc->dst ? sc->dst->count + (size_t)(sc->y0 + y) * sc->dst->width + sc->x0 : NULL;
+        bad |= counts_bad(n, sc->expected ? sc->expected + row : NULL, dcount, src->width, &sum);
+        for (uint32_t x = 0; x < src->width; x++) {
+            if (n[x] != bounds_n) {
+                bounds_n = n[x];
+                bounds_fill(cp, (double)bounds_n, bounds_n ? 1.0 : 0.0, lo, hi);
+            }
+            bad |= record_bad(src->acc + (row + x) * np, lo, hi, np);
+        }
+    }
+    *samples = sum;
+    return bad == 0;
+}
+
+/* The struct checks of mcs_stats_validate, and its plan. */
+static mcs_result validate_begin(const struct mcs_stats *src, struct check_plan *cp, char *err)
 {
     if (!src)
         return MCS_ERR_MISSING_CONTEXT;
@@ -953,20 +1232,50 @@ mcs_result mcs_stats_validate(const struct mcs_stats *src, const uint32_t *expec
         !layout_is_finished(&src->layout))
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
                         "statistics struct not initialised by mcs_stats_init");
-    struct check_plan cp;
-    plan_build(&src->layout, &cp);
+    plan_build(&src->layout, cp);
+    return MCS_OK;
+}
+
+/* The walk: pixels in row order, each count then record, the first failure named. */
+static mcs_result validate_walk(const struct mcs_stats *src, const struct check_plan *cp,
+                                const uint32_t *expected_count, char *err)
+{
     uint64_t samples = 0; /* Σ n ≤ pixels·2^53 may exceed 2^64: saturate, it only bounds */
     for (uint32_t y = 0; y < src->height; y++)
         for (uint32_t x = 0; x < src->width; x++) {
             const uint64_t n = src->count[(size_t)y * src->width + x];
             mcs_result r = check_count(src, x, y, n, expected_count, err);
             if (r == MCS_OK)
-                r = check_record(src, &cp, x, y, n, err);
+                r = check_record(src, cp, x, y, n, err);
             if (r != MCS_OK)
                 return r;
             samples = n > UINT64_MAX - samples ? UINT64_MAX : samples + n;
         }
     return check_rejected(src, samples, err);
+}
+
+mcs_result mcs_stats_validate(const struct mcs_stats *src, const uint32_t *expected_count,
+                              char err[MCS_ERR_LEN])
+{
+    struct check_plan cp;
+    mcs_result r = validate_begin(src, &cp, err);
+    if (r != MCS_OK)
+        return r;
+    const struct screen_ctx sc = {expected_count, NULL, 0, 0};
+    uint64_t samples;
+    if (tile_screen(src, &cp, &sc, &samples))
+        return check_rejected(src, samples, err);
+    return validate_walk(src, &cp, expected_count, err);
+}
+
+/* dst's rejected counters plus src's must not wrap. */
+static mcs_result check_rejected_sums(const struct mcs_stats *dst, const struct mcs_stats *src,
+                                      char *err)
+{
+    for (int r = 0; r < MCS_REJECT_COUNT; r++)
+        if (dst->rejected[r] > UINT64_MAX - src->rejected[r])
+            return mcs_fail(err, MCS_ERR_TOO_BIG, "rejected-sample counter %d would wrap", r);
+    return MCS_OK;
 }
 
 static mcs_result check_merge_sums(const struct mcs_stats *dst, uint32_t x0, uint32_t y0,
@@ -982,10 +1291,7 @@ static mcs_result check_merge_sums(const struct mcs_stats *dst, uint32_t x0, uin
                                 "(2^53)",
                                 x0 + x, y0 + y, (unsigned long long)na, (unsigned long long)nb);
         }
-    for (int r = 0; r < MCS_REJECT_COUNT; r++)
-        if (dst->rejected[r] > UINT64_MAX - src->rejected[r])
-            return mcs_fail(err, MCS_ERR_TOO_BIG, "rejected-sample counter %d would wrap", r);
-    return MCS_OK;
+    return check_rejected_sums(dst, src, err);
 }
 
 /* The checks of a merge that need no value of src: both present, distinct, same layout, src
@@ -1020,9 +1326,21 @@ mcs_result mcs_stats_merge_checked(struct mcs_stats *dst, uint32_t x0, uint32_t 
                                    const struct mcs_stats *src, const uint32_t *expected_count,
                                    char err[MCS_ERR_LEN])
 {
+    struct check_plan cp;
     mcs_result r = check_placement(dst, x0, y0, src, err);
     if (r == MCS_OK)
-        r = mcs_stats_validate(src, expected_count, err);
+        r = validate_begin(src, &cp, err);
+    if (r != MCS_OK)
+        return r;
+    /* One screen for the tile's own checks and the count sums; the rejected counters last,
+     * as mcs_stats_validate and check_merge_sums order them. Anything refused is checked
+     * again the slow way, which names it. */
+    const struct screen_ctx sc = {expected_count, dst, x0, y0};
+    uint64_t samples;
+    if (tile_screen(src, &cp, &sc, &samples) && check_rejected(src, samples, NULL) == MCS_OK &&
+        check_rejected_sums(dst, src, NULL) == MCS_OK)
+        return mcs_stats_merge(dst, x0, y0, src);
+    r = validate_walk(src, &cp, expected_count, err);
     if (r == MCS_OK)
         r = check_merge_sums(dst, x0, y0, src, err);
     return r == MCS_OK ? mcs_stats_merge(dst, x0, y0, src) : r;

@@ -9,6 +9,10 @@
 #include <string.h>
 
 #include <xxhash.h>
+#if defined(__x86_64__)
+#define XXH_DISPATCH_DISABLE_REPLACE /* call the dispatcher by its own name */
+#include <xxh_x86dispatch.h>
+#endif
 #include <zstd.h>
 
 #include "mcs_wire_io.h"
@@ -97,9 +101,21 @@ void mcs_wire_header_load(const uint8_t in[MCS_PROTO_HEADER_SIZE], struct mcs_pr
     h->payload_check = mcs_load_le32(in + MCS_PROTO_OFF_PAYLOAD_CHECK);
 }
 
+/* XXH3 is specified bit for bit whatever its vector width; on x86-64 libxxhash's dispatcher
+ * picks AVX2 at run time (the build targets baseline x86-64, where the plain entry is SSE2), so
+ * checksums of tile-sized payloads cost about half (tests/bench/RESULTS.md "Service"). */
+static uint64_t xxh3_64(const void *p, size_t n)
+{
+#if defined(__x86_64__)
+    return XXH3_64bits_dispatch(p, n);
+#else
+    return XXH3_64bits(p, n);
+#endif
+}
+
 uint32_t mcs_wire_checksum(const void *p, size_t n)
 {
-    return n ? (uint32_t)(XXH3_64bits(p, n) & CHECKSUM_MASK) : 0;
+    return n ? (uint32_t)(xxh3_64(p, n) & CHECKSUM_MASK) : 0;
 }
 
 /* The magic bytes seen so far must match, so a stray client fails on its first byte. */

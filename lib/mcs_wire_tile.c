@@ -98,12 +98,18 @@ static void store_elems(uint8_t *out, const void *src, size_t n, unsigned elem)
 
 static void load_elems(void *dst, const uint8_t *in, size_t n, unsigned elem)
 {
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    /* Wire order is host order: one memcpy, the raw block's only copy (receive buffer to
+     * accumulators), at memcpy's speed rather than an element loop's. */
+    memcpy(dst, in, n * elem);
+#else
     if (elem == U32_BYTES)
         for (size_t i = 0; i < n; i++)
             elem_set(dst, i, U32_BYTES, mcs_load_le32(in + i * U32_BYTES));
     else
         for (size_t i = 0; i < n; i++)
             elem_set(dst, i, F64_BYTES, mcs_load_le64(in + i * F64_BYTES));
+#endif
 }
 
 static void wr_block_header(uint8_t *p, uint8_t codec, unsigned elem, size_t n, size_t enc_len)
