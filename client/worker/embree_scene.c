@@ -683,7 +683,8 @@ __attribute__((target("avx2"))) static void embree_build8(const struct embree_sc
     s8_v3 ng = s8_load3(b->ng);
     __m256 has_n = _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)b->has_n));
     __m256 flip = _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)b->flip));
-    s8_v3 ns = embree_shading8(b, b0, b1, b2, ng);
+    /* Without vertex normals in any lane, ns is ng everywhere: skip the interpolation. */
+    s8_v3 ns = _mm256_movemask_ps(has_n) != 0 ? embree_shading8(b, b0, b1, b2, ng) : ng;
     /* With normals: ng = v3_face_forward(ng, ns); without: negated by flip_normal, ns = ng. */
     __m256 back = _mm256_cmp_ps(s8_dot(ng, ns), z, _CMP_LT_OQ);
     __m256 sign = _mm256_and_ps(_mm256_blendv_ps(flip, back, has_n), neg);
@@ -712,10 +713,13 @@ static void embree_soa_put(const struct embree_scene *es, struct embree_soa *b, 
     b->b2[j] = h->v;
     for (int k = 0; k < 3; k++) {
         struct vec3 v = m->positions[idx[k]];
-        struct vec3 nv = m->normals ? m->normals[idx[k]] : v3(0, 0, 1);
         b->p[k][0][j] = v.x;
         b->p[k][1][j] = v.y;
         b->p[k][2][j] = v.z;
+    }
+    /* A lane without normals keeps the slot's earlier (finite) values: build8 ignores them. */
+    for (int k = 0; m->normals && k < 3; k++) {
+        struct vec3 nv = m->normals[idx[k]];
         b->n[k][0][j] = nv.x;
         b->n[k][1][j] = nv.y;
         b->n[k][2][j] = nv.z;

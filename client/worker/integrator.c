@@ -490,17 +490,22 @@ struct integrator_simd_batch {
     uint32_t n;
 };
 
+/* n zeroed entries of `size` bytes, NULL when n is 0; *r says whether the allocation failed. */
+static void *integrator_table_new(size_t n, size_t size, mcs_result *r)
+{
+    void *t = n > 0 ? calloc(n, size) : NULL;
+    *r = n > 0 && !t ? MCS_ERR_OUT_OF_MEMORY : MCS_OK;
+    return t;
+}
+
 mcs_result integrator_lambert_table(const struct scene *sc, struct bsdf **out)
 {
     if (!sc || !out)
         return MCS_ERR_INVALID_ARGUMENT;
-    *out = NULL;
-    if (sc->num_materials == 0)
-        return MCS_OK;
-    struct bsdf *t = calloc(sc->num_materials, sizeof *t);
-    if (!t)
-        return MCS_ERR_OUT_OF_MEMORY;
-    for (uint32_t m = 0; m < sc->num_materials; m++) {
+    mcs_result r;
+    struct bsdf *t = integrator_table_new(sc->num_materials, sizeof *t, &r);
+    *out = t;
+    for (uint32_t m = 0; t && m < sc->num_materials; m++) {
         const struct scene_material *mat = &sc->materials[m];
         if (mat->type != SCENE_MATERIAL_MATTE || mat->kd.texture >= 0)
             continue; /* no lobes: material_eval at every hit */
@@ -508,8 +513,7 @@ mcs_result integrator_lambert_table(const struct scene *sc, struct bsdf **out)
         if (t[m].nlobes != 1 || t[m].lobe[0].kind != BSDF_LOBE_LAMBERT)
             t[m].nlobes = 0;
     }
-    *out = t;
-    return MCS_OK;
+    return r;
 }
 
 /* The constant Lambert BSDF of a triangle hit without tangent, or NULL (integrator.lambert). */
@@ -543,37 +547,67 @@ static struct vec3 integrator_simd_get3(float a[3][ISIMD_LANES], uint32_t j)
     return v3(a[0][j], a[1][j], a[2][j]);
 }
 
+mcs_result integrator_tri_table(const struct scene *sc, const struct lights *L,
+                                struct integrator_tri **out)
+{
+    if (!sc || !L || !out)
+        return MCS_ERR_INVALID_ARGUMENT;
+    mcs_result r;
+    struct integrator_tri *t = integrator_table_new(L->count, sizeof *t, &r);
+    *out = t;
+    for (uint32_t li = 0; t && li < L->count; li++) {
+        const struct lights_light *l = &L->list[li];
+        if (l->kind != LIGHTS_TRIANGLE || !(l->area > 0.0f))
+            continue;
+        const struct scene_mesh *m = &sc->meshes[l->shape];
+        if (v3_is_black(m->emission.L))
+            continue;
+        const uint32_t *idx = m->indices + 3 * (size_t)l->prim;
+        for (uint32_t k = 0; k < 3; k++) {
+            struct vec3 v = m->positions[idx[k]];
+            struct vec3 nv = m->normals ? m->normals[idx[k]] : v3(0, 0, 1);
+            t[li].p[k][0] = v.x;
+            t[li].p[k][1] = v.y;
+            t[li].p[k][2] = v.z;
+            t[li].n[k][0] = nv.x;
+            t[li].n[k][1] = nv.y;
+            t[li].n[k][2] = nv.z;
+        }
+        t[li].L[0] = m->emission.L.x;
+        t[li].L[1] = m->emission.L.y;
+        t[li].L[2] = m->emission.L.z;
+        t[li].inv_area = 1.0f / l->area;
+        t[li].has_n = m->normals ? -1 : 0;
+        t[li].two_sided = m->emission.two_sided ? -1 : 0;
+        t[li].flip = m->flip_normal ? -1 : 0;
+        t[li].on = true;
+    }
+    return r;
+}
+
 /*
- * A triangle light with an area and a non-black emission into slot j for the kernel
- * to sample (ISIMD_LIGHT_TRIANGLE); false for any other light.
+ * Light li into slot j for the kernel to sample (ISIMD_LIGHT_TRIANGLE) when it is a triangle
+ * with an area and a non-black emission (integrator.tri); false for any other light.
  */
 static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, float pmf,
                                      const float u[2], struct isimd_diffuse *d, uint32_t j)
 {
-    const struct lights_light *l = &it->lights->list[li];
-    if (l->kind != LIGHTS_TRIANGLE || !(l->area > 0.0f))
+    if (!it->tri || !it->tri[li].on)
         return false;
-    const struct scene_mesh *m = &it->sc->meshes[l->shape];
-    if (v3_is_black(m->emission.L))
-        return false;
-    const uint32_t *idx = m->indices + 3 * (size_t)l->prim;
-    for (uint32_t k = 0; k < 3; k++) {
-        struct vec3 v = m->positions[idx[k]];
-        d->tri[k][0][j] = v.x;
-        d->tri[k][1][j] = v.y;
-        d->tri[k][2][j] = v.z;
-        struct vec3 nv = m->normals ? m->normals[idx[k]] : v3(0, 0, 1);
-        d->tn[k][0][j] = nv.x;
-        d->tn[k][1][j] = nv.y;
-        d->tn[k][2][j] = nv.z;
-    }
-    d->has_n[j] = m->normals ? -1 : 0;
+    const struct integrator_tri *t = &it->tri[li];
+    for (uint32_t k = 0; k < 3; k++)
+        for (uint32_t c = 0; c < 3; c++) {
+            d->tri[k][c][j] = t->p[k][c];
+            d->tn[k][c][j] = t->n[k][c];
+        }
+    for (uint32_t c = 0; c < 3; c++)
+        d->lli[c][j] = t->L[c];
+    d->has_n[j] = t->has_n;
     d->lu[0][j] = u[0];
     d->lu[1][j] = u[1];
-    d->inv_area[j] = 1.0f / l->area;
-    d->two_sided[j] = m->emission.two_sided ? -1 : 0;
-    d->flip[j] = m->flip_normal ? -1 : 0;
-    integrator_simd_put3(d->lli, j, m->emission.L);
+    d->inv_area[j] = t->inv_area;
+    d->two_sided[j] = t->two_sided;
+    d->flip[j] = t->flip;
     d->lmode[j] = ISIMD_LIGHT_TRIANGLE;
     d->lpdf[j] = pmf;
     return true;

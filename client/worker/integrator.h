@@ -68,10 +68,26 @@ struct integrator {
     bool wave_simd;    /* with wave: integrator_sample_wave_simd instead of
                           integrator_sample_wave (not the same bits; same distribution):
                           1.4-1.8x single rays (RESULTS.md); render_setup_init's default */
-    const struct bsdf *lambert; /* NULL, or per material (sc->num_materials entries): the BSDF
-                                   material_eval gives at every hit where that is one constant
-                                   Lambert lobe, else nlobes = 0 (integrator_lambert_table); the
-                                   wave-simd loop then skips material_eval there (same bits) */
+    const struct bsdf *lambert;       /* NULL, or per material (sc->num_materials entries): the BSDF
+                                         material_eval gives at every hit where that is one constant
+                                         Lambert lobe, else nlobes = 0 (integrator_lambert_table); the
+                                         wave-simd loop then skips material_eval there (same bits) */
+    const struct integrator_tri *tri; /* NULL, or per light (lights->count entries): what the
+                                         SIMD kernel needs to sample it (integrator_tri_table) */
+};
+
+/** A light as the SIMD kernel samples it: a triangle of an emitting mesh (integrator_simd.h's
+    ISIMD_LIGHT_TRIANGLE inputs), gathered once per job instead of at every vertex. */
+struct integrator_tri {
+    float p[3][3];     /* vertex k's position, coordinate c at p[k][c] */
+    float n[3][3];     /* vertex normals (has_n), else (0, 0, 1) */
+    float L[3];        /* emitted radiance */
+    float inv_area;    /* 1 / world-space area */
+    int32_t has_n;     /* −1: the mesh has vertex normals */
+    int32_t two_sided; /* −1: emits on both sides */
+    int32_t flip;      /* −1: flip_normal */
+    bool on;           /* a triangle light with an area and a non-black emission; others are
+                          sampled by lights_sample */
 };
 
 /**
@@ -81,6 +97,14 @@ struct integrator {
  * Errors: MCS_ERR_INVALID_ARGUMENT (NULL), MCS_ERR_OUT_OF_MEMORY.
  */
 mcs_result integrator_lambert_table(const struct scene *sc, struct bsdf **out);
+
+/**
+ * The table of integrator.tri for the lights L of scene sc: *out (the caller's, free()) holds
+ * L->count entries, NULL when there are none. Errors: MCS_ERR_INVALID_ARGUMENT (NULL),
+ * MCS_ERR_OUT_OF_MEMORY.
+ */
+mcs_result integrator_tri_table(const struct scene *sc, const struct lights *L,
+                                struct integrator_tri **out);
 
 /** Rays traced, per kind (summed per thread, never shared). */
 struct integrator_counters {

@@ -479,14 +479,19 @@ mcs_result render_setup_init(struct render_setup *rs, const struct scene *sc,
         return r;
     }
     r = integrator_lambert_table(sc, &rs->lambert);
+    if (r == MCS_OK)
+        r = integrator_tri_table(sc, &rs->lights, &rs->tri);
     if (r != MCS_OK) {
         if (err)
-            snprintf(err, MCS_ERR_LEN, "building the material table: %s", mcs_strerror(r));
+            snprintf(err, MCS_ERR_LEN, "building the material and light tables: %s",
+                     mcs_strerror(r));
+        free(rs->lambert);
         lights_fini(&rs->lights);
         embree_scene_destroy(&rs->es);
         return r;
     }
     job->integ.lambert = rs->lambert;
+    job->integ.tri = rs->tri;
     job->integ.sc = sc;
     job->integ.es = rs->es;
     job->integ.lights = &rs->lights;
@@ -505,6 +510,7 @@ void render_setup_fini(struct render_setup *rs)
     if (!rs)
         return;
     free(rs->lambert);
+    free(rs->tri);
     lights_fini(&rs->lights);
     embree_scene_destroy(&rs->es);
     memset(rs, 0, sizeof *rs);

@@ -140,10 +140,11 @@ struct render_params {
 
 /** A job together with what it owns: the Embree scene and the lights. */
 struct render_setup {
-    struct embree_scene *es; /* owned */
-    struct lights lights;    /* owned */
-    struct bsdf *lambert;    /* owned: job.integ.lambert (integrator_lambert_table) */
-    struct render_job job;   /* points into the above and the borrowed scene */
+    struct embree_scene *es;    /* owned */
+    struct lights lights;       /* owned */
+    struct bsdf *lambert;       /* owned: job.integ.lambert (integrator_lambert_table) */
+    struct integrator_tri *tri; /* owned: job.integ.tri (integrator_tri_table) */
+    struct render_job job;      /* points into the above and the borrowed scene */
 };
 
 /**

@@ -26,7 +26,9 @@ DRJIT_LIBLLVM_PATH. When Mitsuba cannot be installed the script says so and exit
 usage: bench_mitsuba.py [--render PATH/mcstat-render] [--scene SCENE.pbrt] [--rounds N]
                         [--spp N] [--res N] [--maxdepth D] [--layout NAME] [--variants a,b]
                         [--loops single,wave,wave-simd]
---loops runs mcstat once per integrator loop named (MCSTAT_RENDER_LOOP) in every round.
+--loops runs mcstat once per integrator loop named (MCSTAT_RENDER_LOOP) in every round; an
+entry LOOP@PATH runs that loop with another mcstat-render binary (an earlier build, for an A/B
+in the same interleaved rounds).
 Environment: MCSTAT_SHARED_DIR (default /work/shared) for the scene.
 """
 import argparse
@@ -247,7 +249,14 @@ def run_mitsuba(py, variant, threads, spec_path, seed, spp, out):
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def split_loop(render, loop):
+    """A --loops entry LOOP or LOOP@PATH: the loop name and the mcstat-render that runs it."""
+    name, _, path = loop.partition("@")
+    return name, path or render
+
+
 def run_mcstat(render, scene, threads, seed, spp, res, maxdepth, layout, out, loop):
+    loop, render = split_loop(render, loop)
     cmd = [render, scene, "-o", out, "--spp", str(spp), "--res", f"{res}x{res}", "--maxdepth",
            str(maxdepth), "--threads", str(threads), "--seed", str(seed), "--layout", layout, "-q"]
     env = dict(os.environ, MCSTAT_RENDER_LOOP=loop)
@@ -347,7 +356,7 @@ def inner_main(args):
         for rnd in range(args.rounds):
             seed = rnd + 1
             for name, t in configs:
-                out = os.path.join(scratch, f"{name}-{t}-{rnd}")
+                out = os.path.join(scratch, re.sub(r"[^A-Za-z0-9_.:-]", "_", f"{name}-{t}-{rnd}"))
                 if name == FIXED:
                     r = run_mcstat(args.render, scene, t, seed, 1, args.res, args.maxdepth,
                                    args.layout, out + ".exr", loops[0])
