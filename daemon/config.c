@@ -13,6 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mcs_denoise.h"
 #include "mcs_proto.h"
 
 #define KIB (INT64_C(1) << 10)
@@ -63,6 +64,8 @@ static const struct config_row config_table[] = {
     ROW_INT(engine_build_delay_ms, 0, MS_PER_DAY, 0),
     ROW_INT(compress_local, 0, 1, 0),
     ROW_INT(decode_on_pool, 0, 1, 0),
+    ROW_INT(budget_radius, MCS_DENOISE_BUDGET_RADIUS_MIN, MCS_DENOISE_RADIUS,
+            CONFIG_BUDGET_RADIUS_DEFAULT),
 };
 #define CONFIG_ROWS (sizeof config_table / sizeof config_table[0])
 

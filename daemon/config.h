@@ -39,7 +39,13 @@ struct config {
                                       thread pool (replies in order); 0: on the loop thread */
     int64_t compress_local;        /* 0: WELCOME leaves MCS_CAP_ZSTD out on Unix and loopback
                                       links (peers send raw blocks); 1: offer it there too */
+    int64_t budget_radius;         /* window radius of the budget's variance pass (pass U
+                                      alone); the image's passes keep MCS_DENOISE_RADIUS */
 };
+
+/* The budget's window radius by default (tests/bench/RESULTS.md "Service": the pass's cost
+ * against the budget's error). */
+#define CONFIG_BUDGET_RADIUS_DEFAULT 20
 
 /** Fill every field with its default (strings are heap copies). On failure *c is zeroed. */
 mcs_result config_init(struct config *c);

@@ -306,6 +306,9 @@ struct mcs_denoise_plan {
     uint32_t npasses;
     struct mcs_denoise_pass pass[MCS_DENOISE_MAX_PASSES];
     uint32_t margin[MCS_DENOISE_MAX_PASSES]; /* px beyond a tile that pass[p] must compute */
+    uint32_t radius;                           /* window radius r of the filter passes:
+                                                  MCS_DENOISE_RADIUS, or the budget's
+                                                  (mcs_denoise_packed_window) */
     uint32_t nfeat;   /* feature planes: 3 albedo + 3 normal, those the layout carries */
     uint32_t ninput;  /* input planes [0, ninput), written by pack */
     uint32_t nplanes; /* all planes; work planes are [ninput, nplanes) */
@@ -357,6 +360,21 @@ mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p);
 /**
  * Whether passes q and q + 1 of plan p may run as one sweep over the window (passes U and L:
  * ALGORITHM.md §4.4 gives them the same range weight, the same JB choice, the same thresholds,
+/* Smallest window radius the budget's variance pass takes (mcs_denoise_packed_window). */
+#define MCS_DENOISE_BUDGET_RADIUS_MIN 1
+
+/**
+ * Cut the window of packed frame pk, whose plan mcs_denoise_plan_variance_only has cut to
+ * the budget's pass U, to radius r (MCS_DENOISE_BUDGET_RADIUS_MIN ≤ r ≤ MCS_DENOISE_RADIUS):
+ * the offsets with dx² + dy² ≤ r², in the same order and with the same spatial exponents (σ_s
+ * stays MCS_DENOISE_SIGMA_SPATIAL), and the plan's radius and halo r. The budget needs only a
+ * smoothed per-pixel σ, so a smaller window than the image's serves it at a fraction of the
+ * pairs (tests/bench/RESULTS.md "Service"); r = MCS_DENOISE_RADIUS changes nothing. The planes
+ * are untouched. MCS_ERR_INVALID_ARGUMENT for NULL, r out of range or a plan with any pass
+ * but pass U (the image's passes keep the full window); on error pk is unchanged.
+ */
+mcs_result mcs_denoise_packed_window(struct mcs_denoise_packed *pk, uint32_t r);
+
  * caps and factor; only the tested values and the sums differ). True when both are filter
  * passes with equal margins and equal tests, selection, thresholds, caps, JB planes, nb,
  * factor, factor mode and centre flags, and pass q + 1 reads no plane pass q writes and

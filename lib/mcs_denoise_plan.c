@@ -307,9 +307,34 @@ mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p)
     }
     p->npasses = 1;
     p->margin[0] = 0;
-    p->halo = MCS_DENOISE_RADIUS;
+    p->halo = p->radius;
     return MCS_OK;
 }
+
+mcs_result mcs_denoise_packed_window(struct mcs_denoise_packed *pk, uint32_t r)
+{
+    if (!pk || r < MCS_DENOISE_BUDGET_RADIUS_MIN || r > MCS_DENOISE_RADIUS ||
+        pk->plan.npasses != 1 || pk->plan.pass[0].kind != MCS_DENOISE_PASS_VAR_U ||
+        !pk->es || !pk->off_dx || !pk->off_dy)
+        return MCS_ERR_INVALID_ARGUMENT;
+    /* A subset of pack's offsets in pack's order: the sums add the kept terms as before. */
+    const int32_t r2 = (int32_t)(r * r);
+    uint32_t n = 0;
+    for (uint32_t o = 0; o < pk->noffsets; o++) {
+        const int32_t dx = pk->off_dx[o], dy = pk->off_dy[o];
+        if (dx * dx + dy * dy > r2)
+            continue;
+        pk->off_dx[n] = dx;
+        pk->off_dy[n] = dy;
+        pk->es[n] = pk->es[o];
+        n++;
+    }
+    pk->noffsets = n;
+    pk->plan.radius = r;
+    pk->plan.halo = r;
+    return MCS_OK;
+}
+    out->radius = MCS_DENOISE_RADIUS;
 
 /* Whether ps writes plane `plane`. */
 static bool pass_writes(const struct mcs_denoise_pass *ps, int32_t plane)

@@ -8,6 +8,7 @@
 #include "dn_kernels.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "dn_device.h"
@@ -158,9 +159,9 @@ static mcs_result mark_variant(enum mcs_variant v, const struct mcs_denoise_opts
 
 /* Composing and building the program */
 
-int dn_kernels_window_offsets(void)
+int dn_kernels_radius_offsets(uint32_t radius)
 {
-    const int r = MCS_DENOISE_RADIUS;
+    const int r = (int)radius;
     int n = 0;
     for (int dy = -r; dy <= r; dy++)
         for (int dx = -r; dx <= r; dx++)
@@ -168,18 +169,28 @@ int dn_kernels_window_offsets(void)
     return n;
 }
 
+int dn_kernels_radius_slots(uint32_t r)
+{
+    return (dn_kernels_radius_offsets(r) + 1) / 2 * 2;
+}
+
+int dn_kernels_window_offsets(void)
+{
+    return dn_kernels_radius_offsets(MCS_DENOISE_RADIUS);
+}
+
 int dn_kernels_window_slots(void)
 {
-    return (dn_kernels_window_offsets() + 1) / 2 * 2;
+    return dn_kernels_radius_slots(MCS_DENOISE_RADIUS);
 }
 
 /* The build-time constants, from lib/mcs_denoise.h: one source of truth for both sides. */
-static int prelude(char *buf, size_t size, uint32_t vec)
+static int prelude(char *buf, size_t size, uint32_t vec, uint32_t radius)
 {
     return snprintf(buf, size,
-                    "#define MCS_R %d\n#define MCS_NOFF2 %d\n#define MCS_VEC %u\n"
+                    "#define MCS_R %u\n#define MCS_NOFF2 %d\n#define MCS_VEC %u\n"
                     "#define MCS_NFEAT %d\n#define MCS_EXP_FLOOR (%.9g)\n",
-                    MCS_DENOISE_RADIUS, dn_kernels_window_slots(), vec, MCS_DENOISE_MAX_FEATURES,
+                    radius, dn_kernels_radius_slots(radius), vec, MCS_DENOISE_MAX_FEATURES,
                     (double)MCS_DENOISE_EXP_FLOOR);
 }
 
@@ -221,7 +232,7 @@ static void program_add(struct program_text *pt, const char *text, size_t length
 }
 
 static mcs_result compose(struct program_text *pt, const struct dn_sources *s,
-                          const uint8_t used[DN_KERNELS_FILTERS], uint32_t vec,
+                          const uint8_t used[DN_KERNELS_FILTERS], uint32_t vec, uint32_t radius,
                           char err[MCS_ERR_LEN])
 {
     const int common = source_index(s, "common.cl");
@@ -232,7 +243,7 @@ static mcs_result compose(struct program_text *pt, const struct dn_sources *s,
         return MCS_ERR_NOT_FOUND;
     }
     pt->count = 0;
-    const int n = prelude(pt->prelude, sizeof pt->prelude, vec);
+    const int n = prelude(pt->prelude, sizeof pt->prelude, vec, radius);
     program_add(pt, pt->prelude, (size_t)n);
     program_add(pt, s->text[common], s->length[common]);
     program_add(pt, s->text[pixel], s->length[pixel]);
@@ -357,6 +368,11 @@ static uint32_t kernel_vec(uint32_t want)
     return want == DN_KERNELS_VEC_NARROW ? DN_KERNELS_VEC_NARROW : DN_KERNELS_VEC_WIDE;
 }
 
+/* Compose, build, create and warm the program of the configurations in `used`. */
+static mcs_result build_used(struct dn_kernels *kn, const uint8_t used[DN_KERNELS_FILTERS],
+                             const char *kernel_dir, const char *extra_options,
+                             char err[MCS_ERR_LEN]);
+
 mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32_t variant_mask,
                             const struct mcs_denoise_opts *opts, bool fuse, const char *kernel_dir,
                             const char *extra_options, uint32_t vec, char err[MCS_ERR_LEN])
@@ -364,6 +380,7 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
     memset(kn, 0, sizeof *kn);
     kn->dev = dev;
     kn->vec = kernel_vec(vec);
+    kn->radius = MCS_DENOISE_RADIUS;
     uint8_t used[DN_KERNELS_FILTERS] = {0};
     for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
         if (v == MCS_VARIANT_NOISY || !(variant_mask & (1u << v)))
@@ -372,19 +389,72 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
         if (rc != MCS_OK)
             return rc;
     }
+    return build_used(kn, used, kernel_dir, extra_options, err);
+}
+
+/* Mark the configuration of adaptive variant v's budget pass on its own layout. */
+static mcs_result mark_budget(enum mcs_variant v, const struct mcs_denoise_opts *opts,
+                              uint8_t used[DN_KERNELS_FILTERS], char err[MCS_ERR_LEN])
+{
+    struct mcs_layout layout;
+    struct mcs_denoise_plan plan;
+    mcs_result rc = mcs_layout_for_variant(v, MCS_FEATURES_DEFAULT, &layout);
+    if (rc == MCS_OK)
+        rc = mcs_denoise_plan_init(v, &layout, opts, &plan);
+    if (rc != MCS_OK) {
+        dn_device_errf(err, "no plan for variant %s: %s", mcs_variant_name(v), mcs_strerror(rc));
+        return rc;
+    }
+    return mcs_denoise_plan_variance_only(&plan) == MCS_OK
+               ? mark_passes(&plan, v, false, used, err)
+               : MCS_OK;
+}
+
+mcs_result dn_kernels_build_budget(struct dn_kernels *kn, struct dn_device *dev,
+                                   uint32_t variant_mask, const struct mcs_denoise_opts *opts,
+                                   uint32_t r, const char *kernel_dir, const char *extra_options,
+                                   uint32_t vec, char err[MCS_ERR_LEN])
+{
+    memset(kn, 0, sizeof *kn);
+    if (r < MCS_DENOISE_BUDGET_RADIUS_MIN || r > MCS_DENOISE_RADIUS) {
+        dn_device_errf(err, "budget radius %u outside [%d, %d]", r,
+                       MCS_DENOISE_BUDGET_RADIUS_MIN, MCS_DENOISE_RADIUS);
+        return MCS_ERR_INVALID_ARGUMENT;
+    }
+    kn->dev = dev;
+    kn->vec = kernel_vec(vec);
+    kn->radius = r;
+    uint8_t used[DN_KERNELS_FILTERS] = {0};
+    for (int v = 0; v < MCS_VARIANT_COUNT; v++) {
+        const struct mcs_variant_info *info = mcs_variant_info((enum mcs_variant)v);
+        if (!(variant_mask & (1u << v)) || info->adaptive != MCS_ADAPTIVE_DENOISED)
+            continue;
+        mcs_result rc = mark_budget((enum mcs_variant)v, opts, used, err);
+        if (rc != MCS_OK)
+            return rc;
+    }
+    return build_used(kn, used, kernel_dir, extra_options, err);
+}
+
+static mcs_result build_used(struct dn_kernels *kn, const uint8_t used[DN_KERNELS_FILTERS],
+                             const char *kernel_dir, const char *extra_options,
+                             char err[MCS_ERR_LEN])
+{
     struct dn_sources src;
     mcs_result rc = dn_sources_load(&src, kernel_dir, err);
     if (rc != MCS_OK)
         return rc;
     snprintf(kn->source_hash, sizeof kn->source_hash, "%s", src.hash);
-    static struct program_text pt; /* start-up only, single-threaded: keeps 8 KB off stacks */
-    rc = compose(&pt, &src, used, kn->vec, err);
+    /* On the heap: 8 KB off the stacks, and the budget's program may build on a pool thread. */
+    struct program_text *pt = malloc(sizeof *pt);
+    rc = pt ? compose(pt, &src, used, kn->vec, kn->radius, err) : MCS_ERR_OUT_OF_MEMORY;
     char options[BUILD_OPTIONS_BYTES];
     snprintf(options, sizeof options, "-cl-std=CL1.2%s%s", extra_options ? " " : "",
              extra_options ? extra_options : "");
     const double t0 = dn_device_now_ms();
     if (rc == MCS_OK)
-        rc = dn_device_build(kn->dev, pt.count, pt.text, pt.length, options, &kn->program, err);
+        rc = dn_device_build(kn->dev, pt->count, pt->text, pt->length, options, &kn->program, err);
+    free(pt);
     if (rc == MCS_OK)
         rc = create_kernels(kn, used);
     const double t1 = dn_device_now_ms();
@@ -398,9 +468,9 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
     unsigned nbuilt = 0;
     for (int i = 0; i < DN_KERNELS_FILTERS; i++)
         nbuilt += used[i];
-    mcs_log_debug("OpenCL program %s: %u filter configurations (%u lanes) + 2 pixel kernels in "
-                  "%.0f ms (%.0f ms of it the warm-up launches)",
-                  kn->source_hash, nbuilt, kn->vec, kn->build_ms, kn->warm_ms);
+    mcs_log_debug("OpenCL program %s: %u filter configurations (%u lanes, radius %u) + 2 pixel "
+                  "kernels in %.0f ms (%.0f ms of it the warm-up launches)",
+                  kn->source_hash, nbuilt, kn->vec, kn->radius, kn->build_ms, kn->warm_ms);
     return MCS_OK;
 }
 

@@ -37,6 +37,7 @@ struct dn_kernels {
     cl_kernel pad;                        /* mcs_pad */
     char source_hash[DN_HASH_MAX];        /* the sources' hash (struct dn_sources.hash) */
     uint32_t vec;                         /* centres per filter work-item (MCS_VEC) */
+    uint32_t radius;                      /* window radius the filters loop over (MCS_R) */
     double build_ms;                      /* clBuildProgram, kernels and warm-up launches */
     double warm_ms;                       /* of which the warm-up (PoCL compiles per kernel) */
 };
@@ -73,8 +74,25 @@ mcs_result dn_kernels_build(struct dn_kernels *kn, struct dn_device *dev, uint32
                             const struct mcs_denoise_opts *opts, bool fuse, const char *kernel_dir,
                             const char *extra_options, uint32_t vec, char err[MCS_ERR_LEN]);
 
+/**
+ * Build the budget's program: only the filter configurations of the budget's pass U of the
+ * adaptive variants in variant_mask (mcs_denoise_plan_variance_only), for a window of radius
+ * r (mcs_denoise_packed_window; MCS_DENOISE_BUDGET_RADIUS_MIN ≤ r ≤ MCS_DENOISE_RADIUS), plus
+ * the per-pixel kernels. The kernels take the window length at build time, so each radius is
+ * its own program; the image's program (dn_kernels_build) is untouched. Errors as
+ * dn_kernels_build, MCS_ERR_INVALID_ARGUMENT for r out of range.
+ */
+mcs_result dn_kernels_build_budget(struct dn_kernels *kn, struct dn_device *dev,
+                                   uint32_t variant_mask, const struct mcs_denoise_opts *opts,
+                                   uint32_t r, const char *kernel_dir, const char *extra_options,
+                                   uint32_t vec, char err[MCS_ERR_LEN]);
+
 /** Offsets of the circular window (1257 for r = 20). */
 int dn_kernels_window_offsets(void);
+
+/** Offsets of the circular window of radius r (dx² + dy² ≤ r²), and its slots (even). */
+int dn_kernels_radius_offsets(uint32_t r);
+int dn_kernels_radius_slots(uint32_t r);
 
 /** Window slots the filter loops over, two at a time: the offsets rounded up to even (the
  * kernels' MCS_NOFF2); the pad slot has delta 0 and es DN_KERNELS_ES_PAD, which no pair

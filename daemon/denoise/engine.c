@@ -38,6 +38,12 @@ struct mcs_denoise_engine {
     struct dn_device *dev;         /* NULL: the C reference (heap: the notify callback
                                       holds its address) */
     struct dn_kernels kern;        /* the program on dev (zeroed without one) */
+    uint32_t budget_radius;        /* window radius of the budget's pass U */
+    struct dn_kernels budget_kern; /* its program on dev when smaller than the image's
+                                      (built on first use; zeroed otherwise) */
+    const char *kernel_dir;        /* borrowed from the options, for that build */
+    const char *build_options;
+    uint32_t kernel_vec;
 };
 
 /* Copy src into dst[size], cut short when longer. */
@@ -186,6 +192,10 @@ mcs_result mcs_denoise_engine_create(const struct mcs_denoise_engine_options *op
     e->fuse = !o->no_fuse;
     e->dopts.variance_out = o->variance_out;
     e->dopts.guard_off = o->guard_off;
+    e->budget_radius = MCS_DENOISE_RADIUS;
+    e->kernel_dir = o->kernel_dir;
+    e->build_options = o->build_options;
+    e->kernel_vec = o->kernel_vec;
     bool fallback = d.kind == ENGINE_CPU;
     if (!fallback) {
         rc = open_opencl(e, &d, o, &fallback, err);
@@ -208,6 +218,7 @@ void mcs_denoise_engine_destroy(struct mcs_denoise_engine **e)
         return;
     if ((*e)->dev) {
         dn_kernels_release(&(*e)->kern);
+        dn_kernels_release(&(*e)->budget_kern);
         dn_device_close((*e)->dev);
         free((*e)->dev);
     }
@@ -266,12 +277,19 @@ fail:
     return rc;
 }
 
+/* The program that runs pk's plan: the image's, or the budget's for a smaller window. */
+static const struct dn_kernels *kernels_for(const struct mcs_denoise_engine *e,
+                                            const struct mcs_denoise_packed *pk)
+{
+    return pk->plan.radius == e->kern.radius ? &e->kern : &e->budget_kern;
+}
+
 /* The window as the kernels loop over it: spatial exponents and index deltas of this frame's
- * pitch in pack's (the reference's) order, padded to dn_kernels_window_slots(). */
+ * pitch in pack's (the reference's) order, padded to the program's window slots. */
 static mcs_result window_tables(struct dn_device *dev, const struct mcs_denoise_packed *pk,
                                 struct dn_frame *f)
 {
-    const uint32_t slots = (uint32_t)dn_kernels_window_slots();
+    const uint32_t slots = (uint32_t)dn_kernels_radius_slots(pk->plan.radius);
     cl_int *d = calloc(slots, sizeof *d);
     cl_float *es = malloc(slots * sizeof *es);
     mcs_result rc = d && es ? MCS_OK : MCS_ERR_OUT_OF_MEMORY;
@@ -400,7 +418,7 @@ static mcs_result pass_run(struct mcs_denoise_engine *e, struct mcs_denoise_pack
     if (!e->dev)
         return fused ? mcs_denoise_ref_pass_fused(pk, p, r.x0, r.y0, r.x1, r.y1)
                      : mcs_denoise_ref_pass(pk, ps, r.x0, r.y0, r.x1, r.y1);
-    const struct dn_kernels *kn = &e->kern;
+    const struct dn_kernels *kn = kernels_for(e, pk);
     mcs_result rc = fused ? dn_kernels_filter_fused(kn, &run->f, &pk->plan, p, run->table[p], r)
                     : ps->kind == MCS_DENOISE_PASS_DISC
                         ? dn_kernels_disc(kn, &run->f, ps, run->table[p], r)
@@ -462,9 +480,13 @@ static mcs_result run_tiles(struct mcs_denoise_engine *e, struct mcs_denoise_pac
 }
 
 /* The kernels loop over pack's window tables with their length built in: check it. */
-static mcs_result check_window(const struct mcs_denoise_packed *pk)
+static mcs_result check_window(const struct mcs_denoise_engine *e,
+                               const struct mcs_denoise_packed *pk)
 {
-    return pk->noffsets == (uint32_t)dn_kernels_window_offsets() ? MCS_OK : MCS_ERR_INTERNAL;
+    const struct dn_kernels *kn = kernels_for(e, pk);
+    return kn->program && pk->noffsets == (uint32_t)dn_kernels_radius_offsets(kn->radius)
+               ? MCS_OK
+               : MCS_ERR_INTERNAL;
 }
 
 /* Run */
@@ -478,7 +500,7 @@ static mcs_result compute_packed(struct mcs_denoise_engine *e, struct mcs_denois
     memset(&run, 0, sizeof run);
     mcs_result rc = MCS_OK;
     if (e->dev && pk->plan.npasses > 0) {
-        rc = check_window(pk);
+        rc = check_window(e, pk);
         if (rc == MCS_OK && pk->plan.nfeat != MCS_DENOISE_MAX_FEATURES)
             rc = MCS_ERR_UNSUPPORTED;
         if (rc == MCS_OK)
@@ -655,6 +677,8 @@ mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struc
     if (rc != MCS_OK)
         return rc;
     rc = variance_plan(&pk, err);
+    if (rc == MCS_OK && e->budget_radius != pk.plan.radius)
+        rc = mcs_denoise_packed_window(&pk, e->budget_radius);
     struct mcs_denoise_timings tt;
     timings_start(&pk, &tt);
     const struct dn_rect whole = {0, 0, f->width, f->height};
@@ -672,6 +696,41 @@ mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struc
     if (t)
         *t = tt;
     return rc;
+}
+
+mcs_result mcs_denoise_engine_set_budget_radius(struct mcs_denoise_engine *e, uint32_t r,
+                                                char err[MCS_ERR_LEN])
+{
+    if (!e)
+        return MCS_ERR_MISSING_CONTEXT;
+    if (r < MCS_DENOISE_BUDGET_RADIUS_MIN || r > MCS_DENOISE_RADIUS) {
+        dn_device_errf(err, "budget radius %u outside [%d, %d]", r,
+                       MCS_DENOISE_BUDGET_RADIUS_MIN, MCS_DENOISE_RADIUS);
+        return MCS_ERR_INVALID_ARGUMENT;
+    }
+    if (r == e->budget_radius)
+        return MCS_OK;
+    mcs_result rc = MCS_OK;
+    if (e->dev) { /* the budget's program for r; the image's serves r = MCS_DENOISE_RADIUS */
+        dn_kernels_release(&e->budget_kern);
+        if (r != MCS_DENOISE_RADIUS)
+            rc = dn_kernels_build_budget(&e->budget_kern, e->dev, e->variants, &e->dopts, r,
+                                         e->kernel_dir, e->build_options, e->kernel_vec, err);
+        if (rc != MCS_OK) {
+            dn_kernels_release(&e->budget_kern);
+            r = MCS_DENOISE_RADIUS; /* the engine stays usable with the image's window */
+        } else if (r != MCS_DENOISE_RADIUS) {
+            mcs_log_info("denoise engine: budget program for radius %u built in %.0f ms", r,
+                         e->budget_kern.build_ms);
+        }
+    }
+    e->budget_radius = r;
+    return rc;
+}
+
+uint32_t mcs_denoise_engine_budget_radius(const struct mcs_denoise_engine *e)
+{
+    return e ? e->budget_radius : 0;
 }
 
 void mcs_denoise_engine_set_guard(struct mcs_denoise_engine *e, bool on)

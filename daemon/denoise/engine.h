@@ -128,8 +128,9 @@ void mcs_denoise_engine_set_guard(struct mcs_denoise_engine *e, bool on);
  *
  * Scale: var_denoised is on the frame's scale, divided by s² = f->scale² exactly like the
  * noisy variance f->plane[0][MCS_STAT_M2] (struct mcs_frame), so the two go to
- * mcs_budget_sigma side by side; it is bit for bit the out->denoised_variance of
- * mcs_denoise_engine_run for the same frame.
+ * mcs_budget_sigma side by side; with the budget radius at its default (MCS_DENOISE_RADIUS)
+ * it is bit for bit the out->denoised_variance of mcs_denoise_engine_run for the same frame;
+ * with a smaller one (mcs_denoise_engine_set_budget_radius) pass U runs over that window.
  * t (may be NULL) lists only the passes that ran (npasses 1, pass_kind[0] VAR_U).
  *
  * Errors: MCS_ERR_UNSUPPORTED (v does not sample by the denoised variance: a non-adaptive
@@ -141,6 +142,24 @@ void mcs_denoise_engine_set_guard(struct mcs_denoise_engine *e, bool on);
 mcs_result mcs_denoise_engine_variance(struct mcs_denoise_engine *e, const struct mcs_frame *f,
                                        enum mcs_variant v, float *var_denoised,
                                        struct mcs_denoise_timings *t, char err[MCS_ERR_LEN]);
+
+/**
+ * The window radius of the budget's variance pass (mcs_denoise_engine_variance) from now on:
+ * r in [MCS_DENOISE_BUDGET_RADIUS_MIN, MCS_DENOISE_RADIUS]; MCS_DENOISE_RADIUS, the image's
+ * radius, is the default, with which the budget's variance is bit for bit the image's
+ * denoised variance. A smaller r runs pass U over the window's offsets within r
+ * (mcs_denoise_packed_window): the budget needs only a smoothed σ, and the pass costs about
+ * the window's area. The image's passes are never changed. On OpenCL the kernels take the
+ * window length at build time, so a new r builds the budget's own program here (once per
+ * change, seconds on PoCL; the caller holds the engine). Errors: MCS_ERR_INVALID_ARGUMENT (r
+ * out of range; nothing changes), MCS_ERR_CL_* of the build (the radius then stays
+ * MCS_DENOISE_RADIUS and the engine stays usable), MCS_ERR_MISSING_CONTEXT for NULL.
+ */
+mcs_result mcs_denoise_engine_set_budget_radius(struct mcs_denoise_engine *e, uint32_t r,
+                                                char err[MCS_ERR_LEN]);
+
+/** The budget's window radius now (0 for NULL). */
+uint32_t mcs_denoise_engine_budget_radius(const struct mcs_denoise_engine *e);
 
 /**
  * Run pk's plan over the rectangle [x0, x1) × [y0, y1), tile by tile with the engine's tile

@@ -30,6 +30,7 @@ endfunction()
 # Extra link targets of a benchmark: MCS_BENCH_LIBS_<name>. Add a line for a new component.
 set(MCS_BENCH_LIBS_bench_render mcsworker)
 set(MCS_BENCH_LIBS_bench_denoise mcsdenoise)
+set(MCS_BENCH_LIBS_bench_budget_radius mcsdenoise)
 set(MCS_BENCH_LIBS_bench_allocation mcsworker)
 set(MCS_BENCH_LIBS_bench_bytes mcsworker)
 # bench_wire compares the wire codec with c-blosc (only the benchmark links blosc).

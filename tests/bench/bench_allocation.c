@@ -20,6 +20,8 @@
  * whose file or reference is absent is SKIPPED with the reason.
  * Usage (from the repository root): bench_allocation REFDIR [max_spp [threads [seed]]]
  * REFDIR holds the references made by `mcstat reference` at RES² (names in `scenes` below).
+ * MCSTAT_BUDGET_RADIUS=R runs the budget's pass U over the window of radius R (the daemon's
+ * budget_radius, mcs_denoise_packed_window); unset: the image's radius.
  */
 #include <math.h>
 #include <stdio.h>
@@ -102,6 +104,22 @@ static void *xcalloc(size_t n, size_t size)
     return p;
 }
 
+/* The budget's window radius: $BUDGET_RADIUS_ENV when set (the daemon's budget_radius),
+ * else the image's. */
+#define BUDGET_RADIUS_ENV "MCSTAT_BUDGET_RADIUS"
+static uint32_t budget_radius(void)
+{
+    const char *s = getenv(BUDGET_RADIUS_ENV);
+    char *end = NULL;
+    const long r = s && *s ? strtol(s, &end, 10) : MCS_DENOISE_RADIUS;
+    if ((end && *end) || r < MCS_DENOISE_BUDGET_RADIUS_MIN || r > MCS_DENOISE_RADIUS) {
+        fprintf(stderr, "bench_allocation: %s=%s: expected %d..%d\n", BUDGET_RADIUS_ENV, s,
+                MCS_DENOISE_BUDGET_RADIUS_MIN, MCS_DENOISE_RADIUS);
+        exit(2);
+    }
+    return (uint32_t)r;
+}
+
 /* The denoised variance of the budget (pass U alone), on the frame's variance scale. */
 static void variance_passes(const struct mcs_frame *f, float *den)
 {
@@ -109,6 +127,8 @@ static void variance_passes(const struct mcs_frame *f, float *den)
     mcs_result rc = mcs_denoise_pack(f, MCS_VARIANT_ASM_MCL, NULL, &pk);
     if (rc == MCS_OK)
         rc = mcs_denoise_plan_variance_only(&pk.plan);
+    if (rc == MCS_OK)
+        rc = mcs_denoise_packed_window(&pk, budget_radius());
     for (uint32_t p = 0; rc == MCS_OK && p < pk.plan.npasses; p++)
         rc = mcs_denoise_ref_pass(&pk, &pk.plan.pass[p], 0, 0, f->width, f->height);
     if (rc == MCS_OK)
@@ -236,8 +256,8 @@ static void run_mode(const struct ctx *c, enum mode m, struct run *r)
 static void print_runs(const struct bench_scene *s, uint32_t seed,
                        const struct run runs[MODE_COUNT])
 {
-    printf("%s, %dx%d, seed %u, Δ = %d spp per iteration\n", s->name, RES, RES, (unsigned)seed,
-           DELTA);
+    printf("%s, %dx%d, seed %u, Δ = %d spp per iteration, budget radius %u\n", s->name, RES, RES,
+           (unsigned)seed, DELTA, (unsigned)budget_radius());
     printf("  %-18s %6s %12s %12s %9s\n", "mode", "spp", "relMSE noisy", "relMSE dn", "CPU s");
     for (int m = 0; m < MODE_COUNT; m++)
         for (int i = 0; i < runs[m].npt; i++)
