@@ -866,7 +866,7 @@ INGEST_CLONES static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_
         const uint64_t *nb = src->count + srow;
         for (uint32_t x = 0; x < src->width; x += MERGE_RUN) {
             const uint32_t run = src->width - x < MERGE_RUN ? src->width - x : MERGE_RUN;
-            for (uint32_t i = 0; i < run; i++) /* pixels with n = 0 on both sides get NaNs: unused */
+            for (uint32_t i = 0; i < run; i++) /* n = 0 on both sides: NaNs, never read */
                 merge_weights(&w[i], na[x + i], nb[x + i]);
             for (uint32_t i = 0; i < run; i++) {
                 const size_t px = x + i;

@@ -3,7 +3,8 @@
  * references: the unit-test vector of ALGORITHM.md §2.6, add-sample against two-pass sums,
  * merges of random partitions against the sequential stream (M1 against its documented bound),
  * extremes (magnitudes 1e-30..1e30, a firefly, constant pixels, n = 1, 2, 3, 10^7), sample
- * sanitisation, finalize guards and merge errors.
+ * sanitisation, finalize guards and merge errors; the ingest's screen and lane merge on
+ * daemon-sized tiles (every plane refused, bits of the documented scalar formulas).
  *
  * Exact statistics must agree within 1e-12 of their natural magnitude: n·s^k for M_k (or
  * Σ|x − x̄|^k where a heavy tail makes that the larger: rounding errors scale with it), n·s·σ_u
@@ -1255,6 +1256,283 @@ static void test_merge_checked_refuses(void **state)
     mcs_stats_fini(&tile);
 }
 
+/* ------------------------------------------------------------------ the ingest's fast paths
+ *
+ * On tiles of the daemon's size (64×64, mcl: 50 planes, counts that vary from pixel to pixel):
+ * the screen (mcs_stats_validate, mcs_stats_merge_checked) refuses a NaN, an Inf, a value
+ * past its bound in every plane of a mid-tile record and leaves dst untouched, never reuses
+ * the bounds of another count, refuses a count not the lease's or overflowing with dst's; the
+ * merge (channels as vector lanes, weights formed ahead) gives the bits of the scalar formulas
+ * documented at block_merge, written out below in scalar double in the same operation order.
+ */
+enum { FU_W = 80, FU_H = 76, FU_TW = 64, FU_TH = 64, FU_X0 = 16, FU_Y0 = 12, FU_SPP_MAX = 9 };
+#define FU_FIREFLY 1e4 /* a rare bright sample of the random tiles */
+#define FU_BAD_X 37 /* the corrupted pixel: mid-tile, mid-run */
+#define FU_BAD_Y 21
+#define FU_BAD_PX (FU_BAD_Y * FU_TW + FU_BAD_X)
+#define FU_BAD_N  5 /* its samples */
+
+/* n samples into pixel (x, y): radiance with zeros and a rare firefly, positions, features. */
+static void add_random(struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t n,
+                       unsigned short seed[3])
+{
+    for (uint32_t i = 0; i < n; i++) {
+        const double scale = uniform(seed) < HEAVY_FRACTION ? FU_FIREFLY : 1.0;
+        const double g = uniform(seed) < ZERO_FRACTION ? 0.0 : uniform(seed);
+        struct mcs_sample s = {.rgb = {uniform(seed) * scale, g, 2.0 * uniform(seed)},
+                               .u = uniform(seed),
+                               .v = uniform(seed),
+                               .albedo = {(float)uniform(seed), 0.5f, (float)uniform(seed)},
+                               .normal = {0.0f, (float)uniform(seed), 1.0f},
+                               .depth = (float)uniform(seed)};
+        mcs_stats_add(st, x, y, &s);
+    }
+}
+
+/* Random counts in 0..FU_SPP_MAX (some pixels empty) into st; the counts go to counts[]. */
+static void fill_varied(struct mcs_stats *st, unsigned short seed[3], uint32_t *counts)
+{
+    for (uint32_t y = 0; y < st->height; y++)
+        for (uint32_t x = 0; x < st->width; x++) {
+            const uint32_t n = (uint32_t)(uniform(seed) * (FU_SPP_MAX + 1));
+            add_random(st, x, y, n, seed);
+            if (counts)
+                counts[y * st->width + x] = n;
+        }
+}
+
+struct fixture {
+    struct mcs_layout layout;
+    struct mcs_stats frame, tile;
+    struct mcs_stats pristine; /* the frame before any refused merge */
+    uint32_t counts[FU_TW * FU_TH];
+};
+
+static void fixture_init(struct fixture *f, unsigned short seed[3])
+{
+    assert_int_equal(mcs_layout_from_name("mcl", &f->layout), MCS_OK);
+    assert_int_equal(mcs_stats_init(&f->frame, &f->layout, FU_W, FU_H), MCS_OK);
+    assert_int_equal(mcs_stats_init(&f->tile, &f->layout, FU_TW, FU_TH), MCS_OK);
+    fill_varied(&f->frame, seed, NULL);
+    fill_varied(&f->tile, seed, f->counts);
+    f->tile.count[FU_BAD_PX] = 0; /* the corrupted pixel has samples: 5, drawn again */
+    memset(mcs_stats_record(&f->tile, FU_BAD_X, FU_BAD_Y), 0, f->layout.nplanes * sizeof(double));
+    add_random(&f->tile, FU_BAD_X, FU_BAD_Y, FU_BAD_N, seed);
+    f->counts[FU_BAD_PX] = FU_BAD_N;
+    stats_copy(&f->pristine, &f->frame);
+}
+
+static void fixture_fini(struct fixture *f)
+{
+    mcs_stats_fini(&f->frame);
+    mcs_stats_fini(&f->tile);
+    mcs_stats_fini(&f->pristine);
+}
+
+/* merge_checked of t (expected counts want) into f's frame must fail with code, name the bad
+ * pixel and leave the frame as it was; mcs_stats_validate must say the same. */
+static void expect_refused(struct fixture *f, const struct mcs_stats *t, const uint32_t *want,
+                           mcs_result code, const char *what)
+{
+    char err[MCS_ERR_LEN] = "", verr[MCS_ERR_LEN] = "";
+    const mcs_result r = mcs_stats_merge_checked(&f->frame, FU_X0, FU_Y0, t, want, err);
+    if (r != code || !strstr(err, "(37, 21)"))
+        print_error("%s: got %s \"%s\", want %s at (37, 21)\n", what, mcs_errname(r), err,
+                    mcs_errname(code));
+    assert_int_equal(r, code);
+    assert_non_null(strstr(err, "(37, 21)"));
+    assert_stats_equal(&f->frame, &f->pristine);
+    assert_int_equal(mcs_stats_validate(t, want, verr), code);
+    assert_string_equal(verr, err);
+}
+
+/* Every plane of a mid-tile record, four ways bad: each refused, the frame untouched. */
+static void test_screen_every_plane(void **state)
+{
+    (void)state;
+    unsigned short seed[3] = {11, 2, 2026};
+    struct fixture f;
+    fixture_init(&f, seed);
+    const double bad[] = {NAN, HUGE_VAL, -HUGE_VAL, 1e300};
+    const mcs_result code[] = {MCS_ERR_NONFINITE, MCS_ERR_NONFINITE, MCS_ERR_NONFINITE, 0};
+    for (uint32_t p = 0; p < f.layout.nplanes; p++)
+        for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+            double *v = mcs_stats_record(&f.tile, FU_BAD_X, FU_BAD_Y) + p;
+            const double good = *v;
+            *v = bad[k];
+            const int position = p == f.layout.plane_su || p == f.layout.plane_sv;
+            /* 1e300 is beyond every bound of a 5-sample pixel; a position sum says so itself */
+            const mcs_result want =
+                code[k] ? code[k] : position ? MCS_ERR_INVALID_ARGUMENT : MCS_ERR_TOO_BIG;
+            char what[64];
+            snprintf(what, sizeof what, "plane %u, value %g", p, bad[k]);
+            expect_refused(&f, &f.tile, f.counts, want, what);
+            *v = good;
+        }
+    fixture_fini(&f);
+}
+
+/* A negative M2; a count not the lease's; a count sum beyond 2^53; an M2 that fits the
+ * bound of its left neighbour's count but not its own (no bounds of another count reused). */
+static void test_screen_counts_and_bounds(void **state)
+{
+    (void)state;
+    unsigned short seed[3] = {12, 3, 2026};
+    struct fixture f;
+    fixture_init(&f, seed);
+    const uint32_t m2 = f.layout.plane[0][MCS_STAT_M2];
+    struct mcs_stats t;
+    uint32_t want[FU_TW * FU_TH];
+
+    stats_copy(&t, &f.tile);
+    mcs_stats_record(&t, FU_BAD_X, FU_BAD_Y)[m2 + 1] = -1e-9;
+    expect_refused(&f, &t, f.counts, MCS_ERR_INVALID_ARGUMENT, "negative M2");
+    mcs_stats_fini(&t);
+
+    memcpy(want, f.counts, sizeof want);
+    want[FU_BAD_PX] += 1;
+    expect_refused(&f, &f.tile, want, MCS_ERR_MISMATCH, "count not the lease's");
+
+    /* the frame's pixel under (37, 21) FU_BAD_N − 1 samples short of 2^53: the sum is refused,
+     * named in frame coordinates; the tile alone is valid */
+    struct mcs_stats dst, before;
+    char err[MCS_ERR_LEN] = "";
+    stats_copy(&dst, &f.frame);
+    const size_t under = (size_t)(FU_Y0 + FU_BAD_Y) * FU_W + FU_X0 + FU_BAD_X;
+    dst.count[under] = MCS_STATS_COUNT_MAX - (FU_BAD_N - 1);
+    stats_copy(&before, &dst);
+    assert_int_equal(mcs_stats_merge_checked(&dst, FU_X0, FU_Y0, &f.tile, f.counts, err),
+                     MCS_ERR_TOO_BIG);
+    assert_non_null(strstr(err, "(53, 33)"));
+    assert_stats_equal(&dst, &before);
+    assert_int_equal(mcs_stats_validate(&f.tile, f.counts, err), MCS_OK);
+    mcs_stats_fini(&dst);
+    mcs_stats_fini(&before);
+
+    /* left neighbour 9 samples, the bad pixel 1: 3·V² fits 2·9·V², not 2·1·V² */
+    stats_copy(&t, &f.tile);
+    memset(mcs_stats_record(&t, FU_BAD_X - 1, FU_BAD_Y), 0, f.layout.nplanes * sizeof(double));
+    memset(mcs_stats_record(&t, FU_BAD_X, FU_BAD_Y), 0, f.layout.nplanes * sizeof(double));
+    t.count[FU_BAD_PX - 1] = t.count[FU_BAD_PX] = 0;
+    add_random(&t, FU_BAD_X - 1, FU_BAD_Y, FU_SPP_MAX, seed);
+    add_random(&t, FU_BAD_X, FU_BAD_Y, 1, seed);
+    memcpy(want, f.counts, sizeof want);
+    want[FU_BAD_PX - 1] = FU_SPP_MAX;
+    want[FU_BAD_PX] = 1;
+    mcs_stats_record(&t, FU_BAD_X, FU_BAD_Y)[m2] = 3.0 * MCS_STATS_VALUE_MAX * MCS_STATS_VALUE_MAX;
+    expect_refused(&f, &t, want, MCS_ERR_TOO_BIG, "bounds of the neighbour's count");
+    mcs_stats_fini(&t);
+    fixture_fini(&f);
+}
+
+/* ---- the scalar formulas of block_merge, for the full statistics set (mcl) ---------------- */
+
+struct weights {
+    double fa, fb, nab, sqrt_nab, su_a, sv_a, su_b, sv_b;
+    int b_heavier;
+};
+
+static double ref_mean(double mu_a, double mu_b, double delta, const struct weights *m)
+{
+    return m->b_heavier ? mu_b - delta * m->fa : mu_a + delta * m->fb;
+}
+
+static void ref_block(double *a, const double *b, const struct weights *m)
+{
+    enum { MU = 0, M2 = 3, M3 = 6, M4 = 9, CX = 12, CY = 15, M1 = 18 };
+    for (int c = 0; c < MCS_CHANNELS; c++) {
+        const double mu_a = a[MU + c], mu_b = b[MU + c], delta = mu_b - mu_a, d2 = delta * delta;
+        const double m2a = a[M2 + c], m2b = b[M2 + c], m3a = a[M3 + c], m3b = b[M3 + c];
+        const double fa2 = m->fa * m->fa, fb2 = m->fb * m->fb;
+        a[MU + c] = ref_mean(mu_a, mu_b, delta, m);
+        a[M2 + c] = m2a + m2b + d2 * m->nab;
+        a[M3 + c] = m3a + m3b + d2 * delta * m->nab * (m->fa - m->fb) +
+                    3.0 * delta * (m->fa * m2b - m->fb * m2a);
+        a[M4 + c] = a[M4 + c] + b[M4 + c] + d2 * d2 * m->nab * (fa2 - m->fa * m->fb + fb2) +
+                    6.0 * d2 * (fa2 * m2b + fb2 * m2a) + 4.0 * delta * (m->fa * m3b - m->fb * m3a);
+        a[CX + c] += b[CX + c] + delta * (m->fa * m->su_b - m->fb * m->su_a);
+        a[CY + c] += b[CY + c] + delta * (m->fa * m->sv_b - m->fb * m->sv_a);
+        a[M1 + c] += b[M1 + c] + fabs(delta) * m->sqrt_nab;
+    }
+}
+
+/* Pixel a (count na) ⊕ b (count nb > 0), mcl records: S_u, S_v, two full blocks, features. */
+static void ref_pixel(const struct mcs_layout *l, double *a, uint64_t na, const double *b,
+                      uint64_t nb)
+{
+    if (na == 0) {
+        memcpy(a, b, l->nplanes * sizeof *a);
+        return;
+    }
+    const double n = (double)(na + nb);
+    struct weights m = {.fa = (double)na / n, .fb = (double)nb / n, .b_heavier = nb > na};
+    m.nab = (double)na * m.fb;
+    m.sqrt_nab = sqrt(m.nab);
+    m.su_a = a[l->plane_su];
+    m.sv_a = a[l->plane_sv];
+    m.su_b = b[l->plane_su];
+    m.sv_b = b[l->plane_sv];
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        ref_block(a + l->plane[k][MCS_STAT_MEAN], b + l->plane[k][MCS_STAT_MEAN], &m);
+    a[l->plane_su] = m.su_a + m.su_b;
+    a[l->plane_sv] = m.sv_a + m.sv_b;
+    for (uint32_t i = 0; i < 3; i++) {
+        double *ga = a + l->plane_albedo + i, *gn = a + l->plane_normal + i;
+        *ga = ref_mean(*ga, b[l->plane_albedo + i], b[l->plane_albedo + i] - *ga, &m);
+        *gn = ref_mean(*gn, b[l->plane_normal + i], b[l->plane_normal + i] - *gn, &m);
+    }
+}
+
+/* Three rounds of tiles into a frame (the second round heavier than the first, so both sides
+ * of b_heavier merge): the library's bits are the formulas' bits. */
+static void test_merge_bits(void **state)
+{
+    (void)state;
+    unsigned short seed[3] = {13, 4, 2026};
+    struct fixture f;
+    fixture_init(&f, seed);
+    const struct mcs_layout *l = &f.layout;
+    assert_int_equal(l->ntransforms, 2);
+    assert_int_equal(l->stats[0] & l->stats[1], MCS_STATS_FULL);
+    struct mcs_stats ref, checked;
+    stats_copy(&ref, &f.frame);
+    stats_copy(&checked, &f.frame);
+    char err[MCS_ERR_LEN] = "";
+    for (int round = 0; round < 3; round++) {
+        struct mcs_stats t;
+        uint32_t want[FU_TW * FU_TH];
+        assert_int_equal(mcs_stats_init(&t, l, FU_TW, FU_TH), MCS_OK);
+        for (uint32_t i = 0; i < FU_TW * FU_TH; i++) {
+            want[i] = (uint32_t)(uniform(seed) * (FU_SPP_MAX + 1)) * (round == 1 ? 4 : 1);
+            add_random(&t, i % FU_TW, i / FU_TW, want[i], seed);
+        }
+        const uint32_t x0 = FU_X0 - 7 * (uint32_t)round, y0 = FU_Y0 - 5 * (uint32_t)round;
+        assert_int_equal(mcs_stats_merge(&f.frame, x0, y0, &t), MCS_OK);
+        const mcs_result r = mcs_stats_merge_checked(&checked, x0, y0, &t, want, err);
+        if (r != MCS_OK)
+            print_error("round %d: %s\n", round, err);
+        assert_int_equal(r, MCS_OK);
+        for (uint32_t y = 0; y < FU_TH; y++)
+            for (uint32_t x = 0; x < FU_TW; x++) {
+                const size_t px = (size_t)(y0 + y) * FU_W + x0 + x;
+                const uint64_t nb = t.count[y * FU_TW + x];
+                if (nb == 0)
+                    continue;
+                ref_pixel(l, ref.acc + px * l->nplanes, ref.count[px],
+                          t.acc + (size_t)(y * FU_TW + x) * l->nplanes, nb);
+                ref.count[px] += nb;
+            }
+        for (int k = 0; k < MCS_REJECT_COUNT; k++)
+            ref.rejected[k] += t.rejected[k];
+        mcs_stats_fini(&t);
+    }
+    assert_stats_equal(&f.frame, &ref);
+    assert_stats_equal(&checked, &ref);
+    mcs_stats_fini(&ref);
+    mcs_stats_fini(&checked);
+    fixture_fini(&f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1275,6 +1553,9 @@ int main(void)
         cmocka_unit_test(test_merge_checked_identical_bits),
         cmocka_unit_test(test_validate_accepts_extremes),
         cmocka_unit_test(test_merge_checked_refuses),
+        cmocka_unit_test(test_screen_every_plane),
+        cmocka_unit_test(test_screen_counts_and_bounds),
+        cmocka_unit_test(test_merge_bits),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
