@@ -303,12 +303,12 @@ struct mcs_denoise_plan {
     bool guard;                                /* the guard's caps are packed and computed */
     uint32_t halo;                             /* px of packed input a tile reads beyond it:
                                                   r, or 2r when a variance pass feeds the mean */
-    uint32_t npasses;
-    struct mcs_denoise_pass pass[MCS_DENOISE_MAX_PASSES];
-    uint32_t margin[MCS_DENOISE_MAX_PASSES]; /* px beyond a tile that pass[p] must compute */
     uint32_t radius;                           /* window radius r of the filter passes:
                                                   MCS_DENOISE_RADIUS, or the budget's
                                                   (mcs_denoise_packed_window) */
+    uint32_t npasses;
+    struct mcs_denoise_pass pass[MCS_DENOISE_MAX_PASSES];
+    uint32_t margin[MCS_DENOISE_MAX_PASSES]; /* px beyond a tile that pass[p] must compute */
     uint32_t nfeat;   /* feature planes: 3 albedo + 3 normal, those the layout carries */
     uint32_t ninput;  /* input planes [0, ninput), written by pack */
     uint32_t nplanes; /* all planes; work planes are [ninput, nplanes) */
@@ -357,9 +357,6 @@ mcs_result mcs_denoise_plan_init(enum mcs_variant v, const struct mcs_layout *la
  */
 mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p);
 
-/**
- * Whether passes q and q + 1 of plan p may run as one sweep over the window (passes U and L:
- * ALGORITHM.md §4.4 gives them the same range weight, the same JB choice, the same thresholds,
 /* Smallest window radius the budget's variance pass takes (mcs_denoise_packed_window). */
 #define MCS_DENOISE_BUDGET_RADIUS_MIN 1
 
@@ -375,6 +372,9 @@ mcs_result mcs_denoise_plan_variance_only(struct mcs_denoise_plan *p);
  */
 mcs_result mcs_denoise_packed_window(struct mcs_denoise_packed *pk, uint32_t r);
 
+/**
+ * Whether passes q and q + 1 of plan p may run as one sweep over the window (passes U and L:
+ * ALGORITHM.md §4.4 gives them the same range weight, the same JB choice, the same thresholds,
  * caps and factor; only the tested values and the sums differ). True when both are filter
  * passes with equal margins and equal tests, selection, thresholds, caps, JB planes, nb,
  * factor, factor mode and centre flags, and pass q + 1 reads no plane pass q writes and

@@ -289,6 +289,7 @@ mcs_result mcs_denoise_plan_init(enum mcs_variant v, const struct mcs_layout *la
     plan_inputs(out, layout, &nd);
     plan_work(out, &nd);
     plan_passes(out, &nd);
+    out->radius = MCS_DENOISE_RADIUS;
     return MCS_OK;
 }
 
@@ -334,7 +335,6 @@ mcs_result mcs_denoise_packed_window(struct mcs_denoise_packed *pk, uint32_t r)
     pk->plan.halo = r;
     return MCS_OK;
 }
-    out->radius = MCS_DENOISE_RADIUS;
 
 /* Whether ps writes plane `plane`. */
 static bool pass_writes(const struct mcs_denoise_pass *ps, int32_t plane)
