@@ -5,6 +5,7 @@
 #include "checkpoint.h"
 
 #include <dirent.h>
+#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -30,6 +31,12 @@
 #define CKPT_EMPTY_PLANES 0u   /* planes field of a job without samples: no counts or records */
 #define CKPT_MAX_FILES    4096 /* checkpoints listed in one job directory */
 #define CKPT_ROW_F64S     15   /* doubles in one convergence row */
+#define CKPT_CHUNK_BYTES  (1u << 20) /* bytes hashed and written at a time (stays in cache) */
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+#define CKPT_HOST_LE 1 /* the host's u32, u64 and doubles are already the file's bytes */
+#else
+#define CKPT_HOST_LE 0
+#endif
 
 /* A cursor over a byte array: writes when w is set, reads otherwise; `bad` once past end. */
 struct cur {
@@ -164,13 +171,11 @@ static void xfer_row(struct cur *c, bool w, struct job_iter_row *r)
     XFER_F64(c, w, r->smape_denoised);
 }
 
-static size_t ckpt_size(const struct job *j, bool empty)
+/* Bytes of the head: magic, version, planes, spec, state and rows (an upper bound). */
+static size_t head_size(const struct job *j)
 {
-    size_t npix = (size_t)j->spec.width * j->spec.height;
     size_t row = 4 + CKPT_ROW_F64S * 8;
-    size_t acc = empty ? 0 : 8 + (size_t)j->layout.nplanes * 8;
-    return CKPT_MAGIC_LEN + 2 * 4 + sizeof(struct job_spec) + 256 + (size_t)j->nrows * row +
-           npix * (2 * 4 + acc) + 4 + CKPT_HASH_BYTES;
+    return CKPT_MAGIC_LEN + 2 * 4 + sizeof(struct job_spec) + 256 + 4 + (size_t)j->nrows * row;
 }
 
 static void xfer_body(struct cur *c, bool w, uint32_t version, struct job *j, uint32_t *iteration,
@@ -247,15 +252,97 @@ static bool acc_empty(const struct job *j)
     return true;
 }
 
-mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n, uint32_t keep,
-                            char err[MCS_ERR_LEN])
+/*
+ * The file goes out as it is made: the head through a small buffer, the per-pixel arrays
+ * straight from the job's memory (on a little-endian host their bytes are the file's; else
+ * converted a chunk at a time), each chunk hashed and written while it is in cache. No image
+ * of the whole file exists: a 1 Mpx mcl checkpoint would otherwise be a 0.4 GB buffer filled
+ * value by value, then read again by the checksum and again by write().
+ */
+struct sink {
+    struct mcs_outfile f;
+    XXH3_state_t *hash;
+    uint8_t *buf; /* CKPT_CHUNK_BYTES: the big-endian conversion */
+    mcs_result rc;
+    char *err;
+};
+
+static void sink_write(struct sink *s, const void *data, size_t len)
 {
-    bool empty = acc_empty(j);
-    size_t cap = ckpt_size(j, empty);
+    const char *p = data;
+    while (s->rc == MCS_OK && len > 0) {
+        const ssize_t k = write(s->f.fd, p, len);
+        if (k < 0 && errno == EINTR)
+            continue;
+        if (k <= 0) {
+            s->rc = mcs_fail(s->err, MCS_ERR_IO, "%s: write: %s", s->f.tmp_path,
+                             k < 0 ? strerror(errno) : "no progress");
+            return;
+        }
+        p += k;
+        len -= (size_t)k;
+    }
+}
+
+/* Hash and write len bytes, a chunk at a time. */
+static void sink_bytes(struct sink *s, const void *data, size_t len)
+{
+    const uint8_t *p = data;
+    while (s->rc == MCS_OK && len > 0) {
+        const size_t n = len < CKPT_CHUNK_BYTES ? len : CKPT_CHUNK_BYTES;
+        if (XXH3_64bits_update(s->hash, p, n) != XXH_OK)
+            s->rc = mcs_fail(s->err, MCS_ERR_INTERNAL, "checkpoint: hash update failed");
+        sink_write(s, p, n);
+        p += n;
+        len -= n;
+    }
+}
+
+/* count values of `width` bytes (4 or 8) in little-endian order. */
+static void sink_array(struct sink *s, const void *values, size_t count, size_t width)
+{
+    if (CKPT_HOST_LE) {
+        sink_bytes(s, values, count * width);
+        return;
+    }
+    const size_t per = CKPT_CHUNK_BYTES / width;
+    for (size_t i = 0; i < count && s->rc == MCS_OK; i += per) {
+        const size_t n = count - i < per ? count - i : per;
+        for (size_t k = 0; k < n; k++) {
+            uint64_t v = 0;
+            if (width == sizeof(uint64_t))
+                memcpy(&v, (const uint8_t *)values + (i + k) * width, sizeof v);
+            else {
+                uint32_t u;
+                memcpy(&u, (const uint8_t *)values + (i + k) * width, sizeof u);
+                v = u;
+            }
+            if (width == sizeof(uint64_t))
+                mcs_store_le64(s->buf + k * width, v);
+            else
+                mcs_store_le32(s->buf + k * width, (uint32_t)v);
+        }
+        sink_bytes(s, s->buf, n * width);
+    }
+}
+
+static void sink_u32(struct sink *s, uint32_t v)
+{
+    uint8_t b[sizeof v];
+    mcs_store_le32(b, v);
+    sink_bytes(s, b, sizeof b);
+}
+
+/* Magic, version, planes, spec, state and rows, through a buffer of head_size(j). */
+static void sink_head(struct sink *s, const struct job *j, const struct checkpoint_next *n,
+                      bool empty)
+{
+    const size_t cap = head_size(j);
     struct cur c = {malloc(cap), cap, 0, false};
-    if (!c.p)
-        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
-    size_t npix = (size_t)j->spec.width * j->spec.height;
+    if (!c.p) {
+        s->rc = mcs_fail(s->err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
+        return;
+    }
     struct job copy = *j; /* xfer_body takes a mutable job; writing does not change it */
     uint32_t it = n->iteration, st = (uint32_t)n->state;
     putbytes(&c, CKPT_MAGIC, CKPT_MAGIC_LEN);
@@ -265,25 +352,59 @@ mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n
     put32(&c, j->nrows);
     for (uint32_t r = 0; r < j->nrows; r++)
         xfer_row(&c, true, &j->rows[r]);
-    for (size_t p = 0; p < npix && !empty; p++)
-        put64(&c, j->acc.count[p]);
-    for (size_t i = 0; i < npix * j->layout.nplanes && !empty; i++)
-        putf(&c, j->acc.acc[i]);
-    for (size_t p = 0; p < npix; p++)
-        put32(&c, n->budget[p]);
-    put32(&c, n->ahead ? CKPT_LAG_AHEAD : n->last ? CKPT_LAG_LAST : CKPT_LAG_NONE);
-    for (size_t p = 0; p < npix && n->ahead; p++)
-        put32(&c, n->ahead[p]);
-    put64(&c, XXH3_64bits(c.p, c.pos));
-    mcs_result rc = MCS_ERR_INTERNAL;
+    if (c.bad)
+        s->rc = mcs_fail(s->err, MCS_ERR_INTERNAL, "checkpoint: head larger than its bound");
+    else
+        sink_bytes(s, c.p, c.pos);
+    free(c.p);
+}
+
+/* Everything after the head, then the checksum of all before it. */
+static void sink_body(struct sink *s, const struct job *j, const struct checkpoint_next *n,
+                      bool empty)
+{
+    const size_t npix = (size_t)j->spec.width * j->spec.height;
+    if (!empty) {
+        sink_array(s, j->acc.count, npix, sizeof *j->acc.count);
+        sink_array(s, j->acc.acc, npix * j->layout.nplanes, sizeof *j->acc.acc);
+    }
+    sink_array(s, n->budget, npix, sizeof *n->budget);
+    sink_u32(s, n->ahead ? CKPT_LAG_AHEAD : n->last ? CKPT_LAG_LAST : CKPT_LAG_NONE);
+    if (n->ahead)
+        sink_array(s, n->ahead, npix, sizeof *n->ahead);
+    uint8_t digest[CKPT_HASH_BYTES];
+    mcs_store_le64(digest, XXH3_64bits_digest(s->hash));
+    sink_write(s, digest, sizeof digest);
+}
+
+mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n, uint32_t keep,
+                            char err[MCS_ERR_LEN])
+{
+    /* The file stores doubles by their bit patterns: the host's must be IEEE binary64. */
+    _Static_assert(sizeof(double) == sizeof(uint64_t), "doubles are 64-bit");
+    const bool empty = acc_empty(j);
     char path[MCS_OUTFILE_PATH_MAX];
     file_name(path, sizeof path, j->dir, n->iteration);
-    if (!c.bad)
-        rc = mcs_outfile_write_all(path, c.p, c.pos, err);
-    free(c.p);
-    if (rc == MCS_OK)
+    struct sink s = {.hash = XXH3_createState(), .buf = CKPT_HOST_LE ? NULL : malloc(CKPT_CHUNK_BYTES),
+                     .rc = MCS_OK, .err = err};
+    if (!s.hash || (!CKPT_HOST_LE && !s.buf) || XXH3_64bits_reset(s.hash) != XXH_OK) {
+        XXH3_freeState(s.hash);
+        free(s.buf);
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
+    }
+    s.rc = mcs_outfile_open(&s.f, path, err);
+    if (s.rc == MCS_OK) {
+        sink_head(&s, j, n, empty);
+        sink_body(&s, j, n, empty);
+        if (s.rc == MCS_OK)
+            s.rc = mcs_outfile_commit(&s.f, err);
+        mcs_outfile_abort(&s.f); /* a no-op after commit */
+    }
+    XXH3_freeState(s.hash);
+    free(s.buf);
+    if (s.rc == MCS_OK)
         prune(j->dir, keep);
-    return rc;
+    return s.rc;
 }
 
 static mcs_result read_file(const char *path, uint8_t **data, size_t *len)

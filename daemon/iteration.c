@@ -14,6 +14,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "checkpoint.h"
 #include "engine.h"
@@ -28,6 +29,7 @@
 #include "outputs.h"
 
 #define MS_PER_S                1000.0
+#define NS_PER_S                1e9
 #define RELMSE_EPS              0.01 /* the μ² + 0.01 of the noise estimate (DESIGN.md Metrics) */
 #define RESULT_DENOISE_VARIANCE true /* the result EXR carries the denoised variance too */
 
@@ -44,6 +46,7 @@ struct iter_work {
     struct job_iter_row row;
     bool finished;  /* the job ends with this iteration */
     bool last_next; /* lagged: a stop condition held, the iteration rendering is the last */
+    double checkpoint_cpu_s; /* this thread's CPU time in the checkpoint (the row has wall) */
     mcs_result rc;
     char err[MCS_ERR_LEN];
 };
@@ -51,6 +54,15 @@ struct iter_work {
 static double thread_now_ms(void)
 {
     return mcs_clock_now_ms();
+}
+
+/* CPU seconds of the calling thread (the pool thread's own work, whatever the load). */
+static double thread_cpu_s(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0)
+        return 0.0;
+    return (double)ts.tv_sec + (double)ts.tv_nsec / NS_PER_S;
 }
 
 double iter_relmse_estimate(const struct mcs_stats *acc)
@@ -288,7 +300,7 @@ static void work_cb(uv_work_t *req)
     w->rc = end_iteration(w);
     if (w->rc != MCS_OK)
         return;
-    double t0 = thread_now_ms();
+    double t0 = thread_now_ms(), c0 = thread_cpu_s();
     struct job snapshot = *j; /* the checkpoint holds the rows including this iteration's */
     struct job_iter_row *rows = malloc(((size_t)j->nrows + 1) * sizeof *rows);
     if (!rows) {
@@ -308,6 +320,7 @@ static void work_cb(uv_work_t *req)
         w->rc = checkpoint_write(&snapshot, &next, (uint32_t)w->d->cfg.checkpoint_keep, w->err);
     free(rows);
     w->row.checkpoint_s = (thread_now_ms() - t0) / MS_PER_S;
+    w->checkpoint_cpu_s = thread_cpu_s() - c0;
 }
 
 static void iter_free(struct iter_work *w)
@@ -370,9 +383,11 @@ static void after_cb(uv_work_t *req, int status)
         d->count.iterations_done++;
         while (spp_reached(w->row.mean_spp, j->next_image_spp))
             j->next_image_spp *= 2;
-        mcs_log_info("job %llu: iteration %u done, %.1f mean spp, relMSE estimate %.3g%s%s",
+        mcs_log_info("job %llu: iteration %u done, %.1f mean spp, relMSE estimate %.3g, "
+                     "checkpoint %.2f s (%.2f s CPU)%s%s",
                      (unsigned long long)j->id, w->row.iteration, w->row.mean_spp,
-                     w->row.relmse_est, w->lagged ? " (lagged)" : "",
+                     w->row.relmse_est, w->row.checkpoint_s, w->checkpoint_cpu_s,
+                     w->lagged ? " (lagged)" : "",
                      w->finished    ? " (finished)"
                      : w->last_next ? " (the next is the last)"
                                     : "");

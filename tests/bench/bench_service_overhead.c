@@ -30,7 +30,9 @@
  * Usage: bench_service_overhead [ITERATIONS [DEVICE [MODE [PACE_S]]]]  (default 4 iterations:
  * stop at 128 spp, so iteration 3 is one without an image; DEVICE is mcstatd's --device,
  * default auto; MODE sync|lagged|both, default sync)
- * Needs MCSTAT_SHARED_DIR (the shared scenes).
+ * Needs MCSTAT_SHARED_DIR (the shared scenes). MCSTAT_BENCH_SET=KEY=VALUE[,KEY=VALUE...] adds
+ * daemon settings (e.g. budget_radius=7). The daemon logs at info, and its lines of each
+ * finished iteration (with the checkpoint's wall and CPU seconds) are printed after the job.
  */
 #include <math.h>
 #include <sys/resource.h>
@@ -52,8 +54,45 @@
 #define RENDER_THREADS 2.0 /* mcstat-render --threads 2: the farm the default pace models */
 #define NS_PER_S       1e9
 
-static const char *const sets[] = {"max_duplicates=0", "tile_size=64", "lease_timeout_ms=3600000",
-                                   "idle_timeout_ms=3600000", NULL};
+#define SETS_MAX   16
+#define SETS_BYTES 1024
+static const char *sets[SETS_MAX + 1] = {"max_duplicates=0",        "tile_size=64",
+                                         "lease_timeout_ms=3600000", "idle_timeout_ms=3600000",
+                                         "log_level=info",          NULL};
+
+/* Append $MCSTAT_BENCH_SET's comma-separated KEY=VALUE pairs to sets. */
+static void sets_from_env(void)
+{
+    static char buf[SETS_BYTES];
+    const char *env = getenv("MCSTAT_BENCH_SET");
+    if (!env || !*env)
+        return;
+    if (strlen(env) >= sizeof buf)
+        svc_die("MCSTAT_BENCH_SET is longer than %d bytes", SETS_BYTES - 1);
+    strcpy(buf, env);
+    size_t n = 0;
+    while (sets[n])
+        n++;
+    for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
+        if (n >= SETS_MAX)
+            svc_die("MCSTAT_BENCH_SET has more than %d settings", SETS_MAX);
+        sets[n++] = tok;
+    }
+    sets[n] = NULL;
+}
+
+/* The daemon's log lines of finished iterations (its stderr file). */
+static void print_iteration_log(const struct svc_daemon *d)
+{
+    char line[SVC_PATH];
+    FILE *f = fopen(d->err, "r");
+    if (!f)
+        return;
+    while (fgets(line, sizeof line, f))
+        if (strstr(line, " done, ") || strstr(line, "budget program"))
+            printf("  log: %s", line);
+    fclose(f);
+}
 
 struct iter_fig {
     double cpu_open, cpu_acked; /* daemon CPU s at the first lease and after the last ACK */
@@ -173,6 +212,7 @@ static void run_job(struct job_run *r, int iters, const char *device, double pac
     r->state = info.state;
     r->iterations = info.iteration;
     print_convergence(&d, id);
+    print_iteration_log(&d);
     svc_close(&w);
     svc_close(&client);
     svc_daemon_stop(&d);
@@ -212,6 +252,7 @@ int main(int argc, char **argv)
     const char *mode = argc > 3 ? argv[3] : "sync";
     if (strcmp(mode, "sync") != 0 && strcmp(mode, "lagged") != 0 && strcmp(mode, "both") != 0)
         svc_die("MODE '%s' is none of sync, lagged, both", mode);
+    sets_from_env();
     const char *shared = getenv("MCSTAT_SHARED_DIR");
     if (!shared)
         svc_die("set MCSTAT_SHARED_DIR to the shared directory (scenes/cornell-box)");
