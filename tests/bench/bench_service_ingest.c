@@ -1,7 +1,8 @@
 /*
  * bench_service_ingest: mcstatd's tile ingest over TCP loopback (receive + checksum + decode +
  * validating merge on the loop thread), against a raw TCP loopback stream of the same bytes
- * in the same run, and the same decode + merge in-process on one thread.
+ * in the same run, and the same decode (+ validate, + validating merge) in-process on one
+ * thread, which splits the loop's CPU between the three.
  *
  * A 1024² mcl job with a fixed 4 spp per iteration and max_duplicates=0. One worker
  * connection per iteration leases all 256 tiles of 64² first (WORK_REQUEST want=64, a PING
@@ -55,7 +56,7 @@ static const struct config configs[] = {
 
 /* Medians of one configuration, for the summary table. */
 struct figures {
-    double wall, cpu, raw, ratio, wire_ratio, inproc_merge, inproc_decode;
+    double wall, cpu, raw, ratio, wire_ratio, inproc_merge, inproc_validate, inproc_decode;
 };
 
 struct tiles {
@@ -188,10 +189,14 @@ static void encode_tiles(struct tiles *t, size_t *raw, size_t *wire, bool raw_bl
 
 /* ---- in-process decode + validating merge ---------------------------------------------- */
 
-/* Thread CPU seconds to scan, decode (with the daemon's reused buffers) and, when acc is not
- * NULL, merge_checked every frame into acc. */
+/* How far the in-process figure goes after the scan and decode. */
+enum inproc_step { STEP_DECODE, STEP_VALIDATE, STEP_MERGE };
+
+/* Thread CPU seconds to scan and decode (with the daemon's reused buffers) every frame, then
+ * mcs_stats_validate it against the lease's counts (STEP_VALIDATE) or merge_checked it into
+ * acc (STEP_MERGE). */
 static double inprocess_s(const struct tiles *t, struct mcs_wire_pool *pool, struct mcs_stats *acc,
-                          const uint32_t *want)
+                          const uint32_t *want, enum inproc_step step)
 {
     char err[MCS_ERR_LEN];
     double t0 = mcs_bench_cpu_s();
@@ -205,8 +210,10 @@ static double inprocess_s(const struct tiles *t, struct mcs_wire_pool *pool, str
                                    pool, err) != MCS_OK)
             svc_die("in-process decode: %s", err);
         const struct mcs_msg_tile_result *r = &m.u.tile_result;
-        if (acc && mcs_stats_merge_checked(acc, r->tile.x, r->tile.y, &r->stats, want, err) !=
-                       MCS_OK)
+        if (step == STEP_VALIDATE && mcs_stats_validate(&r->stats, want, err) != MCS_OK)
+            svc_die("in-process validate: %s", err);
+        if (step == STEP_MERGE &&
+            mcs_stats_merge_checked(acc, r->tile.x, r->tile.y, &r->stats, want, err) != MCS_OK)
             svc_die("in-process merge: %s", err);
         mcs_msg_recycle(&m, pool);
     }
@@ -236,10 +243,14 @@ static void inprocess_figures(const struct tiles *t, const struct mcs_layout *la
         svc_die("out of memory");
     struct mcs_wire_pool pool = {0};
     for (int i = 0; i < runs; i++)
-        s_cpu[i] = inprocess_s(t, &pool, &acc, want);
+        s_cpu[i] = inprocess_s(t, &pool, &acc, want, STEP_MERGE);
     f->inproc_merge = median_of("in-process scan+decode+merge, per thread CPU s", raw, s_cpu, runs);
     for (int i = 0; i < runs; i++)
-        s_cpu[i] = inprocess_s(t, &pool, NULL, want);
+        s_cpu[i] = inprocess_s(t, &pool, NULL, want, STEP_VALIDATE);
+    f->inproc_validate =
+        median_of("in-process scan+decode+validate, per thread CPU s", raw, s_cpu, runs);
+    for (int i = 0; i < runs; i++)
+        s_cpu[i] = inprocess_s(t, &pool, NULL, want, STEP_DECODE);
     f->inproc_decode = median_of("in-process scan+decode only, per thread CPU s", raw, s_cpu, runs);
     mcs_wire_pool_fini(&pool);
     mcs_stats_fini(&acc);
@@ -260,6 +271,7 @@ static void run_config(const struct config *cf, int runs, struct figures *f)
     size_t raw = 0, wire = 0;
     struct mcs_layout layout;
     double s_daemon[RUNS_MAX], s_raw[RUNS_MAX], s_cpu[RUNS_MAX], ratio[RUNS_MAX];
+    double raw_cpu[RUNS_MAX], send_cpu[RUNS_MAX]; /* this process: sender (+ sink thread) */
     printf("%s (%s, %s):\n", cf->name, cf->compress, cf->pool);
     for (int it = 0; it <= runs; it++) {
         lease_all(&w, &t);
@@ -268,13 +280,18 @@ static void run_config(const struct config *cf, int runs, struct figures *f)
             layout = t.lease[0].u.work_lease.layout;
             daemon_ingest_s(&w, &t); /* warm-up iteration: fills the daemon's buffers */
         } else {
+            double b0 = svc_proc_cpu_s(getpid());
             s_raw[it - 1] = raw_stream_s(&t, wire);
-            double c0 = svc_proc_cpu_s(d.pid);
+            double b1 = svc_proc_cpu_s(getpid()), c0 = svc_proc_cpu_s(d.pid);
             s_daemon[it - 1] = daemon_ingest_s(&w, &t);
             s_cpu[it - 1] = svc_proc_cpu_s(d.pid) - c0;
+            send_cpu[it - 1] = svc_proc_cpu_s(getpid()) - b1;
+            raw_cpu[it - 1] = b1 - b0;
             ratio[it - 1] = s_raw[it - 1] / s_daemon[it - 1];
-            printf("  iteration %d: daemon %.3f s wall, %.2f s CPU; raw stream %.3f s; ratio %.2f\n",
-                   it + 1, s_daemon[it - 1], s_cpu[it - 1], s_raw[it - 1], ratio[it - 1]);
+            printf("  iteration %d: daemon %.3f s wall, %.2f s CPU (sender %.2f); raw stream %.3f s"
+                   " wall, %.2f s CPU (both ends); ratio %.2f\n",
+                   it + 1, s_daemon[it - 1], s_cpu[it - 1], send_cpu[it - 1], s_raw[it - 1],
+                   raw_cpu[it - 1], ratio[it - 1]);
         }
         free_leases(&t);
     }
@@ -292,6 +309,12 @@ static void run_config(const struct config *cf, int runs, struct figures *f)
     f->cpu = median_of("daemon ingest, statistics per daemon CPU s", raw, s_cpu, runs);
     median_of("daemon ingest, wire bytes per wall s", wire, s_daemon, runs);
     f->raw = median_of("raw TCP loopback, wire bytes per wall s", wire, s_raw, runs);
+    const struct mcs_bench_summary sc = mcs_bench_summarise(send_cpu, runs),
+                                   rc = mcs_bench_summarise(raw_cpu, runs);
+    printf("  %-48s %6.2f s (%.2f–%.2f)\n", "sender CPU over the daemon window", sc.median, sc.min,
+           sc.max);
+    printf("  %-48s %6.2f s (%.2f–%.2f)\n", "raw stream CPU, sender + sink", rc.median, rc.min,
+           rc.max);
     struct mcs_bench_summary rs = mcs_bench_summarise(ratio, runs);
     f->ratio = rs.median;
     printf("  %-48s %6.2f (%.2f–%.2f)\n", "daemon / raw (same iteration)", rs.median, rs.min,
@@ -321,12 +344,12 @@ int main(int argc, char **argv)
         else
             memset(&f[i], 0, sizeof f[i]);
     printf("\nsummary (medians; GB/s of statistics unless said):\n");
-    printf("%-34s %8s %8s %10s %7s %6s %9s %9s\n", "configuration", "wall", "CPU", "raw wire",
-           "ratio", "stat/wire", "inproc+m", "inproc");
+    printf("%-34s %8s %8s %10s %7s %6s %9s %9s %9s\n", "configuration", "wall", "CPU",
+           "raw wire", "ratio", "stat/wire", "inproc+m", "inproc+v", "inproc");
     for (size_t i = 0; i < NCONFIGS; i++)
         if (!only || only == i + 1)
-            printf("%-34s %8.3f %8.3f %10.3f %7.2f %6.2f %9.3f %9.3f\n", configs[i].name, f[i].wall,
-               f[i].cpu, f[i].raw, f[i].ratio, f[i].wire_ratio, f[i].inproc_merge,
-               f[i].inproc_decode);
+            printf("%-34s %8.3f %8.3f %10.3f %7.2f %6.2f %9.3f %9.3f %9.3f\n", configs[i].name,
+                   f[i].wall, f[i].cpu, f[i].raw, f[i].ratio, f[i].wire_ratio, f[i].inproc_merge,
+                   f[i].inproc_validate, f[i].inproc_decode);
     return 0;
 }
