@@ -1,7 +1,9 @@
 /*
- * bench_allocation: the adaptive loop of ALGORITHM.md §7 with the absolute allocation (§7.2,
- * the default) against the relative one (mcs_budget_compute_relative), and uniform sampling,
- * on the same sample streams, offline and in one process.
+ * bench_allocation: the adaptive loop of ALGORITHM.md §7 under several allocation rules (the
+ * paper's absolute one of §7.2, the relative one of mcs_budget_compute_relative and variants of
+ * it: its ε, where σ comes from, the minimum of new samples, the uniform start, the effective
+ * number of neighbours the denoiser averages) against uniform sampling, on the same sample
+ * streams, offline and in one process.
  *
  * Per scene at RES² and variant asm+mcl, the loop runs the way daemon/iteration.c runs it: a
  * uniform first iteration of Δ = 32 spp, then per iteration the frame's statistics
@@ -18,10 +20,22 @@
  * Scenes: the repository's Cornell box and caustic (strongly non-uniform variance) and the
  * shared cornell-box, veach-mis, veach-bidir ($MCSTAT_SHARED_DIR, else ../shared). A scene
  * whose file or reference is absent is SKIPPED with the reason.
- * Usage (from the repository root): bench_allocation REFDIR [max_spp [threads [seed]]]
+ * Usage (from the repository root):
+ *   bench_allocation REFDIR [max_spp [threads [seed [MODES [SCENES]]]]]
  * REFDIR holds the references made by `mcstat reference` at RES² (names in `scenes` below).
  * MCSTAT_BUDGET_RADIUS=R runs the budget's pass U over the window of radius R (the daemon's
  * budget_radius, mcs_denoise_packed_window); unset: the image's radius.
+ * MODES: comma-separated keys of `modes` below (default uniform,absolute,relative); SCENES:
+ * comma-separated scene keys (default all). Ratios are printed against the first mode.
+ *
+ * The effective number of neighbours k_j (modes "...-k"): the mean pass averages
+ * x̃_j = Σ_i w_ji μ_i / Σ_i w_ji, whose variance for independent pixels of equal variance v is
+ * v·Σw²/(Σw)² = v/k_j. The pass exposes no weight sums, so k_j is probed: the whole pipeline's
+ * tests run (passes U, L, the discriminators), then the mean pass once more with its
+ * accumulated planes replaced by independent ±1 values z (one per pixel and channel, a plane
+ * the mean pass does not read otherwise): E[x̃²] = Σw²/(Σw)² = 1/k_j, estimated from the three
+ * channels and smoothed over 3×3 pixels. It costs the full denoise (every pass but with the
+ * probe instead of μ) per iteration instead of pass U alone.
  */
 #include <math.h>
 #include <stdio.h>
@@ -49,11 +63,57 @@
 #define PATH_LEN        4096
 #define NCH             3
 
-enum mode { MODE_UNIFORM, MODE_ABSOLUTE, MODE_RELATIVE, MODE_COUNT };
-static const char *const mode_name[MODE_COUNT] = {"uniform mcl", "asm+mcl absolute",
-                                                  "asm+mcl relative"};
+#define MAX_MODES      16
+#define MODES_DEFAULT  "uniform,absolute,relative"
+#define PROBE_SMOOTH_R 1 /* the k_j probe's box radius, pixels (3×3) */
+
+enum rule { RULE_UNIFORM, RULE_ABSOLUTE, RULE_RELATIVE };
+enum sigma_src { SRC_MAX, SRC_NOISY, SRC_DENOISED }; /* max(σ̂², σ̃²), σ̂² alone, σ̃² alone */
+
+/* One allocation rule under test. */
+struct mode {
+    const char *key;
+    enum rule rule;
+    double eps;        /* relative: ε of relMSE, radiance² */
+    enum sigma_src src;
+    uint32_t min_new;  /* new samples every pixel gets at least */
+    uint32_t start;    /* spp of the uniform first iteration (≤ DELTA) */
+    int per_k;         /* relative: σ_j² divided by the effective neighbours k_j */
+    double power;      /* the allocation follows σ_j^power (1: Neyman) */
+    int doubling;      /* 1: each iteration doubles the mean spp (32, 64, 128, ...) */
+};
+
+#define EPS MCS_BUDGET_RELATIVE_EPS
+#define MN  MCS_BUDGET_DEFAULT_MIN_NEW
+static const struct mode modes[] = {
+    {"uniform", RULE_UNIFORM, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"absolute", RULE_ABSOLUTE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"relative", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"rel-eps1e-4", RULE_RELATIVE, 1e-4, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"rel-eps1e-3", RULE_RELATIVE, 1e-3, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"rel-eps1e-1", RULE_RELATIVE, 1e-1, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"rel-eps3e-1", RULE_RELATIVE, 3e-1, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"rel-eps1", RULE_RELATIVE, 1.0, SRC_MAX, MN, DELTA, 0, 1.0, 0},
+    {"rel-noisy", RULE_RELATIVE, EPS, SRC_NOISY, MN, DELTA, 0, 1.0, 0},
+    {"rel-denoised", RULE_RELATIVE, EPS, SRC_DENOISED, MN, DELTA, 0, 1.0, 0},
+    {"rel-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 0, 1.0, 0},
+    {"rel-min2", RULE_RELATIVE, EPS, SRC_MAX, 2, DELTA, 0, 1.0, 0},
+    {"rel-start8", RULE_RELATIVE, EPS, SRC_MAX, MN, 8, 0, 1.0, 0},
+    {"rel-start16", RULE_RELATIVE, EPS, SRC_MAX, MN, 16, 0, 1.0, 0},
+    {"rel-k", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 1, 1.0, 0},
+    {"rel-k-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 1, 1.0, 0},
+    {"rel-k-start8", RULE_RELATIVE, EPS, SRC_MAX, MN, 8, 1, 1.0, 0},
+    {"rel-p0.75", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 0.75, 0},
+    {"rel-p1.5", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.5, 0},
+    {"rel-double", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 1},
+    {"rel-double-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 0, 1.0, 1},
+    {"rel-double-eps1e-1", RULE_RELATIVE, 1e-1, SRC_MAX, MN, DELTA, 0, 1.0, 1},
+    {"uniform-double", RULE_UNIFORM, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 1},
+};
+#define NMODES (sizeof modes / sizeof modes[0])
 
 struct bench_scene {
+    const char *key;   /* command-line name */
     const char *name;  /* printed */
     const char *where; /* "repo" (tests/scenes) or "shared" (SHARED/scenes) */
     const char *entry; /* scene file under that directory */
@@ -61,11 +121,11 @@ struct bench_scene {
 };
 
 static const struct bench_scene scenes[] = {
-    {"cornell-box (repo)", "repo", "cornell-box/scene.pbrt", "tests-cornell-box-128-4096.exr"},
-    {"caustic (repo)", "repo", "caustic/scene.pbrt", "tests-caustic-128-4096.exr"},
-    {"cornell-box", "shared", "cornell-box/scene.pbrt", "cornell-box-128-8192.exr"},
-    {"veach-mis", "shared", "veach-mis/scene.pbrt", "veach-mis-128-8192.exr"},
-    {"veach-bidir", "shared", "veach-bidir/scene.pbrt", "veach-bidir-128-8192.exr"},
+    {"repo-cornell", "cornell-box (repo)", "repo", "cornell-box/scene.pbrt", "tests-cornell-box-128-4096.exr"},
+    {"caustic", "caustic (repo)", "repo", "caustic/scene.pbrt", "tests-caustic-128-4096.exr"},
+    {"cornell-box", "cornell-box", "shared", "cornell-box/scene.pbrt", "cornell-box-128-8192.exr"},
+    {"veach-mis", "veach-mis", "shared", "veach-mis/scene.pbrt", "veach-mis-128-8192.exr"},
+    {"veach-bidir", "veach-bidir", "shared", "veach-bidir/scene.pbrt", "veach-bidir-128-8192.exr"},
 };
 
 /* One measurement point of one mode. */
@@ -138,31 +198,137 @@ static void variance_passes(const struct mcs_frame *f, float *den)
         die("variance passes", rc);
 }
 
-/* n* for the next iteration by the mode's rule (uniform: Δ everywhere). */
-static void next_budget(enum mode m, const struct mcs_stats *st, const struct mcs_frame *f,
-                        uint32_t *nstar)
+/* A ±1 value per (iteration, pixel, channel): splitmix64's finaliser of the three. */
+static float probe_sign(uint64_t salt, size_t i)
+{
+    uint64_t z = salt * UINT64_C(0x9E3779B97F4A7C15) + i;
+    z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
+    z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
+    z ^= z >> 31;
+    return (z & 1u) ? 1.0f : -1.0f;
+}
+
+/* 1 when the mean pass reads plane p of an RGB triple at q (q, q + 1, q + 2). */
+static int mean_pass_reads(const struct mcs_denoise_pass *m, int32_t q)
+{
+    for (uint32_t k = 0; k < m->ntests; k++) {
+        const int32_t r[] = {m->value[k], m->thresh[k], m->cap[k]};
+        for (size_t i = 0; i < sizeof r / sizeof r[0]; i++)
+            if (r[i] >= 0 && q + 2 >= r[i] && q <= r[i] + 2)
+                return 1;
+        if (m->jb[k] >= q && m->jb[k] <= q + 2)
+            return 1;
+    }
+    return m->factor >= q && m->factor <= q + 2;
+}
+
+/* The plane of the probe: the λ = 1 s² triple, which only the variance passes read. */
+static int32_t probe_plane(const struct mcs_denoise_plan *pl)
+{
+    const struct mcs_denoise_pass *m = &pl->pass[pl->npasses - 1];
+    const int32_t q = pl->plane[MCS_DENOISE_P_VAR1][0];
+    if (m->kind != MCS_DENOISE_PASS_MEAN || q < 0 || mean_pass_reads(m, q))
+        die("k probe (no free plane)", MCS_ERR_UNSUPPORTED);
+    return q;
+}
+
+/* inv_k[j] = 1/k_j = Σw²/(Σw)² of the mean pass at pixel j (see the header), 3×3-smoothed. */
+static void probe_inv_k(const struct mcs_frame *f, uint64_t salt, double *inv_k)
+{
+    const uint32_t w = f->width, h = f->height;
+    struct mcs_denoise_packed pk;
+    mcs_result rc = mcs_denoise_pack(f, MCS_VARIANT_ASM_MCL, NULL, &pk);
+    if (rc != MCS_OK)
+        die("k probe pack", rc);
+    for (uint32_t p = 0; rc == MCS_OK && p + 1 < pk.plan.npasses; p++)
+        rc = mcs_denoise_ref_pass(&pk, &pk.plan.pass[p], 0, 0, w, h);
+    const int32_t q = probe_plane(&pk.plan);
+    for (uint32_t c = 0; c < NCH; c++) {
+        float *pl = mcs_denoise_plane(&pk, q + (int32_t)c);
+        for (uint32_t y = 0; y < h; y++)
+            for (uint32_t x = 0; x < w; x++)
+                pl[mcs_denoise_index(&pk.geom, (int32_t)x, (int32_t)y)] =
+                    probe_sign(salt, ((size_t)c * h + y) * w + x);
+        mcs_denoise_pad_fill(&pk, q + (int32_t)c, 0, 0, w, h);
+    }
+    struct mcs_denoise_pass m = pk.plan.pass[pk.plan.npasses - 1];
+    for (uint32_t a = 0; a < m.naccum; a++)
+        m.accum_src[a] = q + (int32_t)(a % NCH);
+    if (rc == MCS_OK)
+        rc = mcs_denoise_ref_pass(&pk, &m, 0, 0, w, h);
+    if (rc != MCS_OK)
+        die("k probe passes", rc);
+    const int32_t out = pk.plan.plane[MCS_DENOISE_P_OUT][0];
+    double *raw = xcalloc((size_t)w * h, sizeof *raw);
+    for (uint32_t y = 0; y < h; y++)
+        for (uint32_t x = 0; x < w; x++) {
+            double sum = 0.0;
+            for (uint32_t c = 0; c < NCH; c++) {
+                const double v = mcs_denoise_plane(&pk, out + (int32_t)c)[mcs_denoise_index(
+                    &pk.geom, (int32_t)x, (int32_t)y)];
+                sum += v * v;
+            }
+            raw[(size_t)y * w + x] = sum / NCH;
+        }
+    mcs_denoise_packed_fini(&pk);
+    for (int32_t y = 0; y < (int32_t)h; y++)
+        for (int32_t x = 0; x < (int32_t)w; x++) {
+            double sum = 0.0;
+            int cnt = 0;
+            for (int32_t dy = -PROBE_SMOOTH_R; dy <= PROBE_SMOOTH_R; dy++)
+                for (int32_t dx = -PROBE_SMOOTH_R; dx <= PROBE_SMOOTH_R; dx++) {
+                    const int32_t xx = x + dx, yy = y + dy;
+                    if (xx >= 0 && yy >= 0 && xx < (int32_t)w && yy < (int32_t)h) {
+                        sum += raw[(size_t)yy * w + xx];
+                        cnt++;
+                    }
+                }
+            inv_k[(size_t)y * w + x] = sum / cnt;
+        }
+    free(raw);
+}
+
+/* n* for the next iteration (spp new samples per pixel on average) by the mode's rule. */
+static void next_budget(const struct mode *md, const struct mcs_stats *st,
+                        const struct mcs_frame *f, uint32_t spp, uint64_t salt, uint32_t *nstar)
 {
     const size_t npix = (size_t)f->width * f->height;
-    if (m == MODE_UNIFORM) {
+    if (md->rule == RULE_UNIFORM) {
         for (size_t j = 0; j < npix; j++)
-            nstar[j] = DELTA;
+            nstar[j] = spp;
         return;
     }
     float *den = xcalloc(NCH * npix, sizeof *den);
     variance_passes(f, den);
     const float *var = f->plane[0][MCS_STAT_M2]; /* transform 0 is λ = 1 */
+    const float *a = md->src == SRC_DENOISED ? den : var;
+    const float *b = md->src == SRC_MAX ? den : NULL;
+    double *sigma = xcalloc(npix, sizeof *sigma);
     mcs_result rc;
-    if (m == MODE_ABSOLUTE) {
-        rc = mcs_budget_compute(NULL, st->count, var, den, npix, npix, nstar, NULL);
+    if (md->rule == RULE_ABSOLUTE) {
+        rc = mcs_budget_sigma(a, b, npix, npix, sigma, NULL);
     } else {
         float *mean = xcalloc(NCH * npix, sizeof *mean); /* noisy mean on the variances' scale */
         for (size_t i = 0; i < NCH * npix; i++)
             mean[i] = (float)(f->rgb[i] / f->scale);
-        const double eps = MCS_BUDGET_RELATIVE_EPS / (f->scale * f->scale);
-        rc = mcs_budget_compute_relative(NULL, st->count, var, den, mean, eps, npix, npix, nstar,
-                                         NULL);
+        rc = mcs_budget_sigma_relative(a, b, mean, md->eps / (f->scale * f->scale), npix, npix,
+                                       sigma, NULL);
         free(mean);
     }
+    if (rc == MCS_OK && md->per_k) {
+        double *inv_k = xcalloc(npix, sizeof *inv_k);
+        probe_inv_k(f, salt, inv_k);
+        for (size_t j = 0; j < npix; j++)
+            sigma[j] *= sqrt(inv_k[j]);
+        free(inv_k);
+    }
+    if (rc == MCS_OK && md->power != 1.0)
+        for (size_t j = 0; j < npix; j++)
+            sigma[j] = pow(sigma[j], md->power);
+    const struct mcs_budget_params bp = {spp, MCS_BUDGET_DEFAULT_STEPS, md->min_new};
+    if (rc == MCS_OK)
+        rc = mcs_budget_allocate(&bp, st->count, sigma, npix, nstar, NULL);
+    free(sigma);
     free(den);
     if (rc != MCS_OK)
         die("budget", rc);
@@ -184,11 +350,13 @@ static void render_iteration(const struct ctx *c, struct mcs_stats *st, const ui
 }
 
 /* Denoise the frame whole and measure noisy and denoised images against the reference. */
-static void measure(const struct ctx *c, enum mode m, const struct mcs_frame *f, struct point *p)
+static void measure(const struct ctx *c, const struct mode *mode, const struct mcs_frame *f,
+                    struct point *p)
 {
     const size_t npix = (size_t)f->width * f->height;
     float *rgb = xcalloc(NCH * npix, sizeof *rgb);
-    const enum mcs_variant v = m == MODE_UNIFORM ? MCS_VARIANT_MCL : MCS_VARIANT_ASM_MCL;
+    const enum mcs_variant v =
+        mode->rule == RULE_UNIFORM ? MCS_VARIANT_MCL : MCS_VARIANT_ASM_MCL;
     mcs_result rc = mcs_denoise_ref_run(f, v, NULL, rgb, NULL, NULL);
     struct mcs_metrics mn, md;
     if (rc == MCS_OK)
@@ -212,8 +380,15 @@ static void count_range(const struct mcs_stats *st, struct run *r)
     }
 }
 
-/* One mode: iterations of Δ mean spp up to max_spp, measured at 32·2^k. */
-static void run_mode(const struct ctx *c, enum mode m, struct run *r)
+/* Mean spp after the iteration that follows one ending at spp. */
+static uint32_t next_spp(const struct mode *md, uint32_t spp)
+{
+    return md->doubling && spp >= DELTA ? 2 * spp : (spp / DELTA + 1) * DELTA;
+}
+
+/* One mode: a uniform start, then iterations to the next multiples of Δ mean spp up to
+ * max_spp, measured at 32·2^k. */
+static void run_mode(const struct ctx *c, const struct mode *md, struct run *r)
 {
     const size_t npix = (size_t)RES * RES;
     struct mcs_stats st;
@@ -225,12 +400,12 @@ static void run_mode(const struct ctx *c, enum mode m, struct run *r)
         die("accumulators", rc);
     uint32_t *nstar = xcalloc(npix, sizeof *nstar);
     for (size_t j = 0; j < npix; j++)
-        nstar[j] = DELTA; /* the uniform first iteration */
+        nstar[j] = md->start; /* the uniform first iteration */
     const double t0 = mcs_bench_cpu_s();
     double measuring = 0.0; /* CPU s of the measurements' mean passes, not charged */
     uint32_t next_point = DELTA;
     r->npt = 0;
-    for (uint32_t spp = DELTA; spp <= c->max_spp; spp += DELTA) {
+    for (uint32_t spp = md->start; spp <= c->max_spp; spp = next_spp(md, spp)) {
         render_iteration(c, &st, nstar);
         rc = mcs_frame_from_stats(&st, mcs_frame_choose_scale(&st), &f);
         if (rc != MCS_OK)
@@ -240,12 +415,13 @@ static void run_mode(const struct ctx *c, enum mode m, struct run *r)
             p->spp = spp;
             const double t1 = mcs_bench_cpu_s();
             p->cpu_s = t1 - t0 - measuring;
-            measure(c, m, &f, p);
+            measure(c, md, &f, p);
             measuring += mcs_bench_cpu_s() - t1;
             next_point *= 2;
         }
-        if (spp + DELTA <= c->max_spp)
-            next_budget(m, &st, &f, nstar);
+        const uint32_t next = next_spp(md, spp);
+        if (next <= c->max_spp)
+            next_budget(md, &st, &f, next - spp, (uint64_t)c->seed << 32 | spp, nstar);
     }
     count_range(&st, r);
     free(nstar);
@@ -253,30 +429,22 @@ static void run_mode(const struct ctx *c, enum mode m, struct run *r)
     mcs_stats_fini(&st);
 }
 
-static void print_runs(const struct bench_scene *s, uint32_t seed,
-                       const struct run runs[MODE_COUNT])
+static void print_runs(const struct bench_scene *s, uint32_t seed, const struct mode *const *md,
+                       size_t nmd, const struct run *runs)
 {
     printf("%s, %dx%d, seed %u, Δ = %d spp per iteration, budget radius %u\n", s->name, RES, RES,
            (unsigned)seed, DELTA, (unsigned)budget_radius());
-    printf("  %-18s %6s %12s %12s %9s\n", "mode", "spp", "relMSE noisy", "relMSE dn", "CPU s");
-    for (int m = 0; m < MODE_COUNT; m++)
+    printf("  %-18s %6s %12s %12s %9s %10s\n", "mode", "spp", "relMSE noisy", "relMSE dn",
+           "CPU s", "dn/first");
+    for (size_t m = 0; m < nmd; m++)
         for (int i = 0; i < runs[m].npt; i++)
-            printf("  %-18s %6u %12.4e %12.4e %9.1f\n", mode_name[m], runs[m].pt[i].spp,
-                   runs[m].pt[i].relmse_noisy, runs[m].pt[i].relmse_denoised, runs[m].pt[i].cpu_s);
-    for (int m = 0; m < MODE_COUNT; m++)
-        printf("  %-18s samples per pixel at the end: %llu .. %llu\n", mode_name[m],
+            printf("  %-18s %6u %12.4e %12.4e %9.1f %10.3f\n", md[m]->key, runs[m].pt[i].spp,
+                   runs[m].pt[i].relmse_noisy, runs[m].pt[i].relmse_denoised, runs[m].pt[i].cpu_s,
+                   i < runs[0].npt ? runs[m].pt[i].relmse_denoised / runs[0].pt[i].relmse_denoised
+                                   : NAN);
+    for (size_t m = 0; m < nmd; m++)
+        printf("  %-18s samples per pixel at the end: %llu .. %llu\n", md[m]->key,
                (unsigned long long)runs[m].nmin, (unsigned long long)runs[m].nmax);
-    const int last = runs[MODE_ABSOLUTE].npt - 1;
-    if (last >= 0 && runs[MODE_RELATIVE].npt == last + 1 && runs[MODE_UNIFORM].npt == last + 1)
-        printf("  at %u spp, denoised relMSE ratios: relative/absolute %.3f, absolute/uniform "
-               "%.3f, relative/uniform %.3f\n",
-               runs[MODE_ABSOLUTE].pt[last].spp,
-               runs[MODE_RELATIVE].pt[last].relmse_denoised /
-                   runs[MODE_ABSOLUTE].pt[last].relmse_denoised,
-               runs[MODE_ABSOLUTE].pt[last].relmse_denoised /
-                   runs[MODE_UNIFORM].pt[last].relmse_denoised,
-               runs[MODE_RELATIVE].pt[last].relmse_denoised /
-                   runs[MODE_UNIFORM].pt[last].relmse_denoised);
     fflush(stdout);
 }
 
@@ -328,31 +496,77 @@ static int parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out)
     return 1;
 }
 
+/* The modes named in the comma-separated list; 0 (and a message) for an unknown key. */
+static size_t parse_modes(const char *list, const struct mode **out)
+{
+    size_t n = 0;
+    const char *p = list;
+    while (*p) {
+        const size_t len = strcspn(p, ",");
+        size_t i = 0;
+        while (i < NMODES && !(strlen(modes[i].key) == len && strncmp(modes[i].key, p, len) == 0))
+            i++;
+        if (i == NMODES || n == MAX_MODES) {
+            fprintf(stderr, "bench_allocation: mode %.*s: unknown or too many (at most %d)\n",
+                    (int)len, p, MAX_MODES);
+            return 0;
+        }
+        out[n++] = &modes[i];
+        p += len + (p[len] == ',');
+    }
+    return n;
+}
+
+/* 1 when key is in the comma-separated list (NULL: every scene). */
+static int listed(const char *list, const char *key)
+{
+    const size_t len = strlen(key);
+    for (const char *p = list; p && *p;) {
+        const size_t l = strcspn(p, ",");
+        if (l == len && strncmp(p, key, len) == 0)
+            return 1;
+        p += l + (p[l] == ',');
+    }
+    return !list;
+}
+
 int main(int argc, char **argv)
 {
     struct ctx c = {
         .threads = render_online_cores(), .max_spp = MAX_SPP_DEFAULT, .seed = SEED_DEFAULT};
+    const struct mode *md[MAX_MODES];
+    const size_t nmd = parse_modes(argc > 5 ? argv[5] : MODES_DEFAULT, md);
     if (argc < 2 || (argc > 2 && !parse_u32(argv[2], DELTA, MAX_SPP_LIMIT, &c.max_spp)) ||
         (argc > 3 && !parse_u32(argv[3], 1, RENDER_THREADS_MAX, &c.threads)) ||
-        (argc > 4 && !parse_u32(argv[4], 0, INT32_MAX, &c.seed))) {
-        fprintf(stderr, "usage: %s REFDIR [max_spp %d..%d [threads [seed]]]\n", argv[0], DELTA,
-                MAX_SPP_LIMIT);
+        (argc > 4 && !parse_u32(argv[4], 0, INT32_MAX, &c.seed)) || nmd == 0) {
+        fprintf(stderr, "usage: %s REFDIR [max_spp %d..%d [threads [seed [MODES [SCENES]]]]]\n",
+                argv[0], DELTA, MAX_SPP_LIMIT);
+        fprintf(stderr, "MODES (comma-separated):");
+        for (size_t i = 0; i < NMODES; i++)
+            fprintf(stderr, " %s", modes[i].key);
+        fprintf(stderr, "\nSCENES (comma-separated):");
+        for (size_t i = 0; i < sizeof scenes / sizeof scenes[0]; i++)
+            fprintf(stderr, " %s", scenes[i].key);
+        fprintf(stderr, "\n");
         return 2;
     }
+    const char *only = argc > 6 ? argv[6] : NULL;
     const char *shared = getenv("MCSTAT_SHARED_DIR");
     char shared_scenes[PATH_LEN];
     snprintf(shared_scenes, sizeof shared_scenes, "%s/scenes",
              shared && *shared ? shared : "../shared");
     for (size_t i = 0; i < sizeof scenes / sizeof scenes[0]; i++) {
         const struct bench_scene *s = &scenes[i];
+        if (!listed(only, s->key))
+            continue;
         const char *dir = strcmp(s->where, "repo") == 0 ? "tests/scenes" : shared_scenes;
         struct scene *sc = NULL;
         if (!scene_setup(s, dir, argv[1], &sc, &c))
             continue;
-        struct run runs[MODE_COUNT];
-        for (int m = 0; m < MODE_COUNT; m++)
-            run_mode(&c, (enum mode)m, &runs[m]);
-        print_runs(s, c.seed, runs);
+        struct run runs[MAX_MODES];
+        for (size_t m = 0; m < nmd; m++)
+            run_mode(&c, md[m], &runs[m]);
+        print_runs(s, c.seed, md, nmd, runs);
         render_setup_fini(&c.rs);
         scene_destroy(&sc);
         free(c.ref);

@@ -6,7 +6,10 @@ usage: eval_curves.py OUT [--spp 64,256,1024]
 Reads OUT/*/convergence.csv (every fetched job) and prints, per job: the denoised relMSE at
 the given mean spp (the measured row nearest in log spp, within 5 %), the wall time of its
 last row, and the mean spp at which it first reaches the target, the final noisy relMSE of
-the uniform noisy job (interpolated in log-log between the rows around the crossing). Mean
+the uniform noisy job (interpolated in log-log between the rows around the crossing); then
+its last relMSE over uniform mcl's at the same mean spp and at the same wall time (mcl's
+curve interpolated in log-log at the job's last wall time, per-iteration overhead included;
+beyond mcl's last row extrapolated along its last segment, marked "*"). Mean
 spp is the load-independent axis: on a shared machine one job's wall time can be twice
 another's for the same samples. The OIDN images are not here (one image per job: see
 mcstat compare's table).
@@ -53,6 +56,31 @@ def spp_at_target(rs, target):
     return None
 
 
+def loglog(xs, ys, x):
+    """y at x on the log-log polyline through (xs, ys), extended along its end segments;
+    (y, 1 when extrapolated)."""
+    pts = [(math.log(a), math.log(b)) for a, b in zip(xs, ys) if a > 0 and b > 0]
+    if len(pts) < 2:
+        return None, 0
+    lx = math.log(x)
+    i = next((k for k in range(1, len(pts)) if pts[k][0] >= lx), len(pts) - 1)
+    (x0, y0), (x1, y1) = pts[i - 1], pts[i]
+    y = y0 + (lx - x0) * (y1 - y0) / (x1 - x0) if x1 != x0 else y1
+    slack = math.log1p(SPP_TOL)  # a budget's rounding misses the last row's spp a little
+    return math.exp(y), int(lx > pts[-1][0] + slack or lx < pts[0][0] - slack)
+
+
+def versus_mcl(rs, mcl):
+    """Last relMSE over uniform mcl's at equal mean spp and at equal wall time (strings)."""
+    if not mcl or not rs:
+        return ["-", "-"]
+    spp, wall, err = rs[-1][0], rs[-1][1], rs[-1][2]
+    at_n, ext_n = loglog([r[0] for r in mcl], [r[2] for r in mcl], spp)
+    at_t, ext_t = loglog([r[1] for r in mcl], [r[2] for r in mcl], wall)
+    return ["-" if at_n is None else "%.3f%s" % (err / at_n, "*" * ext_n),
+            "-" if at_t is None else "%.3f%s" % (err / at_t, "*" * ext_t)]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("out")
@@ -64,11 +92,14 @@ def main():
         name = os.path.basename(os.path.dirname(p))
         if not name.startswith("oidn_"):
             jobs[name] = rows(p)
-    if "noisy" not in jobs or not jobs["noisy"]:
-        sys.exit("eval_curves.py: %s has no measured noisy job" % a.out)
-    target = jobs["noisy"][-1][3]
-    print("target relMSE %.4g (uniform noisy at %.0f spp)" % (target, jobs["noisy"][-1][0]))
-    head = ["job"] + ["relMSE@%g" % s for s in spps] + ["wall s (last)", "spp@target"]
+    if not any(jobs.values()):
+        sys.exit("eval_curves.py: %s has no measured job" % a.out)
+    target = None  # without the uniform noisy job (METHODS without noisy): no target column
+    if jobs.get("noisy"):
+        target = jobs["noisy"][-1][3]
+        print("target relMSE %.4g (uniform noisy at %.0f spp)" % (target, jobs["noisy"][-1][0]))
+    head = (["job"] + ["relMSE@%g" % s for s in spps] +
+            ["wall s (last)", "spp@target", "/mcl equal spp", "/mcl equal wall"])
     print("| " + " | ".join(head) + " |")
     print("| --- " * len(head) + "|")
     for name, rs in jobs.items():
@@ -78,8 +109,10 @@ def main():
         for s in spps:
             v = at_spp(rs, s)
             cells.append("-" if v is None else "%.3g" % v)
-        reach = spp_at_target(rs, target)
-        cells += ["%.1f" % rs[-1][1], "never" if reach is None else "%.0f" % reach]
+        reach = None if target is None else spp_at_target(rs, target)
+        cells += ["%.1f" % rs[-1][1],
+                  "-" if target is None else "never" if reach is None else "%.0f" % reach]
+        cells += versus_mcl(rs, jobs.get("mcl"))
         print("| " + " | ".join(cells) + " |")
     return 0
 
