@@ -43,9 +43,10 @@ struct config {
                                       alone); the image's passes keep MCS_DENOISE_RADIUS */
 };
 
-/* The budget's window radius by default (tests/bench/RESULTS.md "Service": the pass's cost
- * against the budget's error). */
-#define CONFIG_BUDGET_RADIUS_DEFAULT 20
+/* The budget's window radius by default: pass U at r = 10 costs 0.26x its CPU at the image's
+ * r = 20 (317 offsets of 1257), and the denoised error at equal spp stayed within the seeds'
+ * noise; r = 7 and 5 cost the caustic scene 16-30 % (tests/bench/RESULTS.md "Service"). */
+#define CONFIG_BUDGET_RADIUS_DEFAULT 10
 
 /** Fill every field with its default (strings are heap copies). On failure *c is zeroed. */
 mcs_result config_init(struct config *c);
