@@ -325,10 +325,18 @@ static void work_cb(uv_work_t *req)
 
 static void iter_free(struct iter_work *w)
 {
-    if (w->lagged)
-        mcs_stats_fini(&w->view.acc);
-    free(w->budget_next);
+    free(w->budget_next); /* a lagged w->view.acc is the job's lag_snap, not w's */
     free(w);
+}
+
+/* A job that is done or failed needs no snapshot any more (unless an end still reads it). */
+static void drop_snapshot(struct job *j)
+{
+    if (j->lag_snap.acc && !j->lag_end_running &&
+        (j->state == JOB_DONE || j->state == JOB_FAILED)) {
+        mcs_stats_fini(&j->lag_snap);
+        memset(&j->lag_snap, 0, sizeof j->lag_snap);
+    }
 }
 
 /* The synchronous hand-back: the new budgets open the next iteration (or the job is done). */
@@ -397,6 +405,7 @@ static void after_cb(uv_work_t *req, int status)
             open_after_sync(j, w, now);
     }
     iter_free(w);
+    drop_snapshot(j);
     mcstatd_maybe_exit(d);
 }
 
@@ -437,12 +446,24 @@ void iter_engine_settled(struct mcstatd *d)
     }
 }
 
-/* A copy of src's accumulators into dst (an initialised-nothing struct): the lagged end's. */
-static mcs_result stats_copy(struct mcs_stats *dst, const struct mcs_stats *src)
+/* j's accumulators copied into j->lag_snap, the lagged end's: allocated the first time only,
+ * so later copies are a memcpy into pages already mapped (a fresh 0.4 GB copy of a 1 Mpx mcl
+ * job spent most of its time zero-filling and faulting pages in, on the loop). At most one
+ * lagged end of a job runs at a time (iter_start waits for it), so no end is reading it. */
+static mcs_result stats_snapshot(struct job *j)
 {
-    mcs_result rc = mcs_stats_init_like(dst, src, src->width, src->height);
-    if (rc != MCS_OK)
-        return rc;
+    struct mcs_stats *dst = &j->lag_snap;
+    const struct mcs_stats *src = &j->acc;
+    /* Reused only while it has src's shape (a grey job's layout can widen to RGB). */
+    if (dst->acc && (dst->layout.nplanes != src->layout.nplanes || !dst->grey != !src->grey))
+        mcs_stats_fini(dst);
+    if (!dst->acc) {
+        mcs_result rc = mcs_stats_init_like(dst, src, src->width, src->height);
+        if (rc != MCS_OK) {
+            memset(dst, 0, sizeof *dst);
+            return rc;
+        }
+    }
     size_t npix = (size_t)src->width * src->height;
     memcpy(dst->count, src->count, npix * sizeof *dst->count);
     memcpy(dst->acc, src->acc, npix * src->layout.nplanes * sizeof *dst->acc);
@@ -466,7 +487,13 @@ static mcs_result open_lagged(struct mcstatd *d, struct job *j, struct iter_work
         for (size_t p = 0; p < npix; p++)
             next[p] = spp;
     }
-    mcs_result rc = stats_copy(&w->view.acc, &j->acc);
+    const double t0 = mcstatd_now_ms(d);
+    mcs_result rc = stats_snapshot(j);
+    if (rc == MCS_OK) {
+        w->view.acc = j->lag_snap;
+        mcs_log_debug("job %llu: lagged snapshot of iteration %u in %.0f ms",
+                      (unsigned long long)j->id, j->iteration, mcstatd_now_ms(d) - t0);
+    }
     if (rc != MCS_OK) {
         if (next != j->budget_ahead)
             free(next);

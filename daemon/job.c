@@ -328,6 +328,8 @@ void job_destroy(struct job **jp)
         return;
     struct job *j = *jp;
     mcs_stats_fini(&j->acc);
+    if (j->lag_snap.acc)
+        mcs_stats_fini(&j->lag_snap);
     free(j->budget);
     free(j->budget_ahead);
     free(j->tiles);

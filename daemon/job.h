@@ -17,7 +17,7 @@
  *
  * Lagged budgets (spec.lagged_budget = 1, adaptive variants): iteration k + 1 is leased as soon
  * as iteration k's last tile is merged, with budgets computed at the end of iteration k − 1,
- * while the end of k runs on the pool on a copy of the accumulators (the job stays
+ * while the end of k runs on the pool on a copy of the accumulators (lag_snap; the job stays
  * JOB_RUNNING and keeps merging k + 1's tiles into acc). The budget of every iteration is
  * fixed by its number, never by timing: iterations 1 and 2 are uniform (JOB_ADAPTIVE_SPP; 2
  * has no finished adaptive end before it), iteration i ≥ 3 renders mcs_budget of the
@@ -149,6 +149,11 @@ struct job {
                                      so this iteration is the last */
     bool lag_end_running;         /* lagged: the end of iteration − 1 runs on the pool */
     bool lag_waiting;             /* lagged: every tile is in; the end waits for that one */
+    struct mcs_stats lag_snap;    /* lagged: the accumulators an end on the pool reads (a copy
+                                     of acc when its iteration ended), allocated at the first
+                                     lagged end and reused by every later one (its pages are
+                                     faulted in once); zeroed when none; freed when the job
+                                     is done or failed */
     struct job_iter_row *rows;    /* finished iterations (owned) */
     uint32_t nrows, rows_cap;
     struct job *next; /* in struct mcstatd's job list */
