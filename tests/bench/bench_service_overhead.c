@@ -89,7 +89,8 @@ static void print_iteration_log(const struct svc_daemon *d)
     if (!f)
         return;
     while (fgets(line, sizeof line, f))
-        if (strstr(line, " done, ") || strstr(line, "budget program"))
+        if (strstr(line, " done, ") || strstr(line, "budget program") ||
+            strstr(line, "lagged snapshot"))
             printf("  log: %s", line);
     fclose(f);
 }
