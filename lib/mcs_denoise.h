@@ -231,15 +231,17 @@ enum mcs_denoise_factor_mode {
  * `centre_flags` (then the centre returns its own noisy value, §9). The centre offset gives
  * Δ = 0, g = 0, es = 0 and so w = 1 and ok = 1 (the tests are reflexive): the centre is in
  * with base weight 1 (× its own factor) without a special case.
- * The discriminator pass writes, per pixel, T_kc = TN · (vden_k >= 0 ? max(S2T_kc, VDEN_kc)
- * : S2T_kc) into P_DISC.
+ * The discriminator pass writes, per pixel, T_kc = vden_k >= 0 ? max(TN·S2T_kc,
+ * min(TN·VDEN_kc, C_kc)) : TN·S2T_kc into P_DISC (C: the mean test's cap plane cap[k], so the
+ * guard bounds what the cascade adds; without it C = NO_CAP and T = TN·max(S2T, VDEN)).
  */
 struct mcs_denoise_pass {
     enum mcs_denoise_pass_kind kind;
     uint32_t ntests;                       /* K */
     int32_t value[MCS_DENOISE_MAX_TESTS];  /* V_k: R plane (G, B follow) */
     int32_t thresh[MCS_DENOISE_MAX_TESTS]; /* T_k: R plane */
-    int32_t cap[MCS_DENOISE_MAX_TESTS];    /* C_k: R plane (guard cap, or the NO_CAP plane) */
+    int32_t cap[MCS_DENOISE_MAX_TESTS];    /* C_k: R plane (guard cap, or the NO_CAP plane);
+                                              the discriminator pass: the mean test's */
     int32_t jb[MCS_DENOISE_MAX_TESTS];     /* JB_k plane (SELECT_JB only), else -1 */
     enum mcs_denoise_select select;
     float nb;       /* 1: Welch/Bonett (symmetric); 0: Moon (centre) */
@@ -278,7 +280,8 @@ struct mcs_denoise_opts {
  *   variant           passes
  *   noisy             (none: the noisy image is copied)
  *   moon              MEAN(Λ={1}, nb=0, TN = t²_{0.999,n−1}/n)            [DISC: S2T = s²]
- *   statmc            DISC, MEAN(Λ={0.5}, MVAL = Johnson μ_J, S2T = s²)
+ *   statmc            DISC, MEAN(Λ={0.5}, MVAL = Johnson μ_J, S2T = s²); with the guard
+ *                     and λ = 1 with M2 in the layout, Λ={0.5, 1} (plan_guard_identity)
  *   m, asm+m          [U for asm+m or variance_out], DISC(S2T = s²), MEAN(ALL)
  *   mc, asm+mc        U (all λ + λ=1), DISC(max(s², varD)), MEAN(ALL)
  *   mcl, mtK          [U for λ=1 if asm or variance_out], L (all λ), DISC(max(s²_LEV, varCD)),

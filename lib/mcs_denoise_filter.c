@@ -428,10 +428,14 @@ static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoi
                 float *restrict out = mcs_denoise_plane(pk, ps->disc[k] + c) + j0;
                 const float *restrict vd =
                     ps->vden[k] >= 0 ? mcs_denoise_plane(pk, ps->vden[k] + c) + j0 : s2;
+                /* The guard: the cascade widens T up to the centre's cap C, no further
+                 * (without it C = NO_CAP and max(TN·S2T, TN·VDEN) = TN·max(S2T, VDEN)). */
+                const float *restrict cap = mcs_denoise_plane(pk, ps->cap[k] + c) + j0;
 #pragma omp simd
                 for (int t = 0; t < len; t++) {
-                    const float v = s2[t] > vd[t] ? s2[t] : vd[t];
-                    out[t] = tn[t] * v;
+                    const float a = tn[t] * s2[t], d = tn[t] * vd[t];
+                    const float b = d < cap[t] ? d : cap[t];
+                    out[t] = a > b ? a : b;
                 }
             }
         }

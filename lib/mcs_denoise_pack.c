@@ -407,23 +407,95 @@ static float cap_local(const struct mcs_denoise_geom *g, const float *src, int32
 }
 
 /*
+ * A heavy-tailed pixel of the MCL family keeps its uncorrected s² in the LEV planes (VARL,
+ * LNS2L) of test k, channel ch (lib/DENOISE.md "Guard", "LEV at a heavy pixel"). The LEV
+ * correction subtracts 4·MAD·(|σx| + |σy|), the variance a linear gradient over the pixel
+ * would explain; one huge sample F among n correlates with its own sub-pixel position by
+ * chance, and the subtraction ≈ 8F²(n−1)/n³·(|Δu| + |Δv|) against s² ≈ F²(n−1)/n² clamps s²_LEV
+ * to 0 at n = 4 about every other time: the firefly's own interval then accepts no neighbour
+ * and it is kept at full brightness. Its uncorrected s² makes it a centre like any other
+ * variant's firefly (averaged away in its own pixel); as a pass-L neighbour its s² is bounded
+ * by the centres' caps (the discriminator's min(TN·varCD, C)).
+ */
+static void guard_unlev(const struct pack_ctx *c, uint32_t k, uint32_t ch, uint32_t x, uint32_t y)
+{
+    struct mcs_denoise_packed *pk = c->pk;
+    const struct mcs_denoise_plan *p = &pk->plan;
+    const uint32_t i = y * pk->geom.width + x;
+    const int32_t varl = plane_of(p, MCS_DENOISE_P_VARL, k, ch);
+    const int32_t lnl = plane_of(p, MCS_DENOISE_P_LNS2L, k, ch);
+    const uint8_t unusable = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_FALLBACK;
+    if (varl < 0 || (pk->flags[i] & unusable))
+        return;
+    struct mcs_moments m;
+    struct mcs_derived d;
+    const uint32_t t = p->transform[k];
+    mcs_frame_moments(c->f, i, t, ch, &m);
+    mcs_moments_derive(c->f->n[i], &m, layout_has_cov(&c->f->layout, t), &d);
+    if (!(m.var <= MCS_DENOISE_MAX_VAR))
+        return;
+    const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
+    mcs_denoise_plane(pk, varl)[at] = (float)m.var;
+    if (lnl >= 0)
+        mcs_denoise_plane(pk, lnl)[at] = (float)lns2_or_zero(d.ln_s2);
+}
+
+/*
  * The guard's mean-test caps floored by the 4th largest cap of their 3×3 window: a cap
  * compares a neighbour's interval with the local typical one, not with the centre's own s²
  * alone, which at small n is often small by chance or exactly 0 (all samples equal). Up to
  * three fireflies (or highlight pixels beside a straight edge) among the nine never set it.
+ * First, for the MCL family, pack_unlev (≈ 0.5 % of pixels under local homogeneity).
  */
-static mcs_result pack_cap_floor(struct mcs_denoise_packed *pk)
+/*
+ * The MCL family's heavy pixels of test k, channel ch, from the unfloored caps `cap`: the
+ * uncorrected s² behind a cap is cap/(c_λ(n)·t²/n) (into s2, a plane-sized scratch), and a pixel
+ * whose s² exceeds c(n) times the 4th largest s² of its 3×3 window gets guard_unlev. On s², not
+ * on the intervals: under adaptive sampling t²/n differs between neighbours by itself.
+ */
+static void pack_unlev(const struct pack_ctx *c, uint32_t k, uint32_t ch, const float *cap,
+                       float *s2)
 {
+    struct mcs_denoise_packed *pk = c->pk;
+    const struct mcs_denoise_plan *p = &pk->plan;
+    const float *tn = mcs_denoise_plane(pk, p->plane[MCS_DENOISE_P_TN][0]);
+#pragma omp parallel for schedule(static)
+    for (uint32_t y = 0; y < pk->geom.height; y++)
+        for (uint32_t x = 0; x < pk->geom.width; x++) {
+            const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
+            const uint32_t n = c->f->n[y * pk->geom.width + x];
+            const double f = guard_cap_power(guard_cap_mean(n), p->lambda[k]) * tn[at];
+            s2[at] = f > 0.0 ? (float)(cap[at] / f) : 0.0f;
+        }
+#pragma omp parallel for schedule(static)
+    for (uint32_t y = 0; y < pk->geom.height; y++)
+        for (uint32_t x = 0; x < pk->geom.width; x++) {
+            const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
+            const double m = cap_local(&pk->geom, s2, (int32_t)x, (int32_t)y);
+            if (s2[at] > guard_cap_mean(c->f->n[y * pk->geom.width + x]) * m)
+                guard_unlev(c, k, ch, x, y);
+        }
+}
+
+static mcs_result pack_cap_floor(const struct pack_ctx *c)
+{
+    struct mcs_denoise_packed *pk = c->pk;
     const struct mcs_denoise_plan *p = &pk->plan;
     if (!p->guard)
         return MCS_OK;
     float *tmp = malloc(pk->geom.plane_stride * sizeof *tmp);
-    if (!tmp)
+    float *s2 = p->pass_l ? malloc(pk->geom.plane_stride * sizeof *s2) : NULL;
+    if (!tmp || (p->pass_l && !s2)) {
+        free(tmp);
+        free(s2);
         return MCS_ERR_OUT_OF_MEMORY;
+    }
     for (uint32_t k = 0; k < p->ntests; k++)
         for (uint32_t ch = 0; ch < RGB; ch++) {
             float *cap = mcs_denoise_plane(pk, plane_of(p, MCS_DENOISE_P_DCAP, k, ch));
             memcpy(tmp, cap, pk->geom.plane_stride * sizeof *tmp);
+            if (s2)
+                pack_unlev(c, k, ch, tmp, s2);
 #pragma omp parallel for schedule(static)
             for (uint32_t y = 0; y < pk->geom.height; y++)
                 for (uint32_t x = 0; x < pk->geom.width; x++) {
@@ -433,6 +505,7 @@ static mcs_result pack_cap_floor(struct mcs_denoise_packed *pk)
                 }
         }
     free(tmp);
+    free(s2);
     return MCS_OK;
 }
 
@@ -538,7 +611,7 @@ mcs_result mcs_denoise_pack(const struct mcs_frame *f, enum mcs_variant v,
     out->scale = f->scale;
     pack_factors(out, f->n);
     pack_counts(out);
-    rc = opts && opts->budget_only ? MCS_OK : pack_cap_floor(out);
+    rc = opts && opts->budget_only ? MCS_OK : pack_cap_floor(&c);
     if (rc != MCS_OK) {
         mcs_denoise_packed_fini(out);
         return rc;

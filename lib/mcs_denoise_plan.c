@@ -236,6 +236,7 @@ static void plan_passes(struct mcs_denoise_plan *p, const struct needs *nd)
         d->s2t[k] = p->plane[MCS_DENOISE_P_S2T][k];
         d->vden[k] = nd->cascade ? p->plane[den][k] : -1;
         d->disc[k] = p->plane[MCS_DENOISE_P_DISC][k];
+        d->cap[k] = p->plane[MCS_DENOISE_P_DCAP][k]; /* the guard's bound on the cascade */
     }
     struct mcs_denoise_pass *m = pass_new(p, MCS_DENOISE_PASS_MEAN, 0);
     const bool jb = p->info->mean_test == MCS_MEAN_TEST_JB;
@@ -249,6 +250,25 @@ static void plan_passes(struct mcs_denoise_plan *p, const struct needs *nd)
         MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_NO_MEAN | MCS_DENOISE_FLAG_FALLBACK;
     pass_accum(m, p->plane[MCS_DENOISE_P_MU][0], p->plane[MCS_DENOISE_P_OUT][0]);
     p->halo = r + cascade_margin;
+}
+
+/*
+ * The guard's untransformed test for StatMC (lib/DENOISE.md "Guard"): its one transform, the
+ * square root, compresses a firefly F to √F, and at n = 4 no interval test on it separates a
+ * dark pixel from a neighbour with one bright sample; the λ = 1 test with its cap does. Added
+ * (SELECT_ALL) when the guard is on and the layout carries λ = 1 with its M2.
+ */
+static void plan_guard_identity(struct mcs_denoise_plan *p, const struct mcs_layout *l,
+                                const struct mcs_denoise_opts *o)
+{
+    const int t = mcs_layout_find_lambda(l, LAMBDA_IDENTITY);
+    if ((o && o->guard_off) || p->info->mean_test != MCS_MEAN_TEST_STATMC ||
+        p->test_identity >= 0 || t < 0 || !(l->stats[t] & MCS_STAT_BIT(MCS_STAT_M2)) ||
+        p->ntests >= MCS_DENOISE_MAX_TESTS)
+        return;
+    p->lambda[p->ntests] = LAMBDA_IDENTITY;
+    p->transform[p->ntests] = (uint32_t)t;
+    p->test_identity = (int32_t)p->ntests++;
 }
 
 static mcs_result plan_tests(struct mcs_denoise_plan *p, const struct mcs_layout *l)
@@ -284,6 +304,7 @@ mcs_result mcs_denoise_plan_init(enum mcs_variant v, const struct mcs_layout *la
     mcs_result rc = plan_tests(out, layout);
     if (rc != MCS_OK)
         return rc;
+    plan_guard_identity(out, layout, opts);
     struct needs nd;
     plan_flags(out, layout, opts, &nd);
     plan_inputs(out, layout, &nd);

@@ -521,7 +521,7 @@ uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
 {
     if (ps->kind != MCS_DENOISE_PASS_DISC)
         return filter_table_of(plan, ps, out, cap);
-    const uint32_t n = 1 + 3 * ps->ntests;
+    const uint32_t n = 1 + 4 * ps->ntests;
     if (n > cap)
         return 0;
     uint32_t at = 0;
@@ -530,6 +530,7 @@ uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
         out[at++] = ps->s2t[k];
         out[at++] = ps->vden[k];
         out[at++] = ps->disc[k];
+        out[at++] = ps->cap[k]; /* the guard's bound on the cascade */
     }
     return at;
 }

@@ -7,9 +7,10 @@
  */
 
 /*
- * Discriminator of test k = gid1 (3 channels): T_c = TN · max(S2T_c, VDEN_c) when cascaded
- * (vden ≥ 0), else TN · S2T_c: the reference's one float multiply, so the same bits.
- * Plane table pl = [tn, (s2t, vden, disc) per test]. gid0 < count enumerates the
+ * Discriminator of test k = gid1 (3 channels): T_c = max(TN · S2T_c, min(TN · VDEN_c, C_c))
+ * when cascaded (vden ≥ 0; C the guard's cap, NO_CAP without it), else TN · S2T_c: the
+ * reference's float multiplies and selects, so the same bits.
+ * Plane table pl = [tn, (s2t, vden, disc, cap) per test]. gid0 < count enumerates the
  * region's pixels row by row, nx per row, from image pixel (rx0, ry0).
  */
 __kernel void mcs_disc(__global float *data, __constant int *pl, long pstride, int pitch,
@@ -21,11 +22,18 @@ __kernel void mcs_disc(__global float *data, __constant int *pl, long pstride, i
     const int k = (int)get_global_id(1);
     const long i = (long)origin + (long)(ry0 + n / nx) * pitch + rx0 + n % nx;
     const float t = data[(long)pl[0] * pstride + i];
-    const int s2t = pl[1 + 3 * k], vden = pl[2 + 3 * k], disc = pl[3 + 3 * k];
+    const int s2t = pl[1 + 4 * k], vden = pl[2 + 4 * k], disc = pl[3 + 4 * k];
+    const int cap = pl[4 + 4 * k];
     for (int c = 0; c < 3; c++) {
-        const float s = data[(long)(s2t + c) * pstride + i];
-        const float v = vden >= 0 ? fmax(s, data[(long)(vden + c) * pstride + i]) : s;
-        data[(long)(disc + c) * pstride + i] = t * v;
+        const float a = t * data[(long)(s2t + c) * pstride + i];
+        float v = a;
+        if (vden >= 0) {
+            const float d = t * data[(long)(vden + c) * pstride + i];
+            const float cc = data[(long)(cap + c) * pstride + i];
+            const float b = d < cc ? d : cc;
+            v = a > b ? a : b;
+        }
+        data[(long)(disc + c) * pstride + i] = v;
     }
 }
 
