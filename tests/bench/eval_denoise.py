@@ -14,8 +14,14 @@ re-runs itself there. Exit 77 when they cannot be had, 1 when a render or denois
 --oidn adds Intel Open Image Denoise (PyPI pyoidn, RT filter, HDR, albedo + normal guides from
 the test render) as rows "oidn"; when pyoidn cannot be installed the table says so.
 
+--ref-dir DIR[,DIR...] takes references made elsewhere (for example by `mcstat reference`):
+DIR/<scene>-<res>-<spp>.exr, any statistics EXR with R, G, B and t0.var (lambda = 1); the
+largest spp found is used, and a test spp whose REF_MULT x exceeds it is left out (said on
+stderr). A scene without one there gets a rendered, cached reference as before.
+
   tests/bench/eval_denoise.py --bin build/bin [--scenes cornell-box,veach-mis] [--spp 4,16]
       [--res 128] [--variants mcl,statmc,m,mc,moon,mt5] [--cache build/eval-cache] [--oidn]
+      [--ref-dir /work/refs]
 """
 import argparse
 import os
@@ -145,14 +151,36 @@ def metrics(x, ref, sigma2_over_n):
     return relmse, smape, worst, over
 
 
+def given_reference(args, scene):
+    """(spp, path) of the largest <scene>-<res>-<spp>.exr in --ref-dir, or None."""
+    best = None
+    prefix = f"{scene}-{args.res}-"
+    for d in (args.ref_dir.split(",") if args.ref_dir else []):
+        for name in (os.listdir(d) if os.path.isdir(d) else []):
+            spp = name[len(prefix):-len(".exr")]
+            if name.startswith(prefix) and name.endswith(".exr") and spp.isdigit():
+                if best is None or int(spp) > best[0]:
+                    best = (int(spp), os.path.join(d, name))
+    return best
+
+
 def evaluate(args, scene):
     spps = [int(s) for s in args.spp.split(",")]
-    ref_spp = REF_MULT * max(spps)
     cache = os.path.join(args.cache, f"{scene}-{args.res}")
     os.makedirs(cache, exist_ok=True)
-    ref_path = os.path.join(cache, f"ref-{ref_spp}spp-s{REF_SEED}.exr")
     t0 = time.time()
-    render(args, scene, ref_spp, REF_SEED, "mcl", ref_path)
+    given = given_reference(args, scene)
+    if given:
+        ref_spp, ref_path = given
+        left = [s for s in spps if REF_MULT * s > ref_spp]
+        spps = [s for s in spps if REF_MULT * s <= ref_spp]
+        if left:
+            print(f"# {scene}: {left} spp left out (reference {ref_spp} spp < {REF_MULT}x)",
+                  file=sys.stderr)
+    else:
+        ref_spp = REF_MULT * max(spps)
+        ref_path = os.path.join(cache, f"ref-{ref_spp}spp-s{REF_SEED}.exr")
+        render(args, scene, ref_spp, REF_SEED, "mcl", ref_path)
     (ref, var), hdr = read_rgb(ref_path, ["t0.var."])
     import numpy as np
     scale = float(np.asarray(hdr.get("mcstat.scale", 1.0), dtype=np.float64).ravel()[0])
@@ -163,7 +191,7 @@ def evaluate(args, scene):
         render(args, scene, spp, TEST_SEED, "mt5", test)
         (noisy,), _ = read_rgb(test)
         s2n = sigma2 / spp
-        rows.append((scene, spp, "noisy", "-") + metrics(noisy, ref, s2n))
+        rows.append((scene, ref_spp, spp, "noisy", "-") + metrics(noisy, ref, s2n))
         for v in args.variants.split(","):
             for guard in ("on", "off"):
                 if v == "moon" and guard == "off":
@@ -172,11 +200,11 @@ def evaluate(args, scene):
                 run([os.path.join(args.bin, "mcstat-denoise"), test, "-v", v, "--guard", guard,
                      "--no-variance", "--log-level", "error", "-o", out])
                 (img,), _ = read_rgb(out)
-                rows.append((scene, spp, v, guard) + metrics(img, ref, s2n))
+                rows.append((scene, ref_spp, spp, v, guard) + metrics(img, ref, s2n))
         if args.oidn_mod:
-            rows.append((scene, spp, "oidn", "-") +
+            rows.append((scene, ref_spp, spp, "oidn", "-") +
                         metrics(oidn_image(args.oidn_mod, test), ref, s2n))
-    print(f"# {scene}: {args.res}^2, reference {ref_spp} spp seed {REF_SEED} "
+    print(f"# {scene}: {args.res}^2, reference {ref_spp} spp ({ref_path}) "
           f"({time.time() - t0:.0f} s)", file=sys.stderr)
     return rows
 
@@ -190,6 +218,8 @@ def main():
     ap.add_argument("--variants", default="mcl,statmc,m,mc,moon,mt5")
     ap.add_argument("--cache", default="build/eval-cache")
     ap.add_argument("--oidn", action="store_true", help="add OIDN rows (pip pyoidn)")
+    ap.add_argument("--ref-dir", default="",
+                    help="comma-separated directories of <scene>-<res>-<spp>.exr references")
     args = ap.parse_args()
     os.makedirs(args.cache, exist_ok=True)
     ensure_deps(os.path.abspath(args.cache))
@@ -201,11 +231,12 @@ def main():
             print(f"eval_denoise: unknown scene '{s}' (known: {', '.join(SCENE_FILES)})",
                   file=sys.stderr)
             return 2
-    print("| scene | spp | variant | guard | relMSE | SMAPE | worst 0.1 % share | px > 10x noise |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| scene | ref spp | spp | variant | guard | relMSE | SMAPE | worst 0.1 % share "
+          "| px > 10x noise |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for s in args.scenes.split(","):
         for r in evaluate(args, s):
-            print("| %s | %d | %s | %s | %.5g | %.4f | %.3f | %d |" % r, flush=True)
+            print("| %s | %d | %d | %s | %s | %.5g | %.4f | %.3f | %d |" % r, flush=True)
     return 0
 
 
