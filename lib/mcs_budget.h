@@ -28,8 +28,15 @@
  *   σ_j = sqrt(mean_c max(σ̂²_jc, σ̃²_jc) / (μ_jc² + ε))
  *
  * with μ the noisy mean, so dark pixels (whose error counts more per unit of variance) get
- * more samples. The allocation loop is the same. The absolute form stays the default (the
- * daemon's); the relative one is measured beside it (tests/bench/bench_allocation.c).
+ * more samples. The allocation loop is the same. The relative form is the daemon's default
+ * (job option allocation, daemon/job.h); the absolute one stays selectable. Rules tried beside
+ * it in tests/bench/bench_allocation.c (RESULTS.md "Allocation") and not adopted, because none
+ * gave a lower denoised relMSE on most scenes: ε of 1e-3 to 1 instead of the metric's (ε = 0.1
+ * helps veach-mis a little and costs the Cornell boxes 2-3 %), σ from σ̂² or σ̃² alone instead of
+ * their maximum, fewer than 4 new samples per pixel, a uniform start below 32 spp, σ^0.75 or
+ * σ^1.5, σ divided by sqrt(k_j) for the k_j effective neighbours of the mean pass (worse on
+ * both scenes tried, and it needs the whole pipeline per iteration), the reference's μ in
+ * place of the noisy one (no better: μ's noise is not what limits the rule).
  *
  * Everything is serial and deterministic: the same inputs give the same n* on every run.
  * Thread-safety: pure functions on borrowed arrays.

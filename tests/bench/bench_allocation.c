@@ -81,34 +81,37 @@ struct mode {
     int per_k;         /* relative: σ_j² divided by the effective neighbours k_j */
     double power;      /* the allocation follows σ_j^power (1: Neyman) */
     int doubling;      /* 1: each iteration doubles the mean spp (32, 64, 128, ...) */
+    int oracle_mu;     /* relative: μ_j from the reference instead of the noisy mean (a bound
+                          on what a better μ could give, not a rule a job can run) */
 };
 
 #define EPS MCS_BUDGET_RELATIVE_EPS
 #define MN  MCS_BUDGET_DEFAULT_MIN_NEW
 static const struct mode modes[] = {
-    {"uniform", RULE_UNIFORM, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"absolute", RULE_ABSOLUTE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"relative", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"rel-eps1e-4", RULE_RELATIVE, 1e-4, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"rel-eps1e-3", RULE_RELATIVE, 1e-3, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"rel-eps1e-1", RULE_RELATIVE, 1e-1, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"rel-eps3e-1", RULE_RELATIVE, 3e-1, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"rel-eps1", RULE_RELATIVE, 1.0, SRC_MAX, MN, DELTA, 0, 1.0, 0},
-    {"rel-noisy", RULE_RELATIVE, EPS, SRC_NOISY, MN, DELTA, 0, 1.0, 0},
-    {"rel-denoised", RULE_RELATIVE, EPS, SRC_DENOISED, MN, DELTA, 0, 1.0, 0},
-    {"rel-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 0, 1.0, 0},
-    {"rel-min2", RULE_RELATIVE, EPS, SRC_MAX, 2, DELTA, 0, 1.0, 0},
-    {"rel-start8", RULE_RELATIVE, EPS, SRC_MAX, MN, 8, 0, 1.0, 0},
-    {"rel-start16", RULE_RELATIVE, EPS, SRC_MAX, MN, 16, 0, 1.0, 0},
-    {"rel-k", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 1, 1.0, 0},
-    {"rel-k-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 1, 1.0, 0},
-    {"rel-k-start8", RULE_RELATIVE, EPS, SRC_MAX, MN, 8, 1, 1.0, 0},
-    {"rel-p0.75", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 0.75, 0},
-    {"rel-p1.5", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.5, 0},
-    {"rel-double", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 1},
-    {"rel-double-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 0, 1.0, 1},
-    {"rel-double-eps1e-1", RULE_RELATIVE, 1e-1, SRC_MAX, MN, DELTA, 0, 1.0, 1},
-    {"uniform-double", RULE_UNIFORM, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 1},
+    {"uniform", RULE_UNIFORM, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"absolute", RULE_ABSOLUTE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"relative", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-eps1e-4", RULE_RELATIVE, 1e-4, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-eps1e-3", RULE_RELATIVE, 1e-3, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-eps1e-1", RULE_RELATIVE, 1e-1, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-eps3e-1", RULE_RELATIVE, 3e-1, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-eps1", RULE_RELATIVE, 1.0, SRC_MAX, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-noisy", RULE_RELATIVE, EPS, SRC_NOISY, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-denoised", RULE_RELATIVE, EPS, SRC_DENOISED, MN, DELTA, 0, 1.0, 0, 0},
+    {"rel-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 0, 1.0, 0, 0},
+    {"rel-min2", RULE_RELATIVE, EPS, SRC_MAX, 2, DELTA, 0, 1.0, 0, 0},
+    {"rel-start8", RULE_RELATIVE, EPS, SRC_MAX, MN, 8, 0, 1.0, 0, 0},
+    {"rel-start16", RULE_RELATIVE, EPS, SRC_MAX, MN, 16, 0, 1.0, 0, 0},
+    {"rel-k", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 1, 1.0, 0, 0},
+    {"rel-k-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 1, 1.0, 0, 0},
+    {"rel-k-start8", RULE_RELATIVE, EPS, SRC_MAX, MN, 8, 1, 1.0, 0, 0},
+    {"rel-p0.75", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 0.75, 0, 0},
+    {"rel-p1.5", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.5, 0, 0},
+    {"rel-double", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 1, 0},
+    {"rel-double-min1", RULE_RELATIVE, EPS, SRC_MAX, 1, DELTA, 0, 1.0, 1, 0},
+    {"rel-double-eps1e-1", RULE_RELATIVE, 1e-1, SRC_MAX, MN, DELTA, 0, 1.0, 1, 0},
+    {"uniform-double", RULE_UNIFORM, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 1, 0},
+    {"rel-oracle-mu", RULE_RELATIVE, EPS, SRC_MAX, MN, DELTA, 0, 1.0, 0, 1},
 };
 #define NMODES (sizeof modes / sizeof modes[0])
 
@@ -289,7 +292,7 @@ static void probe_inv_k(const struct mcs_frame *f, uint64_t salt, double *inv_k)
 }
 
 /* n* for the next iteration (spp new samples per pixel on average) by the mode's rule. */
-static void next_budget(const struct mode *md, const struct mcs_stats *st,
+static void next_budget(const struct ctx *c, const struct mode *md, const struct mcs_stats *st,
                         const struct mcs_frame *f, uint32_t spp, uint64_t salt, uint32_t *nstar)
 {
     const size_t npix = (size_t)f->width * f->height;
@@ -309,8 +312,9 @@ static void next_budget(const struct mode *md, const struct mcs_stats *st,
         rc = mcs_budget_sigma(a, b, npix, npix, sigma, NULL);
     } else {
         float *mean = xcalloc(NCH * npix, sizeof *mean); /* noisy mean on the variances' scale */
+        const float *mu = md->oracle_mu ? c->ref : f->rgb;
         for (size_t i = 0; i < NCH * npix; i++)
-            mean[i] = (float)(f->rgb[i] / f->scale);
+            mean[i] = (float)(mu[i] / f->scale);
         rc = mcs_budget_sigma_relative(a, b, mean, md->eps / (f->scale * f->scale), npix, npix,
                                        sigma, NULL);
         free(mean);
@@ -421,7 +425,7 @@ static void run_mode(const struct ctx *c, const struct mode *md, struct run *r)
         }
         const uint32_t next = next_spp(md, spp);
         if (next <= c->max_spp)
-            next_budget(md, &st, &f, next - spp, (uint64_t)c->seed << 32 | spp, nstar);
+            next_budget(c, md, &st, &f, next - spp, (uint64_t)c->seed << 32 | spp, nstar);
     }
     count_range(&st, r);
     free(nstar);
