@@ -41,8 +41,8 @@ struct mcs_denoise_engine {
     uint32_t budget_radius;        /* window radius of the budget's pass U */
     struct dn_kernels budget_kern; /* its program on dev when smaller than the image's
                                       (built on first use; zeroed otherwise) */
-    const char *kernel_dir;        /* borrowed from the options, for that build */
-    const char *build_options;
+    char *kernel_dir;              /* copies of the options', for that build (NULL: none) */
+    char *build_options;
     uint32_t kernel_vec;
 };
 
@@ -193,13 +193,21 @@ mcs_result mcs_denoise_engine_create(const struct mcs_denoise_engine_options *op
     e->dopts.variance_out = o->variance_out;
     e->dopts.guard_off = o->guard_off;
     e->budget_radius = MCS_DENOISE_RADIUS;
-    e->kernel_dir = o->kernel_dir;
-    e->build_options = o->build_options;
+    e->kernel_dir = o->kernel_dir ? strdup(o->kernel_dir) : NULL;
+    e->build_options = o->build_options ? strdup(o->build_options) : NULL;
+    if ((o->kernel_dir && !e->kernel_dir) || (o->build_options && !e->build_options)) {
+        free(e->kernel_dir);
+        free(e->build_options);
+        free(e);
+        return MCS_ERR_OUT_OF_MEMORY;
+    }
     e->kernel_vec = o->kernel_vec;
     bool fallback = d.kind == ENGINE_CPU;
     if (!fallback) {
         rc = open_opencl(e, &d, o, &fallback, err);
         if (rc != MCS_OK) {
+            free(e->kernel_dir);
+            free(e->build_options);
             free(e);
             return rc;
         }
@@ -222,6 +230,8 @@ void mcs_denoise_engine_destroy(struct mcs_denoise_engine **e)
         dn_device_close((*e)->dev);
         free((*e)->dev);
     }
+    free((*e)->kernel_dir);
+    free((*e)->build_options);
     free(*e);
     *e = NULL;
 }
