@@ -65,16 +65,25 @@ static bool in_highlight(uint32_t x)
     return x >= HIGHLIGHT_X0 && x < HIGHLIGHT_X1;
 }
 
+/* The plate's parameters (NULL: HIGHLIGHT_P hits of HIGHLIGHT_VALUE, dark U(lo, hi)). */
+struct plate_ctx {
+    double p, value; /* hit probability and value of a highlight sample */
+    double zero_p;   /* a dark sample is 0 with this probability, else ×1/(1 − zero_p) */
+};
+
 static void sample_plate(const void *ctx, uint32_t x, uint32_t y, uint32_t k, struct fx_rng *r,
                          struct mcs_sample *s)
 {
-    (void)ctx;
     (void)y;
     (void)k;
-    const bool hit = in_highlight(x) && fx_uniform(r) < HIGHLIGHT_P;
-    const double dark = DARK_LO + (DARK_HI - DARK_LO) * fx_uniform(r);
+    const struct plate_ctx dflt = {HIGHLIGHT_P, HIGHLIGHT_VALUE, 0.0};
+    const struct plate_ctx *c = ctx ? ctx : &dflt;
+    const bool hit = in_highlight(x) && fx_uniform(r) < c->p;
+    const bool zero = c->zero_p > 0.0 && fx_uniform(r) < c->zero_p; /* draws only if asked */
+    const double dark =
+        zero ? 0.0 : (DARK_LO + (DARK_HI - DARK_LO) * fx_uniform(r)) / (1.0 - c->zero_p);
     for (int ch = 0; ch < FX_RGB; ch++)
-        s->rgb[ch] = hit ? HIGHLIGHT_VALUE : dark;
+        s->rgb[ch] = hit ? c->value : dark;
     s->u = fx_uniform(r);
     s->v = fx_uniform(r);
 }
@@ -100,6 +109,44 @@ static void sample_quiet(const void *ctx, uint32_t x, uint32_t y, uint32_t k, st
         const double u = fx_uniform(r);
         s->rgb[ch] = fx_uniform(r) < ZERO_P ? 0.0 : 2.0 * u * u;
     }
+    s->u = fx_uniform(r);
+    s->v = fx_uniform(r);
+}
+
+/* The dark plate at 4 samples per pixel (the veach-mis pattern at its lowest count): dark
+ * samples are 0 half the time, a highlight sample is moderately bright (LOW_HIGHLIGHT_VALUE)
+ * with probability LOW_HIGHLIGHT_P. Two ways the guard used to let light in at n = 4: the
+ * cascade's denoised variance (MC, MCL, MT5), which pools the highlight pixels' s² into a dark
+ * centre's own interval, and StatMC's square-root test alone, which at n = 4 separates no dark
+ * pixel from a neighbour with one bright sample. Measured worst dark pixel, in se of one noisy
+ * pixel: noisy 3.5, guard off 22-33, on 0.3-0.6 (Moon 2.7); with the cascade unbounded mcl
+ * 14 se, StatMC without its λ = 1 test 23 se. */
+#define LOW_HIGHLIGHT_P     0.25
+#define LOW_HIGHLIGHT_VALUE 20.0 /* a moderately bright sample: √20 is 4.5, not 32 */
+#define LOW_ZERO_P          0.5  /* dark samples are 0 half the time (few paths reach light) */
+#define LOW_DARK_CI         8.0
+
+/* Fireflies at 4 samples per pixel: one sample of FIREFLY_SAMPLE at every FIREFLY_STEP-th
+ * pixel of both axes among U(0.5, 1.5), at a random sub-pixel position. The MCL family's LEV
+ * correction, 4·MAD·(|σx| + |σy|), then exceeds s² about every other time (the one huge sample
+ * correlates with its own position), s²_LEV clamps to 0 and the firefly's own interval
+ * accepts no neighbour: it was kept at full brightness. */
+#define FIREFLY_STEP 8
+#define FIREFLY_KEPT 0.1 /* a firefly averaged away keeps less than this share of its mean */
+
+static bool at_grid_firefly(uint32_t x, uint32_t y)
+{
+    const uint32_t half = FIREFLY_STEP / 2;
+    return x % FIREFLY_STEP == half && y % FIREFLY_STEP == half;
+}
+
+static void sample_fireflies_low(const void *ctx, uint32_t x, uint32_t y, uint32_t k,
+                                 struct fx_rng *r, struct mcs_sample *s)
+{
+    (void)ctx;
+    const bool at = at_grid_firefly(x, y) && k == 0;
+    for (int ch = 0; ch < FX_RGB; ch++)
+        s->rgb[ch] = at ? FIREFLY_SAMPLE : 0.5 + fx_uniform(r);
     s->u = fx_uniform(r);
     s->v = fx_uniform(r);
 }
@@ -168,7 +215,8 @@ static void test_firefly_stays(void **state)
     mcs_frame_fini(&f0);
 }
 
-/* Largest |μ̃ − DARK_MEAN| / se of the dark plate's pixels (se of one noisy pixel). */
+/* Largest |μ̃ − DARK_MEAN| / se of the dark plate's pixels (se of one noisy pixel of FX_SPP
+ * samples of sd DARK_SD). */
 static double dark_worst(const float *rgb, const struct mcs_frame *f)
 {
     const double se = DARK_SD / sqrt((double)FX_SPP);
@@ -199,6 +247,62 @@ static void test_dark_plate(void **state)
                 assert_true(worst > CI_T); /* light pooled from the highlights */
             fx_out_free(&o);
         }
+    }
+    mcs_frame_fini(&f);
+}
+
+/* Largest |μ̃ − DARK_MEAN| / se of the dark plate's pixels at n samples of sd `sd`. */
+static double dark_worst_n(const float *rgb, const struct mcs_frame *f, uint32_t n, double sd)
+{
+    return dark_worst(rgb, f) * sqrt((double)n / (double)FX_SPP) * DARK_SD / sd;
+}
+
+static void test_dark_plate_low_n(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    const struct plate_ctx c = {LOW_HIGHLIGHT_P, LOW_HIGHLIGHT_VALUE, LOW_ZERO_P};
+    /* sd of the zero-inflated dark sample: E[x²] = (σ² + μ²)/(1 − p0), μ unchanged */
+    const double sd = sqrt((DARK_SD * DARK_SD + DARK_MEAN * DARK_MEAN) / (1.0 - LOW_ZERO_P) -
+                           DARK_MEAN * DARK_MEAN);
+    fx_frame_sampled(&f, W, H, NULL, LOW_SPP, sample_plate, &c, 1.0, SEED + 5);
+    printf("  noisy dark plate, %u spp: worst %.2f se\n", LOW_SPP,
+           dark_worst_n(f.rgb, &f, LOW_SPP, sd));
+    for (size_t q = 0; q < NGUARDED; q++) {
+        for (int guard = 0; guard < 2; guard++) {
+            struct fx_out o;
+            fx_run_guard(&f, guarded[q], false, guard, &o);
+            const double worst = dark_worst_n(o.rgb, &f, LOW_SPP, sd);
+            printf("  %-7s guard %-3s: worst dark pixel %.2f se\n", mcs_variant_name(guarded[q]),
+                   guard ? "on" : "off", worst);
+            if (guard)
+                assert_true(worst < LOW_DARK_CI);
+            else if (guarded[q] != MCS_VARIANT_MOON)
+                assert_true(worst > LOW_DARK_CI);
+            fx_out_free(&o);
+        }
+    }
+    mcs_frame_fini(&f);
+}
+
+/* Every grid firefly at 4 spp is averaged away in its own pixel by every guarded variant. */
+static void test_fireflies_low_n(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    fx_frame_sampled(&f, W, H, NULL, LOW_SPP, sample_fireflies_low, NULL, 1.0, SEED + 6);
+    for (size_t q = 0; q < NGUARDED; q++) {
+        struct fx_out o;
+        fx_run_guard(&f, guarded[q], false, true, &o);
+        double kept = 0.0;
+        for (uint32_t y = 0; y < H; y++)
+            for (uint32_t x = 0; x < W; x++)
+                if (at_grid_firefly(x, y))
+                    kept = fmax(kept, fx_at(o.rgb, &f, 0, x, y) / fx_at(f.rgb, &f, 0, x, y));
+        printf("  %-7s %u spp: largest share of a firefly kept %.4f\n",
+               mcs_variant_name(guarded[q]), LOW_SPP, kept);
+        assert_true(kept < FIREFLY_KEPT);
+        fx_out_free(&o);
     }
     mcs_frame_fini(&f);
 }
@@ -307,6 +411,8 @@ int main(void)
         cmocka_unit_test(test_firefly_stays),
         cmocka_unit_test(test_dark_plate),
         cmocka_unit_test(test_quiet_at_low_n),
+        cmocka_unit_test(test_dark_plate_low_n),
+        cmocka_unit_test(test_fireflies_low_n),
         cmocka_unit_test(test_overflow_mt5),
         cmocka_unit_test(test_scale_invariance_guarded),
     };
