@@ -7,7 +7,9 @@ every main variant), `mcstat denoise` with each variant and the guard on and off
 relMSE and SMAPE (the definitions of lib/mcs_metrics.h), the share of the squared relative
 error carried by the worst 0.1 % of pixels, and the count of pixels whose squared error
 exceeds 10x their expected noisy error sigma^2/n (sigma^2 from the reference's own t0.var,
-n the test spp). The noisy image is the first row of every block.
+n the test spp, floored at (1e-6 x the reference)^2 for float rounding). A denoised image newer
+than its test render and the denoiser binary is reused. The noisy image is the first row of
+every block.
 
 Needs numpy and openexr (Python); it installs them with pip into a venv under --cache and
 re-runs itself there. Exit 77 when they cannot be had, 1 when a render or denoise fails.
@@ -46,6 +48,10 @@ RELMSE_EPS = 0.01  # lib/mcs_metrics.h MCS_METRICS_RELMSE_EPS
 SMAPE_EPS = 0.01  # lib/mcs_metrics.h MCS_METRICS_SMAPE_EPS
 WORST_SHARE = 0.001  # the worst 0.1 % of pixels
 NOISE_FACTOR = 10.0  # "squared error above 10x the expected noisy error"
+# Floor of the expected error, relative to the reference: pixels of constant radiance (emitters
+# seen directly) have sigma^2 = 0 and a denoised value that differs from the reference by float
+# rounding (~1e-7 relative) only; without the floor they were most of the count (veach-mis).
+ROUNDING_FLOOR = 1e-6
 PIP_PACKAGES = ["numpy", "openexr"]
 OIDN_PACKAGE = "pyoidn"
 EXIT_SKIP = 77
@@ -125,6 +131,14 @@ def render(args, scene, spp, seed, layout, out):
     os.replace(tmp, out)
 
 
+def fresh(out, inputs):
+    """True when out exists and is newer than every input (a cached denoise result)."""
+    if not os.path.exists(out):
+        return False
+    t = os.path.getmtime(out)
+    return all(os.path.getmtime(os.path.realpath(i)) < t for i in inputs)
+
+
 def read_rgb(path, extra=()):
     """R, G, B (H x W x 3, float64) and the named extra RGB layers, plus the header."""
     import numpy as np
@@ -147,7 +161,8 @@ def metrics(x, ref, sigma2_over_n):
     per_px = rel.sum(axis=-1).ravel()
     k = max(1, int(round(WORST_SHARE * per_px.size)))
     worst = np.sort(per_px)[-k:].sum() / max(per_px.sum(), 1e-300)
-    over = int((d2.sum(axis=-1) > NOISE_FACTOR * sigma2_over_n.sum(axis=-1)).sum())
+    expected = np.maximum(sigma2_over_n, (ROUNDING_FLOOR * ref) ** 2).sum(axis=-1)
+    over = int((d2.sum(axis=-1) > NOISE_FACTOR * expected).sum())
     return relmse, smape, worst, over
 
 
@@ -197,8 +212,10 @@ def evaluate(args, scene):
                 if v == "moon" and guard == "off":
                     continue  # Moon has no guard: off is on
                 out = os.path.join(cache, f"out-{spp}-{v}-{guard}.exr")
-                run([os.path.join(args.bin, "mcstat-denoise"), test, "-v", v, "--guard", guard,
-                     "--no-variance", "--log-level", "error", "-o", out])
+                denoise = os.path.join(args.bin, "mcstat-denoise")
+                if not fresh(out, [test, denoise]):  # else: cached, newer than both
+                    run([denoise, test, "-v", v, "--guard", guard, "--no-variance",
+                         "--log-level", "error", "-o", out])
                 (img,), _ = read_rgb(out)
                 rows.append((scene, ref_spp, spp, v, guard) + metrics(img, ref, s2n))
         if args.oidn_mod:
