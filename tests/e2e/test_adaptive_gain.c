@@ -27,8 +27,11 @@
 #define COL_DENOISED 11   /* relmse_denoised */
 #define IMAGES_MIN   3    /* asm+mcl to 128 spp writes images at 32, 64 and 128 */
 #define SPP_SLACK    0.01 /* asm+mcl's mean spp: its rounded budgets may miss the target a little */
-/* Bounds on the ratios, 20 % or more above those measured (README.md of the scene has them): */
-#define GAIN_OVER_MCL   0.85 /* asm+mcl denoised ≤ this × uniform mcl (0.66 abs., 0.69 rel.) */
+/* Bounds on the ratios, above those measured (README.md of the scene has them). The guard of
+   the 4-spp fixes made uniform mcl 24 % better here and asm+mcl 2 %, so the gain over mcl has
+   the smallest margin: 0.95 still fails a budget that spreads samples uniformly (≈ 1.0) or
+   inverts them (1.2). */
+#define GAIN_OVER_MCL   0.95 /* asm+mcl denoised ≤ this × uniform mcl (0.894 relative, r 10) */
 #define GAIN_OVER_NOISY 0.6  /* uniform mcl denoised ≤ this × uniform noisy (0.32) */
 #define FALL_PER_IMAGE  0.9  /* each written image's error ≤ this × the one before (≤ 0.74) */
 
