@@ -148,29 +148,32 @@ const char *mcs_test_bin(const char *name)
     return p;
 }
 
-/* In the child: stdout or stderr (fd) to `path`, or to /dev/null. */
-static void redirect(int fd, const char *path)
+/* Open `path` (NULL: /dev/null) for a child's stdout or stderr, in the parent, so the file
+ * exists (truncated) as soon as mcs_test_spawn returns: a test may poll it at once. */
+static int open_output(const char *path)
 {
-    const int to = open(path ? path : "/dev/null", O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (to < 0 || dup2(to, fd) < 0)
-        _exit(EXEC_FAILED);
-    close(to);
+    const int fd = open(path ? path : "/dev/null", O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0)
+        fail_msg("cannot open %s: %s", path ? path : "/dev/null", strerror(errno));
+    return fd;
 }
 
 pid_t mcs_test_spawn(const char *const *argv, const char *cwd, const char *out_path,
                      const char *err_path)
 {
+    const int out = open_output(out_path), err = open_output(err_path);
     fflush(NULL);
     const pid_t pid = fork();
     if (pid == 0) {
         setpgid(0, 0);
-        if (cwd && chdir(cwd) != 0)
+        if ((cwd && chdir(cwd) != 0) || dup2(out, STDOUT_FILENO) < 0 ||
+            dup2(err, STDERR_FILENO) < 0)
             _exit(EXEC_FAILED);
-        redirect(STDOUT_FILENO, out_path);
-        redirect(STDERR_FILENO, err_path);
         execv(argv[0], (char *const *)argv);
         _exit(EXEC_FAILED);
     }
+    close(out);
+    close(err);
     if (pid < 0)
         fail_msg("cannot start %s: fork: %s", argv[0], strerror(errno));
     setpgid(pid, pid); /* also here: the group exists whichever process runs first */

@@ -77,7 +77,9 @@ const char *mcs_test_bin(const char *name);
 /**
  * Start argv[0] (a path) with the NULL-terminated argv in its own process group, in directory
  * `cwd` (NULL: the test's own), its stdout and stderr sent to the files out_path and err_path
- * (NULL: /dev/null). Returns its PID; fails the test when it cannot be started.
+ * (NULL: /dev/null; relative paths are the test's, not cwd's). Both files exist, truncated,
+ * when it returns, so they can be polled at once. Returns its PID; fails the test when it
+ * cannot be started.
  */
 pid_t mcs_test_spawn(const char *const *argv, const char *cwd, const char *out_path,
                      const char *err_path);
