@@ -6,9 +6,11 @@
 
 #include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 #include <xxhash.h>
 
@@ -32,6 +34,7 @@
 #define CKPT_MAX_FILES    4096 /* checkpoints listed in one job directory */
 #define CKPT_ROW_F64S     15   /* doubles in one convergence row */
 #define CKPT_CHUNK_BYTES  (1u << 20) /* bytes hashed and written at a time (stays in cache) */
+#define CKPT_NS_PER_S     1e9
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
 #define CKPT_HOST_LE 1 /* the host's u32, u64 and doubles are already the file's bytes */
 #else
@@ -222,6 +225,15 @@ static uint32_t list_checkpoints(const char *dir, uint32_t *its, uint32_t max)
     return n;
 }
 
+/* CPU seconds of the calling thread (a prune's unlink frees the file's cached pages). */
+static double thread_cpu_s(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0)
+        return 0.0;
+    return (double)ts.tv_sec + (double)ts.tv_nsec / CKPT_NS_PER_S;
+}
+
 static void prune(const char *dir, uint32_t keep)
 {
     uint32_t *its = malloc(CKPT_MAX_FILES * sizeof *its);
@@ -377,6 +389,23 @@ static void sink_body(struct sink *s, const struct job *j, const struct checkpoi
     sink_write(s, digest, sizeof digest);
 }
 
+/*
+ * Write the file's pages to disk and drop them from the page cache before the commit's fsync
+ * (which then has nothing left to write). A checkpoint is read back only on a restart; kept
+ * cached, the 0.4 GB of a 1 Mpx job's file made the next checkpoint's writes, and the prune's
+ * unlink, spend kernel CPU on pages nobody reads (0.8-1.0 s CPU per checkpoint from the
+ * second on, against 0.25 s for the first). The advice is a hint: its failure changes
+ * nothing but the cost.
+ */
+static void drop_cached(struct sink *s)
+{
+    if (fdatasync(s->f.fd) != 0) {
+        s->rc = mcs_fail(s->err, MCS_ERR_IO, "%s: fdatasync: %s", s->f.tmp_path, strerror(errno));
+        return;
+    }
+    (void)posix_fadvise(s->f.fd, 0, 0, POSIX_FADV_DONTNEED);
+}
+
 mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n, uint32_t keep,
                             char err[MCS_ERR_LEN])
 {
@@ -397,13 +426,18 @@ mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n
         sink_head(&s, j, n, empty);
         sink_body(&s, j, n, empty);
         if (s.rc == MCS_OK)
+            drop_cached(&s);
+        if (s.rc == MCS_OK)
             s.rc = mcs_outfile_commit(&s.f, err);
         mcs_outfile_abort(&s.f); /* a no-op after commit */
     }
     XXH3_freeState(s.hash);
     free(s.buf);
-    if (s.rc == MCS_OK)
+    if (s.rc == MCS_OK) {
+        const double c0 = thread_cpu_s();
         prune(j->dir, keep);
+        mcs_log_debug("checkpoint %s: older ones pruned in %.3f s CPU", path, thread_cpu_s() - c0);
+    }
     return s.rc;
 }
 

@@ -14,6 +14,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <time.h>
 
 #include "checkpoint.h"
@@ -30,8 +31,21 @@
 
 #define MS_PER_S                1000.0
 #define NS_PER_S                1e9
-#define RELMSE_EPS              0.01 /* the μ² + 0.01 of the noise estimate (DESIGN.md Metrics) */
+#define RELMSE_EPS              0.01 /* the μ² + 0.01 of the noise estimate σ̂²/(n·(μ² + 0.01)),
+                                        mean over pixels and channels (DESIGN.md Metrics) */
 #define RESULT_DENOISE_VARIANCE true /* the result EXR carries the denoised variance too */
+#define US_PER_S                1e6
+
+/* The daemon's CPU seconds in each step of one end of an iteration (the whole process: the
+ * engine's passes run on PoCL's threads, not the pool's), for the iteration's log line. */
+struct iter_split {
+    double finalize;   /* mcs_frame_from_stats and the relMSE estimate of the same pass */
+    double mean_pass;  /* the engine's full run (image or evaluation iterations) */
+    double image;      /* the result copy, the reference metrics and the EXRs */
+    double variance;   /* the budget's variance passes (pack and pass U) */
+    double budget;     /* mcs_budget */
+    double checkpoint; /* rows, convergence.csv at the end, checkpoint_write with its prune */
+};
 
 struct iter_work {
     uv_work_t req;
@@ -47,6 +61,7 @@ struct iter_work {
     bool finished;  /* the job ends with this iteration */
     bool last_next; /* lagged: a stop condition held, the iteration rendering is the last */
     double checkpoint_cpu_s; /* this thread's CPU time in the checkpoint (the row has wall) */
+    struct iter_split cpu;   /* the process's CPU seconds per step */
     mcs_result rc;
     char err[MCS_ERR_LEN];
 };
@@ -65,19 +80,22 @@ static double thread_cpu_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec / NS_PER_S;
 }
 
-double iter_relmse_estimate(const struct mcs_stats *acc)
+/* CPU seconds of the whole process, user and system. */
+static double process_cpu_s(void)
 {
-    long double sum = 0;
-    for (uint32_t y = 0; y < acc->height; y++)
-        for (uint32_t x = 0; x < acc->width; x++) {
-            uint64_t n = acc->count[(size_t)y * acc->width + x];
-            for (uint32_t c = 0; c < MCS_CHANNELS && n > 0; c++) {
-                struct mcs_moments m;
-                mcs_stats_moments(acc, x, y, 0, c, &m);
-                sum += m.var / ((double)n * (m.mean * m.mean + RELMSE_EPS));
-            }
-        }
-    return (double)(sum / ((long double)acc->width * acc->height * MCS_CHANNELS));
+    struct rusage ru;
+    if (getrusage(RUSAGE_SELF, &ru) != 0)
+        return 0.0;
+    return (double)(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+           (double)(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / US_PER_S;
+}
+
+/* Add the process CPU since *mark to *step and move the mark to now. */
+static void split_lap(double *mark, double *step)
+{
+    const double now = process_cpu_s();
+    *step += now - *mark;
+    *mark = now;
 }
 
 /*
@@ -210,6 +228,7 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
     }
     float *den = NULL;
     mcs_result rc = MCS_OK;
+    double mark = process_cpu_s();
     double t0 = thread_now_ms();
     if (mcs_variant_info(j->spec.variant)->adaptive == MCS_ADAPTIVE_DENOISED) {
         den = malloc((size_t)MCS_CHANNELS * npix * sizeof *den);
@@ -222,6 +241,7 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
     }
     double t1 = thread_now_ms();
     w->row.denoise_s += (t1 - t0) / MS_PER_S;
+    split_lap(&mark, &w->cpu.variance);
     struct mcs_budget_report rep;
     if (rc == MCS_OK && j->spec.allocation == JOB_ALLOCATION_ABSOLUTE)
         rc = mcs_budget_compute(NULL, j->acc.count, f->plane[0][MCS_STAT_M2], den, npix, npix,
@@ -231,50 +251,85 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
             NULL, j->acc.count, f->plane[0][MCS_STAT_M2], den, f->plane[0][MCS_STAT_MEAN],
             MCS_BUDGET_RELATIVE_EPS / (f->scale * f->scale), npix, npix, w->budget_next, &rep);
     w->row.budget_s = (thread_now_ms() - t1) / MS_PER_S;
+    split_lap(&mark, &w->cpu.budget);
     free(den);
     return rc;
+}
+
+/* The end's frame: the job's own, kept from its previous end when the layout and size still
+ * match (finalize overwrites every plane and count, so reuse changes no bit; its pages are
+ * faulted in once, not at every iteration). At most one end of a job runs at a time. */
+static mcs_result end_frame(struct iter_work *w, struct mcs_frame **out)
+{
+    struct job *j = w->j;
+    const struct job *v = &w->view;
+    struct mcs_frame *f = j->frame;
+    if (f && (f->width != v->spec.width || f->height != v->spec.height ||
+              !mcs_layout_equal(&f->layout, &v->acc.layout)))
+        job_drop_frame(j);
+    if (!j->frame) {
+        f = malloc(sizeof *f);
+        if (!f)
+            return MCS_ERR_OUT_OF_MEMORY;
+        mcs_result rc = mcs_frame_init(f, &v->layout, v->spec.width, v->spec.height);
+        if (rc != MCS_OK) {
+            free(f);
+            return rc;
+        }
+        j->frame = f;
+    }
+    *out = j->frame;
+    return MCS_OK;
 }
 
 static mcs_result end_iteration(struct iter_work *w)
 {
     struct job *j = &w->view;
-    struct mcs_frame f;
+    struct mcs_frame *fp = NULL;
     struct mcs_result_image img;
     memset(&img, 0, sizeof img);
-    mcs_result rc = mcs_frame_init(&f, &j->layout, j->spec.width, j->spec.height);
+    double mark = process_cpu_s();
+    mcs_result rc = end_frame(w, &fp);
     if (rc != MCS_OK)
         return rc;
-    rc = mcs_frame_from_stats(&j->acc, mcs_frame_choose_scale(&j->acc), &f);
+    const struct mcs_frame *f = fp;
+    double est = 0.0;
+    rc = mcs_frame_from_stats_noise(&j->acc, mcs_frame_choose_scale(&j->acc), RELMSE_EPS, fp,
+                                    &est);
     double mean_spp = job_mean_spp(j);
     w->row.iteration = j->iteration;
     w->row.mean_spp = mean_spp;
-    w->row.relmse_est = iter_relmse_estimate(&j->acc);
+    w->row.relmse_est = est;
     w->row.relmse_noisy = w->row.relmse_denoised = -1;
     w->row.mse_noisy = w->row.mse_denoised = w->row.smape_noisy = w->row.smape_denoised = -1;
+    split_lap(&mark, &w->cpu.finalize);
     bool stop = w->final || stop_reached(j, mean_spp, w->row.wall_s, w->row.relmse_est);
     w->finished = stop && !w->lagged;
     w->last_next = stop && w->lagged; /* its successor already renders: that one ends the job */
     bool image = w->finished || spp_reached(mean_spp, j->next_image_spp);
     bool mean_pass = image || eval_due(j);
-    if (rc == MCS_OK)
-        rc = mcs_result_image_init(&img, f.width, f.height,
-                                   mcs_result_image_layers_for(&f, RESULT_DENOISE_VARIANCE));
+    if (rc == MCS_OK && mean_pass)
+        rc = mcs_result_image_init(&img, f->width, f->height,
+                                   mcs_result_image_layers_for(f, RESULT_DENOISE_VARIANCE));
     double t0 = thread_now_ms();
     if (rc == MCS_OK && mean_pass)
-        rc = run_engine(w, &f, &img);
+        rc = run_engine(w, f, &img);
     w->row.denoise_s = (thread_now_ms() - t0) / MS_PER_S;
+    split_lap(&mark, &w->cpu.mean_pass);
     if (rc == MCS_OK && mean_pass) {
-        rc = mcs_result_image_copy_frame(&img, &f);
+        rc = mcs_result_image_copy_frame(&img, f);
         img.spp = (uint64_t)mean_spp;
         if (rc == MCS_OK && j->spec.reference[0])
             measure_reference(w, &img);
         if (rc == MCS_OK && image)
-            rc = write_image(w, &f, &img);
+            rc = write_image(w, f, &img);
     }
-    if (rc == MCS_OK && !stop)
-        rc = next_budget(w, &f);
     mcs_result_image_fini(&img);
-    mcs_frame_fini(&f);
+    split_lap(&mark, &w->cpu.image);
+    if (rc == MCS_OK && !stop)
+        rc = next_budget(w, f);
+    if (w->finished || rc != MCS_OK)
+        job_drop_frame(w->j); /* no end follows: its memory goes now */
     return rc;
 }
 
@@ -300,7 +355,7 @@ static void work_cb(uv_work_t *req)
     w->rc = end_iteration(w);
     if (w->rc != MCS_OK)
         return;
-    double t0 = thread_now_ms(), c0 = thread_cpu_s();
+    double t0 = thread_now_ms(), c0 = thread_cpu_s(), mark = process_cpu_s();
     struct job snapshot = *j; /* the checkpoint holds the rows including this iteration's */
     struct job_iter_row *rows = malloc(((size_t)j->nrows + 1) * sizeof *rows);
     if (!rows) {
@@ -321,6 +376,7 @@ static void work_cb(uv_work_t *req)
     free(rows);
     w->row.checkpoint_s = (thread_now_ms() - t0) / MS_PER_S;
     w->checkpoint_cpu_s = thread_cpu_s() - c0;
+    split_lap(&mark, &w->cpu.checkpoint);
 }
 
 static void iter_free(struct iter_work *w)
@@ -391,10 +447,13 @@ static void after_cb(uv_work_t *req, int status)
         d->count.iterations_done++;
         while (spp_reached(w->row.mean_spp, j->next_image_spp))
             j->next_image_spp *= 2;
+        const struct iter_split *c = &w->cpu;
         mcs_log_info("job %llu: iteration %u done, %.1f mean spp, relMSE estimate %.3g, "
-                     "checkpoint %.2f s (%.2f s CPU)%s%s",
+                     "checkpoint %.2f s (%.2f s CPU); process CPU s: finalize %.2f, mean pass "
+                     "%.2f, image %.2f, variance %.2f, budget %.2f, checkpoint %.2f%s%s",
                      (unsigned long long)j->id, w->row.iteration, w->row.mean_spp,
-                     w->row.relmse_est, w->row.checkpoint_s, w->checkpoint_cpu_s,
+                     w->row.relmse_est, w->row.checkpoint_s, w->checkpoint_cpu_s, c->finalize,
+                     c->mean_pass, c->image, c->variance, c->budget, c->checkpoint,
                      w->lagged ? " (lagged)" : "",
                      w->finished    ? " (finished)"
                      : w->last_next ? " (the next is the last)"

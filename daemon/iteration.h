@@ -24,7 +24,4 @@ mcs_result iter_start(struct mcstatd *d, struct job *j);
  *  of iteration that waited for it. Loop thread only. */
 void iter_engine_settled(struct mcstatd *d);
 
-/** Estimated relMSE of the noisy mean: mean over pixels and channels of σ̂²/(n·(μ² + 0.01)). */
-double iter_relmse_estimate(const struct mcs_stats *acc);
-
 #endif

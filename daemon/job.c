@@ -322,11 +322,21 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
     return MCS_OK;
 }
 
+void job_drop_frame(struct job *j)
+{
+    if (!j->frame)
+        return;
+    mcs_frame_fini(j->frame);
+    free(j->frame);
+    j->frame = NULL;
+}
+
 void job_destroy(struct job **jp)
 {
     if (!jp || !*jp)
         return;
     struct job *j = *jp;
+    job_drop_frame(j);
     mcs_stats_fini(&j->acc);
     if (j->lag_snap.acc)
         mcs_stats_fini(&j->lag_snap);

@@ -30,6 +30,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "mcs_frame.h"
 #include "mcs_layout.h"
 #include "mcs_proto.h"
 #include "mcs_result.h"
@@ -154,6 +155,9 @@ struct job {
                                      lagged end and reused by every later one (its pages are
                                      faulted in once); zeroed when none; freed when the job
                                      is done or failed */
+    struct mcs_frame *frame;      /* the finalized frame of the last end, reused by the next
+                                     (iteration.c: its pages faulted in once); NULL before the
+                                     first end and after the last (owned) */
     struct job_iter_row *rows;    /* finished iterations (owned) */
     uint32_t nrows, rows_cap;
     struct job *next; /* in struct mcstatd's job list */
@@ -171,6 +175,9 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
 
 /** Free a job and set *j to NULL; NULL is a no-op. */
 void job_destroy(struct job **j);
+
+/** Free j's kept frame (j->frame) and set it to NULL; a no-op when there is none. */
+void job_drop_frame(struct job *j);
 
 /* JOB_SUBMIT options (typed key/values; PROTOCOL.md "Job options") */
 #define JOB_OPTION_SPP_PER_ITERATION "spp_per_iteration" /* u64 ≥ 1: spec.fixed_spp */

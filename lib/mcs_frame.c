@@ -21,6 +21,12 @@
 #define ALBEDO_N        3
 #define NORMAL_N        3
 
+/* The noise estimate's running sum (mcs_frame_from_stats_noise). */
+struct noise_sum {
+    long double sum; /* in pixel order, then channel: deterministic */
+    double eps;
+};
+
 static float *plane_alloc(size_t count, int *failed)
 {
     float *p = calloc(count, sizeof *p);
@@ -133,11 +139,15 @@ static double *moment_slot(struct mcs_moments *m, int s)
     return slot[s];
 }
 
+/* Transform k of pixel (x, y) into f; for k = 0, noise (when set) gains s²/(n·(μ² + eps)) of
+ * each channel, unscaled and in double (the pixel has n > 0 samples). */
 static void store_transform(const struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t k,
-                            const double mul[MCS_STAT_COUNT], struct mcs_frame *f)
+                            const double mul[MCS_STAT_COUNT], struct mcs_frame *f,
+                            struct noise_sum *noise)
 {
     const size_t px = (size_t)f->width * f->height;
     const size_t i = (size_t)y * f->width + x;
+    const uint64_t n = st->count[i];
     for (uint32_t c = 0; c < MCS_CHANNELS; c++) {
         struct mcs_moments m;
         mcs_stats_moments(st, x, y, k, c, &m);
@@ -146,6 +156,8 @@ static void store_transform(const struct mcs_stats *st, uint32_t x, uint32_t y, 
                 f->plane[k][s][c * px + i] = to_f32(*moment_slot(&m, s) * mul[s]);
         if (k == 0)
             f->rgb[c * px + i] = to_f32(m.mean);
+        if (k == 0 && noise && n > 0)
+            noise->sum += m.var / ((double)n * (m.mean * m.mean + noise->eps));
     }
 }
 
@@ -165,7 +177,8 @@ static void store_features(const struct mcs_stats *st, uint32_t x, uint32_t y, s
         f->depth[i] = depth;
 }
 
-mcs_result mcs_frame_from_stats(const struct mcs_stats *st, double scale, struct mcs_frame *f)
+static mcs_result finalize(const struct mcs_stats *st, double scale, struct mcs_frame *f,
+                           struct noise_sum *noise)
 {
     if (!st || !f)
         return MCS_ERR_MISSING_CONTEXT;
@@ -187,11 +200,28 @@ mcs_result mcs_frame_from_stats(const struct mcs_stats *st, double scale, struct
             const uint64_t n = st->count[i];
             f->n[i] = n > UINT32_MAX ? UINT32_MAX : (uint32_t)n;
             for (uint32_t k = 0; k < l->ntransforms; k++)
-                store_transform(st, x, y, k, mul[k], f);
+                store_transform(st, x, y, k, mul[k], f, noise);
             store_features(st, x, y, f);
         }
     }
     return MCS_OK;
+}
+
+mcs_result mcs_frame_from_stats(const struct mcs_stats *st, double scale, struct mcs_frame *f)
+{
+    return finalize(st, scale, f, NULL);
+}
+
+mcs_result mcs_frame_from_stats_noise(const struct mcs_stats *st, double scale, double eps,
+                                      struct mcs_frame *f, double *noise)
+{
+    if (!noise)
+        return MCS_ERR_MISSING_CONTEXT;
+    struct noise_sum acc = {.sum = 0, .eps = eps};
+    mcs_result rc = finalize(st, scale, f, &acc);
+    if (rc == MCS_OK)
+        *noise = (double)(acc.sum / ((long double)st->width * st->height * MCS_CHANNELS));
+    return rc;
 }
 
 void mcs_frame_moments(const struct mcs_frame *f, uint32_t i, uint32_t k, uint32_t c,

@@ -60,6 +60,18 @@ double mcs_frame_choose_scale(const struct mcs_stats *st);
 mcs_result mcs_frame_from_stats(const struct mcs_stats *st, double scale, struct mcs_frame *f);
 
 /**
+ * mcs_frame_from_stats, and from the same finalized moments the noise estimate of the noisy
+ * mean: *noise = the mean over pixels and channels of s²/(n·(μ² + eps)) of transform 0,
+ * unscaled, in double, with 0 for pixels without samples (eps = 0.01: the daemon's relMSE
+ * estimate, DESIGN.md "Metrics"). The sum runs in long double in pixel order, then channel, so
+ * *noise is bit for bit what a separate loop over mcs_stats_moments in that order gives,
+ * without finalizing every pixel twice. Errors as mcs_frame_from_stats; *noise is set only
+ * on success (MCS_ERR_MISSING_CONTEXT when noise is NULL).
+ */
+mcs_result mcs_frame_from_stats_noise(const struct mcs_stats *st, double scale, double eps,
+                                      struct mcs_frame *f, double *noise);
+
+/**
  * Read back the (scaled) moments of transform k, channel c of pixel index i = y·width + x,
  * with neutral values (struct mcs_moments) for statistics the layout does not carry.
  */

@@ -32,7 +32,8 @@
  * default auto; MODE sync|lagged|both, default sync)
  * Needs MCSTAT_SHARED_DIR (the shared scenes). MCSTAT_BENCH_SET=KEY=VALUE[,KEY=VALUE...] adds
  * daemon settings (e.g. budget_radius=7). The daemon logs at info, and its lines of each
- * finished iteration (with the checkpoint's wall and CPU seconds) are printed after the job.
+ * finished iteration (the checkpoint's wall and CPU seconds, the process CPU of each step of
+ * the end) are printed after the job; with log_level=debug also each checkpoint's prune CPU.
  */
 #include <math.h>
 #include <sys/resource.h>
@@ -90,7 +91,7 @@ static void print_iteration_log(const struct svc_daemon *d)
         return;
     while (fgets(line, sizeof line, f))
         if (strstr(line, " done, ") || strstr(line, "budget program") ||
-            strstr(line, "lagged snapshot"))
+            strstr(line, "lagged snapshot") || strstr(line, " pruned in "))
             printf("  log: %s", line);
     fclose(f);
 }
