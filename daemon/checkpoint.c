@@ -391,11 +391,11 @@ static void sink_body(struct sink *s, const struct job *j, const struct checkpoi
 
 /*
  * Write the file's pages to disk and drop them from the page cache before the commit's fsync
- * (which then has nothing left to write). A checkpoint is read back only on a restart; kept
- * cached, the 0.4 GB of a 1 Mpx job's file made the next checkpoint's writes, and the prune's
- * unlink, spend kernel CPU on pages nobody reads (0.8-1.0 s CPU per checkpoint from the
- * second on, against 0.25 s for the first). The advice is a hint: its failure changes
- * nothing but the cost.
+ * (which then has nothing left to write). A checkpoint is read back only on a restart; with
+ * the earlier files' pages kept cached (0.4 GB each for a 1 Mpx job), writing the next one
+ * cost the kernel 0.7-1.0 s CPU from the second checkpoint on, against 0.25 s for the first
+ * (tests/bench/RESULTS.md, Service). The advice is a hint: its failure changes nothing but
+ * the cost.
  */
 static void drop_cached(struct sink *s)
 {
