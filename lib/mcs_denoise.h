@@ -98,10 +98,8 @@
 
 /*
  * The guard (lib/DENOISE.md "Guard"). A pair's test limit nb·T_i + T_j (centre j, neighbour i)
- * becomes nb·lent + T_j with the centre's cap C_j: lent = T_i when T_i ≤ C_j, C_j when
- * T_i ≤ K·C_j (K = 1/GUARD_LEND_INV), else 0: a neighbour's interval may widen the centre's
- * limit to at most about c times the centre's local interval, a neighbour whose interval is
- * beyond K times that cap lends none (tested on the centre's interval alone), so a heavy-tailed
+ * becomes nb·min(T_i, C_j) + T_j with the centre's cap C_j: a neighbour's interval may widen
+ * the centre's limit to at most about c times the centre's local interval, so a heavy-tailed
  * pixel is accepted by no neighbour; as a centre its own wide interval accepts its neighbours
  * (it is averaged away in its own pixel, as under Moon). Mean test:
  * C = max(c(n)·t²/n·s², the 4th largest of its 3×3 window), c(n) = max(GUARD_CAP_MEAN,
@@ -116,7 +114,6 @@
 #define MCS_DENOISE_GUARD_CAP_MEAN 4.0f    /* least c of the mean test (on T = t²/n·s²) */
 #define MCS_DENOISE_GUARD_CAP_Z    2.576   /* z of c(n) = exp(z·√(4/(n−1))): 99.5 % */
 #define MCS_DENOISE_GUARD_CAP_VAR  4.0f    /* c of the Bonett test (on z²·se²) */
-#define MCS_DENOISE_GUARD_LEND_INV 0.0625f  /* 1/K: a neighbour with T_i > K·C_j lends nothing */
 #define MCS_DENOISE_NO_CAP         FLT_MAX /* cap plane value without the guard */
 
 #define MCS_DENOISE_MAX_TESTS    MCS_VARIANT_MAX_LAMBDAS           /* transforms a pass tests */
@@ -223,9 +220,8 @@ enum mcs_denoise_factor_mode {
  *
  *   g  = 0; for f in 0..nfeat−1: { d = F_f[i] − F_f[j]; g = g + d·d }
  *   w  = exp(es_o − g),  es_o = (float)(−(dx² + dy²)/(2σ_s²)); 0 when es_o − g < EXP_FLOOR
- *   test k, channel c:  ok_kc = (V_kc[i] − V_kc[j])² ≤ nb·lent + T_kc[j], lent =
- *                       T_i ≤ C_j ? T_i : (T_i·GUARD_LEND_INV ≤ C_j ? C_j : 0) with
- *                       T_i = T_kc[i], C_j = C_kc[j] (C is the guard's cap plane,
+ *   test k, channel c:  ok_kc = (V_kc[i] − V_kc[j])² ≤ nb·min(T_kc[i], C_kc[j]) + T_kc[j]
+ *                       (min(a, b) computed as a < b ? a : b; C is the guard's cap plane,
  *                       MCS_DENOISE_NO_CAP without the guard, so the limit is nb·T_i + T_j)
  *   ok = AND over c of ok_kc, then AND over k (SELECT_ALL) or of k* only (SELECT_JB)
  *   f  = min(A[i], A[j]) (FACTOR_MIN) or A[i] (FACTOR_NEIGHBOUR)

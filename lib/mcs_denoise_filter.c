@@ -113,10 +113,8 @@ struct scratch {
 /* The value planes of one pass: val[k][c]. */
 typedef const float *const (*value_planes)[RGB];
 
-/* (V_i − V_j)² ≤ nb·lent + T_j for R, G and B of test k, centre t, neighbour t + d, where the
- * neighbour lends its interval T_i up to the centre's cap C_j, C_j up to K·C_j, and nothing
- * beyond: it is then tested on the centre's interval alone (lib/DENOISE.md "Guard"; without the
- * guard C = NO_CAP and the limit is nb·T_i + T_j). */
+/* (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j for R, G and B of test k, centre t,
+ * neighbour t + d (without the guard C = NO_CAP and the limit is nb·T_i + T_j). */
 static inline __attribute__((always_inline)) bool pair_test(const struct filter *f, value_planes val,
                                                             uint32_t k, int t, ptrdiff_t d,
                                                             float nb)
@@ -128,8 +126,7 @@ static inline __attribute__((always_inline)) bool pair_test(const struct filter 
         const float *restrict cp = f->cap[k][c];
         const float dv = v[t + d] - v[t];
         const float ti = th[t + d], tj = th[t], cj = cp[t];
-        const float lent = ti <= cj ? ti : (ti * MCS_DENOISE_GUARD_LEND_INV <= cj ? cj : 0.0f);
-        const float lim = nb * lent + tj;
+        const float lim = nb * (ti < cj ? ti : cj) + tj;
         pass = pass & (dv * dv <= lim); /* &, not &&: no branch */
     }
     return pass;

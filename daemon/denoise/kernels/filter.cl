@@ -15,8 +15,8 @@
  * and undefines them after. Per centre j and window offset (dy, dx in the reference's order):
  *
  *   g = Σ_f (F_f,i − F_f,j)²;  x = es_o − g;  w = x ≥ floor ? e^x : 0
- *   ok = AND_c (V_kc,i − V_kc,j)² ≤ nb·lent + T_kc,j (lent: T_i up to C_j, C_j up to
- *        16·C_j, else 0), over every k or over k* only (C: the guard's caps, or NO_CAP planes: then nb·T_i + T_j)
+ *   ok = AND_c (V_kc,i − V_kc,j)² ≤ nb·min(T_kc,i, C_kc,j) + T_kc,j, over every
+ *        k or over k* only (C: the guard's caps, or NO_CAP planes: then nb·T_i + T_j)
  *   w' = ok ? w·factor : 0;   W += w';   S_q += w'·X_q,i
  *   Y_q,j = S_q / W, or X_q,j when the centre carries one of `centre_flags`
  *
@@ -63,11 +63,8 @@ inline mcs_fv MCS_LOCAL(range)(__global const float *feat, long pstride, long of
     return es - g;
 }
 
-/* lib/mcs_denoise.h MCS_DENOISE_GUARD_LEND_INV: 1/K, a power of two (ti·(1/K) is exact). */
-#define MCS_GUARD_LEND_INV 0.0625f
-
-/* Per test k, the AND over channels of (V_i − V_j)² ≤ nb·lent + T_j with lent = T_i up to the
- * centre's cap C_j, C_j up to K·C_j, 0 beyond (lib/DENOISE.md "Guard"; the reference's selects). */
+/* Per test k, the AND over channels of (V_i − V_j)² ≤ nb·min(T_i, C_j) + T_j (the centre's
+ * cap C_j; the reference's a < b ? a : b, one vminps). */
 inline void MCS_LOCAL(test_masks)(__global const float *const *val,
                                   __global const float *const *thr, long pstride, long off,
                                   const mcs_fv (*vj)[3], const mcs_fv (*tj)[3],
@@ -82,8 +79,7 @@ inline void MCS_LOCAL(test_masks)(__global const float *const *val,
             const mcs_fv dd = d * d;
 #if MCS_NB
             const mcs_fv ti = MCS_LD(thr[k] + c * pstride + off);
-            const mcs_fv far = select((mcs_fv)(0.0f), cj[k][c], ti * MCS_GUARD_LEND_INV <= cj[k][c]);
-            const mcs_fv mi = select(far, ti, ti <= cj[k][c]);
+            const mcs_fv mi = select(cj[k][c], ti, ti < cj[k][c]);
             const mcs_fv lim = mi + tj[k][c];
 #else
             const mcs_fv lim = tj[k][c];
