@@ -10,10 +10,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 #include <xxhash.h>
 
+#include "mcs_clock.h"
 #include "mcs_log.h"
 #include "mcs_outfile.h"
 #include "mcs_wire.h"
@@ -34,7 +34,7 @@
 #define CKPT_MAX_FILES    4096 /* checkpoints listed in one job directory */
 #define CKPT_ROW_F64S     15   /* doubles in one convergence row */
 #define CKPT_CHUNK_BYTES  (1u << 20) /* bytes hashed and written at a time (stays in cache) */
-#define CKPT_NS_PER_S     1e9
+#define CKPT_MS_PER_S     1e3
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
 #define CKPT_HOST_LE 1 /* the host's u32, u64 and doubles are already the file's bytes */
 #else
@@ -228,10 +228,7 @@ static uint32_t list_checkpoints(const char *dir, uint32_t *its, uint32_t max)
 /* CPU seconds of the calling thread (a prune's unlink frees the file's cached pages). */
 static double thread_cpu_s(void)
 {
-    struct timespec ts;
-    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0)
-        return 0.0;
-    return (double)ts.tv_sec + (double)ts.tv_nsec / CKPT_NS_PER_S;
+    return mcs_clock_thread_cpu_ms() / CKPT_MS_PER_S;
 }
 
 static void prune(const char *dir, uint32_t keep)

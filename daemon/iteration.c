@@ -15,7 +15,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
-#include <time.h>
 
 #include "checkpoint.h"
 #include "engine.h"
@@ -30,7 +29,6 @@
 #include "outputs.h"
 
 #define MS_PER_S                1000.0
-#define NS_PER_S                1e9
 #define RELMSE_EPS              0.01 /* the μ² + 0.01 of the noise estimate σ̂²/(n·(μ² + 0.01)),
                                         mean over pixels and channels (DESIGN.md Metrics) */
 #define RESULT_DENOISE_VARIANCE true /* the result EXR carries the denoised variance too */
@@ -74,10 +72,7 @@ static double thread_now_ms(void)
 /* CPU seconds of the calling thread (the pool thread's own work, whatever the load). */
 static double thread_cpu_s(void)
 {
-    struct timespec ts;
-    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0)
-        return 0.0;
-    return (double)ts.tv_sec + (double)ts.tv_nsec / NS_PER_S;
+    return mcs_clock_thread_cpu_ms() / MS_PER_S;
 }
 
 /* CPU seconds of the whole process, user and system. */

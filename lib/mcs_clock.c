@@ -24,3 +24,8 @@ double mcs_clock_cpu_ms(void)
 {
     return clock_ms(CLOCK_PROCESS_CPUTIME_ID);
 }
+
+double mcs_clock_thread_cpu_ms(void)
+{
+    return clock_ms(CLOCK_THREAD_CPUTIME_ID);
+}
