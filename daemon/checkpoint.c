@@ -411,8 +411,10 @@ mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n
     const bool empty = acc_empty(j);
     char path[MCS_OUTFILE_PATH_MAX];
     file_name(path, sizeof path, j->dir, n->iteration);
-    struct sink s = {.hash = XXH3_createState(), .buf = CKPT_HOST_LE ? NULL : malloc(CKPT_CHUNK_BYTES),
-                     .rc = MCS_OK, .err = err};
+    struct sink s = {.hash = XXH3_createState(),
+                     .buf = CKPT_HOST_LE ? NULL : malloc(CKPT_CHUNK_BYTES),
+                     .rc = MCS_OK,
+                     .err = err};
     if (!s.hash || (!CKPT_HOST_LE && !s.buf) || XXH3_64bits_reset(s.hash) != XXH_OK) {
         XXH3_freeState(s.hash);
         free(s.buf);

@@ -189,8 +189,8 @@ static void ingest_work(uv_work_t *req)
     g->rc = mcs_stats_validate(&m.u.tile_result.stats, g->want, g->err);
     if (g->rc == MCS_OK) {
         uv_mutex_lock(&d->merge_lock);
-        g->rc = mcs_stats_merge_validated(&g->j->acc, tl->x0, tl->y0, &m.u.tile_result.stats,
-                                          g->err);
+        g->rc =
+            mcs_stats_merge_validated(&g->j->acc, tl->x0, tl->y0, &m.u.tile_result.stats, g->err);
         uv_mutex_unlock(&d->merge_lock);
     }
     mcs_msg_recycle(&m, &g->pool->pool);

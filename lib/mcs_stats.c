@@ -812,8 +812,8 @@ HOT void record_merge(const struct mcs_layout *l, double *a, uint64_t na, const 
 }
 
 /* Pixel a (count *na) ← a ⊕ b (nb > 0 samples), plain records. */
-HOT void pixel_merge(const struct mcs_layout *l, double *a, uint64_t *na,
-                               const double *b, uint64_t nb)
+HOT void pixel_merge(const struct mcs_layout *l, double *a, uint64_t *na, const double *b,
+                     uint64_t nb)
 {
     if (*na == 0)
         memcpy(a, b, l->nplanes * sizeof *a);
