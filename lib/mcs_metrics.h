@@ -17,7 +17,22 @@
  * NaN costs what the user sees instead of vanishing from the average, and the metrics are always
  * finite. Such pixels are counted, separately for the test and the reference image.
  *
- * Pure computation on borrowed arrays; no allocation except in mcs_metrics_compare; no global
+ * The reference's own noise. A reference of finite spp is itself an estimate: with x and r
+ * independent renders of the same truth μ, E[(x − r)²] = E[(x − μ)²] + Var(r), so every MSE
+ * against it carries the reference's variance of its mean v_r = s²_r / n_r, and a ratio of two
+ * good images' errors is biased toward 1. Given v_r (planar like the image), the *_refvar
+ * entries also report, over the same values and with the same compensated sums:
+ *   MSE less the reference's noise     = mean [(x − r)² − v_r]
+ *   relMSE less the reference's noise  = mean [(x − r)² − v_r] / (r² + 0.01)
+ *   the reference's own relMSE         = mean v_r / (r² + 0.01)       (and MSE: mean v_r)
+ * The MSE form is unbiased for independent x and r. The relMSE form divides by r² + 0.01 of
+ * the noisy reference (μ is unknown), as the plain relMSE does, so it is unbiased up to the
+ * reference's noise in that denominator (relative order v_r / r², i.e. the reference's own
+ * relMSE, which it also reports). Both can be slightly negative for a test image better than
+ * the reference can resolve: they are returned as computed, never clamped, so the caller sees
+ * that the reference is not good enough.
+ *
+ * Pure computation on borrowed arrays; no allocation except in mcs_metrics_compare*; no global
  * state; thread-safe.
  */
 #ifndef MCS_METRICS_H
@@ -40,15 +55,34 @@ struct mcs_metrics {
     uint64_t values;         /* pixel·channel values averaged (3·width·height) */
     uint64_t test_nonfinite; /* test pixels with a non-finite channel, entered as 0 */
     uint64_t ref_nonfinite;  /* reference pixels with a non-finite channel, entered as 0 */
+    /* With the reference's variance of its mean (the *_refvar entries; NaN when unknown): */
+    double relmse_less_ref;   /* mean [(x − r)² − v_r] / (r² + ε); may be < 0, not clamped */
+    double mse_less_ref;      /* mean [(x − r)² − v_r], radiance²; may be < 0, not clamped */
+    double ref_relmse;        /* mean v_r / (r² + ε): the reference's own relMSE */
+    double ref_mse;           /* mean v_r, radiance² */
+    uint64_t ref_var_invalid; /* finite reference pixels whose variance has a NaN, ±Inf or
+                               * negative channel: their three v_r enter as 0 */
 };
 
 /**
  * Compare two planar RGB images of the same size (width, height ≥ 1). *out is filled on
- * success and untouched on error. Errors: MCS_ERR_MISSING_CONTEXT (NULL pointer),
- * MCS_ERR_INVALID_ARGUMENT (a zero size), MCS_ERR_TOO_BIG (3·width·height does not fit size_t).
+ * success and untouched on error; the reference-noise fields are NaN (unknown). Errors:
+ * MCS_ERR_MISSING_CONTEXT (NULL pointer), MCS_ERR_INVALID_ARGUMENT (a zero size),
+ * MCS_ERR_TOO_BIG (3·width·height does not fit size_t).
  */
 mcs_result mcs_metrics_compute(const float *test, const float *ref, uint32_t width, uint32_t height,
                                struct mcs_metrics *out);
+
+/**
+ * mcs_metrics_compute, and with ref_var (planar like ref: the reference's variance of its
+ * mean per pixel and channel, radiance²; NULL = unknown, then exactly mcs_metrics_compute) the
+ * figures less the reference's noise and the reference's own relMSE (file comment). A
+ * reference pixel with a non-finite channel enters as 0 with variance 0 (an exact 0 has no
+ * noise); a finite one whose variance is not finite and ≥ 0 enters with variance 0 and is
+ * counted in ref_var_invalid, so the figures stay finite. Errors as mcs_metrics_compute.
+ */
+mcs_result mcs_metrics_compute_refvar(const float *test, const float *ref, const float *ref_var,
+                                      uint32_t width, uint32_t height, struct mcs_metrics *out);
 
 /**
  * Box-downsample a planar RGB image of width × height by integer factors fx, fy (≥ 1): each
@@ -80,5 +114,15 @@ mcs_result mcs_metrics_factors(uint32_t big_w, uint32_t big_h, uint32_t w, uint3
 mcs_result mcs_metrics_compare(const float *test, uint32_t test_w, uint32_t test_h,
                                const float *ref, uint32_t ref_w, uint32_t ref_h,
                                struct mcs_metrics *out);
+
+/**
+ * mcs_metrics_compare with the reference's variance of its mean (ref_var: planar, ref_w ×
+ * ref_h; NULL = unknown). A reference larger than the test image is box-downsampled with its
+ * variance: a block mean of k independent pixels has variance Σ v / k², formed in double and
+ * rounded once to float. Errors as mcs_metrics_compare.
+ */
+mcs_result mcs_metrics_compare_refvar(const float *test, uint32_t test_w, uint32_t test_h,
+                                      const float *ref, const float *ref_var, uint32_t ref_w,
+                                      uint32_t ref_h, struct mcs_metrics *out);
 
 #endif
