@@ -24,6 +24,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mcs_cpu.h"
+
 #define POS_CENTRE      0.5                  /* known mean of a uniform in-pixel position */
 #define POS_MAX         0x1.fffffffffffffp-1 /* largest double below 1: positions live in [0, 1) */
 #define LAMBDA_IDENTITY 1.0
@@ -248,12 +250,16 @@ typedef int64_t lane2i __attribute__((vector_size(2 * sizeof(int64_t))));
  * that is what removes their branches (-O2's inliner declines some of them otherwise). */
 #define HOT static inline __attribute__((always_inline))
 
-/* The ingest's loops (tile screen, tile merge) for AVX2 and the baseline, picked at load time
- * (no -march flag): both compute the same bits, lane arithmetic being scalar arithmetic. */
+/* The ingest's loops (tile screen, tile merge) are inline bodies instantiated twice, for AVX2
+ * and for the baseline (no -march flag), and mcs_cpu_avx2() picks one per call: the CPU's
+ * choice, or the baseline where $MCSTAT_NO_AVX2 or a test asks for it, so the baseline's bits
+ * are checked on this CPU too (test_stats). Both compute the same bits, lane arithmetic being
+ * scalar arithmetic. */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define INGEST_CLONES __attribute__((target_clones("avx2", "default")))
+#define INGEST_AVX2   1
+#define INGEST_TARGET __attribute__((target("avx2"), noinline)) static
 #else
-#define INGEST_CLONES
+#define INGEST_AVX2 0
 #endif
 
 /* One sample's three channels as lanes. */
@@ -634,7 +640,7 @@ static inline void block_merge(double *restrict a, const double *restrict b, con
  * block_merge's (contraction is off). One AVX2 operation (two SSE2 ones on baseline x86-64)
  * per three scalar ones: the merge had become the ingest's largest compute cost once validation
  * was a screen (tests/bench/RESULTS.md "Service"). Vectors travel by pointer only (a 32-byte
- * vector passed by value changes the ABI between the clones).
+ * vector passed by value changes the ABI between the AVX2 and baseline instances).
  */
 typedef double chan_v __attribute__((vector_size(4 * sizeof(double))));
 typedef int64_t chan_m __attribute__((vector_size(4 * sizeof(int64_t))));
@@ -853,8 +859,8 @@ static void pixel_merge_grey(struct mcs_stats *dst, size_t da, const struct mcs_
  * start a dependency chain longer than the out-of-order window reaches across one record's
  * merge, so formed inline they serialised pixel after pixel. */
 #define MERGE_RUN 16 /* pixels whose weights are formed ahead */
-INGEST_CLONES static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
-                                     const struct mcs_stats *src)
+HOT void merge_rows_body(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                         const struct mcs_stats *src)
 {
     const struct mcs_layout *l = &dst->layout;
     const size_t np = l->nplanes;
@@ -882,6 +888,26 @@ INGEST_CLONES static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_
             }
         }
     }
+}
+
+#if INGEST_AVX2
+INGEST_TARGET void merge_rows_avx2(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                                   const struct mcs_stats *src)
+{
+    merge_rows_body(dst, x0, y0, src);
+}
+#endif
+
+static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
+                       const struct mcs_stats *src)
+{
+#if INGEST_AVX2
+    if (mcs_cpu_avx2()) {
+        merge_rows_avx2(dst, x0, y0, src);
+        return;
+    }
+#endif
+    merge_rows_body(dst, x0, y0, src);
 }
 
 /* The same where either side is in grey mode. */
@@ -1129,8 +1155,8 @@ static mcs_result check_rejected(const struct mcs_stats *src, uint64_t samples, 
  * plane_ok's arithmetic (hi = c_n·n + c_0·[n > 0], lo = −hi·signed; contraction is off), so
  * the screen passes exactly the tiles the walk passes; a tile it refuses is walked again to
  * name the first bad pixel and plane with the walk's own error, so errors do not change. Four
- * planes per step through the vector extension (SSE2 pairs on baseline x86-64; the AVX2 clone
- * where the CPU has it), the record's remaining planes one by one.
+ * planes per step through the vector extension (SSE2 pairs on baseline x86-64; the AVX2
+ * instance where the CPU has it), the record's remaining planes one by one.
  */
 #define SCREEN_LANES 4
 typedef double screen_v __attribute__((vector_size(SCREEN_LANES * sizeof(double))));
@@ -1197,8 +1223,8 @@ HOT int64_t counts_bad(const uint64_t *restrict n, const uint32_t *restrict expe
  * dst's count plus it ≤ MCS_STATS_COUNT_MAX, record inside its bounds; *samples gets Σ n
  * (saturating, as mcs_stats_validate sums). The bounds are formed once per run of pixels with
  * one count (every pixel of a uniform lease). Reads only. */
-INGEST_CLONES static int tile_screen(const struct mcs_stats *src, const struct check_plan *cp,
-                                     const struct screen_ctx *sc, uint64_t *samples)
+HOT int tile_screen_body(const struct mcs_stats *src, const struct check_plan *cp,
+                         const struct screen_ctx *sc, uint64_t *samples)
 {
     const uint32_t np = cp->nplanes;
     double lo[MAX_RECORD_PLANES], hi[MAX_RECORD_PLANES];
@@ -1221,6 +1247,24 @@ INGEST_CLONES static int tile_screen(const struct mcs_stats *src, const struct c
     }
     *samples = sum;
     return bad == 0;
+}
+
+#if INGEST_AVX2
+INGEST_TARGET int tile_screen_avx2(const struct mcs_stats *src, const struct check_plan *cp,
+                                   const struct screen_ctx *sc, uint64_t *samples)
+{
+    return tile_screen_body(src, cp, sc, samples);
+}
+#endif
+
+static int tile_screen(const struct mcs_stats *src, const struct check_plan *cp,
+                       const struct screen_ctx *sc, uint64_t *samples)
+{
+#if INGEST_AVX2
+    if (mcs_cpu_avx2())
+        return tile_screen_avx2(src, cp, sc, samples);
+#endif
+    return tile_screen_body(src, cp, sc, samples);
 }
 
 /* The struct checks of mcs_stats_validate, and its plan. */

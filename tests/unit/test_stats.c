@@ -19,6 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mcs_cpu.h"
 #include "mcs_stats.h"
 
 #define TOL_VECTOR         1e-7     /* §2.6 values are printed to 8 significant digits */
@@ -1533,6 +1534,46 @@ static void test_merge_bits(void **state)
     fixture_fini(&f);
 }
 
+/* ---- the baseline loops: the AVX2 ones run above where the CPU has AVX2 -------------------- */
+
+/* The switch: the CPU's answer by default, the baseline when forced or when $MCSTAT_NO_AVX2 is
+ * set (not "0") at the first call after a reset, the CPU's answer again after the reset. */
+static void test_cpu_switch(void **state)
+{
+    (void)state;
+    const bool cpu = __builtin_cpu_supports("avx2") != 0;
+    assert_int_equal(unsetenv(MCS_CPU_NO_AVX2_ENV), 0);
+    mcs_cpu_force_baseline(false);
+    assert_int_equal(mcs_cpu_avx2(), cpu);
+    mcs_cpu_force_baseline(true);
+    assert_false(mcs_cpu_avx2());
+    assert_int_equal(setenv(MCS_CPU_NO_AVX2_ENV, "1", 1), 0);
+    mcs_cpu_force_baseline(false);
+    assert_false(mcs_cpu_avx2());
+    assert_int_equal(setenv(MCS_CPU_NO_AVX2_ENV, "0", 1), 0);
+    mcs_cpu_force_baseline(false);
+    assert_int_equal(mcs_cpu_avx2(), cpu);
+    assert_int_equal(unsetenv(MCS_CPU_NO_AVX2_ENV), 0);
+    mcs_cpu_force_baseline(false);
+    assert_int_equal(mcs_cpu_avx2(), cpu);
+}
+
+static int baseline_on(void **state)
+{
+    (void)state;
+    mcs_cpu_force_baseline(true);
+    return mcs_cpu_avx2() ? -1 : 0;
+}
+
+static int baseline_off(void **state)
+{
+    (void)state;
+    mcs_cpu_force_baseline(false);
+    return 0;
+}
+
+#define BASELINE(test) {"baseline " #test, test, baseline_on, baseline_off, NULL}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1556,6 +1597,13 @@ int main(void)
         cmocka_unit_test(test_screen_every_plane),
         cmocka_unit_test(test_screen_counts_and_bounds),
         cmocka_unit_test(test_merge_bits),
+        cmocka_unit_test(test_cpu_switch),
+        BASELINE(test_screen_every_plane),
+        BASELINE(test_screen_counts_and_bounds),
+        BASELINE(test_merge_bits),
+        BASELINE(test_merge_checked_identical_bits),
+        BASELINE(test_merge_checked_refuses),
+        BASELINE(test_merge_partitions),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
