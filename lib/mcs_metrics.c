@@ -8,11 +8,17 @@
  */
 #include "mcs_metrics.h"
 
+#include <stdio.h>
+
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include "mcs_exr.h"
+#include "mcs_exr_schema.h"
+#include "mcs_frame.h"
 
 /* ---- helpers ----------------------------------------------------------------------------- */
 
@@ -347,4 +353,72 @@ mcs_result mcs_metrics_compare(const float *test, uint32_t test_w, uint32_t test
                                struct mcs_metrics *out)
 {
     return mcs_metrics_compare_refvar(test, test_w, test_h, ref, NULL, ref_w, ref_h, out);
+}
+
+/* ---- reading a reference ------------------------------------------------------------------ */
+
+/* The variance of each mean of frame f into a new [3·w·h] array: t0.var · scale² / n. */
+static mcs_result frame_mean_var(const struct mcs_frame *f, float **out)
+{
+    const float *var = f->plane[0][MCS_STAT_M2];
+    const size_t np = (size_t)f->width * f->height;
+    float *v = malloc(np * MCS_METRICS_CHANNELS * sizeof *v);
+    if (!v)
+        return MCS_ERR_OUT_OF_MEMORY;
+    const double s2 = f->scale * f->scale;
+    for (int c = 0; c < MCS_METRICS_CHANNELS; c++)
+        for (size_t i = 0; i < np; i++)
+            v[(size_t)c * np + i] =
+                f->n[i] ? (float)(var[(size_t)c * np + i] * s2 / f->n[i]) : (float)NAN;
+    *out = v;
+    return MCS_OK;
+}
+
+/* out->var from path when it is a statistics EXR with transform 0's variance; else the
+ * reason in out->why_no_var. Only running out of memory is an error. */
+static mcs_result read_mean_var(const char *path, struct mcs_metrics_reference *out)
+{
+    char why[MCS_ERR_LEN] = "";
+    struct mcs_frame f;
+    if (mcs_exr_schema_read_frame(path, NULL, &f, why) != MCS_OK) {
+        snprintf(out->why_no_var, sizeof out->why_no_var,
+                 "%s carries no variances (not a statistics EXR: %s)", path, why);
+        return MCS_OK;
+    }
+    mcs_result rc = MCS_OK;
+    if (!f.plane[0][MCS_STAT_M2])
+        snprintf(out->why_no_var, sizeof out->why_no_var,
+                 "%s carries no variances (its layout %s has no t0.var)", path, f.layout.name);
+    else if (f.width != out->width || f.height != out->height)
+        snprintf(out->why_no_var, sizeof out->why_no_var,
+                 "%s: its statistics (%ux%u) are not the size of its image", path, f.width,
+                 f.height);
+    else
+        rc = frame_mean_var(&f, &out->var);
+    mcs_frame_fini(&f);
+    return rc;
+}
+
+mcs_result mcs_metrics_reference_read(const char *path, struct mcs_metrics_reference *out,
+                                      char err[MCS_ERR_LEN])
+{
+    if (!path || !out)
+        return MCS_ERR_MISSING_CONTEXT;
+    memset(out, 0, sizeof *out);
+    mcs_result rc =
+        mcs_exr_read_rgb(path, NULL, MCS_EXR_RGB_PLANAR, &out->rgb, &out->width, &out->height, err);
+    if (rc == MCS_OK)
+        rc = read_mean_var(path, out);
+    if (rc != MCS_OK)
+        mcs_metrics_reference_fini(out);
+    return rc;
+}
+
+void mcs_metrics_reference_fini(struct mcs_metrics_reference *r)
+{
+    if (!r)
+        return;
+    free(r->rgb);
+    free(r->var);
+    memset(r, 0, sizeof *r);
 }

@@ -32,8 +32,8 @@
  * the reference can resolve: they are returned as computed, never clamped, so the caller sees
  * that the reference is not good enough.
  *
- * Pure computation on borrowed arrays; no allocation except in mcs_metrics_compare*; no global
- * state; thread-safe.
+ * Pure computation on borrowed arrays (mcs_metrics_reference_read aside, which reads a file);
+ * no allocation except in mcs_metrics_compare* and the reader; no global state; thread-safe.
  */
 #ifndef MCS_METRICS_H
 #define MCS_METRICS_H
@@ -124,5 +124,29 @@ mcs_result mcs_metrics_compare(const float *test, uint32_t test_w, uint32_t test
 mcs_result mcs_metrics_compare_refvar(const float *test, uint32_t test_w, uint32_t test_h,
                                       const float *ref, const float *ref_var, uint32_t ref_w,
                                       uint32_t ref_h, struct mcs_metrics *out);
+
+/** A reference image and, where its file carries them, the variances of its means. */
+struct mcs_metrics_reference {
+    float *rgb;             /* [3·width·height] planar RGB (owned) */
+    float *var;             /* [3·width·height] variance of each mean, radiance²; NULL when the
+                             * file carries none (owned) */
+    uint32_t width, height; /* pixels */
+    char why_no_var[MCS_ERR_LEN]; /* when var is NULL: why, naming the file; else "" */
+};
+
+/**
+ * Read the reference EXR at path: its colour as mcs_exr_read_rgb reads it, and when it is a
+ * statistics EXR (lib/EXR_SCHEMA.md; what `mcstat reference` writes) whose transform 0 (λ = 1)
+ * carries its variance, the variance of each mean v = t0.var · mcstat.scale² / n (a pixel
+ * with n = 0 has no estimate: NaN, which the *_refvar entries count in ref_var_invalid). Any
+ * other readable image reads with var NULL and the reason in why_no_var: not an error.
+ * On success mcs_metrics_reference_fini is mandatory; on failure *out holds nothing. Errors:
+ * those of mcs_exr_read_rgb (reason in err, may be NULL), MCS_ERR_OUT_OF_MEMORY.
+ */
+mcs_result mcs_metrics_reference_read(const char *path, struct mcs_metrics_reference *out,
+                                      char err[MCS_ERR_LEN]);
+
+/** Free the planes of *r and zero it. Safe on a zeroed struct and twice. */
+void mcs_metrics_reference_fini(struct mcs_metrics_reference *r);
 
 #endif

@@ -4,11 +4,15 @@
  * Reads the colour (R, G, B, or a grey Y) of two EXR files, box-downsamples the larger when
  * its size is a whole multiple of the other's (references are usually rendered at reduced
  * resolution), and prints relMSE, MSE, RMSE, SMAPE and the non-finite pixel counts, one
- * `name value` per line (or one JSON object with --json), for scripts and plots. Exit status:
+ * `name value` per line (or one JSON object with --json), for scripts and plots. When the
+ * reference is a statistics EXR carrying its variances (what `mcstat reference` writes), also
+ * the figures less the reference's own noise and the reference's relMSE (lib/mcs_metrics.h);
+ * otherwise those are absent and a note on stderr says why. Exit status:
  * 0 success, 1 an unreadable file or unrelated sizes, 2 a usage error.
  */
 #include <getopt.h>
 #include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -32,6 +36,8 @@ struct metrics_image {
     uint32_t w, h;
 };
 
+#define METRICS_NOISE_KEYS 5 /* the reference-noise figures printed after the plain ones */
+
 static void metrics_usage(FILE *f)
 {
     fprintf(f, "usage: mcstat metrics [--json] TEST.exr REFERENCE.exr\n\n"
@@ -42,6 +48,13 @@ static void metrics_usage(FILE *f)
                "one 'name value' per line. When one image is a whole multiple of the other\n"
                "in both dimensions, the larger is box-downsampled first. Pixels with a NaN or\n"
                "Inf channel count as 0 and are reported (nonfinite_test, nonfinite_ref).\n\n"
+               "When REFERENCE is a statistics EXR with its variances (as 'mcstat reference'\n"
+               "writes it), v = its variance of each mean (t0.var * scale^2 / n) and also:\n"
+               "  relmse_less_ref  mean [(x - r)^2 - v] / (r^2 + 0.01)   (may be < 0)\n"
+               "  mse_less_ref     mean [(x - r)^2 - v]\n"
+               "  ref_relmse       mean v / (r^2 + 0.01): the reference's own relMSE\n"
+               "  ref_mse          mean v;  ref_var_invalid: pixels whose v is unusable\n"
+               "(the error against the truth rather than against a noisy reference).\n\n"
                "options:\n"
                "  --json      print one JSON object instead\n"
                "  -h, --help  this help\n\n" CLI_EXIT_HELP("unreadable file or unrelated sizes"));
@@ -80,18 +93,32 @@ static int parse_args(int argc, char **argv, struct metrics_opts *o)
     return 0;
 }
 
+/* Report a failed read of path (rc, with mcs_exr's reason in err when there is one). */
+static int read_failed(const char *path, mcs_result r, const char *err)
+{
+    if (err[0]) /* mcs_exr's reasons name the file */
+        mcs_log_error("%s", err);
+    else
+        mcs_log_error("cannot read %s: %s", path, mcs_strerror(r));
+    return -1;
+}
+
 static int read_image(const char *path, struct metrics_image *img)
 {
     char err[MCS_ERR_LEN] = "";
     mcs_result r =
         mcs_exr_read_rgb(path, NULL, MCS_EXR_RGB_PLANAR, &img->rgb, &img->w, &img->h, err);
-    if (r != MCS_OK) {
-        if (err[0]) /* mcs_exr's reasons name the file */
-            mcs_log_error("%s", err);
-        else
-            mcs_log_error("cannot read %s: %s", path, mcs_strerror(r));
-        return -1;
-    }
+    return r == MCS_OK ? 0 : read_failed(path, r, err);
+}
+
+static int read_reference(const char *path, struct mcs_metrics_reference *ref)
+{
+    char err[MCS_ERR_LEN] = "";
+    mcs_result r = mcs_metrics_reference_read(path, ref, err);
+    if (r != MCS_OK)
+        return read_failed(path, r, err);
+    if (!ref->var)
+        mcs_log_warn("no figures less the reference's noise: %s", ref->why_no_var);
     return 0;
 }
 
@@ -103,7 +130,21 @@ static const char *downsampled(const struct metrics_image *t, const struct metri
     return t->w >= r->w && t->h >= r->h ? "test" : "reference";
 }
 
-/* Literal formats (checked by the compiler), one per output style. */
+/* The reference-noise figures (JSON: `, "name": value` each; text: `name value` lines). */
+static void print_noise(const struct metrics_opts *o, const struct mcs_metrics *m)
+{
+    static const char *const key[METRICS_NOISE_KEYS] = {"relmse_less_ref", "mse_less_ref",
+                                                        "ref_relmse", "ref_mse"};
+    const double v[METRICS_NOISE_KEYS - 1] = {m->relmse_less_ref, m->mse_less_ref, m->ref_relmse,
+                                              m->ref_mse};
+    for (int k = 0; k < METRICS_NOISE_KEYS - 1; k++)
+        printf(o->json ? ", \"%s\": " METRICS_NUM_FMT : "%s " METRICS_NUM_FMT "\n", key[k], v[k]);
+    printf(o->json ? ", \"ref_var_invalid\": %llu" : "ref_var_invalid %llu\n",
+           (unsigned long long)m->ref_var_invalid);
+}
+
+/* Literal formats (checked by the compiler), one per output style; the reference-noise
+ * figures follow when they are known (a reference with variances). */
 static void print_result(const struct metrics_opts *o, const struct mcs_metrics *m, uint32_t w,
                          uint32_t h, const char *which)
 {
@@ -112,32 +153,37 @@ static void print_result(const struct metrics_opts *o, const struct mcs_metrics 
         printf("{\"relmse\": " METRICS_NUM_FMT ", \"mse\": " METRICS_NUM_FMT
                ", \"rmse\": " METRICS_NUM_FMT ", \"smape\": " METRICS_NUM_FMT
                ", \"nonfinite_test\": %llu, \"nonfinite_ref\": %llu, \"width\": %u, "
-               "\"height\": %u, \"downsampled\": \"%s\"}\n",
+               "\"height\": %u, \"downsampled\": \"%s\"",
                m->relmse, m->mse, m->rmse, m->smape, bad_test, bad_ref, w, h, which);
     else
         printf("relmse " METRICS_NUM_FMT "\nmse " METRICS_NUM_FMT "\nrmse " METRICS_NUM_FMT
                "\nsmape " METRICS_NUM_FMT "\nnonfinite_test %llu\nnonfinite_ref %llu\n"
                "width %u\nheight %u\ndownsampled %s\n",
                m->relmse, m->mse, m->rmse, m->smape, bad_test, bad_ref, w, h, which);
+    if (!isnan(m->relmse_less_ref))
+        print_noise(o, m);
+    if (o->json)
+        printf("}\n");
 }
 
 static int compare(const struct metrics_opts *o, const struct metrics_image *t,
-                   const struct metrics_image *r)
+                   const struct mcs_metrics_reference *ref)
 {
+    const struct metrics_image r = {ref->rgb, ref->width, ref->height};
     struct mcs_metrics m;
-    mcs_result rc = mcs_metrics_compare(t->rgb, t->w, t->h, r->rgb, r->w, r->h, &m);
+    mcs_result rc = mcs_metrics_compare_refvar(t->rgb, t->w, t->h, r.rgb, ref->var, r.w, r.h, &m);
     if (rc == MCS_ERR_MISMATCH) {
         mcs_log_error("sizes %ux%u (%s) and %ux%u (%s) are neither equal nor whole "
                       "multiples of each other",
-                      t->w, t->h, o->test, r->w, r->h, o->ref);
+                      t->w, t->h, o->test, r.w, r.h, o->ref);
         return CLI_EXIT_FAILURE;
     }
     if (rc != MCS_OK) {
         mcs_log_error("%s", mcs_strerror(rc));
         return CLI_EXIT_FAILURE;
     }
-    const int small_is_ref = t->w >= r->w && t->h >= r->h;
-    print_result(o, &m, small_is_ref ? r->w : t->w, small_is_ref ? r->h : t->h, downsampled(t, r));
+    const int small_is_ref = t->w >= r.w && t->h >= r.h;
+    print_result(o, &m, small_is_ref ? r.w : t->w, small_is_ref ? r.h : t->h, downsampled(t, &r));
     return fflush(stdout) == 0 ? CLI_EXIT_OK : CLI_EXIT_FAILURE;
 }
 
@@ -148,11 +194,13 @@ int cmd_metrics(int argc, char **argv)
     const int parsed = parse_args(argc, argv, &o);
     if (parsed != 0)
         return parsed > 0 ? CLI_EXIT_OK : CLI_EXIT_USAGE;
-    struct metrics_image t = {NULL, 0, 0}, r = {NULL, 0, 0};
+    struct metrics_image t = {NULL, 0, 0};
+    struct mcs_metrics_reference r;
+    memset(&r, 0, sizeof r);
     int rc = CLI_EXIT_FAILURE;
-    if (read_image(o.test, &t) == 0 && read_image(o.ref, &r) == 0)
+    if (read_image(o.test, &t) == 0 && read_reference(o.ref, &r) == 0)
         rc = compare(&o, &t, &r);
     free(t.rgb);
-    free(r.rgb);
+    mcs_metrics_reference_fini(&r);
     return rc;
 }

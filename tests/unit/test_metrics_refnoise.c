@@ -4,14 +4,19 @@
  * zero variance, invalid variances), with downsampled references, and a Monte Carlo check:
  * a synthetic truth with Gaussian noise of known variance in the test image and in the
  * reference, where the corrected relMSE must land on the test image's true relMSE while the
- * plain one is off by the reference's own.
+ * plain one is off by the reference's own; reading a reference's variances from a statistics
+ * EXR, and `mcstat metrics` with such a reference and with a plain RGB one.
  */
 #include "mcs_test.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "mcs_exr.h"
+#include "mcs_exr_schema.h"
+#include "mcs_frame.h"
 #include "mcs_metrics.h"
 
 #define NCH    MCS_METRICS_CHANNELS
@@ -269,6 +274,117 @@ static void test_negative_not_clamped(void **state)
     mcs_assert_close(m.relmse_less_ref, -m.ref_relmse, 1e-15, m.ref_relmse, "−reference relMSE");
 }
 
+/* ---- reading a reference ----------------------------------------------------------- */
+
+#define RD_W     4
+#define RD_H     3
+#define RD_SCALE 2.5 /* the frame scale: t0.var is stored divided by its square */
+
+/* A statistics EXR of layout m (mean and t0.var) with known n and variances; pixel 0 has no
+ * samples. Writes it to stats.exr and its colour alone to plain.exr. */
+static void write_reference_files(void)
+{
+    struct mcs_layout l;
+    struct mcs_frame f;
+    char err[MCS_ERR_LEN];
+    assert_int_equal(mcs_layout_from_name("m", &l), MCS_OK);
+    assert_int_equal(mcs_frame_init(&f, &l, RD_W, RD_H), MCS_OK);
+    f.scale = RD_SCALE;
+    const size_t np = RD_W * RD_H;
+    for (size_t i = 0; i < np; i++) {
+        f.n[i] = (uint32_t)(4 * i);
+        for (int c = 0; c < NCH; c++) {
+            f.rgb[c * np + i] = (float)(1.0 + 0.5 * c + 0.1 * (double)i);
+            f.plane[0][MCS_STAT_MEAN][c * np + i] = (float)(f.rgb[c * np + i] / RD_SCALE);
+            f.plane[0][MCS_STAT_M2][c * np + i] = (float)(0.01 * (double)(1 + c + i));
+        }
+    }
+    assert_int_equal(mcs_exr_schema_write_frame(mcs_test_tmp_path("stats.exr"), &f, NULL, err),
+                     MCS_OK);
+    assert_int_equal(
+        mcs_exr_write_rgb(mcs_test_tmp_path("plain.exr"), f.rgb, RD_W, RD_H, MCS_EXR_FLOAT, err),
+        MCS_OK);
+    mcs_frame_fini(&f);
+}
+
+/* v = t0.var · scale² / n per pixel and channel (NaN where n = 0); none from a plain image. */
+static void test_reference_read(void **state)
+{
+    (void)state;
+    write_reference_files();
+    struct mcs_metrics_reference r;
+    char err[MCS_ERR_LEN];
+    assert_int_equal(mcs_metrics_reference_read(mcs_test_tmp_path("stats.exr"), &r, err), MCS_OK);
+    assert_non_null(r.var);
+    assert_int_equal(r.width, RD_W);
+    assert_string_equal(r.why_no_var, "");
+    const size_t np = RD_W * RD_H;
+    assert_true(isnan(r.var[0]) && isnan(r.var[np]) && isnan(r.var[2 * np]));
+    for (size_t i = 1; i < np; i++)
+        for (int c = 0; c < NCH; c++) {
+            const double want =
+                (double)(float)(0.01 * (double)(1 + c + i)) * RD_SCALE * RD_SCALE / (double)(4 * i);
+            mcs_assert_close(r.var[c * np + i], want, 1e-6, want, "variance of the mean");
+        }
+    mcs_metrics_reference_fini(&r);
+    assert_int_equal(mcs_metrics_reference_read(mcs_test_tmp_path("plain.exr"), &r, err), MCS_OK);
+    assert_null(r.var);
+    assert_non_null(r.rgb);
+    assert_non_null(strstr(r.why_no_var, "plain.exr carries no variances"));
+    mcs_metrics_reference_fini(&r);
+    assert_int_not_equal(mcs_metrics_reference_read(mcs_test_tmp_path("absent.exr"), &r, err),
+                         MCS_OK);
+    assert_null(r.rgb);
+}
+
+/* `mcstat metrics TEST REF` into out (stdout) and, for the note, err (stderr); exit status. */
+static int run_metrics(const char *test, const char *ref, char *out, size_t cap, char *err_text)
+{
+    char cmd[4096];
+    snprintf(cmd, sizeof cmd, "'%s' metrics '%s' '%s' 2>'%s'", mcs_test_bin("mcstat"),
+             mcs_test_tmp_path(test), mcs_test_tmp_path(ref), mcs_test_tmp_path("err.txt"));
+    FILE *p = popen(cmd, "r");
+    assert_non_null(p);
+    size_t n = fread(out, 1, cap - 1, p);
+    out[n] = '\0';
+    const int status = pclose(p);
+    FILE *e = fopen(mcs_test_tmp_path("err.txt"), "r");
+    assert_non_null(e);
+    n = fread(err_text, 1, cap - 1, e);
+    err_text[n] = '\0';
+    fclose(e);
+    return status;
+}
+
+/* With the statistics EXR as reference: the four figures and the invalid count, corrected =
+ * plain − the reference's; with the plain RGB one: none, and one note why on stderr. */
+static void test_cli_reference_noise(void **state)
+{
+    (void)state;
+    write_reference_files();
+    char out[4096], err[4096];
+    assert_int_equal(run_metrics("plain.exr", "stats.exr", out, sizeof out, err), 0);
+    double plain, less, own;
+    const char *at = strstr(out, "\nrelmse_less_ref ");
+    assert_non_null(at);
+    assert_int_equal(sscanf(out, "relmse %lf", &plain), 1);
+    assert_int_equal(sscanf(at, "\nrelmse_less_ref %lf", &less), 1);
+    assert_non_null(strstr(out, "\nmse_less_ref "));
+    assert_non_null(strstr(out, "\nref_mse "));
+    assert_non_null(strstr(out, "\nref_var_invalid 1\n")); /* pixel 0: n = 0 */
+    at = strstr(out, "\nref_relmse ");
+    assert_non_null(at);
+    assert_int_equal(sscanf(at, "\nref_relmse %lf", &own), 1);
+    assert_true(plain == 0.0 && own > 0.0);
+    mcs_assert_close(less, -own, 1e-15, own, "identical images: corrected = −reference's");
+    assert_int_equal(run_metrics("stats.exr", "plain.exr", out, sizeof out, err), 0);
+    assert_null(strstr(out, "less_ref"));
+    assert_null(strstr(out, "ref_relmse"));
+    at = strstr(err, "carries no variances");
+    assert_non_null(at);
+    assert_null(strstr(at + 1, "carries no variances")); /* said once */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -278,6 +394,8 @@ int main(void)
         cmocka_unit_test(test_downsampled_reference),
         cmocka_unit_test(test_monte_carlo),
         cmocka_unit_test(test_negative_not_clamped),
+        cmocka_unit_test(test_reference_read),
+        cmocka_unit_test(test_cli_reference_noise),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return mcs_test_run_in_tmpdir("metrics_refnoise", tests, sizeof tests / sizeof tests[0]);
 }
