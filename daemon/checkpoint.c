@@ -35,6 +35,8 @@
 #define CKPT_ROW_F64S     15   /* doubles in one convergence row */
 #define CKPT_CHUNK_BYTES  (1u << 20) /* bytes hashed and written at a time (stays in cache) */
 #define CKPT_MS_PER_S     1e3
+#define CKPT_TMP_HEX      16     /* random hex digits in mcs_outfile's temporary names */
+#define CKPT_TMP_TAIL     ".tmp" /* ... and their ending: "<file>.<16 hex>.tmp" */
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
 #define CKPT_HOST_LE 1 /* the host's u32, u64 and doubles are already the file's bytes */
 #else
@@ -537,10 +539,48 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
     return MCS_OK;
 }
 
+/* True for the name mcs_outfile_open gives a checkpoint's temporary: ckpt-N.bin.<16 hex>.tmp */
+static bool is_checkpoint_temp(const char *name)
+{
+    unsigned it;
+    char hex[CKPT_TMP_HEX + 1];
+    int end = -1;
+    if (sscanf(name, CHECKPOINT_PREFIX "%8u" CHECKPOINT_SUFFIX ".%16[0-9a-f]" CKPT_TMP_TAIL "%n",
+               &it, hex, &end) != 2 ||
+        end < 0)
+        return false;
+    return strlen(hex) == CKPT_TMP_HEX && name[end] == '\0';
+}
+
+/*
+ * Remove the temporary files of checkpoint writes that a crash cut short (SIGKILL or power
+ * loss between mcs_outfile_open and the rename): no checkpoint lists or prunes them, so each
+ * would keep its size (0.4 GB for a 1 Mpx mcl job) on disk for good. Only at start-up, when no
+ * write into dir can be in flight. A file that cannot be removed is logged and left.
+ */
+static void remove_stale_temps(const char *dir)
+{
+    DIR *dp = opendir(dir);
+    if (!dp)
+        return;
+    struct dirent *e;
+    while ((e = readdir(dp)) != NULL) {
+        if (!is_checkpoint_temp(e->d_name))
+            continue;
+        if (unlinkat(dirfd(dp), e->d_name, 0) == 0)
+            mcs_log_warn("%s/%s: removed (a checkpoint write that did not finish)", dir, e->d_name);
+        else
+            mcs_log_warn("%s/%s: cannot remove a stale temporary file: %s", dir, e->d_name,
+                         strerror(errno));
+    }
+    closedir(dp);
+}
+
 mcs_result checkpoint_load(const char *dir, uint32_t tile_size, struct job **out, uint32_t *used,
                            char err[MCS_ERR_LEN])
 {
     *out = NULL;
+    remove_stale_temps(dir);
     uint32_t *its = malloc(CKPT_MAX_FILES * sizeof *its);
     if (!its)
         return MCS_ERR_OUT_OF_MEMORY;
