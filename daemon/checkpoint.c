@@ -35,8 +35,9 @@
 #define CKPT_ROW_F64S     15   /* doubles in one convergence row */
 #define CKPT_CHUNK_BYTES  (1u << 20) /* bytes hashed and written at a time (stays in cache) */
 #define CKPT_MS_PER_S     1e3
-#define CKPT_TMP_HEX      16     /* random hex digits in mcs_outfile's temporary names */
-#define CKPT_TMP_TAIL     ".tmp" /* ... and their ending: "<file>.<16 hex>.tmp" */
+#define CKPT_STATE_MAX    JOB_CANCELLED /* the last enum job_state */
+#define CKPT_TMP_HEX      16            /* random hex digits in mcs_outfile's temporary names */
+#define CKPT_TMP_TAIL     ".tmp"        /* ... and their ending: "<file>.<16 hex>.tmp" */
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
 #define CKPT_HOST_LE 1 /* the host's u32, u64 and doubles are already the file's bytes */
 #else
@@ -302,7 +303,7 @@ static void sink_bytes(struct sink *s, const void *data, size_t len)
     while (s->rc == MCS_OK && len > 0) {
         const size_t n = len < CKPT_CHUNK_BYTES ? len : CKPT_CHUNK_BYTES;
         if (XXH3_64bits_update(s->hash, p, n) != XXH_OK)
-            s->rc = mcs_fail(s->err, MCS_ERR_INTERNAL, "checkpoint: hash update failed");
+            s->rc = mcs_fail(s->err, MCS_ERR_INTERNAL, "%s: checksum update failed", s->f.tmp_path);
         sink_write(s, p, n);
         p += n;
         len -= n;
@@ -351,7 +352,8 @@ static void sink_head(struct sink *s, const struct job *j, const struct checkpoi
     const size_t cap = head_size(j);
     struct cur c = {malloc(cap), cap, 0, false};
     if (!c.p) {
-        s->rc = mcs_fail(s->err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
+        s->rc = mcs_fail(s->err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory for the head",
+                         s->f.tmp_path);
         return;
     }
     struct job copy = *j; /* xfer_body takes a mutable job; writing does not change it */
@@ -364,7 +366,7 @@ static void sink_head(struct sink *s, const struct job *j, const struct checkpoi
     for (uint32_t r = 0; r < j->nrows; r++)
         xfer_row(&c, true, &j->rows[r]);
     if (c.bad)
-        s->rc = mcs_fail(s->err, MCS_ERR_INTERNAL, "checkpoint: head larger than its bound");
+        s->rc = mcs_fail(s->err, MCS_ERR_INTERNAL, "%s: head larger than its bound", s->f.tmp_path);
     else
         sink_bytes(s, c.p, c.pos);
     free(c.p);
@@ -420,7 +422,7 @@ mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n
     if (!s.hash || (!CKPT_HOST_LE && !s.buf) || XXH3_64bits_reset(s.hash) != XXH_OK) {
         XXH3_freeState(s.hash);
         free(s.buf);
-        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "checkpoint: out of memory");
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory for the checksum", path);
     }
     s.rc = mcs_outfile_open(&s.f, path, err);
     if (s.rc == MCS_OK) {
@@ -500,8 +502,14 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
                         version, CKPT_VERSION_RGB, CKPT_VERSION);
     uint32_t nplanes = get32(&c);
     xfer_body(&c, false, version, &hdr, &it, &st);
-    if (c.bad || job_spec_validate(&hdr.spec, UINT64_MAX, err) != MCS_OK)
-        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "bad job description");
+    char why[MCS_ERR_LEN] = "";
+    if (c.bad)
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "job description cut short");
+    if (job_spec_validate(&hdr.spec, UINT64_MAX, why) != MCS_OK)
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "bad job description: %s", why);
+    if (st > CKPT_STATE_MAX) /* the checksum holds: a bug or a hand-made file, not a crash */
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "job state %u is none of 0 to %u", st,
+                        (unsigned)CKPT_STATE_MAX);
     struct job *j = NULL;
     mcs_result rc = job_create(hdr.id, &hdr.spec, tile_size, dir, &j, err);
     if (rc != MCS_OK)
@@ -582,8 +590,8 @@ mcs_result checkpoint_load(const char *dir, uint32_t tile_size, struct job **out
     *out = NULL;
     remove_stale_temps(dir);
     uint32_t *its = malloc(CKPT_MAX_FILES * sizeof *its);
-    if (!its)
-        return MCS_ERR_OUT_OF_MEMORY;
+    if (!its) /* err is the caller's only word on this directory */
+        return mcs_fail(err, MCS_ERR_OUT_OF_MEMORY, "%s: out of memory listing checkpoints", dir);
     uint32_t n = list_checkpoints(dir, its, CKPT_MAX_FILES);
     for (uint32_t i = n; i-- > 0;) {
         char path[MCS_OUTFILE_PATH_MAX], why[MCS_ERR_LEN] = "";
