@@ -618,25 +618,17 @@ bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struc
 
 /* ---- surfaces of many hits: triangles eight at a time -------------------------------------- */
 
-#define EMBREE_SIMD_LANES  8 /* floats per AVX2 vector */
 #define EMBREE_SIMD_TARGET __attribute__((target("avx2"))) static inline
 
-/** Eight triangle hits in structure of arrays: the inputs, then the built surface. */
+/** A batch of embree_scene_surfaces: the builder's slots and the lane of each. */
 struct embree_soa {
-    float b1[EMBREE_SIMD_LANES], b2[EMBREE_SIMD_LANES];
-    float p[3][3][EMBREE_SIMD_LANES]; /* vertex k's coordinate c at p[k][c] */
-    float n[3][3][EMBREE_SIMD_LANES]; /* vertex normals (has_n lanes) */
-    float ng[3][EMBREE_SIMD_LANES];   /* the plane's unit normal (mesh_ng) */
-    int32_t has_n[EMBREE_SIMD_LANES]; /* −1: the mesh has vertex normals */
-    int32_t flip[EMBREE_SIMD_LANES];  /* −1: flip_normal */
-    float out_p[3][EMBREE_SIMD_LANES], out_ng[3][EMBREE_SIMD_LANES], out_ns[3][EMBREE_SIMD_LANES];
-    float out_off[EMBREE_SIMD_LANES];
-    uint32_t lane[EMBREE_SIMD_LANES];
+    struct embree_tri8 t;
+    uint32_t lane[EMBREE_TRI8_LANES];
     uint32_t count;
 };
 
 /* (a·b0 + c·b1) + d·b2, v3_add(v3_add(v3_scale ...)) of embree_surface_triangle_ng. */
-EMBREE_SIMD_TARGET s8_v3 embree_interp8(float v[3][3][EMBREE_SIMD_LANES], __m256 b0, __m256 b1,
+EMBREE_SIMD_TARGET s8_v3 embree_interp8(float v[3][3][EMBREE_TRI8_LANES], __m256 b0, __m256 b1,
                                         __m256 b2)
 {
     s8_v3 r;
@@ -655,7 +647,7 @@ EMBREE_SIMD_TARGET s8_v3 embree_interp8(float v[3][3][EMBREE_SIMD_LANES], __m256
 }
 
 /* The unit shading normal: v3_normalize of the interpolated normals, ng where that is black. */
-EMBREE_SIMD_TARGET s8_v3 embree_shading8(struct embree_soa *b, __m256 b0, __m256 b1, __m256 b2,
+EMBREE_SIMD_TARGET s8_v3 embree_shading8(struct embree_tri8 *b, __m256 b0, __m256 b1, __m256 b2,
                                          s8_v3 ng)
 {
     __m256 z = _mm256_setzero_ps();
@@ -674,7 +666,7 @@ EMBREE_SIMD_TARGET s8_v3 embree_shading8(struct embree_soa *b, __m256 b0, __m256
 
 /* embree_surface_triangle_ng's p, ng, ns (need = 0) and embree_offset for the batch. */
 __attribute__((target("avx2"))) static void embree_build8(const struct embree_scene *es,
-                                                          struct embree_soa *b)
+                                                          struct embree_tri8 *b)
 {
     __m256 neg = _mm256_set1_ps(-0.0f), z = _mm256_setzero_ps();
     __m256 b1 = _mm256_loadu_ps(b->b1), b2 = _mm256_loadu_ps(b->b2);
@@ -701,14 +693,16 @@ __attribute__((target("avx2"))) static void embree_build8(const struct embree_sc
     _mm256_zeroupper();
 }
 
-/* Triangle hit h of lane i into slot `count` of the batch. */
-static void embree_soa_put(const struct embree_scene *es, struct embree_soa *b, uint32_t i,
-                           const struct embree_hit *h)
+bool embree_scene_tri8_ok(const struct embree_scene *es)
+{
+    return es->need == 0 && s8_cpu_has_avx2();
+}
+
+void embree_tri8_put(const struct embree_scene *es, struct embree_tri8 *b, uint32_t j,
+                     const struct embree_hit *h)
 {
     const struct scene_mesh *m = &es->sc->meshes[h->geom];
     const uint32_t *idx = m->indices + 3 * (size_t)h->prim;
-    uint32_t j = b->count++;
-    b->lane[j] = i;
     b->b1[j] = h->u;
     b->b2[j] = h->v;
     for (int k = 0; k < 3; k++) {
@@ -732,20 +726,35 @@ static void embree_soa_put(const struct embree_scene *es, struct embree_soa *b, 
     b->flip[j] = m->flip_normal ? -1 : 0;
 }
 
+void embree_tri8_build(const struct embree_scene *es, struct embree_tri8 *b)
+{
+    embree_build8(es, b);
+}
+
+/* Triangle hit h of lane i into slot `count` of the batch. */
+static void embree_soa_put(const struct embree_scene *es, struct embree_soa *b, uint32_t i,
+                           const struct embree_hit *h)
+{
+    uint32_t j = b->count++;
+    b->lane[j] = i;
+    embree_tri8_put(es, &b->t, j, h);
+}
+
 /* Build the batch's surfaces and write them into s (the fields embree_hit_surface sets). */
 static void embree_soa_flush(const struct embree_scene *es, struct embree_soa *b,
                              const struct embree_hit *h, struct embree_surface *s)
 {
     if (b->count == 0)
         return;
-    embree_build8(es, b);
+    const struct embree_tri8 *t = &b->t;
+    embree_build8(es, &b->t);
     for (uint32_t j = 0; j < b->count; j++) {
         uint32_t i = b->lane[j];
         const struct scene_mesh *m = &es->sc->meshes[h[i].geom];
         struct embree_surface *o = &s[i];
-        o->p = v3(b->out_p[0][j], b->out_p[1][j], b->out_p[2][j]);
-        o->ng = v3(b->out_ng[0][j], b->out_ng[1][j], b->out_ng[2][j]);
-        o->ns = v3(b->out_ns[0][j], b->out_ns[1][j], b->out_ns[2][j]);
+        o->p = v3(t->out_p[0][j], t->out_p[1][j], t->out_p[2][j]);
+        o->ng = v3(t->out_ng[0][j], t->out_ng[1][j], t->out_ng[2][j]);
+        o->ns = v3(t->out_ns[0][j], t->out_ns[1][j], t->out_ns[2][j]);
         o->dpdu = v3(0, 0, 0);
         o->uv.x = o->uv.y = 0.0f;
         o->material = m->material;
@@ -753,7 +762,7 @@ static void embree_soa_flush(const struct embree_scene *es, struct embree_soa *b
         o->t = h[i].t;
         o->geom = h[i].geom;
         o->prim = h[i].prim;
-        o->offset = b->out_off[j];
+        o->offset = t->out_off[j];
     }
     b->count = 0;
 }
@@ -764,7 +773,7 @@ void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint
 {
     /* Zeroed: the kernel also builds the padding lanes of a short batch. */
     struct embree_soa b = {0};
-    bool simd = es->need == 0 && s8_cpu_has_avx2();
+    bool simd = embree_scene_tri8_ok(es);
     for (uint32_t k = 0; k < n; k++) {
         uint32_t i = lane[k];
         if (!hit[i])
@@ -775,7 +784,7 @@ void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint
             continue;
         }
         embree_soa_put(es, &b, i, &h[i]);
-        if (b.count == EMBREE_SIMD_LANES)
+        if (b.count == EMBREE_TRI8_LANES)
             embree_soa_flush(es, &b, h, s);
     }
     embree_soa_flush(es, &b, h, s);

@@ -98,6 +98,39 @@ void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint
                            const struct vec3 *org, const struct vec3 *dir,
                            const struct embree_hit *h, const bool *hit, struct embree_surface *s);
 
+/*
+ * The 8-wide triangle builder of embree_scene_surfaces, for callers that keep hits in structure
+ * of arrays (the wave-simd loop): slot j gets a triangle hit with embree_tri8_put, then
+ * embree_tri8_build writes every slot's p, ng, ns and spawn offset, the bits
+ * embree_scene_intersect gives that hit (material, emission, uv = 0, dpdu = 0, t, geom and prim
+ * are the caller's to take from the hit and its mesh). Only where embree_scene_tri8_ok; slots
+ * never filled are built from whatever finite values they hold (a zeroed batch is fine).
+ */
+#define EMBREE_TRI8_LANES 8
+
+/** Eight triangle hits in structure of arrays: the inputs, then the built surface. */
+struct embree_tri8 {
+    float b1[EMBREE_TRI8_LANES], b2[EMBREE_TRI8_LANES];
+    float p[3][3][EMBREE_TRI8_LANES]; /* vertex k's coordinate c at p[k][c] */
+    float n[3][3][EMBREE_TRI8_LANES]; /* vertex normals (has_n lanes) */
+    float ng[3][EMBREE_TRI8_LANES];   /* the plane's unit normal (computed once per triangle) */
+    int32_t has_n[EMBREE_TRI8_LANES]; /* −1: the mesh has vertex normals */
+    int32_t flip[EMBREE_TRI8_LANES];  /* −1: flip_normal */
+    float out_p[3][EMBREE_TRI8_LANES], out_ng[3][EMBREE_TRI8_LANES], out_ns[3][EMBREE_TRI8_LANES];
+    float out_off[EMBREE_TRI8_LANES];
+};
+
+/** True when embree_tri8_build serves this scene's triangle hits: they need neither uv nor
+    dpdu, and the CPU runs AVX2 (s8_cpu_has_avx2). */
+bool embree_scene_tri8_ok(const struct embree_scene *es);
+
+/** Triangle hit h (h->geom a mesh) into slot j < EMBREE_TRI8_LANES of b. */
+void embree_tri8_put(const struct embree_scene *es, struct embree_tri8 *b, uint32_t j,
+                     const struct embree_hit *h);
+
+/** Build every slot of b (see above). Only where embree_scene_tri8_ok. Thread-safe. */
+void embree_tri8_build(const struct embree_scene *es, struct embree_tri8 *b);
+
 /** True when anything blocks org + t·dir for t in (0, tmax). Thread-safe. */
 bool embree_scene_occluded(const struct embree_scene *es, struct vec3 org, struct vec3 dir,
                            float tmax);

@@ -188,8 +188,9 @@ INTEGRATOR_INLINE static void integrator_add_env(const struct integrator *it, st
 
 /* ---- the path loop -------------------------------------------------------------------------- */
 
-static void integrator_features(const struct bsdf *b, const struct embree_surface *s,
-                                struct vec3 wo_l, uint32_t features, struct mcs_sample *out)
+/* The G-buffers of a first hit with shading normal ns at distance t. */
+static void integrator_features_at(const struct bsdf *b, struct vec3 ns, float t, struct vec3 wo_l,
+                                   uint32_t features, struct mcs_sample *out)
 {
     if (features & MCS_FEATURE_ALBEDO) {
         struct vec3 a = bsdf_albedo(b, wo_l);
@@ -197,10 +198,16 @@ static void integrator_features(const struct bsdf *b, const struct embree_surfac
         out->albedo[1] = a.y;
         out->albedo[2] = a.z;
     }
-    out->normal[0] = s->ns.x;
-    out->normal[1] = s->ns.y;
-    out->normal[2] = s->ns.z;
-    out->depth = s->t;
+    out->normal[0] = ns.x;
+    out->normal[1] = ns.y;
+    out->normal[2] = ns.z;
+    out->depth = t;
+}
+
+static void integrator_features(const struct bsdf *b, const struct embree_surface *s,
+                                struct vec3 wo_l, uint32_t features, struct mcs_sample *out)
+{
+    integrator_features_at(b, s->ns, s->t, wo_l, features, out);
 }
 
 /* Sample the BSDF and update the path; false when the path ends. */
@@ -320,6 +327,7 @@ struct integrator_packet {
     struct vec3 sorg[INTEGRATOR_LANES], sdir[INTEGRATOR_LANES], scontrib[INTEGRATOR_LANES];
     float stmax[INTEGRATOR_LANES];
     struct embree_surface surf[INTEGRATOR_LANES];
+    struct embree_hit h[INTEGRATOR_LANES]; /* the wave-simd loop's hits before their surface */
     bool hit[INTEGRATOR_LANES], occluded[INTEGRATOR_LANES];
 };
 
@@ -468,11 +476,11 @@ static void integrator_wave_shadows(const struct integrator *it, struct integrat
     }
 }
 
-struct integrator_simd_batch;
+struct integrator_simd_batches;
 static void integrator_wave_loop(const struct integrator *it, uint32_t n, const struct vec3 *org,
                                  const struct vec3 *dir, struct rng_stream *rng,
                                  struct mcs_sample *out, struct integrator_counters *cnt,
-                                 struct integrator_simd_batch *bt);
+                                 struct integrator_simd_batches *bt);
 
 void integrator_sample_wave(const struct integrator *it, uint32_t n, const struct vec3 *org,
                             const struct vec3 *dir, struct rng_stream *rng, struct mcs_sample *out,
@@ -483,11 +491,24 @@ void integrator_sample_wave(const struct integrator *it, uint32_t n, const struc
 
 /* ---- the wave loop with SIMD shading -------------------------------------------------------- */
 
-/** The diffuse vertices of a wave queued for integrator_simd_diffuse, and their lanes. */
+/**
+ * The diffuse vertices of a wave queued for integrator_simd_diffuse, and their lanes. The
+ * surface batch holds vertices whose embree_surface was built; the fused batch holds hits whose
+ * surface is built at the flush, in structure of arrays (tri), straight into d.
+ */
 struct integrator_simd_batch {
     struct isimd_diffuse d;
+    struct embree_tri8 tri; /* fused batch: the slots' hits */
     uint32_t lane[ISIMD_LANES];
+    uint32_t li[ISIMD_LANES]; /* fused batch: the light lights_sample samples once p is built,
+                                 or LIGHTS_NONE (none, or a triangle the kernel samples) */
+    float lpmf[ISIMD_LANES], lu[2][ISIMD_LANES]; /* its pmf and uniforms */
     uint32_t n;
+};
+
+/** The wave-simd loop's two batches (integrator_simd_shade). */
+struct integrator_simd_batches {
+    struct integrator_simd_batch surf, fused;
 };
 
 /* n zeroed entries of `size` bytes, NULL when n is 0; *r says whether the allocation failed. */
@@ -613,21 +634,31 @@ static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, f
     return true;
 }
 
-/* Light selection and sampling of vertex `bounce` (scalar), into slot j of the batch. */
-static void integrator_simd_light(const struct integrator *it, struct vec3 p, uint32_t bounce,
-                                  struct rng_stream *rng, struct isimd_diffuse *d, uint32_t j)
+/*
+ * Light selection of vertex `bounce` (scalar) into slot j of the batch: LIGHTS_NONE when nothing
+ * is left to do (no light, or a triangle queued for the kernel), else the light that
+ * integrator_simd_sample_light must sample at the vertex, with its pmf and uniforms.
+ */
+static uint32_t integrator_simd_pick(const struct integrator *it, uint32_t bounce,
+                                     struct rng_stream *rng, struct isimd_diffuse *d, uint32_t j,
+                                     float *pmf, float u[2])
 {
-    float pmf;
     d->lmode[j] = ISIMD_LIGHT_NONE;
     d->lpdf[j] = 1.0f; /* finite in the lanes without a light */
     uint32_t li = lights_pick(
-        it->lights, rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_PICK)), &pmf);
-    if (li == LIGHTS_NONE || !(pmf > 0.0f))
-        return;
-    float u[2] = {rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U)),
-                  rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U + 1))};
-    if (integrator_simd_triangle(it, li, pmf, u, d, j))
-        return;
+        it->lights, rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_PICK)), pmf);
+    if (li == LIGHTS_NONE || !(*pmf > 0.0f))
+        return LIGHTS_NONE;
+    u[0] = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U));
+    u[1] = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_LIGHT_U + 1));
+    return integrator_simd_triangle(it, li, *pmf, u, d, j) ? LIGHTS_NONE : li;
+}
+
+/* lights_sample of light li (picked with pmf, uniforms u) seen from p, into slot j. */
+static void integrator_simd_sample_light(const struct integrator *it, uint32_t li, float pmf,
+                                         const float u[2], struct vec3 p, struct isimd_diffuse *d,
+                                         uint32_t j)
+{
     struct lights_sample ls;
     if (!lights_sample(it->lights, li, p, u, &ls))
         return;
@@ -636,6 +667,16 @@ static void integrator_simd_light(const struct integrator *it, struct vec3 p, ui
     integrator_simd_put3(d->lli, j, ls.Li);
     d->ldist[j] = ls.dist;
     d->lpdf[j] = pmf * ls.pdf;
+}
+
+/* Light selection and sampling of vertex `bounce` (scalar), into slot j of the batch. */
+static void integrator_simd_light(const struct integrator *it, struct vec3 p, uint32_t bounce,
+                                  struct rng_stream *rng, struct isimd_diffuse *d, uint32_t j)
+{
+    float pmf, u[2];
+    uint32_t li = integrator_simd_pick(it, bounce, rng, d, j, &pmf, u);
+    if (li != LIGHTS_NONE)
+        integrator_simd_sample_light(it, li, pmf, u, p, d, j);
 }
 
 /*
@@ -692,7 +733,7 @@ static void integrator_simd_flush(struct integrator_packet *pk, struct integrato
         path->beta = integrator_simd_get3(d->beta, j);
         path->specular = false;
         path->bsdf_pdf = d->bsdf_pdf[j];
-        path->prev_p = pk->surf[i].p;
+        path->prev_p = integrator_simd_get3(d->p, j);
         pk->dir[i] = integrator_simd_get3(d->dir, j);
         pk->org[i] = integrator_simd_get3(d->org, j);
         if (integrator_roulette(bounce, &rng[i], path))
@@ -701,15 +742,115 @@ static void integrator_simd_flush(struct integrator_packet *pk, struct integrato
     bt->n = 0;
 }
 
+/*
+ * A fused vertex (INTEGRATOR_VERTEX_FUSED) into the fused batch's next slot: its hit, the ray
+ * that arrived, its path and random numbers; its surface, G-buffers and any light sample that
+ * needs the shading point come at the flush. Its mesh emits nothing, so no emission is found.
+ */
+static void integrator_fused_queue(const struct integrator *it, struct integrator_packet *pk,
+                                   uint32_t i, uint32_t bounce, struct rng_stream *rng,
+                                   const struct bsdf *b, struct integrator_simd_batch *bf)
+{
+    rng_prefetch2(rng, integrator_dim(bounce, 0));
+    struct isimd_diffuse *d = &bf->d;
+    uint32_t j = bf->n++;
+    bf->lane[j] = i;
+    embree_tri8_put(it->es, &bf->tri, j, &pk->h[i]);
+    integrator_simd_put3(d->wo, j, v3_neg(pk->dir[i]));
+    integrator_simd_put3(d->kd, j, b->lobe[0].r);
+    integrator_simd_put3(d->beta, j, pk->path[i].beta);
+    d->u[0][j] = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U));
+    d->u[1][j] = rng_float(rng, integrator_dim(bounce, INTEGRATOR_DIM_BSDF_U + 1));
+    float u[2];
+    bf->li[j] = integrator_simd_pick(it, bounce, rng, d, j, &bf->lpmf[j], u);
+    bf->lu[0][j] = u[0];
+    bf->lu[1][j] = u[1];
+}
+
+/* The fused batch's surfaces built into its kernel inputs, then integrator_simd_flush. */
+static void integrator_fused_flush(const struct integrator *it, struct integrator_packet *pk,
+                                   struct integrator_simd_batch *bf, uint32_t bounce,
+                                   struct rng_stream *rng, struct mcs_sample *out, uint32_t *next,
+                                   uint32_t *kept)
+{
+    if (bf->n == 0)
+        return;
+    struct isimd_diffuse *d = &bf->d;
+    embree_tri8_build(it->es, &bf->tri);
+    memcpy(d->p, bf->tri.out_p, sizeof d->p);
+    memcpy(d->ng, bf->tri.out_ng, sizeof d->ng);
+    memcpy(d->n, bf->tri.out_ns, sizeof d->n);
+    memcpy(d->off, bf->tri.out_off, sizeof d->off);
+    for (uint32_t j = 0; j < bf->n; j++) {
+        uint32_t i = bf->lane[j];
+        if (bounce == 0) {
+            const struct bsdf *b = &it->lambert[it->sc->meshes[pk->h[i].geom].material];
+            struct vec3 ns = integrator_simd_get3(d->n, j);
+            integrator_features_at(b, ns, pk->h[i].t, ns, it->features, &out[i]);
+        }
+        if (bf->li[j] != LIGHTS_NONE) {
+            float u[2] = {bf->lu[0][j], bf->lu[1][j]};
+            integrator_simd_sample_light(it, bf->li[j], bf->lpmf[j], u,
+                                         integrator_simd_get3(d->p, j), d, j);
+        }
+    }
+    integrator_simd_flush(pk, bf, bounce, rng, next, kept);
+}
+
+/* How the wave-simd loop takes a lane's vertex. */
+enum integrator_vertex_kind {
+    INTEGRATOR_VERTEX_SCALAR, /* its embree_surface built, then the surface batch or scalar */
+    INTEGRATOR_VERTEX_FUSED,  /* a triangle of a non-emitting mesh with a constant Lambert
+                                 material, below maxdepth, in a scene embree_tri8 serves */
+    INTEGRATOR_VERTEX_END,    /* a non-emitting mesh's triangle at maxdepth (not the camera
+                                 ray's): nothing is added and the path ends, so no surface */
+};
+
+static enum integrator_vertex_kind integrator_simd_kind(const struct integrator *it,
+                                                        const struct integrator_packet *pk,
+                                                        uint32_t i, uint32_t bounce, bool tri8)
+{
+    if (!pk->hit[i] || pk->h[i].geom >= it->sc->num_meshes)
+        return INTEGRATOR_VERTEX_SCALAR;
+    const struct scene_mesh *m = &it->sc->meshes[pk->h[i].geom];
+    if (m->emission.present)
+        return INTEGRATOR_VERTEX_SCALAR;
+    if (bounce >= it->maxdepth)
+        return bounce > 0 ? INTEGRATOR_VERTEX_END : INTEGRATOR_VERTEX_SCALAR;
+    if (tri8 && it->lambert && m->material < it->sc->num_materials &&
+        it->lambert[m->material].nlobes == 1)
+        return INTEGRATOR_VERTEX_FUSED;
+    return INTEGRATOR_VERTEX_SCALAR;
+}
+
 /* Vertex `bounce` of every listed lane: diffuse ones through the batch, others scalar. */
 static uint32_t integrator_simd_shade(const struct integrator *it, struct integrator_packet *pk,
                                       const uint32_t *lane, uint32_t live, uint32_t bounce,
                                       struct rng_stream *rng, struct mcs_sample *out,
-                                      struct integrator_simd_batch *bt, uint32_t *next)
+                                      struct integrator_simd_batches *bts, uint32_t *next)
 {
+    struct integrator_simd_batch *bt = &bts->surf, *bf = &bts->fused;
+    uint8_t kind[INTEGRATOR_WAVE];
+    uint32_t surf_lane[INTEGRATOR_WAVE], nsurf = 0;
+    bool tri8 = embree_scene_tri8_ok(it->es);
+    for (uint32_t k = 0; k < live; k++) {
+        kind[k] = (uint8_t)integrator_simd_kind(it, pk, lane[k], bounce, tri8);
+        if (kind[k] == INTEGRATOR_VERTEX_SCALAR && pk->hit[lane[k]])
+            surf_lane[nsurf++] = lane[k];
+    }
+    embree_scene_surfaces(it->es, nsurf, surf_lane, pk->org, pk->dir, pk->h, pk->hit, pk->surf);
     uint32_t kept = 0;
     for (uint32_t k = 0; k < live; k++) {
         uint32_t i = lane[k];
+        if (kind[k] == INTEGRATOR_VERTEX_END)
+            continue;
+        if (kind[k] == INTEGRATOR_VERTEX_FUSED) {
+            integrator_fused_queue(it, pk, i, bounce, &rng[i],
+                                   &it->lambert[it->sc->meshes[pk->h[i].geom].material], bf);
+            if (bf->n == ISIMD_LANES)
+                integrator_fused_flush(it, pk, bf, bounce, rng, out, next, &kept);
+            continue;
+        }
         if (pk->hit[i] && bounce < it->maxdepth) {
             const struct bsdf *cl = integrator_simd_lambert(it, &pk->surf[i]);
             struct bsdf b;
@@ -726,6 +867,7 @@ static uint32_t integrator_simd_shade(const struct integrator *it, struct integr
             next[kept++] = i;
     }
     integrator_simd_flush(pk, bt, bounce, rng, next, &kept);
+    integrator_fused_flush(it, pk, bf, bounce, rng, out, next, &kept);
     return kept;
 }
 
@@ -745,24 +887,22 @@ static uint32_t integrator_wave_shade(const struct integrator *it, struct integr
     return kept;
 }
 
-/* integrator_wave_hits with the surfaces built together (embree_scene_surfaces: same bits). */
+/* integrator_wave_hits without the surfaces: integrator_simd_shade builds those it needs. */
 static void integrator_simd_hits(const struct integrator *it, struct integrator_packet *pk,
                                  const uint32_t *lane, uint32_t live, bool camera)
 {
-    struct embree_hit h[INTEGRATOR_WAVE];
     for (uint32_t k = 0; k < live; k++) {
         uint32_t i = lane[k];
         pk->hit[i] =
-            embree_scene_intersect_hit(it->es, pk->org[i], pk->dir[i], INFINITY, camera, &h[i]);
+            embree_scene_intersect_hit(it->es, pk->org[i], pk->dir[i], INFINITY, camera, &pk->h[i]);
     }
-    embree_scene_surfaces(it->es, live, lane, pk->org, pk->dir, h, pk->hit, pk->surf);
 }
 
 /* The wave loop: shading by the scalar reference (bt NULL) or through the SIMD batch bt. */
 static void integrator_wave_loop(const struct integrator *it, uint32_t n, const struct vec3 *org,
                                  const struct vec3 *dir, struct rng_stream *rng,
                                  struct mcs_sample *out, struct integrator_counters *cnt,
-                                 struct integrator_simd_batch *bt)
+                                 struct integrator_simd_batches *bt)
 {
     struct integrator_packet pk;
     uint32_t lane[INTEGRATOR_WAVE], next[INTEGRATOR_WAVE], live = n;
@@ -797,6 +937,6 @@ void integrator_sample_wave_simd(const struct integrator *it, uint32_t n, const 
                                  struct mcs_sample *out, struct integrator_counters *cnt)
 {
     /* Zeroed: the kernel also computes the padding lanes of a short batch. */
-    struct integrator_simd_batch bt = {0};
+    struct integrator_simd_batches bt = {0};
     integrator_wave_loop(it, n, org, dir, rng, out, cnt, integrator_simd_available() ? &bt : NULL);
 }

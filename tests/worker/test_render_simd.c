@@ -14,6 +14,12 @@
  *  - where the CPU has AVX2 its bits differ from the scalar wave loop's (the vector kernel ran);
  *  - its hit surfaces (embree_scene_surfaces: triangles eight at a time) are
  *    embree_scene_intersect's bit for bit, on scenes with and without vertex normals;
+ *  - sample by sample it follows the reference's path: the same random numbers give the same
+ *    first-hit G-buffers bit for bit and the same radiance up to rounding (relative
+ *    SIMD_FOLLOW_TOL) in all but SIMD_FOLLOW_ODD_MAX of the samples (a direction rounded
+ *    otherwise can graze past another edge), on the Cornell box (its matte hits take the fused
+ *    path: hits built in structure of arrays at the flush, no embree_surface), on a scene with
+ *    vertex normals and glass, one with a point light and one with an environment map;
  *  - $MCSTAT_RENDER_LOOP=wave-simd selects it.
  * The furnace, light and Tungsten tests run on it as the default loop (RENDER_LOOP_DEFAULT), and
  * on the single-ray reference in test_render_*_single.c.
@@ -41,6 +47,13 @@
 #define SIMD_TILE_A      5
 #define SIMD_THREADS_B   3
 #define SIMD_TILE_B      3
+#define SIMD_FOLLOW_RES     16     /* film side of the per-sample check */
+#define SIMD_FOLLOW_SPP     4      /* samples per pixel there */
+#define SIMD_FOLLOW_TOL     1e-3   /* relative radiance difference counted as rounding */
+#define SIMD_FOLLOW_FLOOR   1e-6   /* absolute part of that tolerance */
+#define SIMD_FOLLOW_ODD_MAX 0.01   /* share of samples allowed beyond it */
+#define SIMD_FOLLOW_LIT_MIN 0.25   /* share of samples that must carry light */
+#define SIMD_FOLLOW_SEED    31
 
 static void simd_use(struct render_test_job *j, bool simd)
 {
@@ -206,6 +219,72 @@ static void test_simd_surfaces(void **state)
     simd_surfaces_scene("envsphere/scene.pbrt");
 }
 
+#define SIMD_FOLLOW_N (SIMD_FOLLOW_RES * SIMD_FOLLOW_RES * SIMD_FOLLOW_SPP)
+
+/* The first-hit G-buffers of two samples, bit for bit. */
+static void simd_same_features(const struct mcs_sample *a, const struct mcs_sample *b)
+{
+    assert_memory_equal(a->albedo, b->albedo, sizeof a->albedo);
+    assert_memory_equal(a->normal, b->normal, sizeof a->normal);
+    assert_memory_equal(&a->depth, &b->depth, sizeof a->depth);
+}
+
+/* Whether two radiances agree up to rounding. */
+static bool simd_close(const struct mcs_sample *a, const struct mcs_sample *b)
+{
+    for (int c = 0; c < MCS_CHANNELS; c++)
+        if (fabs(a->rgb[c] - b->rgb[c]) >
+            SIMD_FOLLOW_TOL * fmax(fabs(a->rgb[c]), fabs(b->rgb[c])) + SIMD_FOLLOW_FLOOR)
+            return false;
+    return true;
+}
+
+/* integrator_sample_wave_simd against integrator_sample, sample by sample, on one scene. */
+static void simd_follow_scene(const char *rel)
+{
+    struct render_test_job j;
+    render_test_open(&j, rel, SIMD_FOLLOW_RES, SIMD_FOLLOW_RES, SIMD_DEPTH, SIMD_FOLLOW_SEED,
+                     "mcl");
+    struct integrator it = j.rs.job.integ;
+    it.features |= MCS_FEATURE_ALBEDO;
+    static struct vec3 org[SIMD_FOLLOW_N], dir[SIMD_FOLLOW_N];
+    static struct rng_stream ra[SIMD_FOLLOW_N], rb[SIMD_FOLLOW_N];
+    static struct mcs_sample ref[SIMD_FOLLOW_N], got[SIMD_FOLLOW_N];
+    struct integrator_counters ca = {0}, cb = {0};
+    for (uint32_t i = 0; i < SIMD_FOLLOW_N; i++) {
+        uint32_t px = i / SIMD_FOLLOW_SPP;
+        rng_stream_init(&ra[i], SIMD_FOLLOW_SEED, px, i % SIMD_FOLLOW_SPP);
+        rb[i] = ra[i];
+        camera_ray(&j.rs.job.camera,
+                   (float)(px % SIMD_FOLLOW_RES) + rng_float(&ra[i], INTEGRATOR_DIM_PIXEL_X),
+                   (float)(px / SIMD_FOLLOW_RES) + rng_float(&ra[i], INTEGRATOR_DIM_PIXEL_Y),
+                   &org[i], &dir[i]);
+        integrator_sample(&it, org[i], dir[i], &ra[i], &ref[i], &ca);
+    }
+    for (uint32_t k = 0; k < SIMD_FOLLOW_N; k += INTEGRATOR_WAVE)
+        integrator_sample_wave_simd(&it, INTEGRATOR_WAVE, org + k, dir + k, rb + k, got + k, &cb);
+    uint32_t odd = 0, lit = 0;
+    for (uint32_t i = 0; i < SIMD_FOLLOW_N; i++) {
+        simd_same_features(&got[i], &ref[i]);
+        odd += !simd_close(&got[i], &ref[i]);
+        lit += ref[i].rgb[0] + ref[i].rgb[1] + ref[i].rgb[2] > 0.0;
+    }
+    printf("%s: %u of %d samples beyond rounding, %u carry light; rays %llu / %llu\n", rel, odd,
+           SIMD_FOLLOW_N, lit, (unsigned long long)cb.rays, (unsigned long long)ca.rays);
+    assert_true(odd <= SIMD_FOLLOW_ODD_MAX * SIMD_FOLLOW_N);
+    assert_true(lit >= SIMD_FOLLOW_LIT_MIN * SIMD_FOLLOW_N);
+    render_test_close(&j);
+}
+
+static void test_simd_follows_reference(void **state)
+{
+    (void)state;
+    simd_follow_scene("cornell-box/scene.pbrt");
+    simd_follow_scene("caustic/scene.pbrt");
+    simd_follow_scene("one-albedo/scene.pbrt"); /* a point light, sampled once p is built */
+    simd_follow_scene("envsphere/scene.pbrt");  /* an environment map, spheres */
+}
+
 static void test_simd_from_environment(void **state)
 {
     (void)state;
@@ -231,6 +310,7 @@ int main(void)
         cmocka_unit_test(test_simd_mean_cornell),
         cmocka_unit_test(test_simd_tile_split),
         cmocka_unit_test(test_simd_surfaces),
+        cmocka_unit_test(test_simd_follows_reference),
         cmocka_unit_test(test_simd_from_environment),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
