@@ -12,6 +12,7 @@
 #include "iteration.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
@@ -58,8 +59,9 @@ struct iter_work {
     struct job_iter_row row;
     bool finished;  /* the job ends with this iteration */
     bool last_next; /* lagged: a stop condition held, the iteration rendering is the last */
-    double checkpoint_cpu_s; /* this thread's CPU time in the checkpoint (the row has wall) */
-    struct iter_split cpu;   /* the process's CPU seconds per step */
+    double checkpoint_cpu_s;   /* this thread's CPU time in the checkpoint (the row has wall) */
+    struct iter_split cpu;     /* the process's CPU seconds per step */
+    char ref_why[MCS_ERR_LEN]; /* why the reference has no variances; "" it has, or unread */
     mcs_result rc;
     char err[MCS_ERR_LEN];
 };
@@ -144,20 +146,26 @@ static mcs_result run_engine(struct iter_work *w, const struct mcs_frame *f,
     return rc;
 }
 
+/* The row's figures against the job's reference; with its variances, the reference's own
+ * error into the view, which convergence.csv subtracts (outputs.c). */
 static void measure_reference(struct iter_work *w, const struct mcs_result_image *img)
 {
-    float *ref = NULL;
-    uint32_t rw = 0, rh = 0;
+    struct mcs_metrics_reference ref;
     struct mcs_metrics mn, md;
     char why[MCS_ERR_LEN];
-    const struct job *j = &w->view;
-    if (mcs_exr_read_rgb(j->spec.reference, NULL, MCS_EXR_RGB_PLANAR, &ref, &rw, &rh, why) !=
-        MCS_OK) {
+    struct job *j = &w->view;
+    if (mcs_metrics_reference_read(j->spec.reference, &ref, why) != MCS_OK) {
         mcs_log_warn("job %llu: reference: %s", (unsigned long long)j->id, why);
         return;
     }
-    if (mcs_metrics_compare(img->noisy, img->width, img->height, ref, rw, rh, &mn) == MCS_OK &&
-        mcs_metrics_compare(img->rgb, img->width, img->height, ref, rw, rh, &md) == MCS_OK) {
+    snprintf(w->ref_why, sizeof w->ref_why, "%s", ref.why_no_var);
+    const uint32_t rw = ref.width, rh = ref.height;
+    if (mcs_metrics_compare_refvar(img->noisy, img->width, img->height, ref.rgb, ref.var, rw, rh,
+                                   &mn) == MCS_OK &&
+        mcs_metrics_compare_refvar(img->rgb, img->width, img->height, ref.rgb, ref.var, rw, rh,
+                                   &md) == MCS_OK) {
+        j->ref_relmse = md.ref_relmse;
+        j->ref_mse = md.ref_mse;
         w->row.relmse_noisy = mn.relmse;
         w->row.relmse_denoised = md.relmse;
         w->row.mse_noisy = mn.mse;
@@ -165,7 +173,7 @@ static void measure_reference(struct iter_work *w, const struct mcs_result_image
         w->row.smape_noisy = mn.smape;
         w->row.smape_denoised = md.smape;
     }
-    free(ref);
+    mcs_metrics_reference_fini(&ref);
 }
 
 /* A measurement without an image: the job has a reference and asked for one every K. */
@@ -440,6 +448,14 @@ static void after_cb(uv_work_t *req, int status)
         mcs_log_error("job %llu failed: %s", (unsigned long long)j->id, j->error);
     } else {
         d->count.iterations_done++;
+        if (!isnan(w->view.ref_relmse)) {
+            j->ref_relmse = w->view.ref_relmse;
+            j->ref_mse = w->view.ref_mse;
+        } else if (w->ref_why[0] && !j->ref_why_said) {
+            j->ref_why_said = true;
+            mcs_log_warn("job %llu: convergence.csv has no figures less the reference's "
+                         "noise: %s", (unsigned long long)j->id, w->ref_why);
+        }
         while (spp_reached(w->row.mean_spp, j->next_image_spp))
             j->next_image_spp *= 2;
         const struct iter_split *c = &w->cpu;

@@ -297,6 +297,7 @@ mcs_result job_create(uint64_t id, const struct job_spec *spec, uint32_t tile_si
         return MCS_ERR_OUT_OF_MEMORY;
     j->id = id;
     j->spec = *spec;
+    j->ref_relmse = j->ref_mse = NAN;
     j->iteration = 1;
     j->next_image_spp = JOB_IMAGE_FIRST_SPP;
     if (strlen(dir) >= sizeof j->dir) {

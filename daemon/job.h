@@ -159,6 +159,10 @@ struct job {
                                      (iteration.c: its pages faulted in once); NULL before the
                                      first end and after the last (owned) */
     struct job_iter_row *rows;    /* finished iterations (owned) */
+    double ref_relmse, ref_mse;   /* the reference's own error from its variances (mcs_metrics
+                                     ref_relmse, ref_mse): NaN until measured, or when its file
+                                     has none; not checkpointed, measured again after a restart */
+    bool ref_why_said;            /* the reason it has none was logged */
     uint32_t nrows, rows_cap;
     struct job *next; /* in struct mcstatd's job list */
 };

@@ -1,9 +1,16 @@
 /*
  * outputs: result layers, paths and convergence.csv of a job.
+ *
+ * convergence.csv's last five columns are the error less the reference's own noise (README
+ * "Outputs"): the reference's term mean v_r / (r² + 0.01) does not depend on the test image,
+ * so each row's corrected relMSE is its plain one less the job's reference_relmse (MSE alike),
+ * as mcs_metrics_compute_refvar computes it up to rounding. They are empty where the row was
+ * not measured or the reference carries no variances.
  */
 #include "outputs.h"
 
 #include <jansson.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -20,7 +27,9 @@
 static const char csv_header[] = "iteration,wall_s,render_s,transfer_s,merge_s,denoise_s,"
                                  "budget_s,checkpoint_s,mean_spp,relmse_estimate,"
                                  "relmse_noisy,relmse_denoised,mse_noisy,mse_denoised,"
-                                 "smape_noisy,smape_denoised\n";
+                                 "smape_noisy,smape_denoised,relmse_noisy_less_ref,"
+                                 "relmse_denoised_less_ref,mse_noisy_less_ref,"
+                                 "mse_denoised_less_ref,reference_relmse\n";
 
 mcs_result outputs_path(const struct job *j, const char *name, char *buf, size_t size)
 {
@@ -34,6 +43,25 @@ static void fmt_metric(char *buf, size_t size, double v)
         buf[0] = '\0';
     else
         snprintf(buf, size, "%.9g", v);
+}
+
+#define LESS_REF_COLS 5 /* the columns less the reference's noise, and its own relMSE */
+
+/* Row r's figures less the reference's noise (may be < 0: printed as they are), empty when r
+ * was not measured or the reference's own error is unknown (NaN). */
+static void fmt_less_ref(const struct job *j, const struct job_iter_row *r,
+                         char m[LESS_REF_COLS][METRIC_TEXT])
+{
+    const bool known = r->relmse_noisy >= 0 && !isnan(j->ref_relmse);
+    const double v[LESS_REF_COLS] = {r->relmse_noisy - j->ref_relmse,
+                                     r->relmse_denoised - j->ref_relmse, r->mse_noisy - j->ref_mse,
+                                     r->mse_denoised - j->ref_mse, j->ref_relmse};
+    for (int k = 0; k < LESS_REF_COLS; k++) {
+        if (known)
+            snprintf(m[k], METRIC_TEXT, "%.9g", v[k]);
+        else
+            m[k][0] = '\0';
+    }
 }
 
 mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_row *rows,
@@ -52,13 +80,16 @@ mcs_result outputs_write_convergence(const struct job *j, const struct job_iter_
         const double measured[] = {r->relmse_noisy, r->relmse_denoised, r->mse_noisy,
                                    r->mse_denoised, r->smape_noisy,     r->smape_denoised};
         char m[sizeof measured / sizeof measured[0]][METRIC_TEXT];
+        char less[LESS_REF_COLS][METRIC_TEXT];
         for (size_t k = 0; k < sizeof measured / sizeof measured[0]; k++)
             fmt_metric(m[k], sizeof m[k], measured[k]);
+        fmt_less_ref(j, r, less);
         len += (size_t)snprintf(
             text + len, cap - len,
-            "%u,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.9g,%s,%s,%s,%s,%s,%s\n", r->iteration,
-            r->wall_s, r->render_s, r->transfer_s, r->merge_s, r->denoise_s, r->budget_s,
-            r->checkpoint_s, r->mean_spp, r->relmse_est, m[0], m[1], m[2], m[3], m[4], m[5]);
+            "%u,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.9g,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s\n",
+            r->iteration, r->wall_s, r->render_s, r->transfer_s, r->merge_s, r->denoise_s,
+            r->budget_s, r->checkpoint_s, r->mean_spp, r->relmse_est, m[0], m[1], m[2], m[3], m[4],
+            m[5], less[0], less[1], less[2], less[3], less[4]);
     }
     mcs_result rc = mcs_outfile_write_all(path, text, len, err);
     free(text);

@@ -25,11 +25,23 @@
 
 extern char **environ;
 
-/* Columns read, by header name, in the order of struct cli_curve_row's fields. */
-static const char *const col_names[] = {
-    "iteration",       "wall_s",    "mean_spp",     "relmse_estimate", "relmse_noisy",
-    "relmse_denoised", "mse_noisy", "mse_denoised", "smape_noisy",     "smape_denoised"};
-#define NCOLS (sizeof col_names / sizeof col_names[0])
+/* Columns read, by header name, in the order of struct cli_curve_row's fields; from
+ * FIRST_SIGNED on they may be negative and read as NaN when absent. */
+static const char *const col_names[] = {"iteration",
+                                        "wall_s",
+                                        "mean_spp",
+                                        "relmse_estimate",
+                                        "relmse_noisy",
+                                        "relmse_denoised",
+                                        "mse_noisy",
+                                        "mse_denoised",
+                                        "smape_noisy",
+                                        "smape_denoised",
+                                        "relmse_noisy_less_ref",
+                                        "relmse_denoised_less_ref",
+                                        "reference_relmse"};
+#define NCOLS        (sizeof col_names / sizeof col_names[0])
+#define FIRST_SIGNED 10
 _Static_assert(NCOLS * sizeof(double) == sizeof(struct cli_curve_row), "one column per field");
 
 /* Split line in place at commas into at most max fields; returns how many. */
@@ -66,7 +78,7 @@ static int parse_row(char *line, const int idx[NCOLS], struct cli_curve_row *r)
     int n = split(line, field, CSV_COLS_MAX);
     double *v = (double *)r;
     for (size_t k = 0; k < NCOLS; k++) {
-        v[k] = CLI_CURVE_NONE;
+        v[k] = k >= FIRST_SIGNED ? NAN : CLI_CURVE_NONE;
         if (idx[k] < 0 || idx[k] >= n || field[idx[k]][0] == '\0')
             continue;
         char *end;
@@ -155,44 +167,73 @@ double cli_curve_time_to(const double *t, const double *e, uint32_t n, double ta
     return -1;
 }
 
-int cli_curve_remeasure(const char *dir, const char *reference, struct cli_curve_row *last,
-                        char *variant, size_t variant_size)
+int cli_curve_reference_read(const char *path, struct mcs_metrics_reference *ref)
+{
+    char err[MCS_ERR_LEN] = "";
+    mcs_result r = mcs_metrics_reference_read(path, ref, err);
+    if (r != MCS_OK) {
+        mcs_log_error("%s", err[0] ? err : mcs_strerror(r));
+        return CLI_EXIT_FAILURE;
+    }
+    if (!ref->var)
+        mcs_log_warn("no figures less the reference's noise: %s", ref->why_no_var);
+    return 0;
+}
+
+int cli_curve_remeasure(const char *dir, const struct mcs_metrics_reference *ref,
+                        const char *ref_path, struct cli_curve_row *last, char *variant,
+                        size_t variant_size)
 {
     char path[PATH_BUF], err[MCS_ERR_LEN];
     snprintf(path, sizeof path, "%s/result.exr", dir);
-    float *ref = NULL;
-    uint32_t rw = 0, rh = 0;
     struct mcs_result_image img;
-    if (mcs_exr_read_rgb(reference, NULL, MCS_EXR_RGB_PLANAR, &ref, &rw, &rh, err) != MCS_OK ||
-        mcs_exr_schema_read_result(path, NULL, &img, err) != MCS_OK) {
-        free(ref);
+    if (mcs_exr_schema_read_result(path, NULL, &img, err) != MCS_OK) {
         mcs_log_error("%s", err);
         return CLI_EXIT_FAILURE;
     }
     struct mcs_metrics mn, md;
-    mcs_result r = img.noisy
-                       ? mcs_metrics_compare(img.noisy, img.width, img.height, ref, rw, rh, &mn)
-                       : MCS_ERR_NOT_FOUND;
+    const uint32_t rw = ref->width, rh = ref->height;
+    mcs_result r = img.noisy ? mcs_metrics_compare_refvar(img.noisy, img.width, img.height,
+                                                          ref->rgb, ref->var, rw, rh, &mn)
+                             : MCS_ERR_NOT_FOUND;
     if (r == MCS_OK)
-        r = mcs_metrics_compare(img.rgb, img.width, img.height, ref, rw, rh, &md);
+        r = mcs_metrics_compare_refvar(img.rgb, img.width, img.height, ref->rgb, ref->var, rw, rh,
+                                       &md);
     if (variant)
         snprintf(variant, variant_size, "%s", img.variant);
     mcs_result_image_fini(&img);
-    free(ref);
     if (r != MCS_OK) {
-        mcs_log_error("cannot measure %s against %s: %s", path, reference,
+        mcs_log_error("cannot measure %s against %s: %s", path, ref_path,
                       img.noisy ? mcs_strerror(r) : "no noisy layer");
         return CLI_EXIT_FAILURE;
     }
-    *last = (struct cli_curve_row){last->iteration, last->wall_s, last->mean_spp, last->relmse_est,
-                                   mn.relmse,       md.relmse,    mn.mse,         md.mse,
-                                   mn.smape,        md.smape};
+    *last = (struct cli_curve_row){last->iteration,
+                                   last->wall_s,
+                                   last->mean_spp,
+                                   last->relmse_est,
+                                   mn.relmse,
+                                   md.relmse,
+                                   mn.mse,
+                                   md.mse,
+                                   mn.smape,
+                                   md.smape,
+                                   mn.relmse_less_ref,
+                                   md.relmse_less_ref,
+                                   md.ref_relmse};
     return 0;
 }
 
 void cli_curve_print(FILE *f, int width, double v)
 {
     if (v < 0)
+        fprintf(f, " %*s", width, "-");
+    else
+        fprintf(f, " %*.4g", width, v);
+}
+
+void cli_curve_print_signed(FILE *f, int width, double v)
+{
+    if (isnan(v))
         fprintf(f, " %*s", width, "-");
     else
         fprintf(f, " %*.4g", width, v);

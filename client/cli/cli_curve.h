@@ -12,12 +12,19 @@
 #include <stdint.h>
 #include <stdio.h>
 
+#include "mcs_metrics.h"
+
 #define CLI_CURVE_NONE (-1.0) /* a figure not measured (an empty CSV field) */
 
-/** One convergence.csv row; figures not measured are CLI_CURVE_NONE. */
+/**
+ * One convergence.csv row; figures not measured are CLI_CURVE_NONE, except the three less
+ * the reference's noise (README "Outputs"), which may be negative and are NaN when absent.
+ */
 struct cli_curve_row {
     double iteration, wall_s, mean_spp, relmse_est;
     double relmse_noisy, relmse_denoised, mse_noisy, mse_denoised, smape_noisy, smape_denoised;
+    double relmse_noisy_less_ref, relmse_denoised_less_ref; /* NaN: not in the file */
+    double reference_relmse; /* the reference's own relMSE; NaN: unknown */
 };
 
 /** A run's rows, in file order. */
@@ -32,12 +39,22 @@ int cli_curve_read(const char *path, struct cli_curve *c);
 void cli_curve_free(struct cli_curve *c);
 
 /**
- * Measure dir/result.exr (its noisy layer and its denoised image) against the reference EXR
- * and put relMSE, MSE and SMAPE into *last (its time and spp kept); the result's variant
- * name into variant (may be NULL). 0 or CLI_EXIT_FAILURE (reported).
+ * Read the reference EXR at path into *ref (mcs_metrics_reference_read); when it carries no
+ * variances, say so once on stderr (the figures less its noise are then left out). 0 or
+ * CLI_EXIT_FAILURE (reported); on success mcs_metrics_reference_fini is mandatory.
  */
-int cli_curve_remeasure(const char *dir, const char *reference, struct cli_curve_row *last,
-                        char *variant, size_t variant_size);
+int cli_curve_reference_read(const char *path, struct mcs_metrics_reference *ref);
+
+/**
+ * Measure dir/result.exr (its noisy layer and its denoised image) against the reference ref
+ * (read from ref_path, named in errors) and put relMSE, MSE and SMAPE, and with the
+ * reference's variances the relMSE less its noise and its own relMSE, into *last (its time
+ * and spp kept); the result's variant name into variant (may be NULL). 0 or CLI_EXIT_FAILURE
+ * (reported).
+ */
+int cli_curve_remeasure(const char *dir, const struct mcs_metrics_reference *ref,
+                        const char *ref_path, struct cli_curve_row *last, char *variant,
+                        size_t variant_size);
 
 /*
  * Relative slack of "reaches the target": the same error measured twice (convergence.csv's
@@ -70,5 +87,8 @@ int cli_plot_loglog(const char *prefix, const char *dat, const char *xlabel, con
 
 /** Print v as "%.4g" in a field of `width`, or "-" when v < 0. */
 void cli_curve_print(FILE *f, int width, double v);
+
+/** Print v as "%.4g" in a field of `width`, or "-" when v is NaN (a figure that may be < 0). */
+void cli_curve_print_signed(FILE *f, int width, double v);
 
 #endif

@@ -8,10 +8,16 @@
  *
  * Target rule: --target-relmse E, else the final noisy relMSE of the baseline, which is the
  * uniform (non-adaptive) run with the most mean spp, else the run with the most mean spp.
+ *
+ * Where the reference carries its variances (a statistics EXR given to --reference, or the
+ * runs' convergence.csv *_less_ref columns), each final relMSE less the reference's own noise
+ * is shown beside the plain one (the ratio of two good runs' plain figures is biased toward 1
+ * by the reference's term), and the reference's own relMSE is printed once.
  */
 #include <getopt.h>
 #include <libgen.h>
 #include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -43,7 +49,9 @@ struct entry {
     double time_s;      /* image: its cost */
     struct cli_curve c; /* run: its rows */
     double final_t, final_spp, final_err, final_noisy;
-    double t_target; /* time at the target relMSE; −1 never */
+    double final_less; /* final_err less the reference's noise; NaN unknown */
+    double ref_relmse; /* the reference's own relMSE; NaN unknown */
+    double t_target;   /* time at the target relMSE; −1 never */
 };
 
 struct compare_opts {
@@ -51,6 +59,7 @@ struct compare_opts {
     int n;
     const char *reference, *out;
     double target;
+    struct mcs_metrics_reference ref; /* read from reference, when given */
 };
 
 static void compare_usage(FILE *f)
@@ -189,15 +198,16 @@ static void read_variant(struct entry *e)
 }
 
 /* A run's final figures and its error series (denoised relMSE against wall time). */
-static int load_run(struct entry *e, const char *reference)
+static int load_run(struct entry *e, const struct compare_opts *o)
 {
+    const char *reference = o->reference;
     char csv[CMP_PATH_MAX];
     snprintf(csv, sizeof csv, "%s/convergence.csv", e->path);
     if (cli_curve_read(csv, &e->c) != 0)
         return CLI_EXIT_FAILURE;
     struct cli_curve_row *last = &e->c.row[e->c.n - 1];
     if (reference &&
-        cli_curve_remeasure(e->path, reference, last, e->variant, sizeof e->variant) != 0)
+        cli_curve_remeasure(e->path, &o->ref, reference, last, e->variant, sizeof e->variant) != 0)
         return CLI_EXIT_FAILURE;
     if (!e->variant[0])
         read_variant(e);
@@ -205,6 +215,8 @@ static int load_run(struct entry *e, const char *reference)
     e->final_spp = last->mean_spp;
     e->final_err = last->relmse_denoised;
     e->final_noisy = last->relmse_noisy;
+    e->final_less = last->relmse_denoised_less_ref;
+    e->ref_relmse = last->reference_relmse;
     if (e->final_err < 0) {
         mcs_log_error("%s: no relMSE measured (submit with --reference, or give --reference)", csv);
         return CLI_EXIT_FAILURE;
@@ -212,28 +224,29 @@ static int load_run(struct entry *e, const char *reference)
     return 0;
 }
 
-static int load_image(struct entry *e, const char *reference)
+static int load_image(struct entry *e, const struct compare_opts *o)
 {
     char err[MCS_ERR_LEN];
-    float *ref = NULL, *img = NULL;
-    uint32_t rw, rh, w, h;
+    float *img = NULL;
+    uint32_t w, h;
     struct mcs_metrics m;
-    int rc =
-        mcs_exr_read_rgb(reference, NULL, MCS_EXR_RGB_PLANAR, &ref, &rw, &rh, err) == MCS_OK &&
-                mcs_exr_read_rgb(e->path, NULL, MCS_EXR_RGB_PLANAR, &img, &w, &h, err) == MCS_OK
-            ? 0
-            : CLI_EXIT_FAILURE;
+    const struct mcs_metrics_reference *r = &o->ref;
+    int rc = mcs_exr_read_rgb(e->path, NULL, MCS_EXR_RGB_PLANAR, &img, &w, &h, err) == MCS_OK
+                 ? 0
+                 : CLI_EXIT_FAILURE;
     if (rc != 0)
         mcs_log_error("%s", err);
-    else if (mcs_metrics_compare(img, w, h, ref, rw, rh, &m) != MCS_OK) {
-        mcs_log_error("cannot compare %s with %s (sizes?)", e->path, reference);
+    else if (mcs_metrics_compare_refvar(img, w, h, r->rgb, r->var, r->width, r->height, &m) !=
+             MCS_OK) {
+        mcs_log_error("cannot compare %s with %s (sizes?)", e->path, o->reference);
         rc = CLI_EXIT_FAILURE;
     } else {
         e->final_t = e->time_s;
         e->final_err = m.relmse;
+        e->final_less = m.relmse_less_ref;
+        e->ref_relmse = m.ref_relmse;
         e->final_spp = e->final_noisy = -1;
     }
-    free(ref);
     free(img);
     return rc;
 }
@@ -282,8 +295,9 @@ static void print_table(const struct compare_opts *o, int base, double target)
     printf("target relMSE %.4g (%s); baseline %s\n", target,
            o->target > 0 ? "--target-relmse" : "final noisy relMSE of the baseline",
            o->e[base].label);
-    printf("%-20s %-10s %*s %*s %*s %*s %*s\n", "run", "variant", CMP_COL, "time s", CMP_COL,
-           "mean spp", CMP_COL, "relMSE", CMP_COL, "t@target", CMP_COL, "speed-up");
+    printf("%-20s %-10s %*s %*s %*s %*s %*s %*s\n", "run", "variant", CMP_COL, "time s", CMP_COL,
+           "mean spp", CMP_COL, "relMSE", CMP_COL, "t@target", CMP_COL, "speed-up", CMP_COL,
+           "relMSE-r");
     double tb = o->e[base].t_target;
     for (int i = 0; i < o->n; i++) {
         const struct entry *e = &o->e[i];
@@ -293,10 +307,17 @@ static void print_table(const struct compare_opts *o, int base, double target)
         cli_curve_print(stdout, CMP_COL, e->final_err);
         cli_curve_print(stdout, CMP_COL, e->t_target);
         cli_curve_print(stdout, CMP_COL, tb > 0 && e->t_target > 0 ? tb / e->t_target : -1);
+        cli_curve_print_signed(stdout, CMP_COL, e->final_less);
         printf("\n");
     }
     printf("(relMSE: denoised, final; t@target: wall time to reach the target, '-' never; "
-           "speed-up: baseline's t@target over the run's)\n");
+           "speed-up: baseline's t@target over the run's;\n relMSE-r: relMSE less the "
+           "reference's own noise, from its variances, '-' where it has none)\n");
+    for (int i = 0; i < o->n; i++)
+        if (!isnan(o->e[i].ref_relmse)) {
+            printf("reference's own relMSE (from its variances): %.4g\n", o->e[i].ref_relmse);
+            break;
+        }
 }
 
 static int plot(const struct compare_opts *o, const char *prefix, double target)
@@ -334,8 +355,10 @@ int cmd_compare(int argc, char **argv)
     int rc = parse_args(argc, argv, &o);
     if (rc != 0)
         return rc > 0 ? CLI_EXIT_OK : CLI_EXIT_USAGE;
+    const int read = o.reference ? cli_curve_reference_read(o.reference, &o.ref) : 0;
+    rc = read;
     for (int i = 0; i < o.n && rc == 0; i++)
-        rc = o.e[i].image ? load_image(&o.e[i], o.reference) : load_run(&o.e[i], o.reference);
+        rc = o.e[i].image ? load_image(&o.e[i], &o) : load_run(&o.e[i], &o);
     int base = rc == 0 ? baseline(&o) : -1;
     double target = o.target > 0 ? o.target : base >= 0 ? o.e[base].final_noisy : -1;
     if (rc == 0 && !(target > 0)) {
@@ -354,5 +377,7 @@ int cmd_compare(int argc, char **argv)
         printf("plot: %s.png %s.svg\n", o.out ? o.out : CMP_PREFIX, o.out ? o.out : CMP_PREFIX);
     for (int i = 0; i < o.n; i++)
         cli_curve_free(&o.e[i].c);
+    if (o.reference && read == 0)
+        mcs_metrics_reference_fini(&o.ref);
     return rc;
 }

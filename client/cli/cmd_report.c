@@ -4,10 +4,14 @@
  * measured) and a log-log plot of relMSE against wall time (gnuplot: PREFIX.png, PREFIX.svg,
  * with its data PREFIX.dat and script PREFIX.gp). With --reference the final image of the
  * directory (result.exr: its noisy layer and its denoised image) is measured again against
- * that reference and replaces the last row's figures.
+ * that reference and replaces the last row's figures. Where the reference carries its
+ * variances (convergence.csv's *_less_ref columns, or a statistics EXR given to --reference),
+ * the relMSE less the reference's own noise is shown beside the plain one and plotted, and the
+ * reference's own relMSE is printed once.
  */
 #include <getopt.h>
 #include <limits.h>
+#include <math.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,11 +20,13 @@
 
 #include "cli.h"
 #include "cli_curve.h"
+#include "mcs_metrics.h"
 #include "mcs_log.h"
 
 #define REPORT_PATH_MAX 4096
 #define REPORT_PREFIX   "report"
 #define REPORT_COL      10 /* width of a figure in the table */
+#define REPORT_SIGNED   2  /* the last columns: less the reference's noise, may be < 0 */
 
 enum report_opt { OPT_REFERENCE = UCHAR_MAX + 1, OPT_OUT };
 
@@ -80,26 +86,50 @@ static int parse_args(int argc, char **argv, struct report_opts *o)
     return 0;
 }
 
+/* The reference's own relMSE of the last row that has it; NaN when none does. */
+static double reference_relmse(const struct cli_curve *c)
+{
+    for (uint32_t i = c->n; i-- > 0;)
+        if (!isnan(c->row[i].reference_relmse))
+            return c->row[i].reference_relmse;
+    return NAN;
+}
+
 static void print_table(const struct cli_curve *c)
 {
-    static const char *const head[] = {"time s", "mean spp", "est relMSE", "relMSE n", "relMSE d",
-                                       "MSE n",  "MSE d",    "SMAPE n",    "SMAPE d"};
+    static const char *const head[] = {"time s",   "mean spp",   "est relMSE", "relMSE n",
+                                       "relMSE d", "MSE n",      "MSE d",      "SMAPE n",
+                                       "SMAPE d",  "relMSE n-r", "relMSE d-r"};
     printf("%9s", "iteration");
     for (size_t k = 0; k < sizeof head / sizeof head[0]; k++)
         printf(" %*s", REPORT_COL, head[k]);
     printf("\n");
     for (uint32_t i = 0; i < c->n; i++) {
         const struct cli_curve_row *r = &c->row[i];
-        const double v[] = {r->wall_s,       r->mean_spp,        r->relmse_est,
-                            r->relmse_noisy, r->relmse_denoised, r->mse_noisy,
-                            r->mse_denoised, r->smape_noisy,     r->smape_denoised};
+        const double v[] = {r->wall_s,
+                            r->mean_spp,
+                            r->relmse_est,
+                            r->relmse_noisy,
+                            r->relmse_denoised,
+                            r->mse_noisy,
+                            r->mse_denoised,
+                            r->smape_noisy,
+                            r->smape_denoised,
+                            r->relmse_noisy_less_ref,
+                            r->relmse_denoised_less_ref};
+        const size_t nv = sizeof v / sizeof v[0];
         printf("%9.0f", r->iteration);
-        for (size_t k = 0; k < sizeof v / sizeof v[0]; k++)
-            cli_curve_print(stdout, REPORT_COL, v[k]);
+        for (size_t k = 0; k < nv; k++)
+            (k + REPORT_SIGNED < nv ? cli_curve_print : cli_curve_print_signed)(stdout, REPORT_COL,
+                                                                                v[k]);
         printf("\n");
     }
     printf("(n: noisy mean, d: denoised; relMSE, MSE, SMAPE against the reference, '-' where "
-           "not measured; est: the daemon's estimate of the noisy relMSE from the variances)\n");
+           "not measured; est: the daemon's estimate of the noisy relMSE from the variances;\n"
+           " -r: less the reference's own noise, from its variances, '-' where it has none)\n");
+    const double own = reference_relmse(c);
+    if (!isnan(own))
+        printf("reference's own relMSE (from its variances): %.4g\n", own);
 }
 
 /* One data block (wall_s, figure) of the rows where the figure was measured; rows written. */
@@ -137,6 +167,8 @@ static int plot(const struct cli_curve *c, const char *prefix)
          {"denoised relMSE", "linespoints pt 5"}},
         {offsetof(struct cli_curve_row, relmse_est) / sizeof(double),
          {"estimated noisy relMSE", "lines dt 3"}},
+        {offsetof(struct cli_curve_row, relmse_denoised_less_ref) / sizeof(double),
+         {"denoised relMSE less the reference noise", "linespoints pt 4 dt 2"}},
     };
     struct cli_plot_series used[sizeof all / sizeof all[0]];
     int nused = 0;
@@ -171,7 +203,14 @@ int cmd_report(int argc, char **argv)
     struct cli_curve c;
     if (cli_curve_read(csv, &c) != 0)
         return CLI_EXIT_FAILURE;
-    rc = o.reference ? cli_curve_remeasure(o.dir, o.reference, &c.row[c.n - 1], NULL, 0) : 0;
+    if (o.reference) {
+        struct mcs_metrics_reference ref;
+        const int read = cli_curve_reference_read(o.reference, &ref);
+        rc = read == 0 ? cli_curve_remeasure(o.dir, &ref, o.reference, &c.row[c.n - 1], NULL, 0)
+                       : read;
+        if (read == 0)
+            mcs_metrics_reference_fini(&ref);
+    }
     if (rc == 0) {
         print_table(&c);
         rc = plot(&c, prefix);

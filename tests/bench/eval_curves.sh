@@ -108,4 +108,5 @@ images=$(awk '/^oidn_compare: .* compare / && index($0, " --image ") {
 # shellcheck disable=SC2086
 "$bin/mcstat" compare $dirs $images --reference "$ref" -o "$out/compare" | tee "$out/compare.txt"
 # The equal-sample table (mean spp: the load-independent axis) beside compare's wall-time one.
-python3 tests/bench/eval_curves.py "$out" | tee "$out/summary.txt"
+python3 tests/bench/eval_curves.py "$out" --reference "$ref" --mcstat "$bin/mcstat" |
+    tee "$out/summary.txt"

@@ -89,8 +89,13 @@ static void test_outputs(void **state)
     assert_png_size(mcs_test_tmp_path("a/spp.png"), RES, RES + MCS_PNG_BAR_ROWS);
     char *csv = mcs_test_read_file(mcs_test_tmp_path("a/convergence.csv"));
     assert_non_null(strstr(csv, "relmse_noisy,relmse_denoised,mse_noisy,mse_denoised,"
-                                "smape_noisy,smape_denoised\n"));
+                                "smape_noisy,smape_denoised,relmse_noisy_less_ref,"
+                                "relmse_denoised_less_ref,mse_noisy_less_ref,"
+                                "mse_denoised_less_ref,reference_relmse\n"));
     assert_int_equal(count_rows(csv, NULL, NULL), NITER);
+    /* the shipped reference has no variances: the last five columns are empty on every row */
+    for (char *p; (p = strstr(csv, ",,,,,\n")) != NULL;)
+        memmove(p, p + strlen(",,,,,"), strlen(p + strlen(",,,,,")) + 1);
     assert_null(strstr(csv, ",,")); /* eval_every 1: every row measured */
     free(csv);
 }
@@ -201,8 +206,11 @@ static void test_compare_target_slack(void **state)
     const char *row = strstr(out, "\na ");
     assert_non_null(row);
     const char *end = strchr(row + 1, '\n');
-    /* t@target is a number and the speed-up over itself is exactly 1 */
-    assert_true(end - row > 2 && strncmp(end - 2, " 1", 2) == 0);
+    /* t@target is a number and the speed-up over itself is exactly 1; then relMSE-r, "-"
+     * (the shipped reference has no variances), in a field of CMP_COL + 1 characters */
+    const long field = 11;
+    assert_true(end - row > field + 2 && strncmp(end - field - 2, " 1", 2) == 0);
+    assert_true(end[-1] == '-');
     free(out);
 }
 
