@@ -898,8 +898,7 @@ INGEST_TARGET void merge_rows_avx2(struct mcs_stats *dst, uint32_t x0, uint32_t 
 }
 #endif
 
-static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
-                       const struct mcs_stats *src)
+static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_t y0, const struct mcs_stats *src)
 {
 #if INGEST_AVX2
     if (mcs_cpu_avx2()) {
