@@ -1268,10 +1268,10 @@ static void test_merge_checked_refuses(void **state)
  */
 enum { FU_W = 80, FU_H = 76, FU_TW = 64, FU_TH = 64, FU_X0 = 16, FU_Y0 = 12, FU_SPP_MAX = 9 };
 #define FU_FIREFLY 1e4 /* a rare bright sample of the random tiles */
-#define FU_BAD_X 37 /* the corrupted pixel: mid-tile, mid-run */
-#define FU_BAD_Y 21
-#define FU_BAD_PX (FU_BAD_Y * FU_TW + FU_BAD_X)
-#define FU_BAD_N  5 /* its samples */
+#define FU_BAD_X   37  /* the corrupted pixel: mid-tile, mid-run */
+#define FU_BAD_Y   21
+#define FU_BAD_PX  (FU_BAD_Y * FU_TW + FU_BAD_X)
+#define FU_BAD_N   5 /* its samples */
 
 /* n samples into pixel (x, y): radiance with zeros and a rare firefly, positions, features. */
 static void add_random(struct mcs_stats *st, uint32_t x, uint32_t y, uint32_t n,
@@ -1363,8 +1363,9 @@ static void test_screen_every_plane(void **state)
             *v = bad[k];
             const int position = p == f.layout.plane_su || p == f.layout.plane_sv;
             /* 1e300 is beyond every bound of a 5-sample pixel; a position sum says so itself */
-            const mcs_result want =
-                code[k] ? code[k] : position ? MCS_ERR_INVALID_ARGUMENT : MCS_ERR_TOO_BIG;
+            const mcs_result want = code[k]    ? code[k]
+                                    : position ? MCS_ERR_INVALID_ARGUMENT
+                                               : MCS_ERR_TOO_BIG;
             char what[64];
             snprintf(what, sizeof what, "plane %u, value %g", p, bad[k]);
             expect_refused(&f, &f.tile, f.counts, want, what);
@@ -1426,7 +1427,7 @@ static void test_screen_counts_and_bounds(void **state)
     fixture_fini(&f);
 }
 
-/* ---- the scalar formulas of block_merge, for the full statistics set (mcl) ---------------- */
+/* ---- the scalar formulas of block_merge, for any statistics set ------------------------- */
 
 struct weights {
     double fa, fb, nab, sqrt_nab, su_a, sv_a, su_b, sv_b;
@@ -1438,26 +1439,54 @@ static double ref_mean(double mu_a, double mu_b, double delta, const struct weig
     return m->b_heavier ? mu_b - delta * m->fa : mu_a + delta * m->fb;
 }
 
-static void ref_block(double *a, const double *b, const struct weights *m)
+/* Transform k's block of a ⊕ b: the statistics its mask carries (M3 needs M2, M4 needs M3). */
+static void ref_block(const struct mcs_layout *l, uint32_t k, double *a, const double *b,
+                      const struct weights *m)
 {
-    enum { MU = 0, M2 = 3, M3 = 6, M4 = 9, CX = 12, CY = 15, M1 = 18 };
-    for (int c = 0; c < MCS_CHANNELS; c++) {
-        const double mu_a = a[MU + c], mu_b = b[MU + c], delta = mu_b - mu_a, d2 = delta * delta;
-        const double m2a = a[M2 + c], m2b = b[M2 + c], m3a = a[M3 + c], m3b = b[M3 + c];
-        const double fa2 = m->fa * m->fa, fb2 = m->fb * m->fb;
-        a[MU + c] = ref_mean(mu_a, mu_b, delta, m);
-        a[M2 + c] = m2a + m2b + d2 * m->nab;
-        a[M3 + c] = m3a + m3b + d2 * delta * m->nab * (m->fa - m->fb) +
-                    3.0 * delta * (m->fa * m2b - m->fb * m2a);
-        a[M4 + c] = a[M4 + c] + b[M4 + c] + d2 * d2 * m->nab * (fa2 - m->fa * m->fb + fb2) +
-                    6.0 * d2 * (fa2 * m2b + fb2 * m2a) + 4.0 * delta * (m->fa * m3b - m->fb * m3a);
-        a[CX + c] += b[CX + c] + delta * (m->fa * m->su_b - m->fb * m->su_a);
-        a[CY + c] += b[CY + c] + delta * (m->fa * m->sv_b - m->fb * m->sv_a);
-        a[M1 + c] += b[M1 + c] + fabs(delta) * m->sqrt_nab;
+    const uint32_t *pl = l->plane[k];
+    const uint32_t none = MCS_LAYOUT_NO_PLANE;
+    const double fa2 = m->fa * m->fa, fb2 = m->fb * m->fb;
+    for (uint32_t c = 0; c < MCS_CHANNELS; c++) {
+        const uint32_t mu = pl[MCS_STAT_MEAN] + c;
+        const double mu_a = a[mu], mu_b = b[mu], delta = mu_b - mu_a, d2 = delta * delta;
+        a[mu] = ref_mean(mu_a, mu_b, delta, m);
+        if (pl[MCS_STAT_M2] != none) {
+            const uint32_t i2 = pl[MCS_STAT_M2] + c;
+            const double m2a = a[i2], m2b = b[i2];
+            a[i2] = m2a + m2b + d2 * m->nab;
+            if (pl[MCS_STAT_M3] != none) {
+                const uint32_t i3 = pl[MCS_STAT_M3] + c;
+                const double m3a = a[i3], m3b = b[i3];
+                a[i3] = m3a + m3b + d2 * delta * m->nab * (m->fa - m->fb) +
+                        3.0 * delta * (m->fa * m2b - m->fb * m2a);
+                if (pl[MCS_STAT_M4] != none) {
+                    const uint32_t i4 = pl[MCS_STAT_M4] + c;
+                    a[i4] = a[i4] + b[i4] + d2 * d2 * m->nab * (fa2 - m->fa * m->fb + fb2) +
+                            6.0 * d2 * (fa2 * m2b + fb2 * m2a) +
+                            4.0 * delta * (m->fa * m3b - m->fb * m3a);
+                }
+            }
+        }
+        if (pl[MCS_STAT_CX] != none)
+            a[pl[MCS_STAT_CX] + c] +=
+                b[pl[MCS_STAT_CX] + c] + delta * (m->fa * m->su_b - m->fb * m->su_a);
+        if (pl[MCS_STAT_CY] != none)
+            a[pl[MCS_STAT_CY] + c] +=
+                b[pl[MCS_STAT_CY] + c] + delta * (m->fa * m->sv_b - m->fb * m->sv_a);
+        if (pl[MCS_STAT_M1] != none)
+            a[pl[MCS_STAT_M1] + c] += b[pl[MCS_STAT_M1] + c] + fabs(delta) * m->sqrt_nab;
     }
 }
 
-/* Pixel a (count na) ⊕ b (count nb > 0), mcl records: S_u, S_v, two full blocks, features. */
+/* count features from plane `first` (NO_PLANE: none) merged as running means. */
+static void ref_features(double *a, const double *b, uint32_t first, uint32_t count,
+                         const struct weights *m)
+{
+    for (uint32_t i = 0; first != MCS_LAYOUT_NO_PLANE && i < count; i++)
+        a[first + i] = ref_mean(a[first + i], b[first + i], b[first + i] - a[first + i], m);
+}
+
+/* Pixel a (count na) ⊕ b (count nb > 0) of layout l: S_u, S_v, every block, the features. */
 static void ref_pixel(const struct mcs_layout *l, double *a, uint64_t na, const double *b,
                       uint64_t nb)
 {
@@ -1469,19 +1498,41 @@ static void ref_pixel(const struct mcs_layout *l, double *a, uint64_t na, const 
     struct weights m = {.fa = (double)na / n, .fb = (double)nb / n, .b_heavier = nb > na};
     m.nab = (double)na * m.fb;
     m.sqrt_nab = sqrt(m.nab);
-    m.su_a = a[l->plane_su];
-    m.sv_a = a[l->plane_sv];
-    m.su_b = b[l->plane_su];
-    m.sv_b = b[l->plane_sv];
-    for (uint32_t k = 0; k < l->ntransforms; k++)
-        ref_block(a + l->plane[k][MCS_STAT_MEAN], b + l->plane[k][MCS_STAT_MEAN], &m);
-    a[l->plane_su] = m.su_a + m.su_b;
-    a[l->plane_sv] = m.sv_a + m.sv_b;
-    for (uint32_t i = 0; i < 3; i++) {
-        double *ga = a + l->plane_albedo + i, *gn = a + l->plane_normal + i;
-        *ga = ref_mean(*ga, b[l->plane_albedo + i], b[l->plane_albedo + i] - *ga, &m);
-        *gn = ref_mean(*gn, b[l->plane_normal + i], b[l->plane_normal + i] - *gn, &m);
+    const int cov = l->plane_su != MCS_LAYOUT_NO_PLANE;
+    if (cov) {
+        m.su_a = a[l->plane_su];
+        m.sv_a = a[l->plane_sv];
+        m.su_b = b[l->plane_su];
+        m.sv_b = b[l->plane_sv];
     }
+    for (uint32_t k = 0; k < l->ntransforms; k++)
+        if (l->stats[k])
+            ref_block(l, k, a, b, &m);
+    if (cov) {
+        a[l->plane_su] = m.su_a + m.su_b;
+        a[l->plane_sv] = m.sv_a + m.sv_b;
+    }
+    ref_features(a, b, l->plane_albedo, 3, &m);
+    ref_features(a, b, l->plane_normal, 3, &m);
+    ref_features(a, b, l->plane_depth, 1, &m);
+}
+
+/* Tile t merged into ref at (x0, y0) by the formulas above. */
+static void ref_merge(struct mcs_stats *ref, uint32_t x0, uint32_t y0, const struct mcs_stats *t)
+{
+    const struct mcs_layout *l = &ref->layout;
+    for (uint32_t y = 0; y < t->height; y++)
+        for (uint32_t x = 0; x < t->width; x++) {
+            const size_t px = (size_t)(y0 + y) * ref->width + x0 + x;
+            const uint64_t nb = t->count[(size_t)y * t->width + x];
+            if (nb == 0)
+                continue;
+            ref_pixel(l, ref->acc + px * l->nplanes, ref->count[px],
+                      t->acc + ((size_t)y * t->width + x) * l->nplanes, nb);
+            ref->count[px] += nb;
+        }
+    for (int k = 0; k < MCS_REJECT_COUNT; k++)
+        ref->rejected[k] += t->rejected[k];
 }
 
 /* Three rounds of tiles into a frame (the second round heavier than the first, so both sides
@@ -1513,18 +1564,7 @@ static void test_merge_bits(void **state)
         if (r != MCS_OK)
             print_error("round %d: %s\n", round, err);
         assert_int_equal(r, MCS_OK);
-        for (uint32_t y = 0; y < FU_TH; y++)
-            for (uint32_t x = 0; x < FU_TW; x++) {
-                const size_t px = (size_t)(y0 + y) * FU_W + x0 + x;
-                const uint64_t nb = t.count[y * FU_TW + x];
-                if (nb == 0)
-                    continue;
-                ref_pixel(l, ref.acc + px * l->nplanes, ref.count[px],
-                          t.acc + (size_t)(y * FU_TW + x) * l->nplanes, nb);
-                ref.count[px] += nb;
-            }
-        for (int k = 0; k < MCS_REJECT_COUNT; k++)
-            ref.rejected[k] += t.rejected[k];
+        ref_merge(&ref, x0, y0, &t);
         mcs_stats_fini(&t);
     }
     assert_stats_equal(&f.frame, &ref);
@@ -1532,6 +1572,58 @@ static void test_merge_bits(void **state)
     mcs_stats_fini(&ref);
     mcs_stats_fini(&checked);
     fixture_fini(&f);
+}
+
+/* Every shipped statistics set and a hand-made one (M1 without M3, a second transform with
+ * fewer statistics, depth: the non-prefix path and the scalar feature merge) merge to the
+ * formulas' bits, through mcs_stats_merge and mcs_stats_merge_checked; two rounds, the second
+ * heavier, so both sides of b_heavier run. */
+static void test_merge_bits_layouts(void **state)
+{
+    (void)state;
+    const char *const names[] = {"noisy", "moon", "statmc", "m", "mc", "mcl", "mt5", NULL};
+    unsigned short seed[3] = {14, 5, 2026};
+    for (size_t i = 0; i <= sizeof names / sizeof names[0] - 1; i++) {
+        struct mcs_layout l = {0};
+        if (names[i]) {
+            assert_int_equal(mcs_layout_from_name(names[i], &l), MCS_OK);
+        } else {
+            l.ntransforms = 2;
+            l.lambda[0] = 1.0;
+            l.lambda[1] = 0.5;
+            l.stats[0] =
+                MCS_STAT_BIT(MCS_STAT_MEAN) | MCS_STAT_BIT(MCS_STAT_M2) | MCS_STAT_BIT(MCS_STAT_M1);
+            l.stats[1] = MCS_STAT_BIT(MCS_STAT_MEAN) | MCS_STAT_BIT(MCS_STAT_M2);
+            l.features = MCS_FEATURE_ALBEDO | MCS_FEATURE_DEPTH;
+            assert_int_equal(mcs_layout_finish(&l, NULL), MCS_OK);
+        }
+        struct mcs_stats frame, ref, checked;
+        assert_int_equal(mcs_stats_init(&frame, &l, FU_W, FU_H), MCS_OK);
+        fill_varied(&frame, seed, NULL);
+        stats_copy(&ref, &frame);
+        stats_copy(&checked, &frame);
+        for (uint32_t round = 0; round < 2; round++) {
+            struct mcs_stats t;
+            uint32_t want[FU_TW * FU_TH];
+            assert_int_equal(mcs_stats_init(&t, &l, FU_TW, FU_TH), MCS_OK);
+            for (uint32_t p = 0; p < FU_TW * FU_TH; p++) {
+                want[p] = (uint32_t)(uniform(seed) * (FU_SPP_MAX + 1)) * (round ? 4 : 1);
+                add_random(&t, p % FU_TW, p / FU_TW, want[p], seed);
+            }
+            const uint32_t x0 = FU_X0 - 9 * round, y0 = FU_Y0 - 3 * round;
+            char err[MCS_ERR_LEN] = "";
+            assert_int_equal(mcs_stats_merge(&frame, x0, y0, &t), MCS_OK);
+            if (mcs_stats_merge_checked(&checked, x0, y0, &t, want, err) != MCS_OK)
+                fail_msg("%s: %s", names[i] ? names[i] : "custom", err);
+            ref_merge(&ref, x0, y0, &t);
+            mcs_stats_fini(&t);
+        }
+        assert_stats_equal(&frame, &ref);
+        assert_stats_equal(&checked, &ref);
+        mcs_stats_fini(&frame);
+        mcs_stats_fini(&ref);
+        mcs_stats_fini(&checked);
+    }
 }
 
 /* ---- the baseline loops: the AVX2 ones run above where the CPU has AVX2 -------------------- */
@@ -1572,7 +1664,10 @@ static int baseline_off(void **state)
     return 0;
 }
 
-#define BASELINE(test) {"baseline " #test, test, baseline_on, baseline_off, NULL}
+#define BASELINE(test)                                                                             \
+    {                                                                                              \
+        "baseline " #test, test, baseline_on, baseline_off, NULL                                   \
+    }
 
 int main(void)
 {
@@ -1597,10 +1692,12 @@ int main(void)
         cmocka_unit_test(test_screen_every_plane),
         cmocka_unit_test(test_screen_counts_and_bounds),
         cmocka_unit_test(test_merge_bits),
+        cmocka_unit_test(test_merge_bits_layouts),
         cmocka_unit_test(test_cpu_switch),
         BASELINE(test_screen_every_plane),
         BASELINE(test_screen_counts_and_bounds),
         BASELINE(test_merge_bits),
+        BASELINE(test_merge_bits_layouts),
         BASELINE(test_merge_checked_identical_bits),
         BASELINE(test_merge_checked_refuses),
         BASELINE(test_merge_partitions),
