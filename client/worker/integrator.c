@@ -601,7 +601,7 @@ mcs_result integrator_tri_table(const struct scene *sc, const struct lights *L,
         t[li].has_n = m->normals ? -1 : 0;
         t[li].two_sided = m->emission.two_sided ? -1 : 0;
         t[li].flip = m->flip_normal ? -1 : 0;
-        t[li].on = true;
+        t[li].on = -1;
     }
     return r;
 }
@@ -615,20 +615,9 @@ static bool integrator_simd_triangle(const struct integrator *it, uint32_t li, f
 {
     if (!it->tri || !it->tri[li].on)
         return false;
-    const struct integrator_tri *t = &it->tri[li];
-    for (uint32_t k = 0; k < 3; k++)
-        for (uint32_t c = 0; c < 3; c++) {
-            d->tri[k][c][j] = t->p[k][c];
-            d->tn[k][c][j] = t->n[k][c];
-        }
-    for (uint32_t c = 0; c < 3; c++)
-        d->lli[c][j] = t->L[c];
-    d->has_n[j] = t->has_n;
+    d->lidx[j] = (int32_t)li;
     d->lu[0][j] = u[0];
     d->lu[1][j] = u[1];
-    d->inv_area[j] = t->inv_area;
-    d->two_sided[j] = t->two_sided;
-    d->flip[j] = t->flip;
     d->lmode[j] = ISIMD_LIGHT_TRIANGLE;
     d->lpdf[j] = pmf;
     return true;
@@ -938,5 +927,6 @@ void integrator_sample_wave_simd(const struct integrator *it, uint32_t n, const 
 {
     /* Zeroed: the kernel also computes the padding lanes of a short batch. */
     struct integrator_simd_batches bt = {0};
+    bt.surf.d.tris = bt.fused.d.tris = it->tri;
     integrator_wave_loop(it, n, org, dir, rng, out, cnt, integrator_simd_available() ? &bt : NULL);
 }

@@ -76,8 +76,9 @@ struct integrator {
                                          SIMD kernel needs to sample it (integrator_tri_table) */
 };
 
-/** A light as the SIMD kernel samples it: a triangle of an emitting mesh (integrator_simd.h's
-    ISIMD_LIGHT_TRIANGLE inputs), gathered once per job instead of at every vertex. */
+/** A light as the SIMD kernel samples it: a triangle of an emitting mesh, gathered once per job
+    instead of at every vertex; the kernel gathers its fields by light index (integrator_simd.h's
+    ISIMD_LIGHT_TRIANGLE lanes), so they are all 4-byte words. */
 struct integrator_tri {
     float p[3][3];     /* vertex k's position, coordinate c at p[k][c] */
     float n[3][3];     /* vertex normals (has_n), else (0, 0, 1) */
@@ -86,8 +87,8 @@ struct integrator_tri {
     int32_t has_n;     /* −1: the mesh has vertex normals */
     int32_t two_sided; /* −1: emits on both sides */
     int32_t flip;      /* −1: flip_normal */
-    bool on;           /* a triangle light with an area and a non-black emission; others are
-                          sampled by lights_sample */
+    int32_t on;        /* −1: a triangle light with an area and a non-black emission; others
+                          (0) are sampled by lights_sample */
 };
 
 /**

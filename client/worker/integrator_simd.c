@@ -11,9 +11,11 @@
 
 #include <immintrin.h>
 #include <math.h>
+#include <stddef.h>
 
 #include "bsdf_internal.h"
 #include "embree_scene.h"
+#include "integrator.h"
 #include "simd8.h"
 #include "vecmath.h"
 
@@ -192,18 +194,47 @@ ISIMD_TARGET void isimd_uniform_triangle(__m256 u0, __m256 u1, __m256 *bx, __m25
     *by = isimd_sel(lower, _mm256_sub_ps(u1, hx), hy);
 }
 
+/* The kernel gathers integrator_tri fields as 32-bit words. */
+_Static_assert(sizeof(struct integrator_tri) % sizeof(float) == 0,
+               "integrator_tri must be a whole number of 32-bit words");
+#define ISIMD_TRI_WORDS ((int)(sizeof(struct integrator_tri) / sizeof(float)))
+
+/* The float at byte offset `off` of entry idx/ISIMD_TRI_WORDS of the table, per lane. */
+ISIMD_TARGET __m256 isimd_gather(const struct integrator_tri *t, __m256i idx, size_t off)
+{
+    return _mm256_i32gather_ps((const float *)(const void *)((const char *)t + off), idx,
+                               sizeof(float));
+}
+
+ISIMD_TARGET __m256 isimd_gather_mask(const struct integrator_tri *t, __m256i idx, size_t off)
+{
+    return _mm256_castsi256_ps(_mm256_i32gather_epi32(
+        (const int *)(const void *)((const char *)t + off), idx, sizeof(int32_t)));
+}
+
+/* Vertex k of the lanes' triangles: positions (normals: n) at idx. */
+ISIMD_TARGET s8_v3 isimd_gather_vertex(const struct integrator_tri *t, __m256i idx, int k,
+                                       bool normal)
+{
+    size_t base = normal ? offsetof(struct integrator_tri, n) : offsetof(struct integrator_tri, p);
+    size_t row = base + (size_t)k * 3 * sizeof(float);
+    return (s8_v3){isimd_gather(t, idx, row), isimd_gather(t, idx, row + sizeof(float)),
+                   isimd_gather(t, idx, row + 2 * sizeof(float))};
+}
+
 /*
  * The emitter's geometric normal as embree_surface_triangle orients it: towards the
  * interpolated shading normal where the mesh has vertex normals (v3_face_forward), else negated
  * by flip_normal.
  */
-ISIMD_TARGET s8_v3 isimd_orient(struct isimd_diffuse *d, s8_v3 ng, __m256 b0, __m256 b1, __m256 b2)
+ISIMD_TARGET s8_v3 isimd_orient(const struct integrator_tri *t, __m256i idx, __m256 has_n,
+                                __m256 flip, s8_v3 ng, __m256 b0, __m256 b1, __m256 b2)
 {
     __m256 neg = isimd_set(-0.0f), z = _mm256_setzero_ps();
-    __m256 has_n = isimd_mask(d->has_n);
-    __m256 flip = _mm256_andnot_ps(has_n, isimd_mask(d->flip));
+    flip = _mm256_andnot_ps(has_n, flip);
     if (_mm256_movemask_ps(has_n) != 0) {
-        s8_v3 n0 = s8_load3(d->tn[0]), n1 = s8_load3(d->tn[1]), n2 = s8_load3(d->tn[2]);
+        s8_v3 n0 = isimd_gather_vertex(t, idx, 0, true), n1 = isimd_gather_vertex(t, idx, 1, true);
+        s8_v3 n2 = isimd_gather_vertex(t, idx, 2, true);
         s8_v3 ns =
             isimd_add(isimd_add(isimd_scale(n0, b0), isimd_scale(n1, b1)), isimd_scale(n2, b2));
         __m256 len = _mm256_sqrt_ps(s8_dot(ns, ns));
@@ -220,8 +251,8 @@ ISIMD_TARGET s8_v3 isimd_orient(struct isimd_diffuse *d, s8_v3 ng, __m256 b0, __
 
 /*
  * lights_sample_triangle for the ISIMD_LIGHT_TRIANGLE lanes, seen from p: their light sample
- * (lwi, ldist, lpdf = pmf × density) and mode ISIMD_LIGHT_AREA, or ISIMD_LIGHT_NONE when it
- * carries no light.
+ * (lwi, ldist, lli, lpdf = pmf × density) and mode ISIMD_LIGHT_AREA, or ISIMD_LIGHT_NONE when
+ * it carries no light. The triangles are gathered from d->tris by light index.
  */
 ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, s8_v3 p)
 {
@@ -230,8 +261,14 @@ ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, s8_v3 p)
         _mm256_castsi256_ps(_mm256_cmpeq_epi32(mode, _mm256_set1_epi32(ISIMD_LIGHT_TRIANGLE)));
     if (_mm256_movemask_ps(tri) == 0)
         return;
+    const struct integrator_tri *t = d->tris;
+    /* Other lanes read entry 0 (any lane that is a triangle proves the table has one). */
+    __m256i idx = _mm256_mullo_epi32(
+        _mm256_and_si256(_mm256_loadu_si256((const __m256i *)d->lidx), _mm256_castps_si256(tri)),
+        _mm256_set1_epi32(ISIMD_TRI_WORDS));
     __m256 z = _mm256_setzero_ps(), one = isimd_set(1.0f);
-    s8_v3 p0 = s8_load3(d->tri[0]), p1 = s8_load3(d->tri[1]), p2 = s8_load3(d->tri[2]);
+    s8_v3 p0 = isimd_gather_vertex(t, idx, 0, false), p1 = isimd_gather_vertex(t, idx, 1, false);
+    s8_v3 p2 = isimd_gather_vertex(t, idx, 2, false);
     __m256 bx, by;
     isimd_uniform_triangle(_mm256_loadu_ps(d->lu[0]), _mm256_loadu_ps(d->lu[1]), &bx, &by);
     /* embree_surface_triangle(b1 = b.y, b2 = 1 − b.x − b.y) */
@@ -246,20 +283,28 @@ ISIMD_TARGET void isimd_sample_triangles(struct isimd_diffuse *d, s8_v3 p)
     __m256 nlen = _mm256_sqrt_ps(s8_dot(ng, ng));
     __m256 nscale = _mm256_div_ps(one, nlen);
     ng = isimd_scale(ng, isimd_sel(isimd_gt(nlen, z), nscale, one));
-    ng = isimd_orient(d, ng, b0, b1, b2);
+    ng = isimd_orient(t, idx, isimd_gather_mask(t, idx, offsetof(struct integrator_tri, has_n)),
+                      isimd_gather_mask(t, idx, offsetof(struct integrator_tri, flip)), ng, b0, b1,
+                      b2);
     s8_v3 dv = {_mm256_sub_ps(q.x, p.x), _mm256_sub_ps(q.y, p.y), _mm256_sub_ps(q.z, p.z)};
     __m256 d2 = s8_dot(dv, dv), dist = _mm256_sqrt_ps(d2);
     __m256 ok = _mm256_and_ps(tri, isimd_gt(dist, z));
     s8_v3 wi = isimd_scale(dv, _mm256_div_ps(one, dist));
     __m256 ng_wi = s8_dot(ng, wi);
     /* One-sided emitters light only the side ng points to: dot(ng, −wi) > 0. */
-    ok = _mm256_and_ps(ok, _mm256_or_ps(isimd_mask(d->two_sided), isimd_gt(z, ng_wi)));
+    __m256 two_sided = isimd_gather_mask(t, idx, offsetof(struct integrator_tri, two_sided));
+    ok = _mm256_and_ps(ok, _mm256_or_ps(two_sided, isimd_gt(z, ng_wi)));
     __m256 cos_l = isimd_abs(ng_wi);
-    __m256 pdf = _mm256_div_ps(_mm256_mul_ps(_mm256_loadu_ps(d->inv_area), d2), cos_l);
+    __m256 inv_area = isimd_gather(t, idx, offsetof(struct integrator_tri, inv_area));
+    __m256 pdf = _mm256_div_ps(_mm256_mul_ps(inv_area, d2), cos_l);
     ok = _mm256_and_ps(ok, _mm256_and_ps(isimd_gt(cos_l, z), isimd_gt(pdf, z)));
     s8_v3 lwi = s8_load3(d->lwi);
     lwi = s8_sel3(tri, wi, lwi);
     s8_store3(d->lwi, lwi);
+    size_t lo = offsetof(struct integrator_tri, L);
+    s8_v3 le = {isimd_gather(t, idx, lo), isimd_gather(t, idx, lo + sizeof(float)),
+                isimd_gather(t, idx, lo + 2 * sizeof(float))};
+    s8_store3(d->lli, s8_sel3(tri, le, s8_load3(d->lli)));
     _mm256_storeu_ps(d->ldist, isimd_sel(tri, dist, _mm256_loadu_ps(d->ldist)));
     __m256 lpdf = _mm256_loadu_ps(d->lpdf);
     _mm256_storeu_ps(d->lpdf, isimd_sel(ok, _mm256_mul_ps(lpdf, pdf), lpdf));

@@ -27,14 +27,15 @@
 
 #define ISIMD_LANES 8 /* floats per AVX2 vector (S8_LANES of simd8.h) */
 
+struct integrator_tri; /* integrator.h */
+
 /* What the caller's light sample is (lmode). */
 enum isimd_light {
     ISIMD_LIGHT_NONE = 0,     /* no light sample (none picked, or it carries no light) */
     ISIMD_LIGHT_AREA = 1,     /* area or infinite light: MIS against the BSDF's density */
     ISIMD_LIGHT_DELTA = 2,    /* point, spot, distant: weight 1 */
-    ISIMD_LIGHT_TRIANGLE = 3, /* a triangle for the kernel to sample (tri, lu, inv_area,
-                                 two_sided, flip; lli the emitted L, lpdf the pmf); it becomes
-                                 ISIMD_LIGHT_AREA or ISIMD_LIGHT_NONE */
+    ISIMD_LIGHT_TRIANGLE = 3, /* a triangle light for the kernel to sample (lidx, lu; lpdf the
+                                 pmf); it becomes ISIMD_LIGHT_AREA or ISIMD_LIGHT_NONE */
 };
 
 /** ISIMD_LANES diffuse vertices: inputs, then outputs. Lanes past the caller's count are
@@ -55,15 +56,13 @@ struct isimd_diffuse {
     float ldist[ISIMD_LANES];   /* distance (INFINITY for distant and infinite lights) */
     float lli[3][ISIMD_LANES];  /* incident radiance */
     float lpdf[ISIMD_LANES];    /* selection pmf × solid-angle density (1·pmf for delta) */
-    /* In, ISIMD_LIGHT_TRIANGLE lanes only: the light's triangle and its uniforms. */
-    float tri[3][3][ISIMD_LANES]; /* vertex k's coordinate c at tri[k][c] */
+    /* In, ISIMD_LIGHT_TRIANGLE lanes only: the light's entry in tris and its uniforms. The
+       kernel gathers the triangle (positions, normals, emitted L, 1 / area, sidedness, flip)
+       from the table itself, eight lanes at a time. */
+    const struct integrator_tri *tris; /* integrator.tri (integrator.h); set where any lane
+                                          is ISIMD_LIGHT_TRIANGLE */
+    int32_t lidx[ISIMD_LANES];         /* light index into tris, its entry `on` */
     float lu[2][ISIMD_LANES];
-    float inv_area[ISIMD_LANES];    /* 1 / world-space area, > 0 */
-    int32_t two_sided[ISIMD_LANES]; /* emits on both sides (−1) or on ng's side (0) */
-    int32_t flip[ISIMD_LANES];      /* −1: ng is the negated plane normal (flip_normal; only
-                                       without vertex normals) */
-    int32_t has_n[ISIMD_LANES];     /* −1: the mesh has vertex normals, tn */
-    float tn[3][3][ISIMD_LANES];    /* vertex k's unit normal, coordinate c at tn[k][c] */
     /* Out: the shadow ray (shadow[i] != 0) and what it adds when unblocked. */
     int32_t shadow[ISIMD_LANES];
     float sorg[3][ISIMD_LANES], stmax[ISIMD_LANES], scontrib[3][ISIMD_LANES];
