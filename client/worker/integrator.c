@@ -698,10 +698,15 @@ static void integrator_simd_queue(const struct integrator *it, struct integrator
     integrator_simd_light(it, s->p, bounce, rng, d, j);
 }
 
-/* Shade the queued vertices and carry their results into the wave; continuing lanes to next. */
-static void integrator_simd_flush(struct integrator_packet *pk, struct integrator_simd_batch *bt,
-                                  uint32_t bounce, struct rng_stream *rng, uint32_t *next,
-                                  uint32_t *kept)
+/*
+ * Shade the queued vertices and carry their results into the wave; continuing lanes to next.
+ * The shadow rays are traced here, from the batch: a lane's contribution is then added after its
+ * vertex's emission and before anything of its next vertex, the order of the reference.
+ */
+static void integrator_simd_flush(const struct integrator *it, struct integrator_packet *pk,
+                                  struct integrator_simd_batch *bt, uint32_t bounce,
+                                  struct rng_stream *rng, uint32_t *next, uint32_t *kept,
+                                  struct integrator_counters *cnt)
 {
     if (bt->n == 0)
         return;
@@ -711,11 +716,10 @@ static void integrator_simd_flush(struct integrator_packet *pk, struct integrato
         uint32_t i = bt->lane[j];
         struct integrator_path *path = &pk->path[i];
         if (d->shadow[j]) {
-            pk->shadow_on[i] = EMBREE_LANE_ON;
-            pk->sorg[i] = integrator_simd_get3(d->sorg, j);
-            pk->sdir[i] = integrator_simd_get3(d->lwi, j);
-            pk->stmax[i] = d->stmax[j];
-            pk->scontrib[i] = integrator_simd_get3(d->scontrib, j);
+            cnt->shadow_rays++;
+            if (!embree_scene_occluded(it->es, integrator_simd_get3(d->sorg, j),
+                                       integrator_simd_get3(d->lwi, j), d->stmax[j]))
+                path->L = v3_add(path->L, integrator_simd_get3(d->scontrib, j));
         }
         if (!d->cont[j])
             continue;
@@ -760,7 +764,7 @@ static void integrator_fused_queue(const struct integrator *it, struct integrato
 static void integrator_fused_flush(const struct integrator *it, struct integrator_packet *pk,
                                    struct integrator_simd_batch *bf, uint32_t bounce,
                                    struct rng_stream *rng, struct mcs_sample *out, uint32_t *next,
-                                   uint32_t *kept)
+                                   uint32_t *kept, struct integrator_counters *cnt)
 {
     if (bf->n == 0)
         return;
@@ -783,7 +787,7 @@ static void integrator_fused_flush(const struct integrator *it, struct integrato
                                          integrator_simd_get3(d->p, j), d, j);
         }
     }
-    integrator_simd_flush(pk, bf, bounce, rng, next, kept);
+    integrator_simd_flush(it, pk, bf, bounce, rng, next, kept, cnt);
 }
 
 /* How the wave-simd loop takes a lane's vertex. */
@@ -816,7 +820,8 @@ static enum integrator_vertex_kind integrator_simd_kind(const struct integrator 
 static uint32_t integrator_simd_shade(const struct integrator *it, struct integrator_packet *pk,
                                       const uint32_t *lane, uint32_t live, uint32_t bounce,
                                       struct rng_stream *rng, struct mcs_sample *out,
-                                      struct integrator_simd_batches *bts, uint32_t *next)
+                                      struct integrator_simd_batches *bts, uint32_t *next,
+                                      struct integrator_counters *cnt)
 {
     struct integrator_simd_batch *bt = &bts->surf, *bf = &bts->fused;
     uint8_t kind[INTEGRATOR_WAVE];
@@ -837,7 +842,7 @@ static uint32_t integrator_simd_shade(const struct integrator *it, struct integr
             integrator_fused_queue(it, pk, i, bounce, &rng[i],
                                    &it->lambert[it->sc->meshes[pk->h[i].geom].material], bf);
             if (bf->n == ISIMD_LANES)
-                integrator_fused_flush(it, pk, bf, bounce, rng, out, next, &kept);
+                integrator_fused_flush(it, pk, bf, bounce, rng, out, next, &kept, cnt);
             continue;
         }
         if (pk->hit[i] && bounce < it->maxdepth) {
@@ -848,15 +853,15 @@ static uint32_t integrator_simd_shade(const struct integrator *it, struct integr
             if (cl || integrator_simd_case(it, &pk->surf[i], &b)) {
                 integrator_simd_queue(it, pk, i, bounce, &rng[i], &out[i], cl ? cl : &b, bt);
                 if (bt->n == ISIMD_LANES)
-                    integrator_simd_flush(pk, bt, bounce, rng, next, &kept);
+                    integrator_simd_flush(it, pk, bt, bounce, rng, next, &kept, cnt);
                 continue;
             }
         }
         if (integrator_packet_vertex(it, pk, i, bounce, &rng[i], &out[i]))
             next[kept++] = i;
     }
-    integrator_simd_flush(pk, bt, bounce, rng, next, &kept);
-    integrator_fused_flush(it, pk, bf, bounce, rng, out, next, &kept);
+    integrator_simd_flush(it, pk, bt, bounce, rng, next, &kept, cnt);
+    integrator_fused_flush(it, pk, bf, bounce, rng, out, next, &kept, cnt);
     return kept;
 }
 
@@ -911,8 +916,9 @@ static void integrator_wave_loop(const struct integrator *it, uint32_t n, const 
             integrator_wave_hits(it, &pk, lane, live, bounce == 0);
         if (bounce < it->maxdepth)
             integrator_wave_rng(&pk, lane, live, bounce, rng);
-        uint32_t kept = bt ? integrator_simd_shade(it, &pk, lane, live, bounce, rng, out, bt, next)
-                           : integrator_wave_shade(it, &pk, lane, live, bounce, rng, out, next);
+        uint32_t kept =
+            bt ? integrator_simd_shade(it, &pk, lane, live, bounce, rng, out, bt, next, cnt)
+               : integrator_wave_shade(it, &pk, lane, live, bounce, rng, out, next);
         integrator_wave_shadows(it, &pk, lane, live, cnt);
         memcpy(lane, next, kept * sizeof *lane);
         live = kept;
