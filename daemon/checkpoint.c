@@ -483,62 +483,84 @@ static void load_lag(struct cur *c, struct job *j, size_t npix)
         c->bad = true;
 }
 
-static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t tile_size,
-                        struct job **out, char err[MCS_ERR_LEN])
+/* What the head of a checkpoint says (the spec, counters and state in hdr). */
+struct ckpt_head {
+    uint32_t version, nplanes, iteration, state;
+    struct job hdr;
+};
+
+/* Magic, checksum, version, spec and state of data[len]; c is left after the state. */
+static mcs_result parse_head(uint8_t *data, size_t len, struct cur *c, struct ckpt_head *h,
+                             char *err)
 {
     if (len < CKPT_MAGIC_LEN + CKPT_HASH_BYTES || memcmp(data, CKPT_MAGIC, CKPT_MAGIC_LEN) != 0)
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "not a checkpoint or truncated");
     if (mcs_load_le64(data + len - CKPT_HASH_BYTES) != XXH3_64bits(data, len - CKPT_HASH_BYTES))
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "checksum mismatch (truncated or corrupt)");
-    struct cur c = {data, len - CKPT_HASH_BYTES, CKPT_MAGIC_LEN, false};
-    struct job hdr;
-    memset(&hdr, 0, sizeof hdr);
-    uint32_t it = 0, st = 0;
-    const uint32_t version = get32(&c);
-    if (version < CKPT_VERSION_RGB || version > CKPT_VERSION)
+    *c = (struct cur){data, len - CKPT_HASH_BYTES, CKPT_MAGIC_LEN, false};
+    memset(h, 0, sizeof *h);
+    h->version = get32(c);
+    if (h->version < CKPT_VERSION_RGB || h->version > CKPT_VERSION)
         return mcs_fail(err, MCS_ERR_UNSUPPORTED,
-                        "checkpoint format version %u (this mcstatd "
-                        "reads %u to %u)",
-                        version, CKPT_VERSION_RGB, CKPT_VERSION);
-    uint32_t nplanes = get32(&c);
-    xfer_body(&c, false, version, &hdr, &it, &st);
+                        "checkpoint format version %u (this mcstatd reads %u to %u)", h->version,
+                        CKPT_VERSION_RGB, CKPT_VERSION);
+    h->nplanes = get32(c);
+    xfer_body(c, false, h->version, &h->hdr, &h->iteration, &h->state);
     char why[MCS_ERR_LEN] = "";
-    if (c.bad)
+    if (c->bad)
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "job description cut short");
-    if (job_spec_validate(&hdr.spec, UINT64_MAX, why) != MCS_OK)
+    if (job_spec_validate(&h->hdr.spec, UINT64_MAX, why) != MCS_OK)
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "bad job description: %s", why);
-    if (st > CKPT_STATE_MAX) /* the checksum holds: a bug or a hand-made file, not a crash */
-        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "job state %u is none of 0 to %u", st,
+    if (h->state > CKPT_STATE_MAX) /* the checksum holds: a bug or a hand-made file */
+        return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "job state %u is none of 0 to %u", h->state,
                         (unsigned)CKPT_STATE_MAX);
-    struct job *j = NULL;
-    mcs_result rc = job_create(hdr.id, &hdr.spec, tile_size, dir, &j, err);
+    return MCS_OK;
+}
+
+/* Rows, counts, records, budgets and the lag fields into j (made from h); c.bad when they do
+ * not fit the job. */
+static void load_arrays(struct cur *c, const struct ckpt_head *h, struct job *j)
+{
+    const uint32_t nrows = get32(c);
+    const size_t npix = (size_t)j->spec.width * j->spec.height;
+    for (uint32_t r = 0; r < nrows && !c->bad; r++) {
+        struct job_iter_row row;
+        xfer_row(c, false, &row);
+        if (job_add_row(j, &row) != MCS_OK)
+            c->bad = true;
+    }
+    const bool empty = h->nplanes == CKPT_EMPTY_PLANES; /* job_create's are already zero */
+    if (!empty && h->nplanes != j->layout.nplanes)
+        c->bad = true;
+    for (size_t p = 0; p < npix && !c->bad && !empty; p++)
+        j->acc.count[p] = get64(c);
+    for (size_t i = 0; i < npix * h->nplanes && !c->bad; i++)
+        j->acc.acc[i] = getf(c);
+    for (size_t p = 0; p < npix && !c->bad; p++)
+        j->budget[p] = get32(c);
+    if (h->version > CKPT_VERSION_SYNC && !c->bad)
+        load_lag(c, j, npix);
+}
+
+static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t tile_size,
+                        struct job **out, char err[MCS_ERR_LEN])
+{
+    struct cur c;
+    struct ckpt_head h;
+    mcs_result rc = parse_head(data, len, &c, &h, err);
     if (rc != MCS_OK)
         return rc;
-    j->iteration = it;
-    j->state = (enum job_state)st;
-    j->wall_before_s = hdr.wall_before_s;
-    j->next_image_spp = hdr.next_image_spp;
-    j->duplicates = hdr.duplicates;
-    memcpy(j->acc.rejected, hdr.acc.rejected, sizeof j->acc.rejected);
-    uint32_t nrows = get32(&c);
-    size_t npix = (size_t)j->spec.width * j->spec.height;
-    for (uint32_t r = 0; r < nrows && !c.bad; r++) {
-        struct job_iter_row row;
-        xfer_row(&c, false, &row);
-        if (job_add_row(j, &row) != MCS_OK)
-            c.bad = true;
-    }
-    bool empty = nplanes == CKPT_EMPTY_PLANES; /* job_create's accumulators are already zero */
-    if (!empty && nplanes != j->layout.nplanes)
-        c.bad = true;
-    for (size_t p = 0; p < npix && !c.bad && !empty; p++)
-        j->acc.count[p] = get64(&c);
-    for (size_t i = 0; i < npix * nplanes && !c.bad; i++)
-        j->acc.acc[i] = getf(&c);
-    for (size_t p = 0; p < npix && !c.bad; p++)
-        j->budget[p] = get32(&c);
-    if (version > CKPT_VERSION_SYNC && !c.bad)
-        load_lag(&c, j, npix);
+    struct job *j = NULL;
+    rc = job_create(h.hdr.id, &h.hdr.spec, tile_size, dir, &j, err);
+    if (rc != MCS_OK)
+        return rc;
+    j->iteration = h.iteration;
+    j->state = (enum job_state)h.state;
+    j->wall_before_s = h.hdr.wall_before_s;
+    j->next_image_spp = h.hdr.next_image_spp;
+    j->duplicates = h.hdr.duplicates;
+    memcpy(j->acc.rejected, h.hdr.acc.rejected, sizeof j->acc.rejected);
+    load_arrays(&c, &h, j);
     if (c.bad || c.pos != c.len) {
         job_destroy(&j);
         return mcs_fail(err, MCS_ERR_FILE_CORRUPT, "inconsistent sizes");
