@@ -690,12 +690,19 @@ __attribute__((target("avx2"))) static void embree_build8(const struct embree_sc
     s8_store3(b->out_ng, ng);
     s8_store3(b->out_ns, ns);
     _mm256_storeu_ps(b->out_off, off);
+    /* uv = b0·t0 + b1·t1 + b2·t2, left to right */
+    for (int c = 0; (es->need & EMBREE_NEED_UV) && c < 2; c++) {
+        __m256 a = _mm256_add_ps(_mm256_mul_ps(b0, _mm256_loadu_ps(b->t[0][c])),
+                                 _mm256_mul_ps(b1, _mm256_loadu_ps(b->t[1][c])));
+        _mm256_storeu_ps(b->out_uv[c],
+                         _mm256_add_ps(a, _mm256_mul_ps(b2, _mm256_loadu_ps(b->t[2][c]))));
+    }
     _mm256_zeroupper();
 }
 
 bool embree_scene_tri8_ok(const struct embree_scene *es)
 {
-    return es->need == 0 && s8_cpu_has_avx2();
+    return (es->need & EMBREE_NEED_DPDU) == 0 && s8_cpu_has_avx2();
 }
 
 void embree_tri8_put(const struct embree_scene *es, struct embree_tri8 *b, uint32_t j,
@@ -724,6 +731,15 @@ void embree_tri8_put(const struct embree_scene *es, struct embree_tri8 *b, uint3
     b->ng[2][j] = ng.z;
     b->has_n[j] = m->normals ? -1 : 0;
     b->flip[j] = m->flip_normal ? -1 : 0;
+    if (!(es->need & EMBREE_NEED_UV))
+        return;
+    for (int k = 0; k < 3; k++) {
+        /* pbrt-v3's default triangle uvs (0, 0), (1, 0), (1, 1), as embree_surface_triangle */
+        struct vec2 t =
+            m->uvs ? m->uvs[idx[k]] : (struct vec2){k > 0 ? 1.0f : 0.0f, k > 1 ? 1.0f : 0.0f};
+        b->t[k][0][j] = t.x;
+        b->t[k][1][j] = t.y;
+    }
 }
 
 void embree_tri8_build(const struct embree_scene *es, struct embree_tri8 *b)
@@ -756,7 +772,8 @@ static void embree_soa_flush(const struct embree_scene *es, struct embree_soa *b
         o->ng = v3(t->out_ng[0][j], t->out_ng[1][j], t->out_ng[2][j]);
         o->ns = v3(t->out_ns[0][j], t->out_ns[1][j], t->out_ns[2][j]);
         o->dpdu = v3(0, 0, 0);
-        o->uv.x = o->uv.y = 0.0f;
+        o->uv.x = t->out_uv[0][j]; /* 0 in a zeroed batch of a scene without uv */
+        o->uv.y = t->out_uv[1][j];
         o->material = m->material;
         o->emission = &m->emission;
         o->t = h[i].t;

@@ -91,8 +91,8 @@ bool embree_scene_intersect_hit(const struct embree_scene *es, struct vec3 org, 
 /**
  * The surfaces s[i] of the hits h[i] (rays org[i] + t·dir[i]) of the listed lanes i = lane[k],
  * k < n, that have hit[i], exactly as embree_scene_intersect fills them, bit for bit: triangle
- * hits of scenes that need neither uv nor dpdu are built eight at a time with AVX2 (the same
- * IEEE operations in the same order) where the CPU has it, the others one by one. Thread-safe.
+ * hits of scenes that need no dpdu are built eight at a time with AVX2 (the same IEEE operations
+ * in the same order) where the CPU has it, the others one by one. Thread-safe.
  */
 void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint32_t *lane,
                            const struct vec3 *org, const struct vec3 *dir,
@@ -101,10 +101,11 @@ void embree_scene_surfaces(const struct embree_scene *es, uint32_t n, const uint
 /*
  * The 8-wide triangle builder of embree_scene_surfaces, for callers that keep hits in structure
  * of arrays (the wave-simd loop): slot j gets a triangle hit with embree_tri8_put, then
- * embree_tri8_build writes every slot's p, ng, ns and spawn offset, the bits
- * embree_scene_intersect gives that hit (material, emission, uv = 0, dpdu = 0, t, geom and prim
- * are the caller's to take from the hit and its mesh). Only where embree_scene_tri8_ok; slots
- * never filled are built from whatever finite values they hold (a zeroed batch is fine).
+ * embree_tri8_build writes every slot's p, ng, ns, spawn offset and, in scenes that need uv,
+ * uv: the bits embree_scene_intersect gives that hit (material, emission, dpdu = 0, t, geom and
+ * prim are the caller's to take from the hit and its mesh; uv is 0 in scenes that need none).
+ * Only where embree_scene_tri8_ok; slots never filled are built from whatever finite values they
+ * hold (a zeroed batch is fine).
  */
 #define EMBREE_TRI8_LANES 8
 
@@ -114,14 +115,16 @@ struct embree_tri8 {
     float p[3][3][EMBREE_TRI8_LANES]; /* vertex k's coordinate c at p[k][c] */
     float n[3][3][EMBREE_TRI8_LANES]; /* vertex normals (has_n lanes) */
     float ng[3][EMBREE_TRI8_LANES];   /* the plane's unit normal (computed once per triangle) */
+    float t[3][2][EMBREE_TRI8_LANES]; /* vertex k's (u, v) at t[k] (scenes that need uv) */
     int32_t has_n[EMBREE_TRI8_LANES]; /* −1: the mesh has vertex normals */
     int32_t flip[EMBREE_TRI8_LANES];  /* −1: flip_normal */
     float out_p[3][EMBREE_TRI8_LANES], out_ng[3][EMBREE_TRI8_LANES], out_ns[3][EMBREE_TRI8_LANES];
     float out_off[EMBREE_TRI8_LANES];
+    float out_uv[2][EMBREE_TRI8_LANES]; /* scenes that need uv */
 };
 
-/** True when embree_tri8_build serves this scene's triangle hits: they need neither uv nor
-    dpdu, and the CPU runs AVX2 (s8_cpu_has_avx2). */
+/** True when embree_tri8_build serves this scene's triangle hits: they need no dpdu (no
+    anisotropic material), and the CPU runs AVX2 (s8_cpu_has_avx2). */
 bool embree_scene_tri8_ok(const struct embree_scene *es);
 
 /** Triangle hit h (h->geom a mesh) into slot j < EMBREE_TRI8_LANES of b. */

@@ -13,13 +13,15 @@
  *    film, render_rect on 2 threads with sub-tiles of 5 and on 3 threads with sub-tiles of 3);
  *  - where the CPU has AVX2 its bits differ from the scalar wave loop's (the vector kernel ran);
  *  - its hit surfaces (embree_scene_surfaces: triangles eight at a time) are
- *    embree_scene_intersect's bit for bit, on scenes with and without vertex normals;
+ *    embree_scene_intersect's bit for bit, on scenes with and without vertex normals and on a
+ *    textured one (uv interpolated, from the mesh's uvs and from the default ones);
  *  - sample by sample it follows the reference's path: the same random numbers give the same
  *    first-hit G-buffers bit for bit and the same radiance up to rounding (relative
  *    SIMD_FOLLOW_TOL) in all but SIMD_FOLLOW_ODD_MAX of the samples (a direction rounded
  *    otherwise can graze past another edge), on the Cornell box (its matte hits take the fused
  *    path: hits built in structure of arrays at the flush, no embree_surface), on a scene with
- *    vertex normals and glass, one with a point light and one with an environment map;
+ *    vertex normals and glass, one with a point light, one with an environment map and one with
+ *    a texture;
  *  - $MCSTAT_RENDER_LOOP=wave-simd selects it.
  * The furnace, light and Tungsten tests run on it as the default loop (RENDER_LOOP_DEFAULT), and
  * on the single-ray reference in test_render_*_single.c.
@@ -29,30 +31,30 @@
 #include "integrator_simd.h"
 #include "render_test.h"
 
-#define SIMD_RES         24 /* film side for the mean image, pixels */
-#define SIMD_SPP         (256 / RENDER_TEST_WORK_DIV)
-#define SIMD_DEPTH       5
-#define SIMD_SEED_REF    1
-#define SIMD_SEED_SIMD   2 /* independent of the reference's samples */
-#define SIMD_CHI2_SIGMAS 5.0
-#define SIMD_MEAN_SIGMAS 5.0
-#define SIMD_W           9 /* film of the tile-split check, pixels */
-#define SIMD_H           7
-#define SIMD_NPX         (SIMD_W * SIMD_H)
-#define SIMD_COUNT_MOD   41 /* pixel i renders i * 3 % 41 samples: 0 … 40 */
-#define SIMD_COUNT_MUL   3
-#define SIMD_FIRST_MOD   7
-#define SIMD_SPLIT_SEED  23
-#define SIMD_THREADS_A   2
-#define SIMD_TILE_A      5
-#define SIMD_THREADS_B   3
-#define SIMD_TILE_B      3
-#define SIMD_FOLLOW_RES     16     /* film side of the per-sample check */
-#define SIMD_FOLLOW_SPP     4      /* samples per pixel there */
-#define SIMD_FOLLOW_TOL     1e-3   /* relative radiance difference counted as rounding */
-#define SIMD_FOLLOW_FLOOR   1e-6   /* absolute part of that tolerance */
-#define SIMD_FOLLOW_ODD_MAX 0.01   /* share of samples allowed beyond it */
-#define SIMD_FOLLOW_LIT_MIN 0.25   /* share of samples that must carry light */
+#define SIMD_RES            24 /* film side for the mean image, pixels */
+#define SIMD_SPP            (256 / RENDER_TEST_WORK_DIV)
+#define SIMD_DEPTH          5
+#define SIMD_SEED_REF       1
+#define SIMD_SEED_SIMD      2 /* independent of the reference's samples */
+#define SIMD_CHI2_SIGMAS    5.0
+#define SIMD_MEAN_SIGMAS    5.0
+#define SIMD_W              9 /* film of the tile-split check, pixels */
+#define SIMD_H              7
+#define SIMD_NPX            (SIMD_W * SIMD_H)
+#define SIMD_COUNT_MOD      41 /* pixel i renders i * 3 % 41 samples: 0 … 40 */
+#define SIMD_COUNT_MUL      3
+#define SIMD_FIRST_MOD      7
+#define SIMD_SPLIT_SEED     23
+#define SIMD_THREADS_A      2
+#define SIMD_TILE_A         5
+#define SIMD_THREADS_B      3
+#define SIMD_TILE_B         3
+#define SIMD_FOLLOW_RES     16   /* film side of the per-sample check */
+#define SIMD_FOLLOW_SPP     4    /* samples per pixel there */
+#define SIMD_FOLLOW_TOL     1e-3 /* relative radiance difference counted as rounding */
+#define SIMD_FOLLOW_FLOOR   1e-6 /* absolute part of that tolerance */
+#define SIMD_FOLLOW_ODD_MAX 0.01 /* share of samples allowed beyond it */
+#define SIMD_FOLLOW_LIT_MIN 0.25 /* share of samples that must carry light */
 #define SIMD_FOLLOW_SEED    31
 
 static void simd_use(struct render_test_job *j, bool simd)
@@ -217,6 +219,7 @@ static void test_simd_surfaces(void **state)
     simd_surfaces_scene("cornell-box/scene.pbrt"); /* no vertex normals */
     simd_surfaces_scene("caustic/scene.pbrt");     /* vertex normals */
     simd_surfaces_scene("envsphere/scene.pbrt");
+    simd_surfaces_scene("grey/patch.pbrt"); /* a texture: uv, with and without mesh uvs */
 }
 
 #define SIMD_FOLLOW_N (SIMD_FOLLOW_RES * SIMD_FOLLOW_RES * SIMD_FOLLOW_SPP)
@@ -283,6 +286,7 @@ static void test_simd_follows_reference(void **state)
     simd_follow_scene("caustic/scene.pbrt");
     simd_follow_scene("one-albedo/scene.pbrt"); /* a point light, sampled once p is built */
     simd_follow_scene("envsphere/scene.pbrt");  /* an environment map, spheres */
+    simd_follow_scene("grey/patch.pbrt");       /* a texture: hits with uv */
 }
 
 static void test_simd_from_environment(void **state)
@@ -307,10 +311,8 @@ static void test_simd_from_environment(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_simd_mean_cornell),
-        cmocka_unit_test(test_simd_tile_split),
-        cmocka_unit_test(test_simd_surfaces),
-        cmocka_unit_test(test_simd_follows_reference),
+        cmocka_unit_test(test_simd_mean_cornell),     cmocka_unit_test(test_simd_tile_split),
+        cmocka_unit_test(test_simd_surfaces),         cmocka_unit_test(test_simd_follows_reference),
         cmocka_unit_test(test_simd_from_environment),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
