@@ -413,6 +413,17 @@ static mcs_result filter_run(const struct mcs_denoise_packed *pk, const struct m
     return rc;
 }
 
+/*
+ * The guard's bound on the cascade, as a share of the mean test's cap C (lib/DENOISE.md
+ * "Guard"): C = c(n)·t²/n·s² bounds another pixel's interval (two estimates of one σ²: ln of
+ * their ratio has variance ≈ 4/(n−1)); the cascade re-estimates the centre's own σ², which its
+ * own s² bounds at the one-sample quantile √c(n) (variance ≈ 2/(n−1)), i.e. at C/√c(n). The
+ * discriminator's planes carry no n, so the bound uses c's least value c_min = 4 (C/√c ≤ C/2
+ * for every n; equal from n = 15, where c(n) = c_min): never tighter than the one-sample bound.
+ */
+#define GUARD_CASCADE_SHARE 0.5f /* 1/√c_min */
+_Static_assert((int)MCS_DENOISE_GUARD_CAP_MEAN == 4, "GUARD_CASCADE_SHARE is 1/sqrt(c_min)");
+
 /* T_kc = TN·max(S2T_kc, VDEN_kc) (cascade) or TN·S2T_kc, per pixel (§5.1, §5.3). */
 static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoise_pass *ps,
                      uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1)
@@ -428,13 +439,16 @@ static void disc_run(const struct mcs_denoise_packed *pk, const struct mcs_denoi
                 float *restrict out = mcs_denoise_plane(pk, ps->disc[k] + c) + j0;
                 const float *restrict vd =
                     ps->vden[k] >= 0 ? mcs_denoise_plane(pk, ps->vden[k] + c) + j0 : s2;
-                /* The guard: the cascade widens T up to the centre's cap C, no further
-                 * (without it C = NO_CAP and max(TN·S2T, TN·VDEN) = TN·max(S2T, VDEN)). */
+                /* The guard: the cascade widens T up to the one-sample bound C/2, no
+                 * further (without it C = NO_CAP, kept whole, and max(TN·S2T, TN·VDEN) =
+                 * TN·max(S2T, VDEN)). */
                 const float *restrict cap = mcs_denoise_plane(pk, ps->cap[k] + c) + j0;
 #pragma omp simd
                 for (int t = 0; t < len; t++) {
                     const float a = tn[t] * s2[t], d = tn[t] * vd[t];
-                    const float b = d < cap[t] ? d : cap[t];
+                    const float h =
+                        cap[t] < MCS_DENOISE_NO_CAP ? GUARD_CASCADE_SHARE * cap[t] : cap[t];
+                    const float b = d < h ? d : h;
                     out[t] = a > b ? a : b;
                 }
             }

@@ -6,9 +6,15 @@
  * index of image pixel (0, 0) inside a plane (mcs_denoise_index(geom, 0, 0)).
  */
 
+/* lib/mcs_denoise_filter.c's GUARD_CASCADE_SHARE: the cascade's bound is this share of the
+ * cap, 1/√c_min (lib/DENOISE.md "Guard"); a power of two, so the product is exact. */
+#define MCS_GUARD_CASCADE_SHARE 0.5f
+#define MCS_NO_CAP              FLT_MAX /* lib/mcs_denoise.h MCS_DENOISE_NO_CAP: no guard */
+
 /*
- * Discriminator of test k = gid1 (3 channels): T_c = max(TN · S2T_c, min(TN · VDEN_c, C_c))
- * when cascaded (vden ≥ 0; C the guard's cap, NO_CAP without it), else TN · S2T_c: the
+ * Discriminator of test k = gid1 (3 channels): T_c = max(TN · S2T_c, min(TN · VDEN_c, H_c))
+ * when cascaded (vden ≥ 0), else TN · S2T_c, with H = C/2 for the guard's cap C (the
+ * one-sample bound of the centre's own interval) and H = C = NO_CAP without the guard: the
  * reference's float multiplies and selects, so the same bits.
  * Plane table pl = [tn, (s2t, vden, disc, cap) per test]. gid0 < count enumerates the
  * region's pixels row by row, nx per row, from image pixel (rx0, ry0).
@@ -30,7 +36,8 @@ __kernel void mcs_disc(__global float *data, __constant int *pl, long pstride, i
         if (vden >= 0) {
             const float d = t * data[(long)(vden + c) * pstride + i];
             const float cc = data[(long)(cap + c) * pstride + i];
-            const float b = d < cc ? d : cc;
+            const float h = cc < MCS_NO_CAP ? MCS_GUARD_CASCADE_SHARE * cc : cc;
+            const float b = d < h ? d : h;
             v = a > b ? a : b;
         }
         data[(long)(disc + c) * pstride + i] = v;
