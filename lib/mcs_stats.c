@@ -253,8 +253,15 @@ typedef int64_t lane2i __attribute__((vector_size(2 * sizeof(int64_t))));
 /* The ingest's loops (tile screen, tile merge) are inline bodies instantiated twice, for AVX2
  * and for the baseline (no -march flag), and mcs_cpu_avx2() picks one per call: the CPU's
  * choice, or the baseline where $MCSTAT_NO_AVX2 or a test asks for it, so the baseline's bits
- * are checked on this CPU too (test_stats). Both compute the same bits, lane arithmetic being
+ * are checked on this CPU too (test_stats). The AVX2 instance computes with four-lane vectors,
+ * the baseline with the scalar formulas (block_merge, plane_ok's comparisons): GCC lowers the
+ * four-lane vectors to SSE2 through the stack and element-wise compares, which ran the screen
+ * and the merge 3x slower than scalar code. Both give the same bits, lane arithmetic being
  * scalar arithmetic. */
+enum ingest_form {
+    FORM_SCALAR = 0, /* the baseline instance, and every caller outside the ingest's loops */
+    FORM_LANES = 1,  /* the AVX2 instance */
+};
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define INGEST_AVX2   1
 #define INGEST_TARGET __attribute__((target("avx2"), noinline)) static
@@ -637,10 +644,10 @@ static inline void block_merge(double *restrict a, const double *restrict b, con
  * four-lane vector (the fourth is padding, 0, and computes zeros): every lane runs the scalar
  * formula above operation for operation, with the scalar factors (f_A − f_B, f_A² − f_A·f_B +
  * f_B², ...) formed once as scalars, exactly as the scalar code forms them, so the bits are
- * block_merge's (contraction is off). One AVX2 operation (two SSE2 ones on baseline x86-64)
- * per three scalar ones: the merge had become the ingest's largest compute cost once validation
- * was a screen (tests/bench/RESULTS.md "Service"). Vectors travel by pointer only (a 32-byte
- * vector passed by value changes the ABI between the AVX2 and baseline instances).
+ * block_merge's (contraction is off). One AVX2 operation per three scalar ones (the AVX2
+ * instance of the ingest's merge only): the merge had become the ingest's largest compute cost once
+ * validation was a screen (tests/bench/RESULTS.md "Service"). Vectors travel by pointer only (a
+ * 32-byte vector passed by value changes the ABI between the AVX2 and baseline instances).
  */
 typedef double chan_v __attribute__((vector_size(4 * sizeof(double))));
 typedef int64_t chan_m __attribute__((vector_size(4 * sizeof(int64_t))));
@@ -755,13 +762,16 @@ static inline void features_merge(double *a, const double *b, uint32_t count,
 
 /* Transform k's block, through the constant-mask instance of its prefix mask if it has one. */
 HOT void transform_merge(double *a, const double *b, const struct mcs_layout *l, uint32_t k,
-                         const struct merge_ctx *m)
+                         const struct merge_ctx *m, enum ingest_form form)
 {
     const uint32_t base = l->plane[k][MCS_STAT_MEAN];
     switch (l->stats[k]) {
 #define MERGE_PREFIX(len)                                                                          \
     case PREFIX_MASK(len):                                                                         \
-        block_merge_lanes(a + base, b + base, PREFIX_MASK(len), m);                                \
+        if (form == FORM_LANES)                                                                    \
+            block_merge_lanes(a + base, b + base, PREFIX_MASK(len), m);                            \
+        else                                                                                       \
+            block_merge(a + base, b + base, prefix_offsets, PREFIX_MASK(len), m);                  \
         return;
         PREFIX_LENGTHS(MERGE_PREFIX)
 #undef MERGE_PREFIX
@@ -784,7 +794,7 @@ HOT void merge_weights(struct merge_ctx *m, uint64_t na, uint64_t nb)
 
 /* a ← a ⊕ b with the weights of m (its position sums are filled here). */
 HOT void record_merge_weighted(const struct mcs_layout *l, double *a, const double *b,
-                               struct merge_ctx *m)
+                               struct merge_ctx *m, enum ingest_form form)
 {
     const int cov = l->plane_su != MCS_LAYOUT_NO_PLANE;
     if (cov) {
@@ -795,16 +805,21 @@ HOT void record_merge_weighted(const struct mcs_layout *l, double *a, const doub
     }
     for (uint32_t k = 0; k < l->ntransforms; k++)
         if (l->stats[k])
-            transform_merge(a, b, l, k, m);
+            transform_merge(a, b, l, k, m, form);
     if (cov) {
         a[l->plane_su] = m->su_a + m->su_b;
         a[l->plane_sv] = m->sv_a + m->sv_b;
     }
     _Static_assert(ALBEDO_N == MCS_CHANNELS && NORMAL_N == MCS_CHANNELS, "three lanes");
-    if (l->plane_albedo != MCS_LAYOUT_NO_PLANE)
-        features_merge_lanes(a + l->plane_albedo, b + l->plane_albedo, m);
-    if (l->plane_normal != MCS_LAYOUT_NO_PLANE)
-        features_merge_lanes(a + l->plane_normal, b + l->plane_normal, m);
+    const uint32_t three[] = {l->plane_albedo, l->plane_normal};
+    for (size_t i = 0; i < sizeof three / sizeof three[0]; i++) {
+        if (three[i] == MCS_LAYOUT_NO_PLANE)
+            continue;
+        if (form == FORM_LANES)
+            features_merge_lanes(a + three[i], b + three[i], m);
+        else
+            features_merge(a + three[i], b + three[i], MCS_CHANNELS, m);
+    }
     if (l->plane_depth != MCS_LAYOUT_NO_PLANE)
         features_merge(a + l->plane_depth, b + l->plane_depth, 1, m);
 }
@@ -814,7 +829,7 @@ HOT void record_merge(const struct mcs_layout *l, double *a, uint64_t na, const 
 {
     struct merge_ctx m;
     merge_weights(&m, na, nb);
-    record_merge_weighted(l, a, b, &m);
+    record_merge_weighted(l, a, b, &m, FORM_SCALAR);
 }
 
 /* Pixel a (count *na) ← a ⊕ b (nb > 0 samples), plain records. */
@@ -854,13 +869,13 @@ static void pixel_merge_grey(struct mcs_stats *dst, size_t da, const struct mcs_
 }
 
 /* The pixels of src into dst at (x0, y0), plain records on both sides: the ingest's loop,
- * compiled for AVX2 and the baseline (the same bits: block_merge_lanes). The weights of a run
- * of pixels are formed first, in a loop of their own: each pixel's division and square root
- * start a dependency chain longer than the out-of-order window reaches across one record's
+ * compiled for AVX2 (block_merge_lanes) and the baseline (block_merge): the same bits. The weights
+ * of a run of pixels are formed first, in a loop of their own: each pixel's division and square
+ * root start a dependency chain longer than the out-of-order window reaches across one record's
  * merge, so formed inline they serialised pixel after pixel. */
 #define MERGE_RUN 16 /* pixels whose weights are formed ahead */
 HOT void merge_rows_body(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
-                         const struct mcs_stats *src)
+                         const struct mcs_stats *src, enum ingest_form form)
 {
     const struct mcs_layout *l = &dst->layout;
     const size_t np = l->nplanes;
@@ -883,7 +898,7 @@ HOT void merge_rows_body(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
                 if (na[px] == 0)
                     memcpy(a, b, np * sizeof *a);
                 else
-                    record_merge_weighted(l, a, b, &w[i]);
+                    record_merge_weighted(l, a, b, &w[i], form);
                 na[px] += nb[px];
             }
         }
@@ -894,7 +909,7 @@ HOT void merge_rows_body(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
 INGEST_TARGET void merge_rows_avx2(struct mcs_stats *dst, uint32_t x0, uint32_t y0,
                                    const struct mcs_stats *src)
 {
-    merge_rows_body(dst, x0, y0, src);
+    merge_rows_body(dst, x0, y0, src, FORM_LANES);
 }
 #endif
 
@@ -906,7 +921,7 @@ static void merge_rows(struct mcs_stats *dst, uint32_t x0, uint32_t y0, const st
         return;
     }
 #endif
-    merge_rows_body(dst, x0, y0, src);
+    merge_rows_body(dst, x0, y0, src, FORM_SCALAR);
 }
 
 /* The same where either side is in grey mode. */
@@ -1153,9 +1168,9 @@ static mcs_result check_rejected(const struct mcs_stats *src, uint64_t samples, 
  * pixel, slower than the merge it guards (tests/bench/RESULTS.md "Service"). Each plane uses
  * plane_ok's arithmetic (hi = c_n·n + c_0·[n > 0], lo = −hi·signed; contraction is off), so
  * the screen passes exactly the tiles the walk passes; a tile it refuses is walked again to
- * name the first bad pixel and plane with the walk's own error, so errors do not change. Four
- * planes per step through the vector extension (SSE2 pairs on baseline x86-64; the AVX2
- * instance where the CPU has it), the record's remaining planes one by one.
+ * name the first bad pixel and plane with the walk's own error, so errors do not change. The
+ * AVX2 instance tests four planes per step through the vector extension, the record's
+ * remaining planes one by one; the baseline instance tests them all one by one.
  */
 #define SCREEN_LANES 4
 typedef double screen_v __attribute__((vector_size(SCREEN_LANES * sizeof(double))));
@@ -1181,11 +1196,11 @@ HOT void bounds_fill(const struct check_plan *restrict cp, double dn, double c0_
 
 /* Nonzero when a plane of rec lies outside [lo, hi] (NaN fails both comparisons). */
 HOT int64_t record_bad(const double *restrict rec, const double *restrict lo,
-                       const double *restrict hi, uint32_t np)
+                       const double *restrict hi, uint32_t np, enum ingest_form form)
 {
     screen_m bad = {0, 0, 0, 0};
     uint32_t p = 0;
-    for (; p + SCREEN_LANES <= np; p += SCREEN_LANES) {
+    for (; form == FORM_LANES && p + SCREEN_LANES <= np; p += SCREEN_LANES) {
         screen_v v, l, h;
         memcpy(&v, rec + p, sizeof v);
         memcpy(&l, lo + p, sizeof l);
@@ -1223,7 +1238,7 @@ HOT int64_t counts_bad(const uint64_t *restrict n, const uint32_t *restrict expe
  * (saturating, as mcs_stats_validate sums). The bounds are formed once per run of pixels with
  * one count (every pixel of a uniform lease). Reads only. */
 HOT int tile_screen_body(const struct mcs_stats *src, const struct check_plan *cp,
-                         const struct screen_ctx *sc, uint64_t *samples)
+                         const struct screen_ctx *sc, uint64_t *samples, enum ingest_form form)
 {
     const uint32_t np = cp->nplanes;
     double lo[MAX_RECORD_PLANES], hi[MAX_RECORD_PLANES];
@@ -1241,7 +1256,7 @@ HOT int tile_screen_body(const struct mcs_stats *src, const struct check_plan *c
                 bounds_n = n[x];
                 bounds_fill(cp, (double)bounds_n, bounds_n ? 1.0 : 0.0, lo, hi);
             }
-            bad |= record_bad(src->acc + (row + x) * np, lo, hi, np);
+            bad |= record_bad(src->acc + (row + x) * np, lo, hi, np, form);
         }
     }
     *samples = sum;
@@ -1252,7 +1267,7 @@ HOT int tile_screen_body(const struct mcs_stats *src, const struct check_plan *c
 INGEST_TARGET int tile_screen_avx2(const struct mcs_stats *src, const struct check_plan *cp,
                                    const struct screen_ctx *sc, uint64_t *samples)
 {
-    return tile_screen_body(src, cp, sc, samples);
+    return tile_screen_body(src, cp, sc, samples, FORM_LANES);
 }
 #endif
 
@@ -1263,7 +1278,7 @@ static int tile_screen(const struct mcs_stats *src, const struct check_plan *cp,
     if (mcs_cpu_avx2())
         return tile_screen_avx2(src, cp, sc, samples);
 #endif
-    return tile_screen_body(src, cp, sc, samples);
+    return tile_screen_body(src, cp, sc, samples, FORM_SCALAR);
 }
 
 /* The struct checks of mcs_stats_validate, and its plan. */
