@@ -267,10 +267,11 @@ struct mcs_denoise_opts {
     bool guard_off;    /* true: no guard (every cap is MCS_DENOISE_NO_CAP), the method without
                           it bit for bit; false (the default, also with opts NULL): guarded */
     bool budget_only;  /* pack only for mcs_denoise_plan_variance_only (the budget's pass U):
-                          the mean test's caps P_DCAP keep their per-pixel values, without the
-                          3×3 floor, the largest share of pack's work, which no pass of that
-                          plan reads. Every plane pass U reads, and the flags, are the same
-                          bits as without it. Not for running the whole plan */
+                          only the input planes pass U reads are stored (features, its factor,
+                          each test's lnS2, z²·se², cap and JB, the untransformed s²), and the
+                          mean test's 3×3 cap floor is skipped; the other input planes are left
+                          unwritten. Every plane pass U reads, and the flags, are the same bits
+                          as without it. Not for running the whole plan */
 };
 
 /**

@@ -11,8 +11,11 @@
  * need the frame-global maximum of n, the guard's NO_CAP plane, and the clamp-to-edge
  * borders.
  *
- * Workload: one pass over the frame, ~K·3 derives per pixel; OpenMP over rows. The result does
- * not depend on the thread count (every pixel is computed independently).
+ * Workload: one pass over the frame, ~K·3 derives per pixel; OpenMP over rows, each row
+ * formed in a per-thread buffer and stored plane by plane. The result does not depend on the
+ * thread count (every pixel is computed independently). With budget_only every value is
+ * still computed (the flags depend on all of them) but only the planes pass U reads are
+ * stored, and the guard's cap floor is skipped.
  */
 #include "mcs_denoise.h"
 
@@ -64,26 +67,27 @@ static double tn_term(enum mcs_mean_test test, uint32_t n)
     return t * t / dn;
 }
 
-struct tn_cache {
-    uint32_t key[TN_CACHE]; /* n whose term val holds (zeroed: n = 0, term 0) */
-    double val[TN_CACHE];
+/* The per-count terms of a pixel: t²/n and each test's guard cap factor times it. */
+struct tn_terms {
+    double tn;                            /* t²/n of the mean test */
+    double cap_tn[MCS_DENOISE_MAX_TESTS]; /* c_λk(n)·t²/n (guard on), else 0 */
 };
 
-static double tn_cached(struct tn_cache *c, enum mcs_mean_test test, uint32_t n)
-{
-    const uint32_t slot = n % TN_CACHE;
-    if (c->key[slot] != n) {
-        c->key[slot] = n;
-        c->val[slot] = tn_term(test, n);
-    }
-    return c->val[slot];
-}
+struct tn_cache {
+    uint32_t key[TN_CACHE]; /* n whose terms val holds */
+    bool valid[TN_CACHE];
+    struct tn_terms val[TN_CACHE];
+};
 
-/** What pack needs while filling pixels: the frame, the plan, the destination. */
+/** What pack needs while filling pixels: the frame, the plan, the destination, and which
+ * input planes it stores (every one, or those the budget's pass U reads). */
 struct pack_ctx {
     const struct mcs_frame *f;
     struct mcs_denoise_packed *pk;
     size_t npix;
+    uint32_t *keep; /* [nkeep] input planes stored, ascending (owned) */
+    uint32_t nkeep;
+    bool *stored; /* [ninput] whether plane q is stored (owned) */
 };
 
 /* One pixel's packed values, indexed by plane (aliased planes share a slot). */
@@ -162,8 +166,26 @@ static double guard_cap_power(double c, double lambda)
     return lambda > 1.0 ? pow(c, 1.0 + GUARD_POWER_SLOPE * (lambda - 1.0)) : c;
 }
 
+/* The terms of count n for plan p, computed once per distinct n of a thread's rows (few per
+ * frame): exp, pow and the t quantile are the same calls on the same arguments as per pixel. */
+static const struct tn_terms *tn_cached(struct tn_cache *c, const struct mcs_denoise_plan *p,
+                                        uint32_t n)
+{
+    const uint32_t slot = n % TN_CACHE;
+    if (!c->valid[slot] || c->key[slot] != n) {
+        struct tn_terms *t = &c->val[slot];
+        c->key[slot] = n;
+        c->valid[slot] = true;
+        t->tn = tn_term(p->info->mean_test, n);
+        for (uint32_t k = 0; k < p->ntests; k++)
+            t->cap_tn[k] =
+                p->guard ? guard_cap_power(guard_cap_mean(n), p->lambda[k]) * t->tn : 0.0;
+    }
+    return &c->val[slot];
+}
+
 /* The per-test planes of pixel i for test k (§4.1-§4.3, §5.1, §6). */
-static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double tn,
+static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, const struct tn_terms *tt,
                       struct pixel_vals *pv)
 {
     const struct mcs_denoise_plan *p = &c->pk->plan;
@@ -171,7 +193,7 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double t
     const uint32_t n = c->f->n[i];
     const int has_cov = layout_has_cov(&c->f->layout, t);
     const double z2 = MCS_DENOISE_Z * MCS_DENOISE_Z;
-    const double cap_tn = p->guard ? guard_cap_power(guard_cap_mean(n), p->lambda[k]) * tn : 0.0;
+    const double cap_tn = tt->cap_tn[k];
     double jb = 0.0;
     for (uint32_t ch = 0; ch < RGB; ch++) {
         struct mcs_moments m;
@@ -202,7 +224,7 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, double t
 }
 
 /* The per-frame planes of pixel i: untransformed mean and s², features, t²/n. */
-static void pack_common(const struct pack_ctx *c, uint32_t i, struct tn_cache *tc,
+static void pack_common(const struct pack_ctx *c, uint32_t i, const struct tn_terms *tt,
                         struct pixel_vals *pv)
 {
     const struct mcs_denoise_plan *p = &c->pk->plan;
@@ -232,8 +254,7 @@ static void pack_common(const struct pack_ctx *c, uint32_t i, struct tn_cache *t
             put(pv, feat + (int32_t)fi, src[b][ch * c->npix + i] * inv, MCS_DENOISE_MAX_MEAN);
     }
     if (p->plane[MCS_DENOISE_P_TN][0] >= 0)
-        put(pv, p->plane[MCS_DENOISE_P_TN][0], tn_cached(tc, p->info->mean_test, f->n[i]),
-            MCS_DENOISE_MAX_VAR);
+        put(pv, p->plane[MCS_DENOISE_P_TN][0], tt->tn, MCS_DENOISE_MAX_VAR);
 }
 
 static uint8_t count_flags(uint32_t n)
@@ -271,53 +292,74 @@ static void fill_nocap(const struct mcs_denoise_plan *p, float *scratch)
         scratch[nocap + c] = MCS_DENOISE_NO_CAP;
 }
 
-/* Fill every input plane except the factors for pixel i. */
+/* The input planes of pixel (x, y) except the factors, into v[0, ninput); its flags. */
 static void pack_pixel(const struct pack_ctx *c, uint32_t x, uint32_t y, struct tn_cache *tc,
-                       float *scratch)
+                       float *v)
 {
     struct mcs_denoise_packed *pk = c->pk;
     const struct mcs_denoise_plan *p = &pk->plan;
     const uint32_t i = y * pk->geom.width + x;
-    struct pixel_vals pv = {.bad = false, .v = scratch};
-    memset(scratch, 0, p->ninput * sizeof *scratch);
-    pack_common(c, i, tc, &pv);
-    const double tn = tn_cached(tc, p->info->mean_test, c->f->n[i]);
+    struct pixel_vals pv = {.bad = false, .v = v};
+    memset(v, 0, p->ninput * sizeof *v);
+    const struct tn_terms *tt = tn_cached(tc, p, c->f->n[i]);
+    pack_common(c, i, tt, &pv);
     for (uint32_t k = 0; k < p->ntests; k++)
-        pack_test(c, i, k, tn, &pv);
+        pack_test(c, i, k, tt, &pv);
     /* Factor planes are filled later; 0 here keeps them finite. */
     uint8_t fl = count_flags(c->f->n[i]);
     if (pv.mean_bad) {
         fl |= MCS_DENOISE_FLAG_NONFINITE;
-        memset(scratch, 0, p->ninput * sizeof *scratch);
+        memset(v, 0, p->ninput * sizeof *v);
     } else if (pv.bad) {
         fl |= MCS_DENOISE_FLAG_FALLBACK;
-        keep_noisy(p, scratch);
+        keep_noisy(p, v);
     }
-    fill_nocap(p, scratch);
+    fill_nocap(p, v);
     pk->flags[i] = fl;
-    const ptrdiff_t at = mcs_denoise_index(&pk->geom, (int32_t)x, (int32_t)y);
-    for (uint32_t q = 0; q < p->ninput; q++)
-        mcs_denoise_plane(pk, (int32_t)q)[at] = scratch[q];
+}
+
+/*
+ * Row y: every pixel's values into row (pixel-major, ninput floats each, a buffer that stays
+ * in cache), then each kept plane's row out of it in one sequential run. Storing each pixel
+ * straight into its ninput planes, a plane-stride apart, cost a TLB walk and a cache-line
+ * fill per value and was the largest part of the pixel loop.
+ */
+static void pack_row(const struct pack_ctx *c, uint32_t y, struct tn_cache *tc, float *row)
+{
+    const struct mcs_denoise_packed *pk = c->pk;
+    const uint32_t w = pk->geom.width, ni = pk->plan.ninput;
+    for (uint32_t x = 0; x < w; x++)
+        pack_pixel(c, x, y, tc, row + (size_t)x * ni);
+    for (uint32_t j = 0; j < c->nkeep; j++) {
+        const uint32_t q = c->keep[j];
+        float *dst =
+            mcs_denoise_plane(pk, (int32_t)q) + mcs_denoise_index(&pk->geom, 0, (int32_t)y);
+        for (uint32_t x = 0; x < w; x++)
+            dst[x] = row[(size_t)x * ni + q];
+    }
 }
 
 static mcs_result pack_pixels(const struct pack_ctx *c)
 {
     const struct mcs_denoise_packed *pk = c->pk;
+    const size_t row_floats = (size_t)pk->geom.width * pk->plan.ninput + 1;
     mcs_result rc = MCS_OK;
 #pragma omp parallel
     {
-        struct tn_cache *tc = calloc(1, sizeof *tc);
-        float *scratch = malloc(pk->plan.ninput * sizeof *scratch + 1);
-        if (!tc || !scratch) {
+        struct tn_cache *tc = malloc(sizeof *tc);
+        float *row = malloc(row_floats * sizeof *row);
+        if (tc)
+            memset(tc->valid, 0, sizeof tc->valid);
+        if (!tc || !row) {
 #pragma omp atomic write
             rc = MCS_ERR_OUT_OF_MEMORY;
         }
 #pragma omp for schedule(static)
         for (uint32_t y = 0; y < pk->geom.height; y++)
-            for (uint32_t x = 0; x < pk->geom.width && tc && scratch; x++)
-                pack_pixel(c, x, y, tc, scratch);
+            if (tc && row)
+                pack_row(c, y, tc, row);
         free(tc);
-        free(scratch);
+        free(row);
     }
     return rc;
 }
@@ -327,7 +369,7 @@ static mcs_result pack_pixels(const struct pack_ctx *c)
  * pixels, so with uniform n they are exactly 1 and the adaptive variants compute their twins'
  * arithmetic; normalising by a frame-global constant leaves every ratio S/W unchanged.
  */
-static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
+static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n, const bool *stored)
 {
     const struct mcs_denoise_plan *p = &pk->plan;
     const size_t npix = (size_t)pk->geom.width * pk->geom.height;
@@ -339,8 +381,10 @@ static void pack_factors(struct mcs_denoise_packed *pk, const uint32_t *n)
         nmax_mean = n[i] > nmax_mean ? n[i] : nmax_mean;
         nmax_var = n[i] > nmax_var ? n[i] : nmax_var;
     }
-    const int32_t am = p->plane[MCS_DENOISE_P_FACTOR_MEAN][0];
-    const int32_t av = p->plane[MCS_DENOISE_P_FACTOR_VAR][0];
+    const int32_t fm = p->plane[MCS_DENOISE_P_FACTOR_MEAN][0];
+    const int32_t fv = p->plane[MCS_DENOISE_P_FACTOR_VAR][0];
+    const int32_t am = fm >= 0 && stored[fm] ? fm : -1;
+    const int32_t av = fv >= 0 && stored[fv] ? fv : -1;
     const uint8_t no_mean = unusable | MCS_DENOISE_FLAG_NO_MEAN;
     const uint8_t no_var = unusable | MCS_DENOISE_FLAG_NO_VAR;
 #pragma omp parallel for schedule(static)
@@ -549,6 +593,59 @@ static mcs_result pack_window(struct mcs_denoise_packed *pk)
     return MCS_OK;
 }
 
+static void mark_rgb(bool *mark, int32_t first)
+{
+    for (int32_t c = 0; c < RGB && first >= 0; c++)
+        mark[first + c] = true;
+}
+
+/*
+ * The input planes the budget's pass U reads (mcs_denoise_plan_variance_only keeps pass 0
+ * alone when it is pass U): the features of the range weight, its factor, each test's value,
+ * threshold and cap triples and JB plane, and the s² it averages. False when the plan has no
+ * such pass (then the budget's pack stores every plane, as without budget_only).
+ */
+static bool budget_reads(const struct mcs_denoise_plan *p, bool *mark)
+{
+    if (!p->info || p->info->adaptive != MCS_ADAPTIVE_DENOISED || !p->var_denoised ||
+        p->npasses == 0 || p->pass[0].kind != MCS_DENOISE_PASS_VAR_U)
+        return false;
+    const struct mcs_denoise_pass *u = &p->pass[0];
+    for (uint32_t q = 0; q < p->nfeat; q++)
+        mark[p->plane[MCS_DENOISE_P_FEAT][0] + (int32_t)q] = true;
+    if (u->factor >= 0)
+        mark[u->factor] = true;
+    for (uint32_t k = 0; k < u->ntests; k++) {
+        mark_rgb(mark, u->value[k]);
+        mark_rgb(mark, u->thresh[k]);
+        mark_rgb(mark, u->cap[k]);
+        if (u->jb[k] >= 0)
+            mark[u->jb[k]] = true;
+    }
+    for (uint32_t q = 0; q < u->naccum; q++)
+        mark[u->accum_src[q]] = true;
+    return true;
+}
+
+/* Which input planes pack stores: all, or with budget_only those pass U reads. */
+static mcs_result pack_keep(struct pack_ctx *c, bool budget)
+{
+    const struct mcs_denoise_plan *p = &c->pk->plan;
+    const uint32_t ni = p->ninput ? p->ninput : 1;
+    c->stored = calloc(ni, sizeof *c->stored);
+    c->keep = malloc(ni * sizeof *c->keep);
+    if (!c->stored || !c->keep)
+        return MCS_ERR_OUT_OF_MEMORY;
+    if (!(budget && budget_reads(p, c->stored)))
+        for (uint32_t q = 0; q < p->ninput; q++)
+            c->stored[q] = true;
+    c->nkeep = 0;
+    for (uint32_t q = 0; q < p->ninput; q++)
+        if (c->stored[q])
+            c->keep[c->nkeep++] = q;
+    return MCS_OK;
+}
+
 static mcs_result geom_init(struct mcs_denoise_geom *g, uint32_t w, uint32_t h)
 {
     if (w == 0 || h == 0)
@@ -601,24 +698,25 @@ mcs_result mcs_denoise_pack(const struct mcs_frame *f, enum mcs_variant v,
         rc = geom_init(&out->geom, f->width, f->height);
     if (rc == MCS_OK)
         rc = pack_alloc(out);
+    const bool budget = opts && opts->budget_only;
     struct pack_ctx c = {.f = f, .pk = out, .npix = (size_t)f->width * f->height};
     if (rc == MCS_OK)
+        rc = pack_keep(&c, budget);
+    if (rc == MCS_OK)
         rc = pack_pixels(&c);
-    if (rc != MCS_OK) {
-        mcs_denoise_packed_fini(out);
-        return rc;
+    if (rc == MCS_OK) {
+        out->scale = f->scale;
+        pack_factors(out, f->n, c.stored);
+        pack_counts(out);
+        rc = budget ? MCS_OK : pack_cap_floor(&c);
     }
-    out->scale = f->scale;
-    pack_factors(out, f->n);
-    pack_counts(out);
-    rc = opts && opts->budget_only ? MCS_OK : pack_cap_floor(&c);
-    if (rc != MCS_OK) {
+    for (uint32_t j = 0; j < c.nkeep && rc == MCS_OK; j++)
+        mcs_denoise_pad_fill(out, (int32_t)c.keep[j], 0, 0, f->width, f->height);
+    free(c.keep);
+    free(c.stored);
+    if (rc != MCS_OK)
         mcs_denoise_packed_fini(out);
-        return rc;
-    }
-    for (uint32_t q = 0; q < out->plan.ninput; q++)
-        mcs_denoise_pad_fill(out, (int32_t)q, 0, 0, f->width, f->height);
-    return MCS_OK;
+    return rc;
 }
 
 void mcs_denoise_packed_fini(struct mcs_denoise_packed *pk)

@@ -19,12 +19,15 @@
  *             passes, B/A, and how many output values differ. --ab-fuse: A runs passes U and
  *             L as two kernels, B as one fused kernel (the default), both with the result
  *             EXR's variance (as mcstat denoise and the daemon run them), MCL and asm+mcl.
+ *   budget    (--budget) the daemon's variance entry for asm+mcl (pack, pass U, total), then
+ *             the whole-pipeline and the budget's pack alone, interleaved; --pack-only: those
+ *             two packs alone, wall and process CPU, without an engine (to profile pack).
  *
  * Wall-clock times: the engine uses every core. The machine is shared, so medians and ratios
  * within one run are what to quote. Usage:
  *   bench_denoise [--size N | --input STATS.exr] [--runs R] [--ref-runs R] [--no-ref] [--sweep]
  *                 [--no-startup] [--kernel-dir DIR] [--ab-vec N] [--ab-kernel-dir DIR]
- *                 [--budget] [--ab-fuse]
+ *                 [--budget] [--ab-fuse] [--pack-only]
  *   bench_denoise --alternatives WORKDIR --shared SHARED_DIR     (ALGORITHM.md §12.1 study)
  */
 #include <errno.h>
@@ -35,6 +38,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "dn_kernels.h"
@@ -684,6 +688,7 @@ struct args {
     uint32_t ab_vec;        /* --ab-vec: B's lanes per work-item (0: A's) */
     const char *ab_dir;     /* --ab-kernel-dir: B's kernels (NULL: A's) */
     int budget;             /* --budget: the variance entry's figures only */
+    int pack_only;          /* --pack-only: pack's figures alone, no engine */
     int ab_fuse;            /* --ab-fuse: A unfused, B fused passes U and L */
 };
 
@@ -721,6 +726,8 @@ static int parse_args(int argc, char **argv, struct args *a)
             a->ab_fuse = 1;
         } else if (strcmp(argv[i], "--budget") == 0) {
             a->budget = 1;
+        } else if (strcmp(argv[i], "--pack-only") == 0) {
+            a->pack_only = 1;
         } else if (strcmp(argv[i], "--no-startup") == 0) {
             a->no_startup = 1;
         } else if (strcmp(argv[i], "--no-ref") == 0) {
@@ -731,7 +738,7 @@ static int parse_args(int argc, char **argv, struct args *a)
             fprintf(stderr, "usage: bench_denoise [--size N | --input STATS.exr] [--runs R] "
                             "[--ref-runs R] [--no-ref] [--sweep] [--no-startup] "
                             "[--kernel-dir DIR] [--ab-vec 8|16] [--ab-kernel-dir DIR] "
-                            "[--ab-fuse] [--budget]\n"
+                            "[--ab-fuse] [--budget] [--pack-only]\n"
                             "       bench_denoise --alternatives WORKDIR "
                             "--shared SHARED_DIR\n");
             return -1;
@@ -794,17 +801,64 @@ static void sweep(const struct mcs_frame *f, const struct peak *pk, int threads,
     free(out);
 }
 
-/* Milliseconds of one pack of f for asm+mcl, whole pipeline or the budget's. */
-static double pack_ms(const struct mcs_frame *f, bool budget)
+/* Process CPU seconds (every thread: pack runs on OpenMP's). */
+static double process_cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec / MCS_BENCH_NS_PER_S;
+}
+
+/* One pack of f for asm+mcl, whole pipeline or the budget's: wall and process CPU ms. */
+struct pack_time {
+    double wall_ms, cpu_ms;
+};
+
+static struct pack_time pack_ms(const struct mcs_frame *f, bool budget)
 {
     const struct mcs_denoise_opts o = {.budget_only = budget};
     struct mcs_denoise_packed pk;
-    const double t0 = mcs_bench_wall_s();
+    const double t0 = mcs_bench_wall_s(), c0 = process_cpu_s();
     if (mcs_denoise_pack(f, MCS_VARIANT_ASM_MCL, &o, &pk) != MCS_OK)
         exit(EXIT_FAILURE);
-    const double ms = (mcs_bench_wall_s() - t0) * MS_PER_S;
+    const struct pack_time t = {(mcs_bench_wall_s() - t0) * MS_PER_S,
+                                (process_cpu_s() - c0) * MS_PER_S};
     mcs_denoise_packed_fini(&pk);
-    return ms;
+    return t;
+}
+
+/* Wall and process CPU ms of the whole-pipeline (f) and budget's (b) packs, per run. */
+struct pack_series {
+    double fw[RUNS_MAX], fc[RUNS_MAX], bw[RUNS_MAX], bc[RUNS_MAX];
+};
+
+/* Run i of the interleaved packs: one of each; run 0 is untimed (page faults, caches). */
+static void pack_pair(const struct mcs_frame *f, int i, struct pack_series *s)
+{
+    const struct pack_time a = pack_ms(f, false), b = pack_ms(f, true);
+    if (i == 0)
+        return;
+    s->fw[i - 1] = a.wall_ms;
+    s->fc[i - 1] = a.cpu_ms;
+    s->bw[i - 1] = b.wall_ms;
+    s->bc[i - 1] = b.cpu_ms;
+}
+
+/* --pack-only: whole-pipeline and budget packs alternated (one untimed pair first), no
+ * engine: the figures of pack alone, and a clean process to profile. */
+static int pack_figures(const struct mcs_frame *f, int runs)
+{
+    struct pack_series s;
+    for (int i = 0; i <= runs; i++)
+        pack_pair(f, i, &s);
+    const double mpx = (double)f->width * f->height / PX_PER_MPX;
+    printf("\npack (asm+mcl) ms / Mpx, medians of %d, interleaved: whole pipeline wall %.0f, "
+           "process CPU %.0f; budget's (budget_only) wall %.0f, process CPU %.0f\n",
+           runs, mcs_bench_summarise(s.fw, runs).median / mpx,
+           mcs_bench_summarise(s.fc, runs).median / mpx,
+           mcs_bench_summarise(s.bw, runs).median / mpx,
+           mcs_bench_summarise(s.bc, runs).median / mpx);
+    return EXIT_SUCCESS;
 }
 
 static int budget_figures(const struct mcs_frame *f, int runs)
@@ -813,8 +867,8 @@ static int budget_figures(const struct mcs_frame *f, int runs)
     float *vd = malloc(sizeof *vd * MCS_CHANNELS * f->width * f->height);
     if (!e || !vd)
         return EXIT_FAILURE;
-    double full[RUNS_MAX + 1], bud[RUNS_MAX + 1], pk[RUNS_MAX + 1], pu[RUNS_MAX + 1];
-    double tot[RUNS_MAX + 1];
+    double pk[RUNS_MAX + 1], pu[RUNS_MAX + 1], tot[RUNS_MAX + 1];
+    struct pack_series s;
     char err[MCS_ERR_LEN] = "";
     for (int i = 0; i <= runs; i++) {
         struct mcs_denoise_timings t;
@@ -822,11 +876,9 @@ static int budget_figures(const struct mcs_frame *f, int runs)
             fprintf(stderr, "bench_denoise: %s\n", err);
             return EXIT_FAILURE;
         }
-        const double a = pack_ms(f, false), b = pack_ms(f, true);
+        pack_pair(f, i, &s);
         if (i == 0)
             continue;
-        full[i - 1] = a;
-        bud[i - 1] = b;
         pk[i - 1] = t.pack_ms;
         pu[i - 1] = t.pass_ms[0];
         tot[i - 1] = t.total_ms;
@@ -834,11 +886,12 @@ static int budget_figures(const struct mcs_frame *f, int runs)
     const double mpx = (double)f->width * f->height / PX_PER_MPX;
     printf("\nmcs_denoise_engine_variance (asm+mcl), wall ms / Mpx, medians of %d: pack %.0f, "
            "pass U %.0f, total %.0f\npack alone, interleaved: whole pipeline %.0f, budget's "
-           "(budget_only) %.0f\n",
+           "(budget_only) %.0f (process CPU %.0f)\n",
            runs, mcs_bench_summarise(pk, runs).median / mpx,
            mcs_bench_summarise(pu, runs).median / mpx, mcs_bench_summarise(tot, runs).median / mpx,
-           mcs_bench_summarise(full, runs).median / mpx,
-           mcs_bench_summarise(bud, runs).median / mpx);
+           mcs_bench_summarise(s.fw, runs).median / mpx,
+           mcs_bench_summarise(s.bw, runs).median / mpx,
+           mcs_bench_summarise(s.bc, runs).median / mpx);
     free(vd);
     mcs_denoise_engine_destroy(&e);
     return EXIT_SUCCESS;
@@ -988,6 +1041,11 @@ int main(int argc, char **argv)
     } else {
         frame_make(&f, a.size);
         printf("\ninput: synthetic %u x %u, %d spp\n", a.size, a.size, SPP);
+    }
+    if (a.pack_only) {
+        const int rc = pack_figures(&f, a.runs);
+        mcs_frame_fini(&f);
+        return rc;
     }
     if (a.budget) {
         const int rc = budget_figures(&f, a.runs);

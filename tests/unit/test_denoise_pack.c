@@ -36,6 +36,9 @@
 #define CAP_WINDOW_PX   9   /* the guard cap window of pack: 3x3 pixels */
 #define CAP_WINDOW_RANK 5   /* its ascending rank that floors a cap: the 4th largest of nine */
 
+#define GUARD_LOG_RATIO_VAR 4.0 /* (n−1)·Var(ln s²_i − ln s²_j) of normal data (pack's c(n)) */
+#define MAX_INPUT_PLANES    256 /* more than any plan packs (mt5: 126) */
+
 static void test_expf(void **state)
 {
     (void)state;
@@ -224,9 +227,9 @@ static int cmp_float(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* Ascending rank CAP_WINDOW_RANK of the 3×3 window of plane pl around (x, y), clamped to the
- * image: the guard's cap floor as a plain sort computes it. */
-static float window_rank(const struct mcs_denoise_packed *pk, int32_t pl, int32_t x, int32_t y)
+/* Ascending rank CAP_WINDOW_RANK of the 3×3 window of the W×H image `own` around (x, y),
+ * clamped to the image: the guard's cap floor as a plain sort computes it. */
+static float window_rank(const float *own, int32_t x, int32_t y)
 {
     float v[CAP_WINDOW_PX];
     int at = 0;
@@ -234,70 +237,133 @@ static float window_rank(const struct mcs_denoise_packed *pk, int32_t pl, int32_
         for (int32_t dx = -1; dx <= 1; dx++) {
             const int32_t xx = x + dx < 0 ? 0 : x + dx >= W ? W - 1 : x + dx;
             const int32_t yy = y + dy < 0 ? 0 : y + dy >= H ? H - 1 : y + dy;
-            v[at++] = packed_at(pk, pl, xx, yy);
+            v[at++] = own[yy * W + xx];
         }
     qsort(v, CAP_WINDOW_PX, sizeof v[0], cmp_float);
     return v[CAP_WINDOW_RANK];
 }
 
-/* The budget's pack (budget_only) leaves the mean test's caps unfloored, and only them: every
- * other input plane and every flag is the full pack's, bit for bit; the caps differ where the
- * 3×3 floor raises them (so the option does skip the work), and the full pack's floor is the
- * one a plain sort of the window gives. */
-static void test_budget_pack(void **state)
+/* The input planes the budget's pass U reads: those of pass 0 of the variance-only plan
+ * (features, factor, each test's value, threshold, cap and JB, the averaged s²). */
+static uint32_t budget_read_set(const struct mcs_denoise_plan *full, bool *rd)
 {
-    (void)state;
-    struct mcs_frame f;
-    fx_frame_init(&f, W, H);
+    struct mcs_denoise_plan p = *full;
+    assert_int_equal(mcs_denoise_plan_variance_only(&p), MCS_OK);
+    const struct mcs_denoise_pass *u = &p.pass[0];
+    memset(rd, 0, p.ninput * sizeof *rd);
+    for (uint32_t q = 0; q < p.nfeat; q++)
+        rd[p.plane[MCS_DENOISE_P_FEAT][0] + (int32_t)q] = true;
+    rd[u->factor] = true;
+    for (uint32_t k = 0; k < u->ntests; k++)
+        for (int32_t c = 0; c < RGB_PLANES; c++) {
+            rd[u->value[k] + c] = rd[u->thresh[k] + c] = rd[u->cap[k] + c] = true;
+            if (u->jb[k] >= 0)
+                rd[u->jb[k]] = true;
+        }
+    for (uint32_t q = 0; q < u->naccum; q++)
+        rd[u->accum_src[q]] = true;
+    uint32_t n = 0;
+    for (uint32_t q = 0; q < p.ninput; q++)
+        n += rd[q];
+    return n;
+}
+
+/* The guard's unfloored mean-test cap of pixel i, test k, channel ch, as pack forms it:
+ * c(n)·t²/n·s² (λ ≤ 1: no power), 0 for a pixel with no neighbour. */
+static float unfloored_cap(const struct mcs_frame *f, const struct mcs_denoise_packed *pk,
+                           uint32_t i, uint32_t k, uint32_t ch)
+{
+    const uint8_t unusable = MCS_DENOISE_FLAG_NONFINITE | MCS_DENOISE_FLAG_FALLBACK;
+    const double n = f->n[i];
+    if ((pk->flags[i] & unusable) || n < MCS_DENOISE_MIN_N_MEAN)
+        return 0.0f;
+    assert_true(pk->plan.lambda[k] <= 1.0);
+    double t = 0.0;
+    assert_int_equal(mcs_tdist_quantile(2.0 * n - 2.0, MCS_DENOISE_ALPHA_MEAN, &t), MCS_OK);
+    const double c = fmax(exp(MCS_DENOISE_GUARD_CAP_Z * sqrt(GUARD_LOG_RATIO_VAR / (n - 1.0))),
+                          MCS_DENOISE_GUARD_CAP_MEAN);
+    struct mcs_moments m;
+    mcs_frame_moments(f, i, pk->plan.transform[k], ch, &m);
+    return (float)(c * (t * t / n) * m.var);
+}
+
+/* A random frame with a non-finite mean, statistics beyond the packed range and n = 0..3,
+ * so the flags and the fallback path are exercised too. */
+static void budget_frame(struct mcs_frame *f)
+{
+    fx_frame_init(f, W, H);
     struct fx_rng r = {SEED};
     for (uint32_t y = 0; y < H; y++)
         for (uint32_t x = 0; x < W; x++) {
             struct fx_pixel p = fx_pixel_gray(8 + (uint32_t)(fx_next(&r) % 50),
                                               0.5 + fx_uniform(&r), 0.2 * fx_uniform(&r));
-            fx_set_pixel(&f, x, y, &p);
+            if (x == 7 && y < 4)
+                p = fx_pixel_gray(y, 0.5, 0.1); /* n = 0, 1, 2, 3 */
+            fx_set_pixel(f, x, y, &p);
         }
-    struct mcs_denoise_packed full, budget;
-    const struct mcs_denoise_opts bo = {.budget_only = true};
-    assert_int_equal(mcs_denoise_pack(&f, MCS_VARIANT_ASM_MCL, NULL, &full), MCS_OK);
-    assert_int_equal(mcs_denoise_pack(&f, MCS_VARIANT_ASM_MCL, &bo, &budget), MCS_OK);
-    const struct mcs_denoise_plan *p = &full.plan;
-    assert_true(p->guard);
-    assert_int_equal(memcmp(full.flags, budget.flags, (size_t)W * H), 0);
-    size_t caps_differ = 0;
-    for (uint32_t q = 0; q < p->ninput; q++) {
-        bool dcap = false;
+    const int kq = mcs_layout_find_lambda(&f->layout, 0.25);
+    fx_plane(f, 0, MCS_STAT_MEAN, 1)[9 * W + 11] = NAN;               /* NONFINITE */
+    fx_plane(f, 0, MCS_STAT_M2, 2)[15 * W + 30] = 1e35f;              /* FALLBACK: s² range */
+    fx_plane(f, (uint32_t)kq, MCS_STAT_CX, 0)[22 * W + 5] = NAN;      /* FALLBACK: λ = 0.25 */
+    fx_plane(f, (uint32_t)kq, MCS_STAT_MEAN, 1)[30 * W + 40] = 1e17f; /* FALLBACK: > MAX_MEAN */
+}
+
+/* The budget's pack (budget_only) stores only the planes pass U reads, and those with the
+ * same bits as the full pack, with the same flags, guard on and off; the full pack's mean-test
+ * caps are the unfloored caps floored by the rank-5 (ascending, of nine) value of their
+ * clamped 3×3 window, recomputed here with qsort. */
+static void test_budget_pack(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    budget_frame(&f);
+    for (int g = 0; g < 2; g++) {
+        struct mcs_denoise_packed full, budget;
+        const struct mcs_denoise_opts fo = {.guard_off = g},
+                                      bo = {.budget_only = true, .guard_off = g};
+        assert_int_equal(mcs_denoise_pack(&f, MCS_VARIANT_ASM_MCL, &fo, &full), MCS_OK);
+        assert_int_equal(mcs_denoise_pack(&f, MCS_VARIANT_ASM_MCL, &bo, &budget), MCS_OK);
+        const struct mcs_denoise_plan *p = &full.plan;
+        assert_true(p->guard == !g);
+        assert_int_equal(memcmp(full.flags, budget.flags, (size_t)W * H), 0);
+        assert_true(full.nonfinite == 1 && full.fallback == 3 && full.unfiltered == 2);
+        bool rd[MAX_INPUT_PLANES];
+        assert_true(p->ninput <= sizeof rd / sizeof rd[0]);
+        const uint32_t nread = budget_read_set(p, rd);
+        for (uint32_t q = 0; q < p->ninput; q++)
+            if (rd[q])
+                assert_int_equal(memcmp(mcs_denoise_plane(&full, (int32_t)q),
+                                        mcs_denoise_plane(&budget, (int32_t)q),
+                                        full.geom.plane_stride * sizeof(float)),
+                                 0);
+        printf("  budget pack, guard %s: %u of %u input planes read by pass U, each equal\n",
+               g ? "off" : "on", nread, p->ninput);
+        assert_true(nread < p->ninput);
+        mcs_denoise_packed_fini(&budget);
+        if (g) {
+            mcs_denoise_packed_fini(&full);
+            continue;
+        }
+        float *own = malloc((size_t)W * H * sizeof *own);
+        assert_non_null(own);
+        size_t floored = 0;
         for (uint32_t k = 0; k < p->ntests; k++)
-            dcap = dcap || (q >= (uint32_t)p->plane[MCS_DENOISE_P_DCAP][k] &&
-                            q < (uint32_t)p->plane[MCS_DENOISE_P_DCAP][k] + RGB_PLANES);
-        const size_t bytes = full.geom.plane_stride * sizeof(float);
-        const int same = memcmp(mcs_denoise_plane(&full, (int32_t)q),
-                                mcs_denoise_plane(&budget, (int32_t)q), bytes) == 0;
-        if (dcap)
-            caps_differ += !same;
-        else
-            assert_true(same);
+            for (uint32_t ch = 0; ch < RGB_PLANES; ch++) {
+                for (uint32_t i = 0; i < (uint32_t)(W * H); i++)
+                    own[i] = unfloored_cap(&f, &full, i, k, ch);
+                const int32_t pl = p->plane[MCS_DENOISE_P_DCAP][k] + (int32_t)ch;
+                for (int32_t y = 0; y < H; y++)
+                    for (int32_t x = 0; x < W; x++) {
+                        const float want = fmaxf(own[y * W + x], window_rank(own, x, y));
+                        assert_true(packed_at(&full, pl, x, y) == want);
+                        floored += want != own[y * W + x];
+                    }
+            }
+        printf("  %zu caps raised by their window's floor, each as a sort gives it\n", floored);
+        assert_true(floored > 0);
+        free(own);
+        mcs_denoise_packed_fini(&full);
     }
-    printf("  budget pack: %zu of %u cap planes unfloored, every other input plane equal\n",
-           caps_differ, p->ntests * RGB_PLANES);
-    assert_true(caps_differ > 0);
-    /* The full pack's caps are the unfloored ones floored by the rank-5 (ascending, of nine)
-     * value of their clamped 3×3 window, recomputed here with qsort. */
-    size_t floored = 0;
-    for (uint32_t k = 0; k < p->ntests; k++)
-        for (int32_t ch = 0; ch < RGB_PLANES; ch++) {
-            const int32_t pl = p->plane[MCS_DENOISE_P_DCAP][k] + ch;
-            for (int32_t y = 0; y < H; y++)
-                for (int32_t x = 0; x < W; x++) {
-                    const float own = packed_at(&budget, pl, x, y);
-                    const float want = fmaxf(own, window_rank(&budget, pl, x, y));
-                    assert_true(packed_at(&full, pl, x, y) == want);
-                    floored += want != own;
-                }
-        }
-    printf("  %zu caps raised by their window's floor, each as a sort gives it\n", floored);
-    assert_true(floored > 0);
-    mcs_denoise_packed_fini(&full);
-    mcs_denoise_packed_fini(&budget);
     mcs_frame_fini(&f);
 }
 
