@@ -92,9 +92,10 @@ struct pack_ctx {
 
 /* One pixel's packed values, indexed by plane (aliased planes share a slot). */
 struct pixel_vals {
-    bool bad;      /* a statistic is non-finite or out of range: FALLBACK */
-    bool mean_bad; /* the noisy mean itself is not finite: NONFINITE */
-    float *v;      /* [ninput] */
+    bool bad;                   /* a statistic is non-finite or out of range: FALLBACK */
+    bool mean_bad;              /* the noisy mean itself is not finite: NONFINITE */
+    float *v;                   /* [ninput] */
+    struct mcs_moments m0[RGB]; /* transform 0's moments, read once for every role of it */
 };
 
 static void put(struct pixel_vals *pv, int32_t plane, double x, double bound)
@@ -198,7 +199,10 @@ static void pack_test(const struct pack_ctx *c, uint32_t i, uint32_t k, const st
     for (uint32_t ch = 0; ch < RGB; ch++) {
         struct mcs_moments m;
         struct mcs_derived d;
-        mcs_frame_moments(c->f, i, t, ch, &m);
+        if (t == 0)
+            m = pv->m0[ch];
+        else
+            mcs_frame_moments(c->f, i, t, ch, &m);
         if (!moments_finite(&m))
             pv->bad = true;
         mcs_moments_derive(n, &m, has_cov, &d);
@@ -230,8 +234,8 @@ static void pack_common(const struct pack_ctx *c, uint32_t i, const struct tn_te
     const struct mcs_denoise_plan *p = &c->pk->plan;
     const struct mcs_frame *f = c->f;
     for (uint32_t ch = 0; ch < RGB; ch++) {
-        struct mcs_moments m;
-        mcs_frame_moments(f, i, 0, ch, &m);
+        mcs_frame_moments(f, i, 0, ch, &pv->m0[ch]);
+        const struct mcs_moments m = pv->m0[ch];
         /* A finite float32 noisy mean is always kept (as the pixel's own output at least);
          * beyond MAX_MEAN it cannot be a neighbour. */
         if (!isfinite(m.mean) || fabs(m.mean) > FLT_MAX || !isfinite(f->rgb[ch * c->npix + i]))
