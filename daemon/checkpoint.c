@@ -243,7 +243,8 @@ static void prune(const char *dir, uint32_t keep)
     for (uint32_t i = 0; i + keep < n; i++) {
         char path[MCS_OUTFILE_PATH_MAX];
         file_name(path, sizeof path, dir, its[i]);
-        unlink(path);
+        if (unlink(path) != 0 && errno != ENOENT) /* it stays on disk: say so */
+            mcs_log_warn("%s: cannot remove an old checkpoint: %s", path, strerror(errno));
     }
     free(its);
 }
@@ -569,24 +570,28 @@ static mcs_result parse(const char *dir, uint8_t *data, size_t len, uint32_t til
     return MCS_OK;
 }
 
-/* True for the name mcs_outfile_open gives a checkpoint's temporary: ckpt-N.bin.<16 hex>.tmp */
-static bool is_checkpoint_temp(const char *name)
+/* True for a name mcs_outfile_open gives a temporary file: "<output>.<16 hex>.tmp". */
+static bool is_outfile_temp(const char *name)
 {
-    unsigned it;
-    char hex[CKPT_TMP_HEX + 1];
-    int end = -1;
-    if (sscanf(name, CHECKPOINT_PREFIX "%8u" CHECKPOINT_SUFFIX ".%16[0-9a-f]" CKPT_TMP_TAIL "%n",
-               &it, hex, &end) != 2 ||
-        end < 0)
+    const size_t len = strlen(name), tail = strlen(CKPT_TMP_TAIL);
+    const size_t least = 1 /* the output's name */ + 1 /* '.' */ + CKPT_TMP_HEX + tail;
+    if (len < least || strcmp(name + len - tail, CKPT_TMP_TAIL) != 0)
         return false;
-    return strlen(hex) == CKPT_TMP_HEX && name[end] == '\0';
+    const char *hex = name + len - tail - CKPT_TMP_HEX;
+    for (size_t i = 0; i < CKPT_TMP_HEX; i++)
+        if (!((hex[i] >= '0' && hex[i] <= '9') || (hex[i] >= 'a' && hex[i] <= 'f')))
+            return false;
+    return hex[-1] == '.';
 }
 
 /*
- * Remove the temporary files of checkpoint writes that a crash cut short (SIGKILL or power
- * loss between mcs_outfile_open and the rename): no checkpoint lists or prunes them, so each
- * would keep its size (0.4 GB for a 1 Mpx mcl job) on disk for good. Only at start-up, when no
- * write into dir can be in flight. A file that cannot be removed is logged and left.
+ * Remove the temporary files of writes into the job directory that a crash cut short (SIGKILL
+ * or power loss between mcs_outfile_open and the rename: a checkpoint, the statistics or
+ * result EXR, a preview): nothing lists, prunes or renames them later, so each would keep its
+ * size (0.4 GB for a 1 Mpx mcl checkpoint or statistics EXR) on disk for good. Every file the
+ * daemon writes there goes through mcs_outfile, so any name of its temporary form is one. Only
+ * at start-up, when no write into dir can be in flight. A file that cannot be removed is
+ * logged and left.
  */
 static void remove_stale_temps(const char *dir)
 {
@@ -595,10 +600,10 @@ static void remove_stale_temps(const char *dir)
         return;
     struct dirent *e;
     while ((e = readdir(dp)) != NULL) {
-        if (!is_checkpoint_temp(e->d_name))
+        if (!is_outfile_temp(e->d_name))
             continue;
         if (unlinkat(dirfd(dp), e->d_name, 0) == 0)
-            mcs_log_warn("%s/%s: removed (a checkpoint write that did not finish)", dir, e->d_name);
+            mcs_log_warn("%s/%s: removed (a write that did not finish)", dir, e->d_name);
         else
             mcs_log_warn("%s/%s: cannot remove a stale temporary file: %s", dir, e->d_name,
                          strerror(errno));

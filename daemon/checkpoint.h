@@ -47,8 +47,8 @@ mcs_result checkpoint_write(const struct job *j, const struct checkpoint_next *n
  * Rebuild a job from the newest good checkpoint in dir (tile_size as configured). *used
  * (may be NULL) receives the iteration of the file used; corrupt files are logged and
  * skipped. MCS_ERR_NOT_FOUND when no checkpoint is good. First removes (and logs) the
- * temporary files of checkpoint writes a crash cut short: call it only while nothing writes
- * into dir (start-up).
+ * temporary files of writes into dir that a crash cut short (mcs_outfile's
+ * "<output>.<16 hex>.tmp"): call it only while nothing writes into dir (start-up).
  */
 mcs_result checkpoint_load(const char *dir, uint32_t tile_size, struct job **out, uint32_t *used,
                            char err[MCS_ERR_LEN]);

@@ -2,11 +2,12 @@
  * test_daemon_checkpoint: what a crash leaves in a job's directory does not outlive the
  * restart, and the job still ends.
  *
- * A daemon killed (SIGKILL) while it writes a checkpoint leaves mcs_outfile's temporary file
- * ("ckpt-N.bin.<16 hex>.tmp") that no rename ever claims; the restarted daemon must remove
- * it (a 1 Mpx mcl job's is 0.4 GB) and keep every other file, and the job must resume from
- * its last good checkpoint and finish. A checkpoint whose checksum holds but whose job state
- * is unknown is refused with a message, and the previous one is used.
+ * A daemon killed (SIGKILL) while it writes a checkpoint or an output leaves mcs_outfile's
+ * temporary file ("ckpt-N.bin.<16 hex>.tmp", "stats.exr.<16 hex>.tmp") that no rename ever
+ * claims; the restarted daemon must remove it (a 1 Mpx mcl job's is 0.4 GB) and keep every
+ * other file, and the job must resume from its last good checkpoint and finish. A checkpoint
+ * whose checksum holds but whose job state is unknown is refused with a message, and the
+ * previous one is used.
  */
 #include "test_daemon_peer.h"
 
@@ -17,10 +18,12 @@
 #define JOB_SIDE      64 /* film side, pixels (4 tiles of 32) */
 #define JOB_SPP       16 /* exponential schedule 4, 4, 8: three iterations */
 #define JOB_AFTER     1  /* iterations before the kill */
-#define STALE         "ckpt-00000002.bin.0123456789abcdef.tmp" /* mcs_outfile's temporary form */
+#define STALE1        "ckpt-00000002.bin.0123456789abcdef.tmp" /* mcs_outfile's temporaries */
+#define STALE2        "stats.exr.fedcba9876543210.tmp"
 #define NOT_OURS1     "ckpt-00000002.bin.0123.tmp"             /* too few hex digits */
 #define NOT_OURS2     "ckpt-00000002.bin.0123456789ABCDEF.tmp" /* upper case: not mcs_outfile's */
-#define NOT_OURS3     "notes.txt"
+#define NOT_OURS3     "stats.exr0123456789abcdef.tmp"          /* no dot before the digits */
+#define NOT_OURS4     "notes.txt"
 #define STALE_BYTES   4096                /* a write cut short */
 #define PATH_BUF      (2 * PEER_PATH_MAX) /* a job directory and a file name in it */
 #define BAD_STATE     77                  /* no enum job_state has it */
@@ -95,15 +98,19 @@ static void test_stale_temporary_removed(void **state)
     (void)state;
     struct crashed c;
     run_and_kill("state-tmp", &c);
-    const char *const planted[] = {STALE, NOT_OURS1, NOT_OURS2, NOT_OURS3};
-    for (size_t i = 0; i < sizeof planted / sizeof planted[0]; i++)
-        plant(c.jobdir, planted[i]);
+    const char *const stale[] = {STALE1, STALE2};
+    const char *const kept[] = {NOT_OURS1, NOT_OURS2, NOT_OURS3, NOT_OURS4};
+    for (size_t i = 0; i < sizeof stale / sizeof stale[0]; i++)
+        plant(c.jobdir, stale[i]);
+    for (size_t i = 0; i < sizeof kept / sizeof kept[0]; i++)
+        plant(c.jobdir, kept[i]);
     struct peer_daemon dmn;
     peer_daemon_start(&dmn, c.dir, daemon_sets);
-    assert_false(present(c.jobdir, STALE));
-    for (size_t i = 1; i < sizeof planted / sizeof planted[0]; i++)
-        assert_true(present(c.jobdir, planted[i]));
-    finish(&dmn, &c, JOB_AFTER, STALE);
+    for (size_t i = 0; i < sizeof stale / sizeof stale[0]; i++)
+        assert_false(present(c.jobdir, stale[i]));
+    for (size_t i = 0; i < sizeof kept / sizeof kept[0]; i++)
+        assert_true(present(c.jobdir, kept[i]));
+    finish(&dmn, &c, JOB_AFTER, STALE2);
 }
 
 /* The whole file at path (binary) as a malloc'ed array of *len bytes. */
