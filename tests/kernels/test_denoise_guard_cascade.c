@@ -1,22 +1,24 @@
 /*
  * test_denoise_guard_cascade: the guard's bound on the cascade (lib/DENOISE.md "Guard"). MC, MCL
  * and MT5 test the centre against t²/n·max(s², varD | varCD); at n = 4 the variance pass's
- * Bonett test accepts s² ratios up to e⁵, so a dark centre beside a wide-interval highlight
- * pools the highlight's s² into its own interval. The guard lets that cascade widen the
- * centre's interval up to C/2 (the one-sample bound of its own interval), not up to the cap C
- * that bounds a neighbour's: otherwise the pair limit min(T_i, C_j) + T_j reaches 2·C_j and the
- * centre accepts a highlight mean that M (limit C_j + t²/n·s²_j) rejects.
+ * Bonett test accepts s² ratios of 100 and more, so a dark centre beside a wide-interval
+ * highlight pools the highlight's s² into its own interval. The guard lets that cascade widen
+ * the centre's interval up to C/2 (the one-sample bound of its own interval), not up to the cap
+ * C that bounds a neighbour's: otherwise the pair limit min(T_i, C_j) + T_j reaches 2·C_j and
+ * the centre accepts a highlight mean that M (limit C_j + t²/n·s²_j) rejects.
  *
  * A hand-built frame (n = 4 everywhere, no sampling noise): the left half a dark plate of mean
  * DARK_MEAN and variance DARK_VAR, the right half a highlight of variance HIGHLIGHT_VAR_RATIO
  * times that (which the variance pass's Bonett test accepts at n = 4) whose mean exceeds the
  * dark one by Δ with Δ² = DELTA_CAPS·C, between the limits the two bounds give (1.5·C and
- * 2·C). The outcome
- * follows from the rule: every dark centre's discriminator is exactly C/2, no dark centre
- * accepts a highlight pixel, and the dark plate keeps its mean (to float rounding) under MC and
- * MCL as under M; with the cascade bounded by C (the rule removed) or without the guard, the
- * dark pixels beside the highlight take its light. Reference only (the kernels' bits are
- * test_kernels_ref's); no OpenCL device needed.
+ * 2·C). The outcome follows from the rule: every dark centre's discriminator is exactly C/2,
+ * no dark centre accepts a highlight pixel, and the dark plate keeps its mean (to float
+ * rounding) under MC and MCL as under M; with the cascade bounded by C (the rule removed) or
+ * without the guard, the dark pixels beside the highlight take its light. The same on a
+ * sampled plate (zero-inflated dark samples, highlight samples that hit a moderate value): the
+ * plate's mean error stays within its noise under MC and MCL as under M, and leaves it with the
+ * bound at C. Reference only (the kernels' bits are test_kernels_ref's); no OpenCL device
+ * needed.
  */
 #include <float.h>
 #include <stdio.h>
@@ -152,11 +154,95 @@ static void test_dark_plate_kept(void **state)
     mcs_frame_fini(&f);
 }
 
+/* The sampled plate at n = 4 (the veach-mis pattern, as test_denoise_guard's low-n plate but
+ * with moderate highlight samples): dark samples U(0.025, 0.075), 0 half the time (×2
+ * otherwise); in the highlight band a sample is SAMPLED_HIT with probability SAMPLED_HIT_P.
+ * Measured mean of the dark plate's error (3 seeds), in se of the plate's own noisy mean
+ * (0.0005): m 0.0–0.4, mc 0.0–0.6 and mcl 0.4–1.4 with the rule; with the cascade bounded at
+ * C, mc 3.6, mcl 2.4–3.2; so a bound of SAMPLED_CI se. */
+#define SAMPLED_W      64
+#define SAMPLED_H      48
+#define SAMPLED_BAND0  (SAMPLED_W / 2) /* highlight columns [BAND0, BAND0 + BAND_W) */
+#define SAMPLED_BAND_W 4
+#define SAMPLED_HIT    4.0
+#define SAMPLED_HIT_P  0.25
+#define SAMPLED_ZERO_P 0.5
+#define SAMPLED_LO     0.025
+#define SAMPLED_HI     0.075
+#define SAMPLED_MEAN   0.05
+#define SAMPLED_CI     2.0
+#define SAMPLED_SEED   1000u
+
+static bool in_band(uint32_t x)
+{
+    return x >= SAMPLED_BAND0 && x < SAMPLED_BAND0 + SAMPLED_BAND_W;
+}
+
+static void sample_plate(const void *ctx, uint32_t x, uint32_t y, uint32_t k, struct fx_rng *r,
+                         struct mcs_sample *s)
+{
+    (void)ctx;
+    (void)y;
+    (void)k;
+    const bool hit = in_band(x) && fx_uniform(r) < SAMPLED_HIT_P;
+    const bool zero = fx_uniform(r) < SAMPLED_ZERO_P;
+    const double dark =
+        zero ? 0.0
+             : (SAMPLED_LO + (SAMPLED_HI - SAMPLED_LO) * fx_uniform(r)) / (1.0 - SAMPLED_ZERO_P);
+    for (int ch = 0; ch < FX_RGB; ch++)
+        s->rgb[ch] = hit ? SAMPLED_HIT : dark;
+    s->u = fx_uniform(r);
+    s->v = fx_uniform(r);
+}
+
+/* Mean of (μ̃ − SAMPLED_MEAN) over the dark pixels (channel 0). */
+static double plate_bias(const float *rgb, const struct mcs_frame *f)
+{
+    double sum = 0.0;
+    size_t count = 0;
+    for (uint32_t y = 0; y < SAMPLED_H; y++)
+        for (uint32_t x = 0; x < SAMPLED_W; x++)
+            if (!in_band(x)) {
+                sum += fx_at(rgb, f, 0, x, y) - SAMPLED_MEAN;
+                count++;
+            }
+    return sum / (double)count;
+}
+
+static void test_sampled_plate(void **state)
+{
+    (void)state;
+    struct mcs_frame f;
+    fx_frame_sampled(&f, SAMPLED_W, SAMPLED_H, NULL, SPP, sample_plate, NULL, 1.0, SAMPLED_SEED);
+    /* sd of a dark sample: E[x²] = (σ² + μ²)/(1 − p0) with σ² = (hi − lo)²/12 */
+    const double sigma2 = (SAMPLED_HI - SAMPLED_LO) * (SAMPLED_HI - SAMPLED_LO) / 12.0;
+    const double sd = sqrt((sigma2 + SAMPLED_MEAN * SAMPLED_MEAN) / (1.0 - SAMPLED_ZERO_P) -
+                           SAMPLED_MEAN * SAMPLED_MEAN);
+    const double ndark = (double)(SAMPLED_W - SAMPLED_BAND_W) * SAMPLED_H;
+    const double se = sd / sqrt(ndark * SPP);
+    printf("  noisy dark plate: mean error %.2f se\n", plate_bias(f.rgb, &f) / se);
+    const enum mcs_variant vs[] = {MCS_VARIANT_M, MCS_VARIANT_MC, MCS_VARIANT_MCL};
+    for (size_t q = 0; q < sizeof vs / sizeof vs[0]; q++) {
+        struct fx_out on, off;
+        fx_run_guard(&f, vs[q], false, true, &on);
+        fx_run_guard(&f, vs[q], false, false, &off);
+        const double b_on = plate_bias(on.rgb, &f) / se, b_off = plate_bias(off.rgb, &f) / se;
+        printf("  %-4s dark plate mean error: guard on %.2f se, off %.2f se\n",
+               mcs_variant_name(vs[q]), b_on, b_off);
+        assert_true(fabs(b_on) < SAMPLED_CI);
+        assert_true(b_off > SAMPLED_CI);
+        fx_out_free(&on);
+        fx_out_free(&off);
+    }
+    mcs_frame_fini(&f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cascade_bound),
         cmocka_unit_test(test_dark_plate_kept),
+        cmocka_unit_test(test_sampled_plate),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
