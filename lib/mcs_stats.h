@@ -32,6 +32,10 @@
  * mcs_stats_moments, merge and mcs_stats_records_full read it as the RGB record it stands for.
  * The state is one byte per pixel, so threads that own distinct pixels never share a word.
  *
+ * The tile checks and merges (mcs_stats_validate, mcs_stats_merge and the checked merges) run
+ * an AVX2 loop where mcs_cpu_avx2() says so and a scalar one elsewhere, with the same bits
+ * (mcs_cpu.h: $MCSTAT_NO_AVX2 or mcs_cpu_force_baseline select the scalar one).
+ *
  * Thread-safety: functions on distinct structs may run concurrently; one struct is never shared
  * between threads without external synchronisation (workers accumulate private tiles).
  */
