@@ -256,6 +256,19 @@ static int start_engine_build(struct mcstatd *d)
     return 0;
 }
 
+#define LOG_PORT_MAX 24 /* " (port 65535)" and room */
+
+/* One line naming each endpoint the daemon serves ("" disables TCP, "" disables the socket). */
+static void log_listening(const struct mcstatd *d)
+{
+    const bool tcp = d->cfg.listen[0] != '\0', unix_sock = d->cfg.unix_socket[0] != '\0';
+    char port[LOG_PORT_MAX] = "";
+    if (tcp)
+        snprintf(port, sizeof port, " (port %d)", d->bound_port);
+    mcs_log_info("listening on %s%s%s%s, state in %s", d->cfg.listen, port,
+                 tcp && unix_sock ? " and " : "", d->cfg.unix_socket, d->cfg.state_dir);
+}
+
 static int start(struct mcstatd *d)
 {
     char err[MCS_ERR_LEN] = "";
@@ -275,9 +288,7 @@ static int start(struct mcstatd *d)
     d->sigterm.data = d->sigint.data = d;
     uv_signal_start(&d->sigterm, on_signal, SIGTERM);
     uv_signal_start(&d->sigint, on_signal, SIGINT);
-    mcs_log_info("listening on %s%s%s (port %d), state in %s", d->cfg.listen,
-                 d->cfg.unix_socket[0] ? " and " : "", d->cfg.unix_socket, d->bound_port,
-                 d->cfg.state_dir);
+    log_listening(d);
     return write_port_file(d);
 }
 
