@@ -21,6 +21,13 @@
 #define STRIP_RUNS          8 /* filter runs per strip: 128 px, a window band of ≈0.7 MB (in L2) */
 #define PROGRAM_STRINGS     (4 + 3 * DN_KERNELS_FILTERS)
 #define BUILD_OPTIONS_BYTES 512
+/*
+ * -w: PoCL's compiler otherwise prints "N warnings generated." on the daemon's stderr at every
+ * first build, all of them clang's note that float16 arguments change the ABI on a CPU without
+ * AVX-512 (the kernels are whole programs: no ABI crosses a boundary). A genuine error still
+ * fails the build and its log is printed.
+ */
+#define BASE_BUILD_OPTIONS "-cl-std=CL1.2 -w"
 
 /*
  * The table: every filter configuration the variants' plans use (tests K, accumulated planes,
@@ -449,7 +456,7 @@ static mcs_result build_used(struct dn_kernels *kn, const uint8_t used[DN_KERNEL
     struct program_text *pt = malloc(sizeof *pt);
     rc = pt ? compose(pt, &src, used, kn->vec, kn->radius, err) : MCS_ERR_OUT_OF_MEMORY;
     char options[BUILD_OPTIONS_BYTES];
-    snprintf(options, sizeof options, "-cl-std=CL1.2%s%s", extra_options ? " " : "",
+    snprintf(options, sizeof options, "%s%s%s", BASE_BUILD_OPTIONS, extra_options ? " " : "",
              extra_options ? extra_options : "");
     const double t0 = dn_device_now_ms();
     if (rc == MCS_OK)
