@@ -202,18 +202,6 @@ static mcs_result write_image(struct iter_work *w, const struct mcs_frame *f,
     return rc;
 }
 
-/* The budget's window radius (config budget_radius) on the engine e, held by w. A failed
- * build of its program leaves the image's radius: the budget is still made, a warning says
- * why. */
-static void budget_window(struct iter_work *w, struct mcs_denoise_engine *e)
-{
-    char why[MCS_ERR_LEN] = "";
-    const uint32_t r = (uint32_t)w->d->cfg.budget_radius;
-    if (mcs_denoise_engine_set_budget_radius(e, r, why) != MCS_OK)
-        mcs_log_warn("budget radius %u: %s; the budget uses radius %u", r, why,
-                     mcs_denoise_engine_budget_radius(e));
-}
-
 /* The budget's variances on one scale: the frame's noisy plane and the engine's variance
  * passes both come divided by s² (only ratios matter to mcs_budget). ASN uses the noisy
  * variance alone; ASM runs the variance passes only (no mean pass). The relative allocation
@@ -238,7 +226,6 @@ static mcs_result next_budget(struct iter_work *w, const struct mcs_frame *f)
         if (!den)
             return MCS_ERR_OUT_OF_MEMORY;
         struct mcs_denoise_engine *e = engine_acquire(w);
-        budget_window(w, e);
         rc = mcs_denoise_engine_variance(e, f, j->spec.variant, den, NULL, w->err);
         engine_release(w);
     }

@@ -209,6 +209,18 @@ static int write_port_file(const struct mcstatd *d)
     return 0;
 }
 
+/* Thread pool: the budget's program for config budget_radius, built with the engine so that
+ * the first adaptive iteration does not wait for it (a cold PoCL cache compiles it in 10-25 s
+ * on two cores). A failed build leaves the image's radius: budgets are still made. */
+static void engine_budget_window(struct mcstatd *d)
+{
+    char why[MCS_ERR_LEN] = "";
+    const uint32_t r = (uint32_t)d->cfg.budget_radius;
+    if (mcs_denoise_engine_set_budget_radius(d->engine, r, why) != MCS_OK)
+        mcs_log_warn("budget radius %u: %s; budgets use radius %u", r, why,
+                     mcs_denoise_engine_budget_radius(d->engine));
+}
+
 /* Thread pool: build the engine (after the configured test delay). Touches only the engine
  * fields of d, which the loop reads after engine_built. */
 static void engine_build(uv_work_t *req)
@@ -218,6 +230,8 @@ static void engine_build(uv_work_t *req)
         uv_sleep((unsigned int)d->cfg.engine_build_delay_ms);
     struct mcs_denoise_engine_options eo = {.device = d->cfg.device, .variance_out = true};
     d->engine_rc = mcs_denoise_engine_create(&eo, &d->engine, d->engine_error);
+    if (d->engine_rc == MCS_OK)
+        engine_budget_window(d);
 }
 
 /* Loop: the engine is ready or has failed; ends of iteration waiting for it go on. */
