@@ -70,12 +70,15 @@ static mcs_result spec_from_submit(const struct mcs_msg_job_submit *s, struct jo
     memset(spec, 0, sizeof *spec);
     if (!mcs_variant_parse(s->variant, &spec->variant))
         return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "unknown variant '%s'", s->variant);
-    if (strlen(s->scene_path) >= sizeof spec->scene ||
-        strlen(s->reference_path) >= sizeof spec->reference)
-        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT, "path too long");
-    snprintf(spec->scene, sizeof spec->scene, "%s", s->scene_path);
+    const size_t scene_len = strlen(s->scene_path), ref_len = strlen(s->reference_path);
+    if (scene_len >= sizeof spec->scene || ref_len >= sizeof spec->reference)
+        return mcs_fail(err, MCS_ERR_INVALID_ARGUMENT,
+                        "%s path of %zu bytes: a job's paths are below %d bytes",
+                        scene_len >= sizeof spec->scene ? "scene" : "reference",
+                        scene_len >= sizeof spec->scene ? scene_len : ref_len, JOB_PATH_MAX);
+    memcpy(spec->scene, s->scene_path, scene_len + 1);
     snprintf(spec->scene_hash, sizeof spec->scene_hash, "%s", s->scene_hash);
-    snprintf(spec->reference, sizeof spec->reference, "%s", s->reference_path);
+    memcpy(spec->reference, s->reference_path, ref_len + 1);
     spec->width = s->width;
     spec->height = s->height;
     spec->maxdepth = s->maxdepth;

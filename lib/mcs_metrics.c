@@ -11,6 +11,7 @@
 #include <stdio.h>
 
 #include <math.h>
+#include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -374,6 +375,16 @@ static mcs_result frame_mean_var(const struct mcs_frame *f, float **out)
     return MCS_OK;
 }
 
+/* The reason a reference carries no variances, truncated to fit. */
+static void no_var(struct mcs_metrics_reference *out, const char *fmt, ...) MCS_RESULT_PRINTF(2, 3);
+static void no_var(struct mcs_metrics_reference *out, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(out->why_no_var, sizeof out->why_no_var, fmt, ap);
+    va_end(ap);
+}
+
 /* out->var from path when it is a statistics EXR with transform 0's variance; else the
  * reason in out->why_no_var. Only running out of memory is an error. */
 static mcs_result read_mean_var(const char *path, struct mcs_metrics_reference *out)
@@ -381,18 +392,15 @@ static mcs_result read_mean_var(const char *path, struct mcs_metrics_reference *
     char why[MCS_ERR_LEN] = "";
     struct mcs_frame f;
     if (mcs_exr_schema_read_frame(path, NULL, &f, why) != MCS_OK) {
-        snprintf(out->why_no_var, sizeof out->why_no_var,
-                 "%s carries no variances (not a statistics EXR: %s)", path, why);
+        no_var(out, "no variances: %s", why); /* why names the file */
         return MCS_OK;
     }
     mcs_result rc = MCS_OK;
     if (!f.plane[0][MCS_STAT_M2])
-        snprintf(out->why_no_var, sizeof out->why_no_var,
-                 "%s carries no variances (its layout %s has no t0.var)", path, f.layout.name);
+        no_var(out, "%s carries no variances (its layout %s has no t0.var)", path, f.layout.name);
     else if (f.width != out->width || f.height != out->height)
-        snprintf(out->why_no_var, sizeof out->why_no_var,
-                 "%s: its statistics (%ux%u) are not the size of its image", path, f.width,
-                 f.height);
+        no_var(out, "%s: its statistics (%ux%u) are not the size of its image", path, f.width,
+               f.height);
     else
         rc = frame_mean_var(&f, &out->var);
     mcs_frame_fini(&f);
