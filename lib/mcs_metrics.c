@@ -392,7 +392,7 @@ static mcs_result read_mean_var(const char *path, struct mcs_metrics_reference *
     char why[MCS_ERR_LEN] = "";
     struct mcs_frame f;
     if (mcs_exr_schema_read_frame(path, NULL, &f, why) != MCS_OK) {
-        no_var(out, "no variances: %s", why); /* why names the file */
+        no_var(out, "the reference carries no variances: %s", why); /* why names the file */
         return MCS_OK;
     }
     mcs_result rc = MCS_OK;

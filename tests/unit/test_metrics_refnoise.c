@@ -330,7 +330,8 @@ static void test_reference_read(void **state)
     assert_int_equal(mcs_metrics_reference_read(mcs_test_tmp_path("plain.exr"), &r, err), MCS_OK);
     assert_null(r.var);
     assert_non_null(r.rgb);
-    assert_non_null(strstr(r.why_no_var, "plain.exr carries no variances"));
+    assert_non_null(strstr(r.why_no_var, "carries no variances"));
+    assert_non_null(strstr(r.why_no_var, "plain.exr"));
     mcs_metrics_reference_fini(&r);
     assert_int_not_equal(mcs_metrics_reference_read(mcs_test_tmp_path("absent.exr"), &r, err),
                          MCS_OK);
