@@ -166,8 +166,10 @@ static void on_job_status(struct conn *c, uint32_t rid, uint64_t id, bool cancel
         server_send_error(c, rid, MCS_ERR_NOT_FOUND, "no job %llu", (unsigned long long)id);
         return;
     }
-    if (cancel && (j->state == JOB_RUNNING))
+    if (cancel && (j->state == JOB_RUNNING)) {
         j->state = JOB_CANCELLED;
+        job_release_end_buffers(j);
+    }
     struct mcs_msg m;
     memset(&m, 0, sizeof m);
     m.type = MCS_MSG_JOB_INFO;

@@ -102,6 +102,7 @@ static void tile_merged(struct mcstatd *d, struct job *j, uint32_t tile, uint64_
     if (j->tiles_done == j->ntiles && j->state == JOB_RUNNING && iter_start(d, j) != MCS_OK) {
         j->state = JOB_FAILED;
         snprintf(j->error, sizeof j->error, "cannot queue the end of iteration %u", j->iteration);
+        job_release_end_buffers(j);
     }
 }
 

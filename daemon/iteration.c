@@ -375,16 +375,6 @@ static void iter_free(struct iter_work *w)
     free(w);
 }
 
-/* A job that is done or failed needs no snapshot any more (unless an end still reads it). */
-static void drop_snapshot(struct job *j)
-{
-    if (j->lag_snap.acc && !j->lag_end_running &&
-        (j->state == JOB_DONE || j->state == JOB_FAILED)) {
-        mcs_stats_fini(&j->lag_snap);
-        memset(&j->lag_snap, 0, sizeof j->lag_snap);
-    }
-}
-
 /* The synchronous hand-back: the new budgets open the next iteration (or the job is done). */
 static void open_after_sync(struct job *j, struct iter_work *w, double now)
 {
@@ -462,7 +452,7 @@ static void after_cb(uv_work_t *req, int status)
             open_after_sync(j, w, now);
     }
     iter_free(w);
-    drop_snapshot(j);
+    job_release_end_buffers(j);
     mcstatd_maybe_exit(d);
 }
 

@@ -332,6 +332,17 @@ void job_drop_frame(struct job *j)
     j->frame = NULL;
 }
 
+void job_release_end_buffers(struct job *j)
+{
+    if (j->lag_end_running || j->state == JOB_RUNNING || j->state == JOB_ITERATING)
+        return;
+    job_drop_frame(j);
+    if (j->lag_snap.acc) {
+        mcs_stats_fini(&j->lag_snap);
+        memset(&j->lag_snap, 0, sizeof j->lag_snap);
+    }
+}
+
 void job_destroy(struct job **jp)
 {
     if (!jp || !*jp)

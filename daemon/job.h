@@ -153,8 +153,8 @@ struct job {
     struct mcs_stats lag_snap;    /* lagged: the accumulators an end on the pool reads (a copy
                                      of acc when its iteration ended), allocated at the first
                                      lagged end and reused by every later one (its pages are
-                                     faulted in once); zeroed when none; freed when the job
-                                     is done or failed */
+                                     faulted in once); zeroed when none; freed by
+                                     job_release_end_buffers */
     struct mcs_frame *frame;      /* the finalized frame of the last end, reused by the next
                                      (iteration.c: its pages faulted in once); NULL before the
                                      first end and after the last (owned) */
@@ -182,6 +182,13 @@ void job_destroy(struct job **j);
 
 /** Free j's kept frame (j->frame) and set it to NULL; a no-op when there is none. */
 void job_drop_frame(struct job *j);
+
+/**
+ * A job that no end of iteration will read again (done, failed or cancelled, and no lagged
+ * end on the pool): its kept frame and lagged snapshot are freed (about 0.2 and 0.4 GB at
+ * 1 Mpx mcl), so a long-lived daemon does not hold them until it exits. A no-op otherwise.
+ */
+void job_release_end_buffers(struct job *j);
 
 /* JOB_SUBMIT options (typed key/values; PROTOCOL.md "Job options") */
 #define JOB_OPTION_SPP_PER_ITERATION "spp_per_iteration" /* u64 ≥ 1: spec.fixed_spp */
