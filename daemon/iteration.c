@@ -261,7 +261,7 @@ static mcs_result end_frame(struct iter_work *w, struct mcs_frame **out)
         f = malloc(sizeof *f);
         if (!f)
             return MCS_ERR_OUT_OF_MEMORY;
-        mcs_result rc = mcs_frame_init(f, &v->layout, v->spec.width, v->spec.height);
+        mcs_result rc = mcs_frame_init(f, &v->acc.layout, v->spec.width, v->spec.height);
         if (rc != MCS_OK) {
             free(f);
             return rc;
