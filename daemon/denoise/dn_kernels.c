@@ -537,7 +537,7 @@ uint32_t dn_kernels_pass_table(const struct mcs_denoise_plan *plan,
         out[at++] = ps->s2t[k];
         out[at++] = ps->vden[k];
         out[at++] = ps->disc[k];
-        out[at++] = ps->cap[k]; /* the guard's bound on the cascade */
+        out[at++] = ps->cap[k]; /* C: the guard bounds the cascade at C/2 */
     }
     return at;
 }
