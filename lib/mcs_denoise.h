@@ -173,7 +173,8 @@ enum mcs_denoise_role {
                             aliases P_VARD of the λ = 1 test when that exists */
     MCS_DENOISE_P_VARCD, /* 3 per test: varCD^(λ), pass L */
     MCS_DENOISE_P_DISC,  /* 3 per test: T = t²/n · σ², σ² = max(S2T, varD|varCD) when
-                            cascaded, else S2T */
+                            cascaded (with the guard, the cascade's part at most C/2), else
+                            S2T */
     MCS_DENOISE_P_OUT,   /* 3: the denoised image μ̃/s */
     MCS_DENOISE_ROLE_COUNT
 };
@@ -232,8 +233,10 @@ enum mcs_denoise_factor_mode {
  * Δ = 0, g = 0, es = 0 and so w = 1 and ok = 1 (the tests are reflexive): the centre is in
  * with base weight 1 (× its own factor) without a special case.
  * The discriminator pass writes, per pixel, T_kc = vden_k >= 0 ? max(TN·S2T_kc,
- * min(TN·VDEN_kc, C_kc)) : TN·S2T_kc into P_DISC (C: the mean test's cap plane cap[k], so the
- * guard bounds what the cascade adds; without it C = NO_CAP and T = TN·max(S2T, VDEN)).
+ * min(TN·VDEN_kc, C_kc/2)) : TN·S2T_kc into P_DISC (C: the mean test's cap plane cap[k], so
+ * the guard bounds what the cascade adds at half the two-sample cap, the one-sample bound of
+ * the centre's own interval, lib/DENOISE.md "Guard"; without it C = NO_CAP and
+ * T = TN·max(S2T, VDEN)).
  */
 struct mcs_denoise_pass {
     enum mcs_denoise_pass_kind kind;
