@@ -29,7 +29,7 @@ usage: bench_mitsuba.py [--render PATH/mcstat-render] [--scene SCENE.pbrt] [--ro
 --loops runs mcstat once per integrator loop named (MCSTAT_RENDER_LOOP) in every round; an
 entry LOOP@PATH runs that loop with another mcstat-render binary (an earlier build, for an A/B
 in the same interleaved rounds).
-Environment: MCSTAT_SHARED_DIR (default /work/shared) for the scene.
+Environment: MCSTAT_SHARED_DIR (default ../shared beside the checkout) for the scene.
 """
 import argparse
 import json
@@ -326,7 +326,8 @@ def compare(mc_means, mc_var, mc_n, mi_means):
 
 def inner_main(args):
     import numpy as np
-    shared = os.environ.get("MCSTAT_SHARED_DIR", "/work/shared")
+    shared = os.environ.get("MCSTAT_SHARED_DIR") or os.path.normpath(
+        os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "shared"))
     scene = args.scene or os.path.join(shared, DEFAULT_SCENE)
     if not os.path.isfile(scene):
         die(f"{scene}: scene not found (set MCSTAT_SHARED_DIR)", EXIT_SKIP)

@@ -31,7 +31,11 @@ import subprocess
 import sys
 import time
 
-SCENES_DIR = "/work/shared/scenes"
+# ../shared/scenes beside the checkout (DESIGN.md), or $MCSTAT_SHARED_DIR/scenes as for the tests.
+SCENES_DIR = os.path.normpath(os.path.join(
+    os.environ.get("MCSTAT_SHARED_DIR",
+                   os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..",
+                                "shared")), "scenes"))
 SCENE_FILES = {  # scene directory -> its pbrt file
     "cornell-box": "scene.pbrt",
     "veach-mis": "scene.pbrt",
@@ -40,6 +44,7 @@ SCENE_FILES = {  # scene directory -> its pbrt file
     "caustic-glass": "glass.pbrt",
     "teapot": "scene.pbrt",
     "staircase": "scene.pbrt",
+    "textured-sphere-envmap": "f10-1ac.pbrt",
 }
 REF_MULT = 16  # reference spp over the largest test spp (the issue: at least 16x)
 REF_SEED = 7  # the reference's seed; test renders use seed 1
