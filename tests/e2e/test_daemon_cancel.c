@@ -64,19 +64,6 @@ static uint64_t submit(struct peer *client, bool lagged)
     return peer_submit_send(client, &m);
 }
 
-static struct mcs_msg_job_info cancel(struct peer *client, uint64_t id)
-{
-    struct mcs_msg m, r;
-    memset(&m, 0, sizeof m);
-    m.type = MCS_MSG_JOB_CANCEL;
-    m.u.job_ref.job_id = id;
-    peer_send(client, &m);
-    struct mcs_proto_header h;
-    assert_int_equal(peer_recv(client, &h, &r), 0);
-    assert_int_equal(r.type, MCS_MSG_JOB_INFO);
-    return r.u.job_info;
-}
-
 /* Under ASan the daemon's frees go to its quarantine first, which would keep the pages
  * resident: with none, ASan unmaps a large chunk when it is freed, as glibc does. */
 static void no_quarantine(void)
@@ -101,7 +88,7 @@ static void cancel_frees_end_buffers(bool lagged)
     peer_drive(&client, &w, id, ENDS_BEFORE + 1);
     const double before = rss_bytes(dmn.pid), want = FRAME_SHARE * frame_bytes();
 
-    assert_int_equal(cancel(&client, id).state, MCS_JOB_CANCELLED);
+    assert_int_equal(peer_job_request(&client, MCS_MSG_JOB_CANCEL, id).state, MCS_JOB_CANCELLED);
     assert_int_equal(peer_job_info(&client, id).state, MCS_JOB_CANCELLED);
     assert_false(peer_work_once(&w)); /* no lease of a cancelled job */
     double after = rss_bytes(dmn.pid);

@@ -375,17 +375,24 @@ static inline uint64_t peer_submit(struct peer *client, const char *v, uint32_t 
     return peer_submit_send(client, &m);
 }
 
-static inline struct mcs_msg_job_info peer_job_info(struct peer *client, uint64_t id)
+/* JOB_STATUS or JOB_CANCEL (type) of job id: its JOB_INFO reply. */
+static inline struct mcs_msg_job_info peer_job_request(struct peer *client, uint16_t type,
+                                                       uint64_t id)
 {
     struct mcs_msg m, r;
     memset(&m, 0, sizeof m);
-    m.type = MCS_MSG_JOB_STATUS;
+    m.type = type;
     m.u.job_ref.job_id = id;
     peer_send(client, &m);
     struct mcs_proto_header h;
     assert_int_equal(peer_recv(client, &h, &r), 0);
     assert_int_equal(r.type, MCS_MSG_JOB_INFO);
     return r.u.job_info;
+}
+
+static inline struct mcs_msg_job_info peer_job_info(struct peer *client, uint64_t id)
+{
+    return peer_job_request(client, MCS_MSG_JOB_STATUS, id);
 }
 
 /* Ask for one lease: 1 and *lease filled (free it with mcs_msg_free), 0 on WORK_NONE. */
