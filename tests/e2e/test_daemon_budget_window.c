@@ -32,6 +32,9 @@ static void test_budget_program_built_with_engine(void **state)
 {
     (void)state;
     const char *const sets[] = {"budget_radius=" RADIUS, "log_level=info", "device=auto", NULL};
+    /* PoCL's compiler (LLVM) installs its own alternate signal stack on the pool thread that
+     * builds the kernels; ASan then fails to unmap its own one when that thread exits. */
+    peer_asan_option("use_sigaltstack=0");
     struct peer_daemon dmn;
     peer_daemon_start(&dmn, mcs_test_tmp_path("state"), sets);
     char *text = log_after_engine(&dmn);

@@ -64,22 +64,12 @@ static uint64_t submit(struct peer *client, bool lagged)
     return peer_submit_send(client, &m);
 }
 
-/* Under ASan the daemon's frees go to its quarantine first, which would keep the pages
- * resident: with none, ASan unmaps a large chunk when it is freed, as glibc does. */
-static void no_quarantine(void)
-{
-#if defined(__SANITIZE_ADDRESS__)
-    static char opts[LINE_BYTES];
-    const char *old = getenv("ASAN_OPTIONS");
-    snprintf(opts, sizeof opts, "%s%squarantine_size_mb=0", old ? old : "", old ? ":" : "");
-    assert_int_equal(setenv("ASAN_OPTIONS", opts, 1), 0);
-#endif
-}
-
 static void cancel_frees_end_buffers(bool lagged)
 {
     struct peer_daemon dmn;
-    no_quarantine();
+    /* ASan's quarantine would keep the freed pages resident; without it a large chunk is
+     * unmapped when freed, as glibc does. */
+    peer_asan_option("quarantine_size_mb=0");
     peer_daemon_start(&dmn, mcs_test_tmp_path(lagged ? "lagged" : "sync"), sets);
     struct peer client, w;
     peer_open(&client, peer_connect_tcp(dmn.port), MCS_ROLE_CLIENT);

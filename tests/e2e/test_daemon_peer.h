@@ -246,6 +246,25 @@ static inline void peer_build_result(const struct mcs_msg_work_lease *l, struct 
 /* ---- daemon ---------------------------------------------------------------------------- */
 
 /* Start mcstatd with its state in state_dir and the NULL-terminated KEY=VALUE list sets. */
+/*
+ * In an ASan build, add opt ("key=value") to ASAN_OPTIONS for the processes the test starts
+ * from now on (a no-op in other builds). A test that needs ASan to behave otherwise than by
+ * default says why where it calls this.
+ */
+static inline void peer_asan_option(const char *opt)
+{
+#if defined(__SANITIZE_ADDRESS__)
+    static char opts[PEER_PATH_MAX];
+    char old[PEER_PATH_MAX];
+    snprintf(old, sizeof old, "%s", getenv("ASAN_OPTIONS") ? getenv("ASAN_OPTIONS") : "");
+    const int n = snprintf(opts, sizeof opts, "%s%s%s", old, old[0] ? ":" : "", opt);
+    assert_true(n > 0 && (size_t)n < sizeof opts);
+    assert_int_equal(setenv("ASAN_OPTIONS", opts, 1), 0);
+#else
+    (void)opt;
+#endif
+}
+
 static inline void peer_daemon_start(struct peer_daemon *d, const char *state_dir,
                                      const char *const *sets)
 {
