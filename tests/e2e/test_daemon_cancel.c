@@ -4,7 +4,8 @@
  * back the memory its ends kept (the finalized frame, reused from end to end, and in lagged
  * mode the snapshot of the accumulators) instead of holding it until it exits: its resident
  * set falls by at least most of the frame's float32 size. The buffers are single allocations far
- * above glibc's mmap threshold, so freeing them unmaps their pages at once. A synchronous job
+ * above glibc's mmap threshold, held fixed for the daemon, so freeing them unmaps their pages
+ * at once. A synchronous job
  * between iterations has no end running, so the cancel itself must free them; a lagged job's
  * end may still be on the pool, and then frees them when it returns.
  */
@@ -15,13 +16,14 @@
 #include "mcs_variant.h"
 #include "test_daemon_peer.h"
 
-#define SIDE          128     /* 4 tiles of 64: a frame of about 3.2 MB in float32 */
-#define STOP_SPP      1000000 /* never reached: the job is cancelled first */
-#define ENDS_BEFORE   2       /* iterations whose ends ran (frame and snapshot allocated) */
-#define FRAME_SHARE   0.8     /* of the float32 frame: room for the allocator's own pages */
-#define RSS_TIMEOUT_S 20.0    /* a lagged end still on the pool frees them when it returns */
-#define LINE_BYTES    256
-#define KIB           1024.0
+#define SIDE           128     /* 4 tiles of 64: a frame of about 3.2 MB in float32 */
+#define STOP_SPP       1000000 /* never reached: the job is cancelled first */
+#define ENDS_BEFORE    2       /* iterations whose ends ran (frame and snapshot allocated) */
+#define FRAME_SHARE    0.8     /* of the float32 frame: room for the allocator's own pages */
+#define RSS_TIMEOUT_S  20.0    /* a lagged end still on the pool frees them when it returns */
+#define LINE_BYTES     256
+#define MMAP_THRESHOLD "131072" /* glibc's default, fixed (M_MMAP_THRESHOLD) */
+#define KIB            1024.0
 
 static const char *const sets[] = {"tile_size=64", NULL};
 
@@ -67,8 +69,11 @@ static uint64_t submit(struct peer *client, bool lagged)
 static void cancel_frees_end_buffers(bool lagged)
 {
     struct peer_daemon dmn;
-    /* ASan's quarantine would keep the freed pages resident; without it a large chunk is
-     * unmapped when freed, as glibc does. */
+    /* glibc raises its mmap threshold to the size of each mmapped chunk it frees, so the next
+     * frame-sized buffers would come from a heap that is not given back: a fixed threshold
+     * keeps every large buffer mmapped and unmapped when freed. ASan's quarantine would keep
+     * the freed pages resident as well. */
+    assert_int_equal(setenv("MALLOC_MMAP_THRESHOLD_", MMAP_THRESHOLD, 1), 0);
     peer_asan_option("quarantine_size_mb=0");
     peer_daemon_start(&dmn, mcs_test_tmp_path(lagged ? "lagged" : "sync"), sets);
     struct peer client, w;
