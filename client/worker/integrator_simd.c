@@ -179,11 +179,6 @@ ISIMD_TARGET s8_v3 isimd_cosine_hemisphere(__m256 u0, __m256 u1)
     return d;
 }
 
-ISIMD_TARGET __m256 isimd_mask(const int32_t *m)
-{
-    return _mm256_castsi256_ps(_mm256_loadu_si256((const __m256i *)m));
-}
-
 /* Heitz's sample_uniform_triangle: barycentrics (b.x, b.y) of u. */
 ISIMD_TARGET void isimd_uniform_triangle(__m256 u0, __m256 u1, __m256 *bx, __m256 *by)
 {
