@@ -263,6 +263,11 @@ void mcs_test_assert_status(int status, int expected, const char *what, const ch
 
 char *mcs_test_read_file(const char *path)
 {
+    return mcs_test_read_file_len(path, NULL);
+}
+
+char *mcs_test_read_file_len(const char *path, size_t *size)
+{
     FILE *f = fopen(path, "rb");
     if (!f)
         fail_msg("cannot open %s: %s", path, strerror(errno));
@@ -282,6 +287,8 @@ char *mcs_test_read_file(const char *path)
     if (bad)
         fail_msg("cannot read %s", path);
     buf[len] = '\0';
+    if (size)
+        *size = len;
     return buf;
 }
 

@@ -119,6 +119,9 @@ void mcs_test_assert_status(int status, int expected, const char *what, const ch
 /** The whole file as a malloc'ed NUL-terminated string; fails the test when unreadable. */
 char *mcs_test_read_file(const char *path);
 
+/** The same for a binary file: *size (may be NULL) receives its length, NUL not counted. */
+char *mcs_test_read_file_len(const char *path, size_t *size);
+
 /** 1 when `path` exists (any type), else 0. */
 int mcs_test_exists(const char *path);
 

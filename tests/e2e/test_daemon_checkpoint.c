@@ -116,17 +116,8 @@ static void test_stale_temporary_removed(void **state)
 /* The whole file at path (binary) as a malloc'ed array of *len bytes. */
 static uint8_t *read_all(const char *path, size_t *len)
 {
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    assert_int_equal(fseek(f, 0, SEEK_END), 0);
-    const long size = ftell(f);
-    assert_true(size > 0);
-    rewind(f);
-    uint8_t *data = malloc((size_t)size);
-    assert_non_null(data);
-    assert_int_equal(fread(data, 1, (size_t)size, f), (size_t)size);
-    fclose(f);
-    *len = (size_t)size;
+    uint8_t *data = (uint8_t *)mcs_test_read_file_len(path, len);
+    assert_true(*len > 0);
     return data;
 }
 

@@ -115,18 +115,9 @@ static void test_roundtrip_lossless(void **state)
 
 static uint8_t *slurp(const char *path, size_t *size)
 {
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    assert_int_equal(fseek(f, 0, SEEK_END), 0);
-    long n = ftell(f);
-    assert_true(n > 0);
-    rewind(f);
-    uint8_t *buf = malloc((size_t)n);
-    assert_non_null(buf);
-    assert_int_equal(fread(buf, 1, (size_t)n, f), (size_t)n);
-    fclose(f);
-    *size = (size_t)n;
-    return buf;
+    uint8_t *data = (uint8_t *)mcs_test_read_file_len(path, size);
+    assert_true(*size > 0);
+    return data;
 }
 
 static void spit(const char *path, const uint8_t *buf, size_t size)
